@@ -1,0 +1,539 @@
+"""Private numba kernels of one time step; they take only arrays and scalars.
+
+Effects are passed as ``None`` or as a small float64 array. numba compiles one
+specialisation per combination and removes the branches of an effect passed as
+``None`` at compile time, so an effect a scene does not name costs nothing.
+
+Parallel loops run over particles or over pairs and each iteration writes only
+its own rows; per-particle sums are gathered in a fixed order (pair index
+order), so results are bitwise independent of the thread count.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .._numba import njit, njit_parallel, prange
+from .overlap import edge_planes, halfplane_overlap, polygon_overlap
+
+LINE_WALL = 0
+POLYGON_WALL = 1
+
+
+# --------------------------------------------------------------------------- integrator
+
+@njit
+def _kick(i, h, vel, spin, force, torque, inv_mass, inv_inertia, viscous_force, local_force,
+          viscous_loss, local_loss):
+    """Half kick of particle i by h = dt/2, booking the work of its dissipative forces.
+
+    A kick changes the kinetic energy by exactly F . (v_before + v_after)/2 * h,
+    which splits linearly over the parts of F; booking the dissipative parts this
+    way makes the energy balance exact for them, whatever the time step.
+    """
+    vx0 = vel[i, 0]
+    vy0 = vel[i, 1]
+    w0 = spin[i]
+    vel[i, 0] = vx0 + h * force[i, 0] * inv_mass[i]
+    vel[i, 1] = vy0 + h * force[i, 1] * inv_mass[i]
+    spin[i] = w0 + h * torque[i] * inv_inertia[i]
+    mx = 0.5 * (vx0 + vel[i, 0])
+    my = 0.5 * (vy0 + vel[i, 1])
+    mw = 0.5 * (w0 + spin[i])
+    viscous_loss[i] -= h * (viscous_force[i, 0] * mx + viscous_force[i, 1] * my
+                            + viscous_force[i, 2] * mw)
+    local_loss[i] -= h * (local_force[i, 0] * mx + local_force[i, 1] * my
+                          + local_force[i, 2] * mw)
+
+
+@njit_parallel
+def kick_drift(dt, pos, ang, vel, spin, force, torque, inv_mass, inv_inertia, viscous_force,
+               local_force, viscous_loss, local_loss, ref_pos, disp2, local_vertices, shape_nv,
+               shape, wv, wn, wo):
+    """First half kick, full drift, world geometry; disp2[i] = |x_i - ref_i|^2.
+
+    ``viscous_force`` and ``local_force`` (N, 3) are the dissipative parts
+    (fx, fy, torque) of the force of the previous evaluation.
+    """
+    n = pos.shape[0]
+    for i in prange(n):
+        _kick(i, 0.5 * dt, vel, spin, force, torque, inv_mass, inv_inertia, viscous_force,
+              local_force, viscous_loss, local_loss)
+        pos[i, 0] += dt * vel[i, 0]
+        pos[i, 1] += dt * vel[i, 1]
+        ang[i] += dt * spin[i]
+        dx = pos[i, 0] - ref_pos[i, 0]
+        dy = pos[i, 1] - ref_pos[i, 1]
+        disp2[i] = dx * dx + dy * dy
+        _world_geometry(i, pos, ang, local_vertices, shape_nv, shape, wv, wn, wo)
+
+
+@njit
+def _world_geometry(i, pos, ang, local_vertices, shape_nv, shape, wv, wn, wo):
+    s = shape[i]
+    nv = shape_nv[s]
+    c = np.cos(ang[i])
+    sn = np.sin(ang[i])
+    for k in range(nv):
+        lx = local_vertices[s, k, 0]
+        ly = local_vertices[s, k, 1]
+        wv[i, k, 0] = pos[i, 0] + c * lx - sn * ly
+        wv[i, k, 1] = pos[i, 1] + sn * lx + c * ly
+    edge_planes(wv[i], nv, wn[i], wo[i])
+
+
+@njit_parallel
+def world_geometry(pos, ang, local_vertices, shape_nv, shape, wv, wn, wo):
+    """World vertices (N, V, 2), outward edge normals (N, V, 2) and offsets (N, V)."""
+    for i in prange(pos.shape[0]):
+        _world_geometry(i, pos, ang, local_vertices, shape_nv, shape, wv, wn, wo)
+
+
+# --------------------------------------------------------------------------- contact law
+
+@njit
+def contact_law(area, ex, ey, lx, ly, c, vx, vy, m_eff, xi, dt, friction, damping):
+    """Force on the receiving body of one contact.
+
+    The normal force derives from U = c S^2 / 2: magnitude c S |EL| along the
+    chord's normal. (vx, vy) is the receiver's velocity relative to the other
+    body at the chord midpoint; ``xi`` the tangential spring elongation, m.
+    ``friction`` = [mu, k_t] or None; ``damping`` = [zeta] or None.
+
+    Returns (fx, fy, nx, ny, xi_new, normal_energy, friction_loss, dfx, dfy):
+    the total force, the unit normal pointing towards the receiver, the new
+    elongation, c S^2 / 2 (J/m), the energy lost by sliding over dt, and the
+    viscous part (dfx, dfy) of the force, whose losses the integrator books.
+    """
+    dx = ex - lx
+    dy = ey - ly
+    chord = np.sqrt(dx * dx + dy * dy)
+    nx = dy / chord
+    ny = -dx / chord
+    fn_elastic = c * area * chord
+    energy = 0.5 * c * area * area
+    vn = vx * nx + vy * ny
+    vt = -vx * ny + vy * nx
+    fn_visc = 0.0
+    ft = 0.0
+    ft_visc = 0.0
+    xi_new = 0.0
+    friction_loss = 0.0
+    zeta = 0.0
+    if damping is not None:
+        zeta = damping[0]
+        fn_visc = -2.0 * zeta * chord * np.sqrt(m_eff * c) * vn
+    if friction is not None:
+        mu = friction[0]
+        kt = friction[1]
+        xi_trial = xi + vt * dt
+        if damping is not None:
+            ft_visc = -2.0 * zeta * np.sqrt(m_eff * kt) * vt
+        limit = mu * fn_elastic
+        ft = -kt * xi_trial + ft_visc
+        if abs(ft) > limit:
+            # Sliding: the spring holds the Coulomb force, the dashpot is idle.
+            ft = limit if ft > 0.0 else -limit
+            ft_visc = 0.0
+            xi_new = -ft / kt
+            friction_loss = limit * abs(xi_trial - xi_new)
+        else:
+            xi_new = xi_trial
+    fn = fn_elastic + fn_visc
+    fx = fn * nx - ft * ny
+    fy = fn * ny + ft * nx
+    dfx = fn_visc * nx - ft_visc * ny
+    dfy = fn_visc * ny + ft_visc * nx
+    return fx, fy, nx, ny, xi_new, energy, friction_loss, dfx, dfy
+
+
+@njit_parallel
+def pair_forces(pairs, pos, vel, spin, inv_mass, radius, area, shape_nv, shape, wv, wn, wo,
+                kn_over_l2, xi, dt, friction, damping, guard_fraction,
+                out_force, out_torque, out_point, out_normal, out_overlap, out_energy,
+                out_friction_loss, out_damping, out_bad):
+    """Contact forces of every candidate pair (i < j); the force acts on j, -force on i.
+
+    ``kn_over_l2`` (P,) is the coefficient c of each pair's potential; out_torque
+    (P, 2) holds the torques on i and on j, out_damping (P, 2) the viscous part of
+    the force on j. Returns the number of pairs whose
+    overlap exceeds ``guard_fraction`` of the smaller particle or is degenerate
+    (one polygon swallowed by the other); those are flagged in ``out_bad``.
+    """
+    n_pairs = pairs.shape[0]
+    n_bad = 0
+    for p in prange(n_pairs):
+        i = pairs[p, 0]
+        j = pairs[p, 1]
+        out_force[p, 0] = 0.0
+        out_force[p, 1] = 0.0
+        out_torque[p, 0] = 0.0
+        out_torque[p, 1] = 0.0
+        out_overlap[p] = 0.0
+        out_energy[p] = 0.0
+        out_friction_loss[p] = 0.0
+        out_damping[p, 0] = 0.0
+        out_damping[p, 1] = 0.0
+        out_bad[p] = 0
+        xij = pos[j, 0] - pos[i, 0]
+        yij = pos[j, 1] - pos[i, 1]
+        rr = radius[i] + radius[j]
+        if xij * xij + yij * yij >= rr * rr:
+            xi[p] = 0.0
+            continue
+        si = shape[i]
+        sj = shape[j]
+        s, _cx, _cy, ex, ey, lx, ly, n_cross = polygon_overlap(
+            wv[i], shape_nv[si], wn[i], wo[i], wv[j], shape_nv[sj], wn[j], wo[j])
+        if s <= 0.0:
+            xi[p] = 0.0
+            continue
+        out_overlap[p] = s
+        if n_cross != 2 or s > guard_fraction * min(area[si], area[sj]):
+            out_bad[p] = 1
+            n_bad += 1
+            xi[p] = 0.0
+            continue
+        mx = 0.5 * (ex + lx)
+        my = 0.5 * (ey + ly)
+        rix = mx - pos[i, 0]
+        riy = my - pos[i, 1]
+        rjx = mx - pos[j, 0]
+        rjy = my - pos[j, 1]
+        vx = (vel[j, 0] - spin[j] * rjy) - (vel[i, 0] - spin[i] * riy)
+        vy = (vel[j, 1] + spin[j] * rjx) - (vel[i, 1] + spin[i] * rix)
+        m_eff = 1.0 / (inv_mass[i] + inv_mass[j])
+        # P = i, Q = j: the receiver j is Q, whose force is -w' rot(-90)(E - L).
+        fx, fy, nx, ny, xi_new, energy, floss, dfx, dfy = contact_law(
+            s, lx, ly, ex, ey, kn_over_l2[p], vx, vy, m_eff, xi[p], dt, friction, damping)
+        xi[p] = xi_new
+        out_force[p, 0] = fx
+        out_force[p, 1] = fy
+        out_torque[p, 0] = -(rix * fy - riy * fx)
+        out_torque[p, 1] = rjx * fy - rjy * fx
+        out_point[p, 0] = mx
+        out_point[p, 1] = my
+        out_normal[p, 0] = nx
+        out_normal[p, 1] = ny
+        out_energy[p] = energy
+        out_friction_loss[p] = floss
+        out_damping[p, 0] = dfx
+        out_damping[p, 1] = dfy
+    return n_bad
+
+
+@njit_parallel
+def wall_forces(wall_pairs, pos, vel, spin, inv_mass, area, size, shape_nv, shape, wv, wn, wo,
+                wall_kind, wall_normal, wall_offset, wall_velocity, wall_vertices, wall_nv,
+                wall_planes_n, wall_planes_o, kn, xi, dt, friction, damping,
+                guard_fraction, out_force, out_torque, out_point, out_normal, out_overlap,
+                out_energy, out_friction_loss, out_damping, out_bad):
+    """Forces of walls on particles, for each candidate (particle, wall) pair.
+
+    Line walls are half-planes {x : n . x < offset}; polygon walls are convex
+    kinematic bodies. ``friction`` is None or (W, 2): [mu, k_t] of each wall.
+    The coefficient of a wall contact is kn / size_i^2.
+    """
+    n_pairs = wall_pairs.shape[0]
+    n_bad = 0
+    for p in prange(n_pairs):
+        i = wall_pairs[p, 0]
+        w = wall_pairs[p, 1]
+        out_force[p, 0] = 0.0
+        out_force[p, 1] = 0.0
+        out_torque[p] = 0.0
+        out_overlap[p] = 0.0
+        out_energy[p] = 0.0
+        out_friction_loss[p] = 0.0
+        out_damping[p, 0] = 0.0
+        out_damping[p, 1] = 0.0
+        out_bad[p] = 0
+        si = shape[i]
+        if wall_kind[w] == LINE_WALL:
+            s, _cx, _cy, ex, ey, lx, ly, n_cross = halfplane_overlap(
+                wv[i], shape_nv[si], wall_normal[w, 0], wall_normal[w, 1], wall_offset[w])
+        else:
+            s, _cx, _cy, ex, ey, lx, ly, n_cross = polygon_overlap(
+                wv[i], shape_nv[si], wn[i], wo[i],
+                wall_vertices[w], wall_nv[w], wall_planes_n[w], wall_planes_o[w])
+        if s <= 0.0:
+            xi[p] = 0.0
+            continue
+        out_overlap[p] = s
+        if n_cross != 2 or s > guard_fraction * area[si]:
+            out_bad[p] = 1
+            n_bad += 1
+            xi[p] = 0.0
+            continue
+        mx = 0.5 * (ex + lx)
+        my = 0.5 * (ey + ly)
+        rx = mx - pos[i, 0]
+        ry = my - pos[i, 1]
+        vx = vel[i, 0] - spin[i] * ry - wall_velocity[w, 0]
+        vy = vel[i, 1] + spin[i] * rx - wall_velocity[w, 1]
+        c = kn / (size[i] * size[i])
+        # The particle is P; the receiver is P, whose force is +w' rot(-90)(E - L).
+        if friction is None:
+            fx, fy, nx, ny, xi_new, energy, floss, dfx, dfy = contact_law(
+                s, ex, ey, lx, ly, c, vx, vy, 1.0 / inv_mass[i], xi[p], dt, None, damping)
+        else:
+            fx, fy, nx, ny, xi_new, energy, floss, dfx, dfy = contact_law(
+                s, ex, ey, lx, ly, c, vx, vy, 1.0 / inv_mass[i], xi[p], dt, friction[w], damping)
+        xi[p] = xi_new
+        out_force[p, 0] = fx
+        out_force[p, 1] = fy
+        out_torque[p] = rx * fy - ry * fx
+        out_point[p, 0] = mx
+        out_point[p, 1] = my
+        out_normal[p, 0] = nx
+        out_normal[p, 1] = ny
+        out_energy[p] = energy
+        out_friction_loss[p] = floss
+        out_damping[p, 0] = dfx
+        out_damping[p, 1] = dfy
+    return n_bad
+
+
+# --------------------------------------------------------------------------- gather and kick
+
+@njit_parallel
+def gather_kick(dt, csr_start, csr_entry, pair_force, pair_torque, pair_point, pair_damping,
+                pair_friction_loss, wall_start, wall_force, wall_torque, wall_point,
+                wall_damping, wall_friction_loss, pos, mass, inv_mass, inv_inertia, vel, spin,
+                force, torque, viscous_force, local_force, friction_loss, viscous_loss,
+                local_loss, gravity, local_damping):
+    """Sum contact forces per particle, add body forces, second half kick.
+
+    ``csr_entry`` holds 2 * pair + side, side 1 when the particle is the pair's j
+    (it receives +force). Wall contacts of particle i are rows
+    wall_start[i]:wall_start[i + 1]. ``gravity`` is None or (2,) m/s^2 acting on
+    the true mass; ``local_damping`` None or [alpha]. The dissipative parts of
+    the force are kept in viscous_force / local_force (N, 3) for the next kick.
+    Returns the number of particles whose velocity is not finite.
+    """
+    n = vel.shape[0]
+    n_bad = 0
+    for i in prange(n):
+        fx = 0.0
+        fy = 0.0
+        t = 0.0
+        dfx = 0.0
+        dfy = 0.0
+        dtq = 0.0
+        floss = 0.0
+        for k in range(csr_start[i], csr_start[i + 1]):
+            e = csr_entry[k]
+            p = e >> 1
+            sign = 1.0 if e & 1 else -1.0
+            fx += sign * pair_force[p, 0]
+            fy += sign * pair_force[p, 1]
+            t += pair_torque[p, e & 1]
+            gx = sign * pair_damping[p, 0]
+            gy = sign * pair_damping[p, 1]
+            dfx += gx
+            dfy += gy
+            dtq += (pair_point[p, 0] - pos[i, 0]) * gy - (pair_point[p, 1] - pos[i, 1]) * gx
+            floss += 0.5 * pair_friction_loss[p]
+        for k in range(wall_start[i], wall_start[i + 1]):
+            fx += wall_force[k, 0]
+            fy += wall_force[k, 1]
+            t += wall_torque[k]
+            gx = wall_damping[k, 0]
+            gy = wall_damping[k, 1]
+            dfx += gx
+            dfy += gy
+            dtq += (wall_point[k, 0] - pos[i, 0]) * gy - (wall_point[k, 1] - pos[i, 1]) * gx
+            floss += wall_friction_loss[k]
+        if gravity is not None:
+            fx += mass[i] * gravity[0]
+            fy += mass[i] * gravity[1]
+        if local_damping is not None:
+            # Cundall's non-viscous damping opposes each velocity component with
+            # a fraction of the unbalanced force; it vanishes at equilibrium.
+            a = local_damping[0]
+            lfx = -a * abs(fx) * np.sign(vel[i, 0])
+            lfy = -a * abs(fy) * np.sign(vel[i, 1])
+            ltq = -a * abs(t) * np.sign(spin[i])
+            local_force[i, 0] = lfx
+            local_force[i, 1] = lfy
+            local_force[i, 2] = ltq
+            fx += lfx
+            fy += lfy
+            t += ltq
+        viscous_force[i, 0] = dfx
+        viscous_force[i, 1] = dfy
+        viscous_force[i, 2] = dtq
+        friction_loss[i] += floss
+        force[i, 0] = fx
+        force[i, 1] = fy
+        torque[i] = t
+        _kick(i, 0.5 * dt, vel, spin, force, torque, inv_mass, inv_inertia, viscous_force,
+              local_force, viscous_loss, local_loss)
+        if not (np.isfinite(vel[i, 0]) and np.isfinite(vel[i, 1]) and np.isfinite(spin[i])):
+            n_bad += 1
+    return n_bad
+
+
+@njit
+def reduce_wall_loads(wall_pairs, wall_force, n_walls, out_force):
+    """Force (W, 2) that each wall receives; serial in pair order, so deterministic."""
+    for w in range(n_walls):
+        out_force[w, 0] = 0.0
+        out_force[w, 1] = 0.0
+    for p in range(wall_pairs.shape[0]):
+        w = wall_pairs[p, 1]
+        out_force[w, 0] -= wall_force[p, 0]
+        out_force[w, 1] -= wall_force[p, 1]
+
+
+# --------------------------------------------------------------------------- neighbour search
+
+@njit
+def bin_particles(pos, x0, y0, cell, nx, ny):
+    """Counting sort of particles into a uniform grid; returns (cell_start, cell_members)."""
+    n = pos.shape[0]
+    ncell = nx * ny
+    cell_of = np.empty(n, dtype=np.int64)
+    counts = np.zeros(ncell + 1, dtype=np.int64)
+    for i in range(n):
+        cx = min(max(int((pos[i, 0] - x0) / cell), 0), nx - 1)
+        cy = min(max(int((pos[i, 1] - y0) / cell), 0), ny - 1)
+        c = cy * nx + cx
+        cell_of[i] = c
+        counts[c + 1] += 1
+    for c in range(ncell):
+        counts[c + 1] += counts[c]
+    fill = counts[:-1].copy()
+    members = np.empty(n, dtype=np.int64)
+    for i in range(n):
+        c = cell_of[i]
+        members[fill[c]] = i
+        fill[c] += 1
+    return counts, members
+
+
+@njit_parallel
+def _scan_neighbours(pos, radius, skin, x0, y0, cell, nx, ny, cell_start, members,
+                     counts, offsets, out_pairs, fill):
+    n = pos.shape[0]
+    for i in prange(n):
+        cx = min(max(int((pos[i, 0] - x0) / cell), 0), nx - 1)
+        cy = min(max(int((pos[i, 1] - y0) / cell), 0), ny - 1)
+        k = 0
+        base = offsets[i] if fill else 0
+        for gy in range(max(cy - 1, 0), min(cy + 2, ny)):
+            for gx in range(max(cx - 1, 0), min(cx + 2, nx)):
+                c = gy * nx + gx
+                for m in range(cell_start[c], cell_start[c + 1]):
+                    j = members[m]
+                    if j <= i:
+                        continue
+                    dx = pos[j, 0] - pos[i, 0]
+                    dy = pos[j, 1] - pos[i, 1]
+                    r = radius[i] + radius[j] + skin
+                    if dx * dx + dy * dy < r * r:
+                        if fill:
+                            out_pairs[base + k, 0] = i
+                            out_pairs[base + k, 1] = j
+                        k += 1
+        if fill:
+            # insertion sort of this particle's partners: pairs end up sorted by (i, j)
+            for a in range(base + 1, base + k):
+                v = out_pairs[a, 1]
+                b = a - 1
+                while b >= base and out_pairs[b, 1] > v:
+                    out_pairs[b + 1, 1] = out_pairs[b, 1]
+                    b -= 1
+                out_pairs[b + 1, 1] = v
+        else:
+            counts[i] = k
+
+
+@njit
+def verlet_pairs(pos, radius, skin, x0, y0, cell, nx, ny):
+    """Candidate pairs (P, 2), i < j, with centroid distance < r_i + r_j + skin, sorted."""
+    n = pos.shape[0]
+    cell_start, members = bin_particles(pos, x0, y0, cell, nx, ny)
+    counts = np.zeros(n, dtype=np.int64)
+    offsets = np.zeros(n + 1, dtype=np.int64)
+    dummy = np.empty((0, 2), dtype=np.int64)
+    _scan_neighbours(pos, radius, skin, x0, y0, cell, nx, ny, cell_start, members,
+                     counts, offsets, dummy, False)
+    for i in range(n):
+        offsets[i + 1] = offsets[i] + counts[i]
+    pairs = np.empty((offsets[n], 2), dtype=np.int64)
+    _scan_neighbours(pos, radius, skin, x0, y0, cell, nx, ny, cell_start, members,
+                     counts, offsets, pairs, True)
+    return pairs
+
+
+@njit
+def particle_pair_csr(pairs, n):
+    """Per-particle list of pair entries (2 * pair + side) in pair order."""
+    start = np.zeros(n + 1, dtype=np.int64)
+    for p in range(pairs.shape[0]):
+        start[pairs[p, 0] + 1] += 1
+        start[pairs[p, 1] + 1] += 1
+    for i in range(n):
+        start[i + 1] += start[i]
+    fill = start[:-1].copy()
+    entry = np.empty(2 * pairs.shape[0], dtype=np.int64)
+    for p in range(pairs.shape[0]):
+        i = pairs[p, 0]
+        j = pairs[p, 1]
+        entry[fill[i]] = 2 * p
+        fill[i] += 1
+        entry[fill[j]] = 2 * p + 1
+        fill[j] += 1
+    return start, entry
+
+
+@njit
+def wall_candidates(pos, radius, skin, wall_kind, wall_normal, wall_offset, wall_center,
+                    wall_radius):
+    """(particle, wall) pairs sorted by particle, and per-particle start offsets."""
+    n = pos.shape[0]
+    nw = wall_kind.shape[0]
+    start = np.zeros(n + 1, dtype=np.int64)
+    count = 0
+    for i in range(n):
+        for w in range(nw):
+            if _near_wall(i, w, pos, radius, skin, wall_kind, wall_normal, wall_offset,
+                          wall_center, wall_radius):
+                count += 1
+    out = np.empty((count, 2), dtype=np.int64)
+    k = 0
+    for i in range(n):
+        start[i] = k
+        for w in range(nw):
+            if _near_wall(i, w, pos, radius, skin, wall_kind, wall_normal, wall_offset,
+                          wall_center, wall_radius):
+                out[k, 0] = i
+                out[k, 1] = w
+                k += 1
+    start[n] = k
+    return out, start
+
+
+@njit
+def _near_wall(i, w, pos, radius, skin, wall_kind, wall_normal, wall_offset, wall_center,
+               wall_radius):
+    if wall_kind[w] == LINE_WALL:
+        d = wall_normal[w, 0] * pos[i, 0] + wall_normal[w, 1] * pos[i, 1] - wall_offset[w]
+        return d < radius[i] + skin
+    dx = pos[i, 0] - wall_center[w, 0]
+    dy = pos[i, 1] - wall_center[w, 1]
+    r = radius[i] + wall_radius[w] + skin
+    return dx * dx + dy * dy < r * r
+
+
+@njit_parallel
+def carry_history(old_keys, old_xi, new_keys, new_xi):
+    """Copy tangential history from old to new pairs with equal keys (both sorted)."""
+    n_old = old_keys.shape[0]
+    for p in prange(new_keys.shape[0]):
+        k = np.searchsorted(old_keys, new_keys[p])
+        if k < n_old and old_keys[k] == new_keys[p]:
+            new_xi[p] = old_xi[k]
+        else:
+            new_xi[p] = 0.0

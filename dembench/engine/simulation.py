@@ -1,0 +1,626 @@
+"""The simulation: a step assembled from the scene's effects, a run loop, checkpoints.
+
+Order of one step (velocity Verlet, kick-drift-kick)::
+
+    1. v += dt/2 a(t); x += dt v; walls move; world geometry        (kick_drift)
+    2. rebuild the Verlet lists when max |dx| + max |dx_wall| > skin/2
+    3. pair and wall contact forces at x(t + dt), with the half-step velocities
+    4. per-particle gather, body forces (gravity, local damping), v += dt/2 a
+    5. wall loads, wall work, servo walls choose their next velocity
+    6. instability guard; callbacks whose trigger fires; checkpoint
+
+Damping forces see the half-step velocity, as is usual for DEM leapfrog schemes;
+without damping the scheme is symplectic and time-reversible.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+import time as _time
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+from .. import __version__
+from ..geometry import ShapeTable
+from . import kernels as K
+from .scene import (ContactDamping, ContactFriction, ContactLaw, Gravity, LineWall, LocalDamping,
+                    Particles, Scene, SegmentWall, WallServo, WallVelocity, effect_from_dict,
+                    effect_to_dict)
+
+
+class InstabilityError(RuntimeError):
+    """The run became unstable; the message names the step and the particles."""
+
+
+@dataclass
+class Trigger:
+    """Call ``callback(sim)`` every ``every`` steps (on steps that are multiples of it)."""
+
+    every: int
+    callback: Callable
+
+    def __post_init__(self):
+        if int(self.every) < 1:
+            raise ValueError(f"Trigger.every = {self.every!r}: must be >= 1")
+
+
+class _Buffer:
+    """Fixed-capacity per-pair arrays; a list that outgrows them is answered by reallocation."""
+
+    FIELDS = {"force": (2,), "torque": (2,), "point": (2,), "normal": (2,), "overlap": (),
+              "energy": (), "friction_loss": (), "damping": (2,), "bad": ()}
+
+    def __init__(self, torque_shape=(2,)):
+        self.capacity = 0
+        self.fields = dict(self.FIELDS, torque=torque_shape)
+        self.arrays = {}
+        self.n = 0
+
+    def resize(self, n):
+        if n > self.capacity or not self.arrays:
+            self.capacity = max(int(1.3 * n), 64)
+            self.arrays = {k: np.zeros((self.capacity,) + s,
+                                       dtype=np.int8 if k == "bad" else np.float64)
+                           for k, s in self.fields.items()}
+        self.n = n
+
+    def __getitem__(self, key):
+        return self.arrays[key][: self.n]
+
+
+class Simulation:
+    """A DEM simulation of convex polygons, composed from the effects the scene names.
+
+    Parameters
+    ----------
+    scene : Scene
+    dt : float, optional
+        Time step, s; default ``safety_factor`` times the critical step. A value
+        above the critical step is rejected.
+    safety_factor : float in (0, 1]
+    skin : float, optional
+        Verlet skin, m; default 0.1 of the mean equivalent diameter.
+    density_scaling : float >= 1
+        Inertia (mass and moment of inertia) is multiplied by this factor, for
+        quasi-static phases; gravity still acts on the true mass.
+    guard_overlap_fraction : float in (0, 1)
+        An overlap larger than this fraction of the smaller particle's area stops
+        the run (and is refused in the initial state).
+    domain : (xmin, ymin, xmax, ymax), optional
+        A particle leaving it stops the run (checked at each list rebuild).
+    """
+
+    def __init__(self, scene: Scene, dt: float | None = None, safety_factor: float = 0.2,
+                 skin: float | None = None, density_scaling: float = 1.0,
+                 guard_overlap_fraction: float = 0.25, domain=None):
+        self.scene = scene
+        p = scene.particles
+        if not isinstance(p, Particles):
+            raise TypeError("scene.particles must be a Particles instance")
+        if not isinstance(scene.contact, ContactLaw):
+            raise TypeError("scene.contact must be a ContactLaw")
+        if not 0.0 < safety_factor <= 1.0:
+            raise ValueError(f"safety_factor = {safety_factor!r}: allowed range (0, 1]")
+        if not density_scaling >= 1.0:
+            raise ValueError(f"density_scaling = {density_scaling!r}: must be >= 1")
+        if not 0.0 < guard_overlap_fraction < 1.0:
+            raise ValueError(
+                f"guard_overlap_fraction = {guard_overlap_fraction!r}: allowed range (0, 1)")
+        self.safety_factor = float(safety_factor)
+        self.density_scaling = float(density_scaling)
+        self.guard_overlap_fraction = float(guard_overlap_fraction)
+        self.domain = None if domain is None else np.asarray(domain, dtype=np.float64)
+
+        n = p.n
+        shapes = p.shapes
+        self.n = n
+        self.max_vertices = int(shapes.n_vertices.max())
+        self.local_vertices = np.ascontiguousarray(shapes.local_vertices[:, : self.max_vertices])
+        self.shape_nv = shapes.n_vertices.astype(np.int64)
+        self.shape = p.shape_index.copy()
+        self.pos = p.positions.copy()
+        self.ang = p.angles.copy()
+        self.vel = p.velocities.copy()
+        self.spin = p.spins.copy()
+        self.mass = p.mass
+        self.inertia = p.inertia
+        self.inv_mass = 1.0 / (self.mass * self.density_scaling)
+        self.inv_inertia = 1.0 / (self.inertia * self.density_scaling)
+        self.radius = shapes.circumradius[self.shape].copy()
+        self.size = shapes.equivalent_diameter[self.shape].copy()
+        self.area = shapes.area.copy()
+        self.force = np.zeros((n, 2))
+        self.torque = np.zeros(n)
+        self.wv = np.zeros((n, self.max_vertices, 2))
+        self.wn = np.zeros((n, self.max_vertices, 2))
+        self.wo = np.zeros((n, self.max_vertices))
+        self.friction_loss = np.zeros(n)
+        self.viscous_loss = np.zeros(n)
+        self.local_loss = np.zeros(n)
+        self.viscous_force = np.zeros((n, 3))
+        self.local_force = np.zeros((n, 3))
+        self.wall_work = 0.0
+        self.step = 0
+        self.time = 0.0
+        self.kn = float(scene.contact.normal_stiffness)
+
+        self._setup_walls(scene.walls)
+        self._setup_effects(scene.effects)
+
+        self.critical_dt = self.critical_time_step()
+        if dt is None:
+            dt = self.safety_factor * self.critical_dt
+        dt = float(dt)
+        if not (np.isfinite(dt) and 0.0 < dt <= self.critical_dt):
+            raise ValueError(f"dt = {dt!r} s: allowed range (0, {self.critical_dt:.6g}] "
+                             f"(the critical time step of the stiffest contact and the "
+                             f"lightest particle)")
+        self.dt = dt
+        mean_size = float(np.mean(self.size))
+        self.skin = 0.1 * mean_size if skin is None else float(skin)
+        if not self.skin > 0.0:
+            raise ValueError(f"skin = {skin!r} m: must be > 0")
+
+        self._pairs = np.zeros((0, 2), dtype=np.int64)
+        self._pair_keys = np.zeros(0, dtype=np.int64)
+        self._xi = np.zeros(0)
+        self._wall_pairs = np.zeros((0, 2), dtype=np.int64)
+        self._wall_keys = np.zeros(0, dtype=np.int64)
+        self._wall_xi = np.zeros(0)
+        self._pb = _Buffer()
+        self._wb = _Buffer(torque_shape=())
+        self._disp2 = np.zeros(n)
+        self.n_rebuilds = 0
+        K.world_geometry(self.pos, self.ang, self.local_vertices, self.shape_nv, self.shape,
+                         self.wv, self.wn, self.wo)
+        self._rebuild()
+        self._evaluate(0.0, initial=True)
+        self._initial_energy = self._mechanical_energy()
+
+    # ------------------------------------------------------------------ set-up
+
+    def _setup_walls(self, walls):
+        nw = len(walls)
+        self.walls = list(walls)
+        self.wall_names = [w.name or f"wall{k}" for k, w in enumerate(walls)]
+        if len(set(self.wall_names)) != nw:
+            raise ValueError(f"walls: names must be unique, got {self.wall_names}")
+        self.wall_kind = np.zeros(nw, dtype=np.int64)
+        self.wall_normal = np.zeros((nw, 2))
+        self.wall_point = np.zeros((nw, 2))
+        self.wall_velocity = np.zeros((nw, 2))
+        self.wall_vertices = np.zeros((nw, 4, 2))
+        self.wall_nv = np.zeros(nw, dtype=np.int64)
+        self.wall_plane_n = np.zeros((nw, 4, 2))
+        self.wall_plane_o = np.zeros((nw, 4))
+        self.wall_center = np.zeros((nw, 2))
+        self.wall_radius = np.zeros(nw)
+        self.wall_load = np.zeros((nw, 2))
+        self._wall_box0 = np.zeros((nw, 4, 2))
+        for k, w in enumerate(walls):
+            if isinstance(w, LineWall):
+                self.wall_kind[k] = K.LINE_WALL
+                self.wall_normal[k] = w.normal
+                self.wall_point[k] = w.point
+            elif isinstance(w, SegmentWall):
+                self.wall_kind[k] = K.POLYGON_WALL
+                self.wall_normal[k] = w.normal
+                self.wall_point[k] = w.start
+                self._wall_box0[k] = w.box() - w.start
+                self.wall_nv[k] = 4
+            else:
+                raise TypeError(f"walls[{k}]: expected LineWall or SegmentWall, got {type(w)}")
+        self.wall_displacement = np.zeros((nw, 2))
+        self.wall_offset = np.zeros(nw)
+        self._update_wall_geometry()
+
+    def _update_wall_geometry(self):
+        for k in range(len(self.walls)):
+            self.wall_offset[k] = self.wall_normal[k] @ self.wall_point[k]
+            if self.wall_kind[k] == K.POLYGON_WALL:
+                v = self._wall_box0[k] + self.wall_point[k]
+                self.wall_vertices[k] = v
+                K.edge_planes(v, 4, self.wall_plane_n[k], self.wall_plane_o[k])
+                self.wall_center[k] = v.mean(axis=0)
+                self.wall_radius[k] = np.max(np.hypot(*(v - self.wall_center[k]).T))
+
+    def wall_index(self, wall) -> int:
+        if isinstance(wall, str):
+            if wall not in self.wall_names:
+                raise ValueError(f"wall {wall!r}: no such wall; walls are {self.wall_names}")
+            return self.wall_names.index(wall)
+        wall = int(wall)
+        if not 0 <= wall < len(self.walls):
+            raise ValueError(f"wall = {wall}: allowed range 0..{len(self.walls) - 1}")
+        return wall
+
+    def _setup_effects(self, effects):
+        self.effects = list(effects)
+        kinds = [type(e) for e in effects]
+        for t in (Gravity, ContactFriction, ContactDamping, LocalDamping):
+            if kinds.count(t) > 1:
+                raise ValueError(f"effects: {t.__name__} named more than once")
+        self._gravity = None
+        self._friction = None
+        self._wall_friction = None
+        self._damping = None
+        self._local = None
+        self._driven = {}
+        self._servos = []
+        for e in effects:
+            if isinstance(e, Gravity):
+                self._gravity = np.array(e.acceleration, dtype=np.float64)
+            elif isinstance(e, ContactFriction):
+                kt = e.stiffness_ratio * self.kn
+                self._friction = np.array([e.coefficient, kt])
+                wall_mu = e.coefficient if e.wall_coefficient is None else e.wall_coefficient
+                self._wall_friction = np.array(
+                    [[wall_mu if w.friction is None else w.friction, kt] for w in self.walls],
+                    dtype=np.float64).reshape(len(self.walls), 2)
+            elif isinstance(e, ContactDamping):
+                self._damping = np.array([e.damping_ratio])
+            elif isinstance(e, LocalDamping):
+                self._local = np.array([e.coefficient])
+            elif isinstance(e, (WallVelocity, WallServo)):
+                k = self.wall_index(e.wall)
+                if k in self._driven:
+                    raise ValueError(f"effects: wall {self.wall_names[k]!r} is driven twice")
+                self._driven[k] = e
+                if isinstance(e, WallVelocity):
+                    self.wall_velocity[k] = e.velocity
+                else:
+                    self._servos.append((k, e))
+            else:
+                raise TypeError(f"effects: unknown effect {e!r}")
+
+    def critical_time_step(self) -> float:
+        """Critical time step of the stiffest contact and the lightest particle, s.
+
+        Each particle's stiffest contact is a flat face of its longest edge l
+        against an equal face or a wall, with stiffness k_n (l / L)^2 (tangential
+        k_t when larger). A contact between bodies i and j along a line at
+        lever arm r has the frequency omega^2 = k (1/m_i + r_i^2/I_i + 1/m_j +
+        r_j^2/I_j); taking r as the circumradius and j as light as i bounds it.
+        dt_crit = 2 / omega_max.
+        """
+        shapes = self.scene.particles.shapes
+        edge = shapes.max_edge[self.shape]
+        k = self.kn * (edge / self.size) ** 2
+        if self._friction is not None:
+            k = np.maximum(k, self._friction[1])
+        m = self.mass * self.density_scaling
+        inertia = self.inertia * self.density_scaling
+        omega2 = 2.0 * k * (1.0 / m + self.radius ** 2 / inertia)
+        return float(2.0 / np.sqrt(np.max(omega2)))
+
+    # ------------------------------------------------------------------ neighbour lists
+
+    def _rebuild(self):
+        n = self.n
+        if self.domain is not None:
+            lo, hi = self.domain[:2], self.domain[2:]
+            out = np.flatnonzero(np.any((self.pos < lo) | (self.pos > hi), axis=1))
+            if out.size:
+                raise InstabilityError(
+                    f"step {self.step}: particles {out[:10].tolist()} left the domain "
+                    f"{self.domain.tolist()}")
+        cell = 2.0 * float(self.radius.max()) + self.skin
+        x0, y0 = self.pos.min(axis=0) - 1e-9
+        ext = self.pos.max(axis=0) + 1e-9 - np.array([x0, y0])
+        while (int(ext[0] / cell) + 1) * (int(ext[1] / cell) + 1) > 4 * n + 64:
+            cell *= 2.0
+        nx, ny = int(ext[0] / cell) + 1, int(ext[1] / cell) + 1
+        pairs = K.verlet_pairs(self.pos, self.radius, self.skin, x0, y0, cell, nx, ny)
+        keys = pairs[:, 0] * n + pairs[:, 1]
+        xi = np.zeros(len(pairs))
+        K.carry_history(self._pair_keys, self._xi, keys, xi)
+        self._pairs, self._pair_keys, self._xi = pairs, keys, xi
+        lsum = 0.5 * (self.size[pairs[:, 0]] + self.size[pairs[:, 1]])
+        self._pair_c = self.kn / (lsum * lsum)
+        self._csr_start, self._csr_entry = K.particle_pair_csr(pairs, n)
+        self._pb.resize(len(pairs))
+
+        nw = len(self.walls)
+        if nw:
+            wp, ws = K.wall_candidates(self.pos, self.radius, self.skin, self.wall_kind,
+                                       self.wall_normal, self.wall_offset, self.wall_center,
+                                       self.wall_radius)
+        else:
+            wp, ws = np.zeros((0, 2), dtype=np.int64), np.zeros(n + 1, dtype=np.int64)
+        wkeys = wp[:, 0] * max(nw, 1) + wp[:, 1]
+        wxi = np.zeros(len(wp))
+        K.carry_history(self._wall_keys, self._wall_xi, wkeys, wxi)
+        self._wall_pairs, self._wall_keys, self._wall_xi, self._wall_start = wp, wkeys, wxi, ws
+        self._wb.resize(len(wp))
+        self._ref_pos = self.pos.copy()
+        self._wall_ref = self.wall_point.copy()
+        self.n_rebuilds += 1
+
+    def _needs_rebuild(self) -> bool:
+        d = np.sqrt(self._disp2.max()) if self.n else 0.0
+        if len(self.walls):
+            d += np.sqrt(np.max(np.sum((self.wall_point - self._wall_ref) ** 2, axis=1)))
+        return d > 0.5 * self.skin
+
+    # ------------------------------------------------------------------ the step
+
+    def _evaluate(self, dt, initial=False):
+        pb, wb = self._pb, self._wb
+        xi = self._xi.copy() if initial else self._xi
+        wxi = self._wall_xi.copy() if initial else self._wall_xi
+        bad_pairs = K.pair_forces(
+            self._pairs, self.pos, self.vel, self.spin, self.inv_mass, self.radius, self.area,
+            self.shape_nv, self.shape, self.wv, self.wn, self.wo, self._pair_c, xi, dt,
+            self._friction, self._damping, self.guard_overlap_fraction,
+            pb["force"], pb["torque"], pb["point"], pb["normal"], pb["overlap"], pb["energy"],
+            pb["friction_loss"], pb["damping"], pb["bad"])
+        bad_walls = K.wall_forces(
+            self._wall_pairs, self.pos, self.vel, self.spin, self.inv_mass, self.area, self.size,
+            self.shape_nv, self.shape, self.wv, self.wn, self.wo, self.wall_kind,
+            self.wall_normal, self.wall_offset, self.wall_velocity, self.wall_vertices,
+            self.wall_nv, self.wall_plane_n, self.wall_plane_o, self.kn, wxi, dt,
+            self._wall_friction, self._damping, self.guard_overlap_fraction,
+            wb["force"], wb["torque"], wb["point"], wb["normal"], wb["overlap"], wb["energy"],
+            wb["friction_loss"], wb["damping"], wb["bad"])
+        bad_particles = K.gather_kick(
+            dt, self._csr_start, self._csr_entry, pb["force"], pb["torque"], pb["point"],
+            pb["damping"], pb["friction_loss"], self._wall_start, wb["force"], wb["torque"],
+            wb["point"], wb["damping"], wb["friction_loss"], self.pos, self.mass,
+            self.inv_mass, self.inv_inertia, self.vel, self.spin, self.force, self.torque,
+            self.viscous_force, self.local_force, self.friction_loss, self.viscous_loss,
+            self.local_loss, self._gravity, self._local)
+        if len(self.walls):
+            K.reduce_wall_loads(self._wall_pairs, wb["force"], len(self.walls), self.wall_load)
+        if bad_pairs or bad_walls or bad_particles:
+            self._raise_instability(initial)
+
+    def _raise_instability(self, initial):
+        pb, wb = self._pb, self._wb
+        msgs = []
+        bad = np.flatnonzero(pb["bad"])
+        if bad.size:
+            worst = bad[np.argmax(pb["overlap"][bad] / np.minimum(
+                self.area[self.shape[self._pairs[bad, 0]]],
+                self.area[self.shape[self._pairs[bad, 1]]]))]
+            i, j = self._pairs[worst]
+            frac = pb["overlap"][worst] / min(self.area[self.shape[i]], self.area[self.shape[j]])
+            msgs.append(f"overlap of particles {i} and {j} is {frac:.3g} of the smaller "
+                        f"particle's area (limit guard_overlap_fraction = "
+                        f"{self.guard_overlap_fraction}); {bad.size} pair(s) beyond the limit, "
+                        f"first pairs {self._pairs[bad[:5]].tolist()}")
+        badw = np.flatnonzero(wb["bad"])
+        if badw.size:
+            i, w = self._wall_pairs[badw[0]]
+            msgs.append(f"particle {i} overlaps wall {self.wall_names[w]!r} by "
+                        f"{wb['overlap'][badw[0]] / self.area[self.shape[i]]:.3g} of its area "
+                        f"(limit {self.guard_overlap_fraction}); {badw.size} such contact(s)")
+        nonfinite = np.flatnonzero(~(np.isfinite(self.vel).all(axis=1) & np.isfinite(self.spin)))
+        if nonfinite.size:
+            msgs.append(f"non-finite velocity of particles {nonfinite[:10].tolist()}")
+        if initial:
+            raise ValueError("initial state refused: " + "; ".join(msgs))
+        raise InstabilityError(f"step {self.step}: " + "; ".join(msgs))
+
+    def _advance(self):
+        dt = self.dt
+        K.kick_drift(dt, self.pos, self.ang, self.vel, self.spin, self.force, self.torque,
+                     self.inv_mass, self.inv_inertia, self.viscous_force, self.local_force,
+                     self.viscous_loss, self.local_loss, self._ref_pos, self._disp2,
+                     self.local_vertices, self.shape_nv, self.shape, self.wv, self.wn, self.wo)
+        if len(self.walls):
+            moving = np.any(self.wall_velocity != 0.0, axis=1)
+            if moving.any():
+                self.wall_point += dt * self.wall_velocity
+                self.wall_displacement += dt * self.wall_velocity
+                self._update_wall_geometry()
+        if self._needs_rebuild():
+            self._rebuild()
+        self.step += 1
+        self.time += dt
+        self._evaluate(dt)
+        if len(self.walls):
+            # Power delivered by the walls to the particles over this step.
+            self.wall_work -= dt * float(np.sum(self.wall_load * self.wall_velocity))
+            for k, servo in self._servos:
+                n = self.wall_normal[k]
+                compressive = -float(self.wall_load[k] @ n)
+                speed = np.clip(servo.gain * (servo.target_force - compressive),
+                                -servo.max_speed, servo.max_speed)
+                self.wall_velocity[k] = speed * n
+
+    def set_time_step(self, dt: float):
+        """Change the time step (validated against the critical step) from now on."""
+        dt = float(dt)
+        if not (np.isfinite(dt) and 0.0 < dt <= self.critical_dt):
+            raise ValueError(f"dt = {dt!r} s: allowed range (0, {self.critical_dt:.6g}]")
+        self.dt = dt
+
+    def run(self, n_steps: int, triggers=(), checkpoint: str | os.PathLike | None = None,
+            checkpoint_every: int | None = None, progress: bool | None = None):
+        """Advance ``n_steps`` steps.
+
+        Parameters
+        ----------
+        n_steps : int >= 0
+        triggers : iterable of Trigger, called after the steps they fire on
+        checkpoint, checkpoint_every : write a checkpoint file every so many steps
+            (atomically: a crash leaves the previous one intact) and at the end
+        progress : tqdm bar; None shows it only on a terminal and for long runs
+        """
+        n_steps = int(n_steps)
+        if n_steps < 0:
+            raise ValueError(f"n_steps = {n_steps}: must be >= 0")
+        if checkpoint_every is not None and int(checkpoint_every) < 1:
+            raise ValueError(f"checkpoint_every = {checkpoint_every!r}: must be >= 1")
+        triggers = list(triggers)
+        bar = None
+        if progress or (progress is None and n_steps >= 2000 and sys.stderr.isatty()):
+            from tqdm import tqdm
+            bar = tqdm(total=n_steps, unit="step", mininterval=0.5)
+        try:
+            for _ in range(n_steps):
+                self._advance()
+                for t in triggers:
+                    if self.step % t.every == 0:
+                        t.callback(self)
+                if checkpoint is not None and checkpoint_every and \
+                        self.step % int(checkpoint_every) == 0:
+                    self.save_checkpoint(checkpoint)
+                if bar is not None:
+                    bar.update(1)
+        finally:
+            if bar is not None:
+                bar.close()
+        if checkpoint is not None:
+            self.save_checkpoint(checkpoint)
+        return self
+
+    # ------------------------------------------------------------------ observables
+
+    def _mechanical_energy(self) -> float:
+        e = self.energy(_with_balance=False)
+        return (e["kinetic"] + e["elastic"] + e["gravitational"] + e["friction_loss"]
+                + e["viscous_loss"] + e["local_damping_loss"] - e["wall_work"])
+
+    def energy(self, _with_balance=True) -> dict:
+        """Energy bookkeeping, J/m.
+
+        Returns a dict with ``kinetic_translation``, ``kinetic_rotation``,
+        ``kinetic``, ``elastic_normal``, ``elastic_tangential``, ``elastic``,
+        ``gravitational`` (-sum m g . x), the accumulated ``friction_loss``,
+        ``viscous_loss``, ``local_damping_loss``, the ``wall_work`` done on the
+        particles, and ``balance_error``: (kinetic + elastic + gravitational +
+        losses - wall work) minus its initial value.
+        """
+        m_in = 1.0 / self.inv_mass
+        i_in = 1.0 / self.inv_inertia
+        kt_ = 0.5 * float(np.sum(m_in * np.sum(self.vel ** 2, axis=1)))
+        kr_ = 0.5 * float(np.sum(i_in * self.spin ** 2))
+        en = float(np.sum(self._pb["energy"])) + float(np.sum(self._wb["energy"]))
+        et = 0.0
+        if self._friction is not None:
+            et = 0.5 * self._friction[1] * (float(np.sum(self._xi ** 2))
+                                            + float(np.sum(self._wall_xi ** 2)))
+        eg = 0.0
+        if self._gravity is not None:
+            eg = -float(np.sum(self.mass * (self.pos @ self._gravity)))
+        out = dict(kinetic_translation=kt_, kinetic_rotation=kr_, kinetic=kt_ + kr_,
+                   elastic_normal=en, elastic_tangential=et, elastic=en + et,
+                   gravitational=eg, friction_loss=float(np.sum(self.friction_loss)),
+                   viscous_loss=float(np.sum(self.viscous_loss)),
+                   local_damping_loss=float(np.sum(self.local_loss)), wall_work=self.wall_work)
+        if _with_balance:
+            out["balance_error"] = self._mechanical_energy() - self._initial_energy
+        return out
+
+    def contacts(self) -> dict:
+        """Touching contacts as arrays (see docs/data-model.md), pairs first, then walls."""
+        pb, wb = self._pb, self._wb
+        on = np.flatnonzero(pb["overlap"] > 0.0)
+        won = np.flatnonzero(wb["overlap"] > 0.0)
+        wp = self._wall_pairs[won]
+        return dict(
+            contact_i=np.concatenate([self._pairs[on, 0], wp[:, 0]]),
+            contact_j=np.concatenate([self._pairs[on, 1], -1 - wp[:, 1]]),
+            contact_point=np.concatenate([pb["point"][on], wb["point"][won]]),
+            contact_normal=np.concatenate([pb["normal"][on], -wb["normal"][won]]),
+            contact_force=np.concatenate([pb["force"][on], -wb["force"][won]]),
+            contact_overlap=np.concatenate([pb["overlap"][on], wb["overlap"][won]]),
+        )
+
+    def coordination_number(self) -> float:
+        """Mean number of particle-particle contacts per particle."""
+        return 2.0 * float(np.count_nonzero(self._pb["overlap"] > 0.0)) / self.n
+
+    def wall_force(self, wall) -> np.ndarray:
+        """Force (2,) that the particles exert on ``wall`` (index or name), N/m."""
+        return self.wall_load[self.wall_index(wall)].copy()
+
+    # ------------------------------------------------------------------ checkpoints
+
+    _STATE = ("pos", "ang", "vel", "spin", "force", "torque", "viscous_force", "local_force",
+              "friction_loss", "viscous_loss", "local_loss", "_pairs", "_pair_keys", "_xi", "_wall_pairs", "_wall_keys",
+              "_wall_xi", "_ref_pos", "_wall_ref", "wall_point", "wall_velocity",
+              "wall_displacement")
+
+    def save_checkpoint(self, path):
+        """Write the full state to ``path`` (.npz) atomically (temporary file, then rename)."""
+        path = os.fspath(path)
+        shapes = self.scene.particles.shapes
+        walls = [self._wall_spec(w) for w in self.walls]
+        meta = dict(version=__version__, step=self.step, time=self.time, dt=self.dt,
+                    wall_work=self.wall_work, initial_energy=self._initial_energy,
+                    n_rebuilds=self.n_rebuilds, kn=self.kn, walls=walls,
+                    effects=[effect_to_dict(e) for e in self.effects],
+                    settings=dict(safety_factor=self.safety_factor, skin=self.skin,
+                                  density_scaling=self.density_scaling,
+                                  guard_overlap_fraction=self.guard_overlap_fraction,
+                                  domain=None if self.domain is None else self.domain.tolist()))
+        arrays = {k: getattr(self, k) for k in self._STATE}
+        tmp = path + ".tmp"
+        with open(tmp, "wb") as fh:
+            np.savez(fh, meta=np.array(json.dumps(meta)), shape_vertices=shapes.local_vertices,
+                     shape_nv=shapes.n_vertices, shape_index=self.shape,
+                     density=self.scene.particles.density, **arrays)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+
+    @staticmethod
+    def _wall_spec(w):
+        if isinstance(w, LineWall):
+            return dict(type="LineWall", point=w.point.tolist(), normal=w.normal.tolist(),
+                        friction=w.friction, name=w.name)
+        return dict(type="SegmentWall", start=w.start.tolist(), end=w.end.tolist(),
+                    thickness=w.thickness, friction=w.friction, name=w.name)
+
+    @classmethod
+    def from_checkpoint(cls, path, dt: float | None = None) -> "Simulation":
+        """Rebuild a simulation from a checkpoint; it continues exactly where it stopped.
+
+        ``dt`` replaces the stored time step (e.g. to recover from an instability).
+        """
+        with np.load(os.fspath(path), allow_pickle=False) as z:
+            meta = json.loads(str(z["meta"]))
+            arrays = {k: z[k] for k in z.files}
+        shapes = ShapeTable.from_polygons(
+            [arrays["shape_vertices"][k, : arrays["shape_nv"][k]]
+             for k in range(len(arrays["shape_nv"]))])
+        particles = Particles(shapes, arrays["shape_index"], arrays["pos"], arrays["ang"],
+                              arrays["vel"], arrays["spin"], arrays["density"])
+        walls = []
+        for spec in meta["walls"]:
+            spec = dict(spec)
+            kind = spec.pop("type")
+            walls.append(LineWall(**spec) if kind == "LineWall" else SegmentWall(**spec))
+        scene = Scene(particles, ContactLaw(meta["kn"]), walls,
+                      [effect_from_dict(e) for e in meta["effects"]])
+        settings = meta["settings"]
+        sim = cls(scene, dt=meta["dt"], **settings)
+        for k in cls._STATE:
+            setattr(sim, k, np.array(arrays[k]))
+        sim.step, sim.time, sim.wall_work = meta["step"], meta["time"], meta["wall_work"]
+        sim._initial_energy, sim.n_rebuilds = meta["initial_energy"], meta["n_rebuilds"]
+        n = sim.n
+        lsum = 0.5 * (sim.size[sim._pairs[:, 0]] + sim.size[sim._pairs[:, 1]])
+        sim._pair_c = sim.kn / (lsum * lsum)
+        sim._csr_start, sim._csr_entry = K.particle_pair_csr(sim._pairs, n)
+        sim._wall_start = np.searchsorted(sim._wall_pairs[:, 0], np.arange(n + 1))
+        sim._pb.resize(len(sim._pairs))
+        sim._wb.resize(len(sim._wall_pairs))
+        sim._update_wall_geometry()
+        K.world_geometry(sim.pos, sim.ang, sim.local_vertices, sim.shape_nv, sim.shape,
+                         sim.wv, sim.wn, sim.wo)
+        kept = {k: getattr(sim, k).copy() for k in
+                ("force", "torque", "viscous_force", "local_force", "friction_loss",
+                 "viscous_loss", "local_loss")}
+        sim._evaluate(0.0, initial=True)
+        for k, v in kept.items():
+            setattr(sim, k, v)
+        if dt is not None:
+            sim.set_time_step(dt)
+        return sim
