@@ -257,6 +257,44 @@ def _tls_line(p):
     return c, t
 
 
+def _centreline_fit(p, c, t, bin_length):
+    """Refit a band line from the mean offset of its points in bins along the band.
+
+    A total-least-squares line through the band's points is biased when the
+    band is cut obliquely by the specimen edges (the point cloud is then a
+    parallelogram, whose principal axis leans towards the cut); the mean
+    offset in bins that span the full band width is not. Bins holding fewer
+    than 90% of the median count (the cut ends), and the outermost
+    remaining ones, are left out.
+    """
+    nrm = np.array([-t[1], t[0]])
+    u = (p - c) @ t
+    s = (p - c) @ nrm
+    nb = max(int(np.ceil(np.ptp(u) / bin_length)), 1)
+    idx = np.minimum(((u - u.min()) / bin_length).astype(np.int64), nb - 1)
+    cnt = np.bincount(idx, minlength=nb).astype(np.float64)
+    if np.count_nonzero(cnt) < 3:
+        return _tls_line(p)
+    su = np.bincount(idx, weights=u, minlength=nb)
+    ss = np.bincount(idx, weights=s, minlength=nb)
+    full = cnt >= 0.9 * np.median(cnt[cnt > 0])
+    # the outermost full bins may still be clipped at a corner of the cut
+    ends = np.flatnonzero(full)
+    if ends.size >= 5:
+        full[ends[0]] = full[ends[-1]] = False
+    if full.sum() < 3:
+        return _tls_line(p)
+    w = cnt[full]
+    um, sm = su[full] / w, ss[full] / w
+    A = np.column_stack([np.ones_like(um), um]) * np.sqrt(w)[:, None]
+    a, b = np.linalg.lstsq(A, sm * np.sqrt(w), rcond=None)[0]
+    t_new = t + b * nrm
+    t_new /= np.hypot(*t_new)
+    if t_new[0] < 0 or (t_new[0] == 0 and t_new[1] < 0):
+        t_new = -t_new
+    return c + a * nrm, t_new
+
+
 def _fwhm(s, values, bin_width, half_window):
     """Full width at half maximum of the binned profile values(s) about s = 0, and its background."""
     nb = int(np.ceil(half_window / bin_width))
@@ -431,17 +469,19 @@ class BandDetector:
             nrm = np.array([-bd["t"][1], bd["t"][0]])
             return (pts - bd["c"]) @ nrm
 
-        for _ in range(self.refine_iterations + 1):
+        for it in range(self.refine_iterations + 1):
             for kb, bd in enumerate(bands):
                 others = np.ones(p.shape[0], dtype=bool)
                 for jb, other in enumerate(bands):
                     if jb != kb:
                         others &= np.abs(dist_to(other, q)) > 0.5 * other["w"] + bw
                 s = dist_to(bd, q)
-                core = sel & others & (np.abs(s) <= max(0.5 * bd["w"], bw))
+                core = sel & others & (np.abs(s) <= max(bd["w"], 2.0 * bw))
                 if core.sum() >= 3:
-                    c, t = _tls_line(q[core])
-                    bd["c"], bd["t"] = c, t
+                    if kb == 0 and it == 0 or core.sum() < 20:
+                        bd["c"], bd["t"] = _tls_line(q[core])
+                    else:
+                        bd["c"], bd["t"] = _centreline_fit(q[core], bd["c"], bd["t"], max(bd["w"], 2.0 * bw))
                     s = dist_to(bd, q)
                 use = others & finite & (np.abs(s) <= half_window)
                 w, bg, pk = _fwhm(s[use], v[use], bw / 2.0, half_window)

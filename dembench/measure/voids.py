@@ -408,11 +408,21 @@ def void_partition(positions, angles, shape_index, local_vertices, n_vertices, b
     spec = spec[0]
     check_choice(method, "method", {"raster", "exact"})
     verts, nvp = _particle_vertices((lv, nv, si), x, a)
+    h = None
     if method == "raster":
         check_scalar(pixels_per_diameter, "pixels_per_diameter", 2.0, 2000.0)
         d = _mean_diameter(lv, nv, si) if particle_diameter is None else check_scalar(
             particle_diameter, "particle_diameter", 0.0, low_inclusive=False)
         h = d / pixels_per_diameter
+    shape_area = np.array([_shoelace(lv[s, :nv[s]]) for s in range(lv.shape[0])])
+    return partition_from_vertices(verts, nvp, shape_area[si], bands, spec, method, h, overlaps)
+
+
+def partition_from_vertices(verts, nvp, areas, bands, spec, method, pixel_size=None,
+                            overlaps="pairwise") -> xr.Dataset:
+    """:func:`void_partition` on precomputed world vertices (no validation)."""
+    if method == "raster":
+        h = pixel_size
         b = (*spec.min(axis=0), *spec.max(axis=0))
         near = _select_near(verts, b)
         c = rasterize_counts(verts[near], nvp[near], [[spec], bands], h, b)
@@ -420,10 +430,8 @@ def void_partition(positions, angles, shape_index, local_vertices, n_vertices, b
         pa = h * h
         vs_B, vv_B = c[0b111] * pa, c[0b110] * pa
         vs_R, vv_R = c[0b011] * pa, c[0b010] * pa
-        attrs = {"method": "raster", "pixel_size": h, "pixels_per_diameter": pixels_per_diameter}
+        attrs = {"method": "raster", "pixel_size": h}
     else:
-        shape_area = np.array([_shoelace(lv[s, :nv[s]]) for s in range(lv.shape[0])])
-        areas = shape_area[si]
         S = shapely.Polygon(spec)
         if not S.is_valid:
             S = shapely.make_valid(S)

@@ -1,0 +1,151 @@
+"""Synthetic specimens and prescribed shear bands with known answers (tests, benchmarks, docs).
+
+Nothing here is physics: positions come from a jittered triangular lattice and
+motions from prescribed kinematics, so that every measured quantity has an
+exact expected value.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from dembench.geometry import ShapeTable, pentagon
+from ._common import MeasureError, as_points, check_scalar
+from .trajectory import Frame, Shapes
+
+
+def pentagon_shapes(n_shapes: int = 16, diameter: float = 1e-3, size_spread: float = 0.15,
+                    max_aspect: float = 1.3, irregularity: float = 0.15, seed: int = 0) -> ShapeTable:
+    """A table of random convex pentagons of mean equivalent diameter ~``diameter`` (m)."""
+    check_scalar(n_shapes, "n_shapes", 1, integer=True)
+    check_scalar(diameter, "diameter", 0.0, low_inclusive=False)
+    check_scalar(size_spread, "size_spread", 0.0, 0.5)
+    check_scalar(max_aspect, "max_aspect", 1.0)
+    rng = np.random.default_rng(seed)
+    polys = []
+    for _ in range(int(n_shapes)):
+        size = diameter * (1.0 + size_spread * rng.uniform(-1.0, 1.0))
+        polys.append(pentagon(size, rng.uniform(1.0, max_aspect), irregularity, rng))
+    return ShapeTable.from_polygons(polys)
+
+
+def pentagon_packing(n_particles: int, diameter: float = 1e-3, height_to_width: float = 2.2,
+                     spacing: float = 1.08, jitter: float = 0.1, n_shapes: int = 16, seed: int = 0):
+    """Random-orientation pentagons on a jittered triangular lattice.
+
+    Parameters
+    ----------
+    n_particles : int, >= 3
+    diameter : float, m -- mean equivalent diameter
+    height_to_width : float -- specimen aspect (the paper's 2.2)
+    spacing : float -- lattice spacing in diameters (~1.1 gives a dense-ish
+        arrangement with a few small overlaps)
+    jitter : float -- uniform position jitter, in diameters
+    n_shapes : int
+    seed : int
+
+    Returns
+    -------
+    (Shapes, positions (N, 2) m, angles (N,) rad)
+    """
+    n = check_scalar(n_particles, "n_particles", 3, integer=True)
+    check_scalar(height_to_width, "height_to_width", 0.0, low_inclusive=False)
+    check_scalar(spacing, "spacing", 0.0, low_inclusive=False)
+    rng = np.random.default_rng(seed)
+    table = pentagon_shapes(n_shapes, diameter, seed=seed)
+    a = spacing * diameter
+    n_cols = max(2, int(round(np.sqrt(n * np.sqrt(3.0) / (2.0 * height_to_width)))))
+    n_rows = int(np.ceil(n / n_cols))
+    j, i = np.divmod(np.arange(n), n_cols)
+    pos = np.column_stack([a * (i + 0.5 * (j % 2)), a * np.sqrt(3.0) / 2.0 * j])
+    pos += rng.uniform(-jitter, jitter, pos.shape) * diameter
+    angles = rng.uniform(0.0, 2.0 * np.pi, n)
+    si = rng.integers(0, table.n_shapes, n)
+    del n_rows
+    return Shapes.from_table(table, si), pos, angles
+
+
+def band_frame(centre, angle: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Centre, unit tangent t = (cos a, sin a) and normal n = (-sin a, cos a) of a band."""
+    c = np.asarray(centre, dtype=np.float64)
+    t = np.array([np.cos(angle), np.sin(angle)])
+    return c, t, np.array([-t[1], t[0]])
+
+
+def band_profile(points, centre, angle: float, width: float) -> np.ndarray:
+    """(s / width + 1/2) clipped to [0, 1], minus 1/2: -1/2 on one side, +1/2 on the other."""
+    p = as_points(points, "points")
+    check_scalar(width, "width", 0.0, low_inclusive=False)
+    c, _, nrm = band_frame(centre, angle)
+    s = (p - c) @ nrm
+    return np.clip(s / width + 0.5, 0.0, 1.0) - 0.5
+
+
+def band_displacement(points, centre, angle: float, width: float, slip: float) -> np.ndarray:
+    """Displacement of simple shear in a band: the two sides slide by ``slip`` (m) along t.
+
+    Inside the band (|s| < width/2) the shear strain is slip / width; the
+    centreline does not move.
+    """
+    _, t, _ = band_frame(centre, angle)
+    return slip * band_profile(points, centre, angle, width)[:, None] * t
+
+
+def band_rotation(points, centre, angle: float, width: float, slip: float) -> np.ndarray:
+    """Continuum rotation of simple shear ``v = g (n.x) t``: -g/2 inside the band, rad.
+
+    Outside the band the rotation is 0 (rigid translation).
+    """
+    p = band_profile(points, centre, angle, width)
+    inside = np.abs(p) < 0.5
+    return np.where(inside, -0.5 * slip / width, 0.0)
+
+
+def oscillating_slip(times, mean_rate: float, amplitude: float = 0.5, period: float = 1.0):
+    """Slip s(t) and slip rate for a rate ``mean_rate (1 + amplitude sin(2 pi t / period))``."""
+    t = np.asarray(times, dtype=np.float64)
+    w = 2.0 * np.pi / period
+    slip = mean_rate * (t + amplitude / w * (1.0 - np.cos(w * t)))
+    rate = mean_rate * (1.0 + amplitude * np.sin(w * t))
+    return slip, rate
+
+
+def shear_band_frames(positions, angles, centre, angle: float, width: float, times,
+                      mean_rate: float, amplitude: float = 0.5, period: float | None = None):
+    """Frames of a band shearing at an oscillating slip rate; positions integrated exactly.
+
+    Particles keep their distance s to the centreline, so the exact
+    accumulated shear strain inside the band at time t is slip(t) / width.
+
+    Returns
+    -------
+    list of :class:`Frame` with positions, angles (continuum rotation added),
+    velocities and spins.
+    """
+    X = as_points(positions, "positions")
+    a0 = np.asarray(angles, dtype=np.float64)
+    t = np.asarray(times, dtype=np.float64)
+    if period is None:
+        period = float(t[-1] - t[0]) if t.size > 1 else 1.0
+    slip, rate = oscillating_slip(t, mean_rate, amplitude, period)
+    prof = band_profile(X, centre, angle, width)
+    _, tv, _ = band_frame(centre, angle)
+    inside = np.abs(prof) < 0.5
+    frames = []
+    for k in range(t.size):
+        frames.append(Frame(
+            time=float(t[k]),
+            positions=X + slip[k] * prof[:, None] * tv,
+            angles=a0 + np.where(inside, -0.5 * slip[k] / width, 0.0),
+            velocities=rate[k] * prof[:, None] * tv,
+            spins=np.where(inside, -0.5 * rate[k] / width, 0.0),
+        ))
+    return frames
+
+
+def x_band_displacement(points, centre, angle: float, width: float, slip: float) -> np.ndarray:
+    """Two conjugate bands at +-``angle`` through ``centre`` with opposite shear senses, summed."""
+    if not 0.0 < angle < np.pi / 2:
+        raise MeasureError(f"angle: {angle} must be in (0, pi/2) rad")
+    return (band_displacement(points, centre, angle, width, slip)
+            + band_displacement(points, centre, np.pi - angle, width, slip))

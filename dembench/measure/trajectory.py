@@ -1,0 +1,161 @@
+"""Thin access to trajectory Datasets (docs/data-model.md) as plain arrays per frame."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import xarray as xr
+
+from ._common import MeasureError
+
+
+@dataclass
+class Shapes:
+    """Particle shapes: ``shape_index`` (N,), ``local_vertices`` (S, V, 2) m,
+    ``n_vertices`` (S,), ``shape_area`` (S,) m^2."""
+
+    shape_index: np.ndarray
+    local_vertices: np.ndarray
+    n_vertices: np.ndarray
+    shape_area: np.ndarray
+
+    @classmethod
+    def from_table(cls, table, shape_index) -> "Shapes":
+        """From a :class:`dembench.geometry.ShapeTable` and per-particle shape ids."""
+        return cls(np.asarray(shape_index, dtype=np.int64), table.local_vertices,
+                   table.n_vertices, table.area)
+
+    @property
+    def particle_area(self) -> np.ndarray:
+        return self.shape_area[self.shape_index]
+
+    @property
+    def mean_diameter(self) -> float:
+        """Mean equivalent diameter sqrt(4 A / pi) of the particles, m."""
+        return float(np.mean(np.sqrt(4.0 * self.particle_area / np.pi)))
+
+
+@dataclass
+class Frame:
+    """One stored state. Arrays follow docs/data-model.md; optional parts may be None."""
+
+    time: float
+    positions: np.ndarray
+    angles: np.ndarray
+    velocities: np.ndarray | None = None
+    spins: np.ndarray | None = None
+    contact_i: np.ndarray | None = None
+    contact_j: np.ndarray | None = None
+    contact_point: np.ndarray | None = None
+    contact_force: np.ndarray | None = None
+    contact_normal: np.ndarray | None = None
+
+    @property
+    def has_contacts(self) -> bool:
+        return self.contact_i is not None and self.contact_j is not None
+
+
+_REQUIRED = ("time", "position", "angle", "shape_index", "local_vertices", "n_vertices")
+
+
+def shapes_from_dataset(ds: xr.Dataset) -> Shapes:
+    missing = [v for v in _REQUIRED if v not in ds.variables]
+    if missing:
+        raise MeasureError(f"trajectory: missing variables {missing} (see docs/data-model.md)")
+    lv = np.asarray(ds["local_vertices"].values, dtype=np.float64)
+    nv = np.asarray(ds["n_vertices"].values, dtype=np.int64)
+    if "shape_area" in ds.variables:
+        area = np.asarray(ds["shape_area"].values, dtype=np.float64)
+    else:
+        area = np.array([_shoelace(lv[s, :nv[s]]) for s in range(lv.shape[0])])
+    return Shapes(np.asarray(ds["shape_index"].values, dtype=np.int64), lv, nv, area)
+
+
+def _shoelace(v):
+    x, y = v[:, 0], v[:, 1]
+    return 0.5 * abs(float(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y)))
+
+
+def contact_offsets(ds: xr.Dataset) -> np.ndarray | None:
+    """Start of each frame's rows in the ragged ``contact`` dimension, (F + 1,)."""
+    if "contact_count" not in ds.variables:
+        return None
+    cnt = np.asarray(ds["contact_count"].values, dtype=np.int64)
+    off = np.zeros(cnt.shape[0] + 1, dtype=np.int64)
+    np.cumsum(cnt, out=off[1:])
+    return off
+
+
+def frame_from_dataset(ds: xr.Dataset, k: int, offsets=None) -> Frame:
+    """Arrays of frame ``k`` (an integer position along ``frame``)."""
+    nf = ds.sizes.get("frame", 0)
+    if not -nf <= k < nf:
+        raise MeasureError(f"frame: {k} is outside [0, {nf - 1}]")
+    sel = ds.isel(frame=k)
+
+    def get(name):
+        return np.asarray(sel[name].values, dtype=np.float64) if name in ds.variables else None
+
+    fr = Frame(time=float(sel["time"].values), positions=get("position"), angles=get("angle"),
+               velocities=get("velocity"), spins=get("spin"))
+    if offsets is None:
+        offsets = contact_offsets(ds)
+    if offsets is not None and "contact_i" in ds.variables:
+        kk = k % nf
+        rows = slice(int(offsets[kk]), int(offsets[kk + 1]))
+        fr.contact_i = np.asarray(ds["contact_i"].values[rows], dtype=np.int64)
+        fr.contact_j = np.asarray(ds["contact_j"].values[rows], dtype=np.int64)
+        for name in ("contact_point", "contact_force", "contact_normal"):
+            if name in ds.variables:
+                setattr(fr, name, np.asarray(ds[name].values[rows], dtype=np.float64))
+    return fr
+
+
+def iter_frames(ds: xr.Dataset, frames=None):
+    """Yield :class:`Frame` objects for the given frame positions (default all)."""
+    off = contact_offsets(ds)
+    idx = range(ds.sizes["frame"]) if frames is None else frames
+    for k in idx:
+        yield frame_from_dataset(ds, int(k), off)
+
+
+def make_trajectory(shapes: Shapes, frames, attrs=None) -> xr.Dataset:
+    """Assemble frames into a Dataset with the on-disk layout of docs/data-model.md.
+
+    Useful for synthetic data and tests; velocities, spins and contacts are
+    included when every frame has them.
+    """
+    frames = list(frames)
+    if not frames:
+        raise MeasureError("frames: at least one frame is needed")
+    data = {
+        "time": (("frame",), np.array([f.time for f in frames]), {"units": "s", "long_name": "time"}),
+        "position": (("frame", "particle", "xy"), np.stack([f.positions for f in frames]),
+                     {"units": "m", "long_name": "centroid position"}),
+        "angle": (("frame", "particle"), np.stack([f.angles for f in frames]),
+                  {"units": "rad", "long_name": "body rotation"}),
+        "shape_index": (("particle",), shapes.shape_index, {"units": "1", "long_name": "shape of each particle"}),
+        "local_vertices": (("shape", "vertex", "xy"), shapes.local_vertices,
+                           {"units": "m", "long_name": "body-frame vertices"}),
+        "n_vertices": (("shape",), shapes.n_vertices, {"units": "1", "long_name": "vertex count"}),
+        "shape_area": (("shape",), shapes.shape_area, {"units": "m^2", "long_name": "shape area"}),
+    }
+    if all(f.velocities is not None for f in frames):
+        data["velocity"] = (("frame", "particle", "xy"), np.stack([f.velocities for f in frames]),
+                            {"units": "m/s", "long_name": "centroid velocity"})
+    if all(f.spins is not None for f in frames):
+        data["spin"] = (("frame", "particle"), np.stack([f.spins for f in frames]),
+                        {"units": "rad/s", "long_name": "angular velocity"})
+    if all(f.has_contacts for f in frames):
+        data["contact_count"] = (("frame",), np.array([f.contact_i.shape[0] for f in frames]),
+                                 {"units": "1", "long_name": "contacts per frame",
+                                  "sample_dimension": "contact"})
+        data["contact_i"] = (("contact",), np.concatenate([f.contact_i for f in frames]), {"units": "1"})
+        data["contact_j"] = (("contact",), np.concatenate([f.contact_j for f in frames]), {"units": "1"})
+        for name, unit in (("contact_point", "m"), ("contact_force", "N/m"), ("contact_normal", "1")):
+            if all(getattr(f, name) is not None for f in frames):
+                data[name] = (("contact", "xy"), np.concatenate([getattr(f, name) for f in frames]),
+                              {"units": unit})
+    return xr.Dataset({k: xr.Variable(*v) for k, v in data.items()},
+                      coords={"xy": ["x", "y"]}, attrs=dict(attrs or {}))
