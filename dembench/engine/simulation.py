@@ -432,6 +432,16 @@ class Simulation:
                                 -servo.max_speed, servo.max_speed)
                 self.wall_velocity[k] = speed * n
 
+    def set_servo_target(self, wall, target_force: float):
+        """Change the target force (N/m) of the servo driving ``wall``."""
+        k = self.wall_index(wall)
+        for m, (w, servo) in enumerate(self._servos):
+            if w == k:
+                self._servos[m] = (w, WallServo(servo.wall, target_force, servo.gain,
+                                               servo.max_speed))
+                return
+        raise ValueError(f"wall {self.wall_names[k]!r} has no WallServo")
+
     def set_time_step(self, dt: float):
         """Change the time step (validated against the critical step) from now on."""
         dt = float(dt)

@@ -1,0 +1,133 @@
+"""Simple regular arrangements of pentagons, for verification cases and benchmarks.
+
+Specimens for experiments (pluviation with a bedding angle, consolidation,
+trimming) are made elsewhere; these arrangements only need to be reproducible.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .engine.scene import LineWall, Particles
+from .geometry import ShapeTable, pentagon
+
+
+def pentagon_shapes(n_shapes: int, mean_size: float, size_spread: float = 0.0,
+                    aspect_ratio: float = 1.0, rng: np.random.Generator | None = None) -> ShapeTable:
+    """A table of ``n_shapes`` pentagons with sizes uniform in mean*(1 +- size_spread)."""
+    if n_shapes < 1:
+        raise ValueError(f"n_shapes = {n_shapes}: must be >= 1")
+    if not 0.0 <= size_spread < 1.0:
+        raise ValueError(f"size_spread = {size_spread}: allowed range [0, 1)")
+    rng = np.random.default_rng(0) if rng is None else rng
+    sizes = mean_size * (1.0 + size_spread * rng.uniform(-1.0, 1.0, n_shapes))
+    return ShapeTable.from_polygons([pentagon(s, aspect_ratio) for s in sizes])
+
+
+def lattice_box(n_particles: int, size: float = 1e-2, spacing: float = 1.0, width: int | None = None,
+                size_spread: float = 0.0, n_shapes: int = 16, aspect_ratio: float = 1.0,
+                seed: int = 0, density: float = 2650.0, wall_gap: float = 0.05,
+                speed: float = 0.0):
+    """Pentagons on a triangular lattice in a box of four line walls.
+
+    Parameters
+    ----------
+    n_particles : number of particles
+    size : mean equivalent diameter, m
+    spacing : lattice spacing in units of the circumdiameter of the largest shape
+        (below 1 gives initial overlaps between neighbours)
+    width : particles per row (default: a square-ish box)
+    size_spread, n_shapes, aspect_ratio : polydispersity and shape
+    seed : random orientations, shape assignment and velocities
+    wall_gap : gap between the outermost lattice sites and the walls, in spacings
+    speed : rms initial speed, m/s (random directions, zero total momentum)
+
+    Returns
+    -------
+    particles : Particles
+    walls : list of LineWall named bottom, right, top, left
+    """
+    if n_particles < 1:
+        raise ValueError(f"n_particles = {n_particles}: must be >= 1")
+    rng = np.random.default_rng(seed)
+    shapes = pentagon_shapes(n_shapes, size, size_spread, aspect_ratio, rng)
+    a = spacing * 2.0 * float(shapes.circumradius.max())
+    if width is None:
+        width = max(1, int(np.ceil(np.sqrt(n_particles))))
+    rows = int(np.ceil(n_particles / width))
+    k = np.arange(n_particles)
+    r, c = k // width, k % width
+    x = (c + 0.5 * (r % 2)) * a
+    y = r * a * np.sqrt(3.0) / 2.0
+    pos = np.column_stack([x, y])
+    shape_index = rng.integers(0, shapes.n_shapes, n_particles)
+    angles = rng.uniform(0.0, 2.0 * np.pi, n_particles)
+    vel = np.zeros((n_particles, 2))
+    if speed > 0.0:
+        vel = rng.normal(0.0, speed / np.sqrt(2.0), (n_particles, 2))
+        vel -= vel.mean(axis=0)
+    particles = Particles(shapes, shape_index, pos, angles, vel, density=density)
+    rmax = float(shapes.circumradius.max())
+    gap = wall_gap * a + rmax
+    xmin, xmax = -gap, (width - 0.5) * a + gap
+    ymin, ymax = -gap, (rows - 1) * a * np.sqrt(3.0) / 2.0 + gap
+    walls = [LineWall((0.0, ymin), (0.0, 1.0), name="bottom"),
+             LineWall((xmax, 0.0), (-1.0, 0.0), name="right"),
+             LineWall((0.0, ymax), (0.0, -1.0), name="top"),
+             LineWall((xmin, 0.0), (1.0, 0.0), name="left")]
+    return particles, walls
+
+
+def compressed_box(n_particles: int, size: float = 1e-2, pressure: float = 1e5,
+                   normal_stiffness: float = 1e8, friction: float = 0.3, size_spread: float = 0.2,
+                   seed: int = 0, tolerance: float = 0.02, max_steps: int = 200_000,
+                   progress: bool | None = None):
+    """A dense packing: a loose lattice compressed by servo walls to ``pressure`` (Pa).
+
+    The top and right walls are servo-controlled, bottom and left fixed; local
+    damping removes kinetic energy; friction ``friction`` during compression
+    controls the density (lower is denser). Stops when both wall stresses are
+    within ``tolerance`` of the target and the kinetic energy is below 1e-6 of
+    the elastic energy, or after ``max_steps``.
+
+    Returns
+    -------
+    particles : Particles at rest (velocities zeroed), walls : list of LineWall,
+    info : dict with steps, coordination number and the final wall stresses
+    """
+    from .engine import (ContactFriction, ContactLaw, LocalDamping, Scene, Simulation,
+                         WallServo)
+
+    particles, walls = lattice_box(n_particles, size, spacing=1.02, size_spread=size_spread,
+                                   seed=seed)
+    probe = Simulation(Scene(particles, ContactLaw(normal_stiffness), walls, []))
+    max_speed = 2e-4 * size / probe.dt
+
+    def extent(sim):
+        p = sim.wall_point
+        return p[1, 0] - p[3, 0], p[2, 1] - p[0, 1]
+
+    w0, h0 = extent(probe)
+    effects = [ContactFriction(friction), LocalDamping(0.7),
+               WallServo("top", pressure * w0, max_speed / (pressure * w0), max_speed),
+               WallServo("right", pressure * h0, max_speed / (pressure * h0), max_speed)]
+    sim = Simulation(Scene(particles, ContactLaw(normal_stiffness), walls, effects))
+    steps = 0
+    while steps < max_steps:
+        sim.run(500, progress=progress)
+        steps += 500
+        w, h = extent(sim)
+        sim.set_servo_target("top", pressure * w)
+        sim.set_servo_target("right", pressure * h)
+        sy = sim.wall_force("top")[1] / w
+        sx = sim.wall_force("right")[0] / h
+        e = sim.energy()
+        if (abs(sy / pressure - 1.0) < tolerance and abs(sx / pressure - 1.0) < tolerance
+                and e["kinetic"] < 1e-6 * max(e["elastic"], 1e-300)):
+            break
+    out = Particles(particles.shapes, sim.shape, sim.pos, sim.ang, density=particles.density)
+    names = ["bottom", "right", "top", "left"]
+    new_walls = [LineWall(sim.wall_point[k], sim.wall_normal[k], name=names[k]) for k in range(4)]
+    info = dict(steps=steps, coordination_number=sim.coordination_number(),
+                stress_xx=float(sx), stress_yy=float(sy))
+    return out, new_walls, info
