@@ -447,9 +447,12 @@ def shear_strain_field(reference_positions, positions, triangles=None) -> xr.Dat
         triangles = delaunay_triangles(X).triangles
     tri = as_index(triangles, "triangles", X.shape[0], (3,))
     F = _gradient_array(X, x, tri)
-    fro2 = np.sum(F * F, axis=(1, 2))
     det = F[:, 0, 0] * F[:, 1, 1] - F[:, 0, 1] * F[:, 1, 0]
-    gamma = np.sqrt(np.maximum(fro2 - 2.0 * np.abs(det), 0.0))
+    # singular values of a 2x2 matrix are Q + R and |Q - R| with Q, R below, so
+    # lambda1 - lambda2 = 2 min(Q, R) without the cancellation of sqrt(|F|^2 - 2 det)
+    Q = np.hypot(0.5 * (F[:, 0, 0] + F[:, 1, 1]), 0.5 * (F[:, 1, 0] - F[:, 0, 1]))
+    R = np.hypot(0.5 * (F[:, 0, 0] - F[:, 1, 1]), 0.5 * (F[:, 1, 0] + F[:, 0, 1]))
+    gamma = 2.0 * np.minimum(Q, R)
     e1 = X[tri[:, 1]] - X[tri[:, 0]]
     e2 = X[tri[:, 2]] - X[tri[:, 0]]
     area = 0.5 * np.abs(e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0])
