@@ -100,6 +100,10 @@ def validate_polygon(vertices, name: str = "vertices", fix_orientation: bool = T
         raise GeometryError(f"{name}: vertices {k} and {(k + 1) % n} coincide")
     area = signed_area(v)
     if abs(area) <= 1e-12 * scale * scale:
+        nxt = np.roll(edges, -1, axis=0)
+        turn = edges[:, 0] * nxt[:, 1] - edges[:, 1] * nxt[:, 0]
+        if np.any(np.abs(turn) > 1e-12 * scale * scale):
+            raise GeometryError(f"{name}: outline is self-intersecting (zero net area)")
         raise GeometryError(f"{name}: zero area ({area:.3e} m^2); area must be > 0")
     if area < 0.0:
         if not fix_orientation:

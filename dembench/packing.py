@@ -81,27 +81,57 @@ def lattice_box(n_particles: int, size: float = 1e-2, spacing: float = 1.0, widt
 def compressed_box(n_particles: int, size: float = 1e-2, pressure: float = 1e5,
                    normal_stiffness: float = 1e8, friction: float = 0.3, size_spread: float = 0.2,
                    seed: int = 0, tolerance: float = 0.02, max_steps: int = 200_000,
-                   progress: bool | None = None):
+                   progress: bool | None = None, *, wall_speed: float = 2e-4,
+                   servo_speed: float | None = None, kinetic_tolerance: float = 1e-6,
+                   check_every: int = 500, checkpoint=None, log=None):
     """A dense packing: a loose lattice compressed by servo walls to ``pressure`` (Pa).
 
     The top and right walls are servo-controlled, bottom and left fixed; local
     damping removes kinetic energy; friction ``friction`` during compression
-    controls the density (lower is denser). Stops when both wall stresses are
-    within ``tolerance`` of the target and the kinetic energy is below 1e-6 of
-    the elastic energy, or after ``max_steps``.
+    controls the density (lower is denser). Every ``check_every`` steps the
+    servo targets follow the box size; the run stops when both wall stresses are
+    within ``tolerance`` of the target and the kinetic energy is below
+    ``kinetic_tolerance`` times the elastic energy, or after ``max_steps``.
+
+    Keyword-only options (the defaults reproduce the original behaviour):
+
+    wall_speed : largest wall speed, in particle sizes per time step (2e-4).
+        The number of steps to compress scales with box size / wall_speed, so
+        for large boxes a speed proportional to sqrt(n_particles) (a constant
+        strain rate) keeps the generation time independent of N.
+    servo_speed : wall speed, same units, at a force error of 100 % (the servo
+        gain); default ``wall_speed``. A lower value makes the walls approach the
+        target more gently than they travel.
+    kinetic_tolerance : stop criterion on kinetic / elastic energy (1e-6); a
+        benchmark or a starting state can use a looser one.
+    check_every : steps between checks of the stop criterion (500).
+    checkpoint : path; the final simulation (with its tangential contact history,
+        servo walls and damping) is saved there with ``Simulation.save_checkpoint``.
+    log : callable(str) or None, called at every check with the progress.
 
     Returns
     -------
     particles : Particles at rest (velocities zeroed), walls : list of LineWall,
-    info : dict with steps, coordination number and the final wall stresses
+    info : dict with steps, coordination number, the final wall stresses, the
+    kinetic / elastic energy ratio and whether the stop criterion was met
     """
     from .engine import (ContactFriction, ContactLaw, LocalDamping, Scene, Simulation,
                          WallServo)
 
+    if not wall_speed > 0.0:
+        raise ValueError(f"wall_speed = {wall_speed!r}: must be > 0")
+    if servo_speed is None:
+        servo_speed = wall_speed
+    if not servo_speed > 0.0:
+        raise ValueError(f"servo_speed = {servo_speed!r}: must be > 0")
+    if int(check_every) < 1:
+        raise ValueError(f"check_every = {check_every!r}: must be >= 1")
+    check_every = int(check_every)
     particles, walls = lattice_box(n_particles, size, spacing=1.02, size_spread=size_spread,
                                    seed=seed)
     probe = Simulation(Scene(particles, ContactLaw(normal_stiffness), walls, []))
-    max_speed = 2e-4 * size / probe.dt
+    max_speed = wall_speed * size / probe.dt
+    gain_speed = servo_speed * size / probe.dt
 
     def extent(sim):
         p = sim.wall_point
@@ -109,25 +139,36 @@ def compressed_box(n_particles: int, size: float = 1e-2, pressure: float = 1e5,
 
     w0, h0 = extent(probe)
     effects = [ContactFriction(friction), LocalDamping(0.7),
-               WallServo("top", pressure * w0, max_speed / (pressure * w0), max_speed),
-               WallServo("right", pressure * h0, max_speed / (pressure * h0), max_speed)]
+               WallServo("top", pressure * w0, gain_speed / (pressure * w0), max_speed),
+               WallServo("right", pressure * h0, gain_speed / (pressure * h0), max_speed)]
     sim = Simulation(Scene(particles, ContactLaw(normal_stiffness), walls, effects))
     steps = 0
+    converged = False
+    ratio = np.inf
     while steps < max_steps:
-        sim.run(500, progress=progress)
-        steps += 500
+        sim.run(check_every, progress=progress)
+        steps += check_every
         w, h = extent(sim)
         sim.set_servo_target("top", pressure * w)
         sim.set_servo_target("right", pressure * h)
         sy = sim.wall_force("top")[1] / w
         sx = sim.wall_force("right")[0] / h
         e = sim.energy()
+        ratio = e["kinetic"] / max(e["elastic"], 1e-300)
+        if log is not None:
+            log(f"compressed_box: step {steps}, stress_xx/p = {sx / pressure:.4f}, "
+                f"stress_yy/p = {sy / pressure:.4f}, kinetic/elastic = {ratio:.3g}, "
+                f"z = {sim.coordination_number():.3f}")
         if (abs(sy / pressure - 1.0) < tolerance and abs(sx / pressure - 1.0) < tolerance
-                and e["kinetic"] < 1e-6 * max(e["elastic"], 1e-300)):
+                and ratio < kinetic_tolerance):
+            converged = True
             break
+    if checkpoint is not None:
+        sim.save_checkpoint(checkpoint)
     out = Particles(particles.shapes, sim.shape, sim.pos, sim.ang, density=particles.density)
     names = ["bottom", "right", "top", "left"]
     new_walls = [LineWall(sim.wall_point[k], sim.wall_normal[k], name=names[k]) for k in range(4)]
     info = dict(steps=steps, coordination_number=sim.coordination_number(),
-                stress_xx=float(sx), stress_yy=float(sy))
+                stress_xx=float(sx), stress_yy=float(sy), kinetic_over_elastic=float(ratio),
+                converged=converged)
     return out, new_walls, info

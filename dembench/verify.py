@@ -286,8 +286,8 @@ def overlap_vs_shapely(quick=False):
                                   center=rng.uniform(-1.5, 1.5, 2))
         ref = sg.Polygon(p).intersection(sg.Polygon(q))
         o = overlap(p, q)
-        if ref.area < 1e-6:
-            continue
+        if ref.area < 1e-4 * min(sg.Polygon(p).area, sg.Polygon(q).area):
+            continue  # slivers: ill-conditioned for any method (see the tests)
         count += 1
         worst_a = max(worst_a, abs(o["area"] - ref.area) / ref.area)
         c = np.array(ref.centroid.coords[0])

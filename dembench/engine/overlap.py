@@ -24,6 +24,9 @@ import numpy as np
 
 from .._numba import njit
 
+ROUNDING = 1e-14
+"""Relative size of a plane-test value below which a point is on the line."""
+
 
 @njit
 def edge_planes(verts, nv, normals, offsets):
@@ -47,8 +50,10 @@ def edge_planes(verts, nv, normals, offsets):
 def _clip_edge(ax, ay, bx, by, normals, offsets, n_planes, closed):
     """Parameter interval [t0, t1] of segment a-b inside a convex region.
 
-    Returns (t0, t1, inside) ; ``closed`` decides whether points on the region's
-    boundary count as inside.
+    Returns (t0, t1, inside). A point within rounding error of a boundary line
+    is *on* it; ``closed`` decides whether such points count as inside. Without
+    that tolerance an edge lying on the other polygon's edge would be cut at a
+    parameter made of rounding noise.
     """
     t0 = 0.0
     t1 = 1.0
@@ -56,22 +61,26 @@ def _clip_edge(ax, ay, bx, by, normals, offsets, n_planes, closed):
         nx = normals[k, 0]
         ny = normals[k, 1]
         h = offsets[k]
-        fa = nx * ax + ny * ay - h
-        fb = nx * bx + ny * by - h
+        pa = nx * ax + ny * ay
+        pb = nx * bx + ny * by
+        fa = pa - h
+        fb = pb - h
+        tol_a = ROUNDING * (abs(nx * ax) + abs(ny * ay) + abs(h))
+        tol_b = ROUNDING * (abs(nx * bx) + abs(ny * by) + abs(h))
         if closed:
-            out_a = fa > 0.0
-            out_b = fb > 0.0
+            out_a = fa > tol_a
+            out_b = fb > tol_b
         else:
-            out_a = fa >= 0.0
-            out_b = fb >= 0.0
+            out_a = fa >= -tol_a
+            out_b = fb >= -tol_b
         if out_a and out_b:
             return 0.0, 0.0, False
         if out_a:
-            t = fa / (fa - fb)
+            t = fa / (fa - fb) if fa != fb else 0.0
             if t > t0:
                 t0 = t
         elif out_b:
-            t = fa / (fa - fb)
+            t = fa / (fa - fb) if fa != fb else 1.0
             if t < t1:
                 t1 = t
         if t0 >= t1:

@@ -573,9 +573,9 @@ class Simulation:
         arrays = {k: getattr(self, k) for k in self._STATE}
         tmp = path + ".tmp"
         with open(tmp, "wb") as fh:
-            np.savez(fh, meta=np.array(json.dumps(meta)), shape_vertices=shapes.local_vertices,
-                     shape_nv=shapes.n_vertices, shape_index=self.shape,
-                     density=self.scene.particles.density, **arrays)
+            np.savez(fh, meta=np.array(json.dumps(meta)), shape_index=self.shape,
+                     density=self.scene.particles.density,
+                     **{f"shapes.{k}": v for k, v in vars(shapes).items()}, **arrays)
             fh.flush()
             os.fsync(fh.fileno())
         os.replace(tmp, path)
@@ -597,9 +597,9 @@ class Simulation:
         with np.load(os.fspath(path), allow_pickle=False) as z:
             meta = json.loads(str(z["meta"]))
             arrays = {k: z[k] for k in z.files}
-        shapes = ShapeTable.from_polygons(
-            [arrays["shape_vertices"][k, : arrays["shape_nv"][k]]
-             for k in range(len(arrays["shape_nv"]))])
+        # The table is restored as stored: re-deriving it would shift the
+        # centroids by rounding and break the bitwise continuation.
+        shapes = ShapeTable(**{k[7:]: v for k, v in arrays.items() if k.startswith("shapes.")})
         particles = Particles(shapes, arrays["shape_index"], arrays["pos"], arrays["ang"],
                               arrays["vel"], arrays["spin"], arrays["density"])
         walls = []

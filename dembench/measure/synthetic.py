@@ -30,7 +30,8 @@ def pentagon_shapes(n_shapes: int = 16, diameter: float = 1e-3, size_spread: flo
 
 
 def pentagon_packing(n_particles: int, diameter: float = 1e-3, height_to_width: float = 2.2,
-                     spacing: float = 1.08, jitter: float = 0.1, n_shapes: int = 16, seed: int = 0):
+                     spacing: float = 1.18, jitter: float = 0.05, n_shapes: int = 16, seed: int = 0,
+                     resolve_rounds: int = 10):
     """Random-orientation pentagons on a jittered triangular lattice.
 
     Parameters
@@ -38,11 +39,13 @@ def pentagon_packing(n_particles: int, diameter: float = 1e-3, height_to_width: 
     n_particles : int, >= 3
     diameter : float, m -- mean equivalent diameter
     height_to_width : float -- specimen aspect (the paper's 2.2)
-    spacing : float -- lattice spacing in diameters (~1.1 gives a dense-ish
-        arrangement with a few small overlaps)
+    spacing : float -- lattice spacing in diameters (1.18 gives a dense-ish
+        arrangement, void ratio ~0.4, overlaps rare and shallow)
     jitter : float -- uniform position jitter, in diameters
     n_shapes : int
     seed : int
+    resolve_rounds : int -- rounds of re-drawing the orientation of one particle
+        of every overlapping pair; a few pairs may still overlap afterwards
 
     Returns
     -------
@@ -62,7 +65,30 @@ def pentagon_packing(n_particles: int, diameter: float = 1e-3, height_to_width: 
     angles = rng.uniform(0.0, 2.0 * np.pi, n)
     si = rng.integers(0, table.n_shapes, n)
     del n_rows
-    return Shapes.from_table(table, si), pos, angles
+    shapes = Shapes.from_table(table, si)
+    for _ in range(resolve_rounds):
+        bad = _overlapping(shapes, pos, angles)
+        if bad.size == 0:
+            break
+        angles[bad] = rng.uniform(0.0, 2.0 * np.pi, bad.size)
+    return shapes, pos, angles
+
+
+def _overlapping(shapes, pos, angles):
+    """Higher id of every overlapping pair (one particle per pair is re-oriented)."""
+    import shapely
+
+    from dembench.geometry import world_vertices
+
+    v = world_vertices(shapes.local_vertices, shapes.n_vertices, shapes.shape_index, pos, angles)
+    nv = shapes.n_vertices[shapes.shape_index]
+    geoms = np.empty(pos.shape[0], dtype=object)
+    for k in np.unique(nv):
+        sel = np.flatnonzero(nv == k)
+        geoms[sel] = shapely.polygons(v[sel, :k])
+    left, right = shapely.STRtree(geoms).query(geoms, predicate="overlaps")
+    keep = left < right
+    return np.unique(right[keep])
 
 
 def band_frame(centre, angle: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -1,0 +1,108 @@
+"""Contact geometry against shapely and the energy consistency of the contact law."""
+import numpy as np
+import pytest
+import shapely.geometry as sg
+from hypothesis import assume, given, settings, strategies as st
+
+from dembench.engine import ContactLaw, LineWall, Particles, Scene, Simulation, overlap
+from dembench.engine.overlap import overlap_area_gradient
+from dembench.geometry import ShapeTable, polygon_centroid, validate_polygon
+from dembench.verify import random_convex_polygon
+
+
+def convex_polygons():
+    return st.builds(lambda seed, scale, cx, cy: random_convex_polygon(
+        np.random.default_rng(seed), scale=scale, center=(cx, cy)),
+        st.integers(0, 2 ** 32 - 1), st.floats(0.2, 2.0), st.floats(-1.5, 1.5),
+        st.floats(-1.5, 1.5))
+
+
+@settings(max_examples=200, deadline=None)
+@given(convex_polygons(), convex_polygons())
+def test_overlap_matches_shapely(p, q):
+    """Relative error < 1e-9; slivers (overlap < 1e-4 of the smaller polygon) are
+    ill-conditioned for any method and are held to rounding of the coordinates."""
+    ref = sg.Polygon(p).intersection(sg.Polygon(q))
+    o = overlap(p, q)
+    scale2 = max(np.abs(p).max(), np.abs(q).max()) ** 2
+    if ref.area < 1e-4 * min(sg.Polygon(p).area, sg.Polygon(q).area):
+        assert abs(o["area"] - ref.area) <= 1e-13 * scale2
+        return
+    assert abs(o["area"] - ref.area) <= 1e-9 * ref.area
+    c = np.array(ref.centroid.coords[0])
+    assert np.hypot(*(o["centroid"] - c)) <= 1e-9 * np.sqrt(ref.area)
+
+
+@settings(max_examples=150, deadline=None)
+@given(convex_polygons(), convex_polygons(), st.floats(-np.pi, np.pi))
+def test_area_gradient_matches_finite_differences(p, q, angle):
+    c = q.mean(axis=0)
+    q0 = q - c
+    o = overlap(p, q)
+    assume(o["area"] > 1e-3 and o["n_cross"] == 2)
+    grad, dth = overlap_area_gradient(p, q, c)
+    h = 1e-6
+
+    def area(dx=0.0, dy=0.0, th=0.0):
+        rot = np.array([[np.cos(th), -np.sin(th)], [np.sin(th), np.cos(th)]])
+        return overlap(p, q0 @ rot.T + c + [dx, dy])["area"]
+
+    fd = np.array([(area(h) - area(-h)) / (2 * h), (area(0, h) - area(0, -h)) / (2 * h),
+                   (area(th=h) - area(th=-h)) / (2 * h)])
+    exact = np.array([*grad, dth])
+    # finite differences fail where a vertex crosses an edge within +-h
+    assume(abs(area(2 * h) - 2 * area(h) + area()) < 1e-6)
+    assert np.max(np.abs(fd - exact)) <= 1e-6 * np.linalg.norm(exact)
+
+
+def test_shared_collinear_edge_counted_once():
+    a = np.array([[0, 0], [1, 0], [1, 1], [0, 1]], float)
+    b = a + [0.5, 0.0]
+    assert overlap(a, b)["area"] == pytest.approx(0.5, rel=1e-14)
+    assert overlap(a, a)["area"] == pytest.approx(1.0, rel=1e-14)
+
+
+def _two(p, q, kn=1e6):
+    shapes = ShapeTable.from_polygons([p, q])
+    cp, cq = polygon_centroid(validate_polygon(p)), polygon_centroid(validate_polygon(q))
+    parts = Particles(shapes, [0, 1], [cp, cq], density=1000.0)
+    return Simulation(Scene(parts, ContactLaw(kn), [], []), guard_overlap_fraction=0.9), cp, cq
+
+
+def test_kernel_force_is_minus_gradient_of_potential():
+    rng = np.random.default_rng(3)
+    checked = 0
+    for _ in range(50):
+        p = random_convex_polygon(rng, scale=1.0)
+        q = random_convex_polygon(rng, scale=0.8, center=rng.uniform(-1, 1, 2))
+        o = overlap(p, q)
+        if o["area"] < 1e-3 or o["n_cross"] != 2 or o["area"] > 0.8 * min(
+                sg.Polygon(p).area, sg.Polygon(q).area):
+            continue
+        sim, cp, cq = _two(p, q)
+        c = sim._pair_c[0]
+        grad, dth = overlap_area_gradient(p, q, cq)
+        expected_force_on_q = -c * o["area"] * grad
+        expected_torque_on_q = -c * o["area"] * dth
+        np.testing.assert_allclose(sim.force[1], expected_force_on_q, rtol=1e-9,
+                                   atol=1e-12 * np.abs(expected_force_on_q).max())
+        assert sim.torque[1] == pytest.approx(expected_torque_on_q, rel=1e-8,
+                                              abs=1e-12 * abs(expected_force_on_q).max())
+        np.testing.assert_allclose(sim.force[0], -sim.force[1], rtol=1e-14)
+        checked += 1
+    assert checked > 10
+
+
+def test_face_face_force_is_linear_in_depth_and_vertex_face_cubic():
+    """The law of docs/contact-law.md: F = k_n (l/L)^2 d flat, 2 k_n tan^2(a/2) d^3 / L^2 vertex."""
+    kn = 1e7
+    sq = np.array([[-0.5, -0.5], [0.5, -0.5], [0.5, 0.5], [-0.5, 0.5]]) * 0.01
+    shapes = ShapeTable.from_polygons([sq])
+    size = shapes.equivalent_diameter[0]
+    for d in (1e-6, 2e-6, 4e-6):
+        p = Particles(shapes, [0], [[0.0, 0.005 - d]], density=1000.0)
+        sim = Simulation(Scene(p, ContactLaw(kn), [LineWall((0, 0), (0, 1))], []))
+        assert sim.force[0, 1] == pytest.approx(kn * (0.01 / size) ** 2 * d, rel=1e-9)
+        p = Particles(shapes, [0], [[0.0, 0.005 * np.sqrt(2) - d]], [np.pi / 4], density=1000.0)
+        sim = Simulation(Scene(p, ContactLaw(kn), [LineWall((0, 0), (0, 1))], []))
+        assert sim.force[0, 1] == pytest.approx(2 * kn * 1.0 * d ** 3 / size ** 2, rel=1e-6)

@@ -1,0 +1,200 @@
+import numba
+import numpy as np
+import pytest
+
+from dembench.engine import (ContactDamping, ContactFriction, ContactLaw, Gravity,
+                             InstabilityError, LineWall, LocalDamping, Particles, Scene,
+                             SegmentWall, Simulation, Trigger, WallServo, WallVelocity)
+from dembench.engine import kernels as K
+from dembench.geometry import ShapeTable, pentagon
+from dembench.packing import lattice_box
+
+EFFECTS = [Gravity(), ContactFriction(0.5), ContactDamping(0.4), LocalDamping(0.3)]
+
+
+def pile(n=150, seed=0, effects=EFFECTS, skin=None, speed=0.3):
+    particles, walls = lattice_box(n, 0.01, spacing=1.05, size_spread=0.3, seed=seed,
+                                   speed=speed)
+    return Simulation(Scene(particles, ContactLaw(1e7), walls[:2] + walls[3:], list(effects)),
+                      skin=skin)
+
+
+def state(sim):
+    return np.concatenate([sim.pos.ravel(), sim.ang, sim.vel.ravel(), sim.spin])
+
+
+# ------------------------------------------------------------------ bad input
+
+def single(**kw):
+    shapes = ShapeTable.from_polygons([pentagon(0.01)])
+    return Particles(shapes, [0], [[0.0, 0.0]], **kw)
+
+
+@pytest.mark.parametrize("make, match", [
+    (lambda: single(density=-1.0), "density"),
+    (lambda: single(density=0.0), "density"),
+    (lambda: ContactLaw(0.0), "normal_stiffness"),
+    (lambda: ContactLaw(-1e7), "normal_stiffness"),
+    (lambda: ContactFriction(-0.1), "ContactFriction.coefficient"),
+    (lambda: ContactFriction(0.5, stiffness_ratio=1.5), "stiffness_ratio"),
+    (lambda: ContactDamping(0.0), r"restitution .*\(0, 1\]"),
+    (lambda: ContactDamping(1.2), r"restitution .*\(0, 1\]"),
+    (lambda: LocalDamping(1.0), "LocalDamping.coefficient"),
+    (lambda: LineWall((0, 0), (0, 0)), "normal"),
+    (lambda: WallServo("top", 1.0, -1.0, 1.0), "gain"),
+])
+def test_bad_parameters_name_themselves(make, match):
+    with pytest.raises(ValueError, match=match):
+        make()
+
+
+def test_time_step_above_critical_is_rejected():
+    scene = Scene(single(), ContactLaw(1e7), [LineWall((0, -1), (0, 1))], [])
+    crit = Simulation(scene).critical_dt
+    with pytest.raises(ValueError, match=r"dt = .* allowed range \(0, "):
+        Simulation(scene, dt=1.01 * crit)
+    Simulation(scene, dt=crit)
+
+
+def test_overlapping_creation_is_refused_before_any_step():
+    shapes = ShapeTable.from_polygons([pentagon(0.01)])
+    p = Particles(shapes, [0, 0], [[0.0, 0.0], [0.003, 0.0]])
+    with pytest.raises(ValueError, match=r"initial state refused: overlap of particles 0 and 1"):
+        Simulation(Scene(p, ContactLaw(1e7)))
+
+
+def test_unknown_wall_name():
+    with pytest.raises(ValueError, match="no such wall"):
+        Simulation(Scene(single(), ContactLaw(1e7), [LineWall((0, -1), (0, 1), name="floor")],
+                         [WallVelocity("top", (0, 0))]))
+
+
+# ------------------------------------------------------------------ invariants
+
+def test_deterministic_across_runs_and_thread_counts():
+    before = numba.get_num_threads()
+    results = []
+    try:
+        for threads in (1, numba.config.NUMBA_NUM_THREADS, 1):
+            numba.set_num_threads(threads)
+            sim = pile()
+            sim.run(600)
+            results.append(state(sim))
+    finally:
+        numba.set_num_threads(before)
+    assert np.array_equal(results[0], results[1])
+    assert np.array_equal(results[0], results[2])
+
+
+def test_results_do_not_depend_on_skin():
+    """Friction history is carried across neighbour-list rebuilds exactly."""
+    a = pile(skin=1e-4)
+    b = pile(skin=3e-3)
+    a.run(800)
+    b.run(800)
+    assert a.n_rebuilds > 5 * b.n_rebuilds
+    assert np.array_equal(state(a), state(b))
+
+
+def test_absent_effect_equals_effect_at_zero_magnitude():
+    a = pile(effects=[ContactFriction(0.5), ContactDamping(0.5)])
+    b = pile(effects=[Gravity((0.0, 0.0)), ContactFriction(0.5), ContactDamping(0.5),
+                      LocalDamping(0.0)])
+    a.run(500)
+    b.run(500)
+    np.testing.assert_allclose(state(a), state(b), rtol=0, atol=1e-15)
+
+
+def test_energy_balance_with_all_dissipation():
+    sim = pile(n=120)
+    sim.run(3000)
+    e = sim.energy()
+    lost = e["friction_loss"] + e["viscous_loss"] + e["local_damping_loss"]
+    assert lost > 0.1 * abs(sim._initial_energy)
+    assert abs(e["balance_error"]) < 0.01 * lost
+
+
+def test_moving_and_servo_walls_do_work():
+    particles, walls = lattice_box(100, 0.01, spacing=1.02, seed=2)
+    sim = Simulation(Scene(particles, ContactLaw(1e7), walls,
+                           [ContactFriction(0.3), ContactDamping(0.5),
+                            WallVelocity("top", (0.0, -0.05)),
+                            WallServo("right", 500.0, 1e-3, 0.05)]))
+    sim.run(4000)
+    e = sim.energy()
+    assert e["wall_work"] > 0
+    assert abs(e["balance_error"]) < 0.02 * e["wall_work"]
+    assert sim.wall_force("top")[1] > 0
+
+
+def test_segment_wall_supports_a_particle_and_its_end_is_a_corner():
+    shapes = ShapeTable.from_polygons([pentagon(0.01)])
+    p = Particles(shapes, [0, 0], [[0.0, 0.006], [0.05, 0.006]])
+    floor = SegmentWall((-0.02, 0.0), (0.02, 0.0), thickness=0.01, name="floor")
+    sim = Simulation(Scene(p, ContactLaw(1e7), [floor], [Gravity(), ContactDamping(0.3)]))
+    sim.run(20000)
+    assert abs(sim.pos[0, 1] - 0.0045) < 5e-4      # resting on the segment
+    assert sim.pos[1, 1] < -0.05                   # beyond its end: falls past
+    assert sim.wall_force("floor")[1] == pytest.approx(-sim.mass[0] * 9.81, rel=1e-3)
+
+
+# ------------------------------------------------------------------ neighbour search
+
+def test_verlet_pairs_match_brute_force_for_size_ratio_10(rng):
+    n = 600
+    pos = rng.uniform(0, 1, (n, 2))
+    radius = np.where(rng.uniform(size=n) < 0.1, 0.05, 0.005)
+    skin = 0.002
+    cell = 2 * radius.max() + skin
+    x0, y0 = pos.min(axis=0) - 1e-9
+    nx, ny = [int(e / cell) + 1 for e in np.ptp(pos, axis=0) + 2e-9]
+    pairs = K.verlet_pairs(pos, radius, skin, x0, y0, cell, nx, ny)
+    d = np.hypot(*(pos[:, None] - pos[None]).transpose(2, 0, 1))
+    i, j = np.nonzero(np.triu(d < radius[:, None] + radius[None] + skin, 1))
+    np.testing.assert_array_equal(pairs, np.column_stack([i, j]))
+
+
+def test_polydisperse_10_to_1_runs():
+    shapes = ShapeTable.from_polygons([pentagon(0.002), pentagon(0.02)])
+    small = [[x, y] for x in np.arange(-0.03, 0.03, 0.004) for y in (0.03, 0.034)]
+    big = [[-0.025, 0.012], [0.0, 0.012], [0.025, 0.012]]
+    p = Particles(shapes, [1] * 3 + [0] * len(small), big + small)
+    walls = [LineWall((0, 0), (0, 1)), LineWall((-0.04, 0), (1, 0)), LineWall((0.04, 0), (-1, 0))]
+    sim = Simulation(Scene(p, ContactLaw(1e7), walls,
+                           [Gravity(), ContactFriction(0.4), ContactDamping(0.3)]))
+    sim.run(6000)
+    assert np.all(np.isfinite(state(sim)))
+    assert sim.pos[:, 1].min() > 0
+
+
+# ------------------------------------------------------------------ run loop, checkpoints, guard
+
+def test_triggers_fire_on_their_steps():
+    sim = pile(n=20)
+    seen = []
+    sim.run(50, triggers=[Trigger(10, lambda s: seen.append(s.step))])
+    assert seen == [10, 20, 30, 40, 50]
+
+
+def test_checkpoint_restart_is_bit_identical(tmp_path):
+    ref = pile()
+    ref.run(1000)
+    sim = pile()
+    sim.run(400, checkpoint=tmp_path / "c.npz", checkpoint_every=200)
+    resumed = Simulation.from_checkpoint(tmp_path / "c.npz")
+    assert resumed.step == 400
+    resumed.run(600)
+    assert np.array_equal(state(ref), state(resumed))
+    assert resumed.energy()["friction_loss"] == ref.energy()["friction_loss"]
+
+
+def test_guard_stops_a_violent_impact_and_keeps_the_checkpoint(tmp_path):
+    shapes = ShapeTable.from_polygons([pentagon(0.01)])
+    p = Particles(shapes, [0, 0], [[0.0, 0.0], [0.0105, 0.0]], velocities=[[0, 0], [-400.0, 0]])
+    sim = Simulation(Scene(p, ContactLaw(1e7)), guard_overlap_fraction=0.1)
+    path = tmp_path / "c.npz"
+    sim.save_checkpoint(path)
+    with pytest.raises(InstabilityError, match=r"step \d+: overlap of particles 0 and 1"):
+        sim.run(100, checkpoint=path, checkpoint_every=1000)
+    back = Simulation.from_checkpoint(path)
+    assert back.step == 0
