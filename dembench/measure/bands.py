@@ -85,19 +85,30 @@ def painted_grid(reference_positions, positions, spacing: float, bounds=None,
     sy = np.linspace(y0, y0 + spacing * (ny - 1), m * (ny - 1) + 1)
     h_ref = np.stack(np.broadcast_arrays(sx[None, :], gy[:, None]), axis=-1)
     v_ref = np.stack(np.broadcast_arrays(gx[:, None], sy[None, :]), axis=-1)
-    tri = Delaunay(X)
+    tri = np.ascontiguousarray(Delaunay(X).simplices, dtype=np.int64)
+    cen = (X[tri[:, 0]] + X[tri[:, 1]] + X[tri[:, 2]]) / 3.0
+    tree = cKDTree(cen)
     disp = x - X
 
     def carry(ref):
-        pts = ref.reshape(-1, 2)
-        simplex = tri.find_simplex(pts)
-        ok = simplex >= 0
+        pts = np.ascontiguousarray(ref.reshape(-1, 2))
         out = np.full_like(pts, np.nan)
-        T = tri.transform[simplex[ok]]
-        b2 = np.einsum("kij,kj->ki", T[:, :2], pts[ok] - T[:, 2])
-        bary = np.column_stack([b2, 1.0 - b2.sum(axis=1)])
-        corners = tri.simplices[simplex[ok]]
-        out[ok] = pts[ok] + np.einsum("kc,kcx->kx", bary, disp[corners])
+        # scipy's find_simplex walk is pathologically slow on lattice-like
+        # point sets, so candidates come from the nearest triangle centroids
+        todo = np.arange(pts.shape[0])
+        for k in (8, 32, 128):
+            if todo.size == 0:
+                break
+            _, cand = tree.query(pts[todo], k=min(k, tri.shape[0]))
+            cand = np.ascontiguousarray(np.atleast_2d(cand).reshape(todo.size, -1), dtype=np.int64)
+            found = np.full(todo.size, -1, dtype=np.int64)
+            bary = np.zeros((todo.size, 3))
+            _locate(pts[todo], X, tri, cand, found, bary)
+            ok = found >= 0
+            hit = todo[ok]
+            corners = tri[found[ok]]
+            out[hit] = pts[hit] + np.einsum("kc,kcx->kx", bary[ok], disp[corners])
+            todo = todo[~ok]
         return out.reshape(ref.shape)
 
     return xr.Dataset({
@@ -106,6 +117,33 @@ def painted_grid(reference_positions, positions, spacing: float, bounds=None,
         "v_reference": da(v_ref, ("vline", "vsample", "xy"), "m", "vertical grid lines, reference"),
         "v_position": da(carry(v_ref), ("vline", "vsample", "xy"), "m", "vertical grid lines, deformed"),
     }, attrs={"spacing": spacing})
+
+
+@numba.njit(**JIT)
+def _locate(p, x, tri, cand, found, bary):
+    """First candidate triangle containing each point, with the point's barycentric coordinates."""
+    for i in range(p.shape[0]):
+        for m in range(cand.shape[1]):
+            t = cand[i, m]
+            a, b, c = tri[t, 0], tri[t, 1], tri[t, 2]
+            e1x = x[b, 0] - x[a, 0]
+            e1y = x[b, 1] - x[a, 1]
+            e2x = x[c, 0] - x[a, 0]
+            e2y = x[c, 1] - x[a, 1]
+            det = e1x * e2y - e2x * e1y
+            if det == 0.0:
+                continue
+            rx = p[i, 0] - x[a, 0]
+            ry = p[i, 1] - x[a, 1]
+            l1 = (rx * e2y - e2x * ry) / det
+            l2 = (e1x * ry - rx * e1y) / det
+            tol = -1e-12
+            if l1 >= tol and l2 >= tol and 1.0 - l1 - l2 >= tol:
+                found[i] = t
+                bary[i, 0] = 1.0 - l1 - l2
+                bary[i, 1] = l1
+                bary[i, 2] = l2
+                break
 
 
 def particle_rotation(angles, reference_angles) -> xr.DataArray:

@@ -1,0 +1,129 @@
+import numpy as np
+import pytest
+
+from dembench.measure import (BandDetector, LocalMeasures, Mask, MeasureError, make_trajectory,
+                              shear_strain_field)
+from dembench.measure import synthetic as sy
+from dembench.measure.trajectory import Frame
+
+
+def band_frames(c, n_frames):
+    # one full period of the oscillating rate: the trapezoid rule is then spectrally accurate,
+    # so use 1.5 periods to make the output interval matter
+    times = np.linspace(0.0, 1.0, n_frames)
+    return sy.shear_band_frames(c["X"], c["A"], c["centre"], c["angle"], c["width"], times,
+                                c["mean_rate"], amplitude=0.6, period=0.7)
+
+
+def expected_gamma(c, t):
+    slip, _ = sy.oscillating_slip(np.asarray(t), c["mean_rate"], 0.6, 0.7)
+    return slip / c["width"]
+
+
+@pytest.fixture(scope="module")
+def detected_mask(band_case):
+    c = band_case
+    frames = band_frames(c, 3)
+    x = frames[-1].positions
+    strain = shear_strain_field(c["X"], x).shear_strain.values
+    band = BandDetector(max_bands=1).compute(x, strain).isel(band=0)
+    return Mask.from_band(band, x, length_fraction=0.5, width_fraction=0.6)
+
+
+@pytest.mark.parametrize("velocities", ["stored", "finite_difference"])
+def test_accumulated_shear_strain_matches_prescribed(band_case, detected_mask, velocities):
+    c = band_case
+    res = {}
+    for n in (21, 41):
+        frames = band_frames(c, n)
+        lm = LocalMeasures([detected_mask], velocities=velocities, void_method=None)
+        res[n] = lm.run_frames(c["shapes"], frames)
+    g21 = res[21].accumulated_shear_strain.values[:, 0]
+    g41 = res[41].accumulated_shear_strain.values[:, 0]
+    want = expected_gamma(c, res[21].time.values)
+    assert abs(g21[-1] / want[-1] - 1) < 0.02
+    assert np.max(np.abs(g21[1:] - want[1:])) < 0.02 * want[-1]
+    # halving the output interval changes the result by less than 2 %
+    assert abs(g41[-1] / g21[-1] - 1) < 0.02
+    np.testing.assert_allclose(g41[::2], g21, atol=0.02 * want[-1])
+    inv = res[41].accumulated_shear_invariant.values[-1, 0]
+    assert abs(inv / want[-1] - 1) < 0.02
+    assert np.all(res[41].n_triangles.values > 20)
+
+
+def test_local_measures_on_a_trajectory_dataset(band_case, detected_mask):
+    c = band_case
+    frames = band_frames(c, 6)
+    rng = np.random.default_rng(0)
+    # fake contacts: Delaunay-neighbour pairs closer than 1.25 d, forces along the branch
+    from scipy.spatial import cKDTree
+
+    for fr in frames:
+        pairs = cKDTree(fr.positions).query_pairs(1.25 * c["d"], output_type="ndarray")
+        b = fr.positions[pairs[:, 1]] - fr.positions[pairs[:, 0]]
+        fr.contact_i, fr.contact_j = pairs[:, 0], pairs[:, 1]
+        fr.contact_point = fr.positions[pairs[:, 0]] + 0.5 * b
+        fr.contact_normal = b / np.hypot(*b.T)[:, None]
+        fr.contact_force = 1.0 * fr.contact_normal * rng.uniform(0.5, 1.5, (len(b), 1))
+    ds = make_trajectory(c["shapes"], frames)
+    other = Mask.from_polygon(c["X"][[10, 60, 300]], frames[0].positions, name="corner")
+    lm = LocalMeasures([detected_mask, other], void_method="both", pixels_per_diameter=24)
+    res = lm.run(ds)
+    assert res.sizes["frame"] == 6 and list(res.mask.values) == ["band0", "corner"]
+    for name in ("L", "D", "W", "accumulated_shear_strain", "void_ratio_raster", "void_ratio_exact",
+                 "coordination", "contact_fabric", "orientation_fabric", "stress", "e", "alpha"):
+        assert "units" in res[name].attrs and "long_name" in res[name].attrs
+    assert res.L.dims == ("frame", "mask", "i", "j")
+    np.testing.assert_allclose(res.void_ratio_raster, res.void_ratio_exact, atol=0.02)
+    assert np.all(np.abs(res.identity_residual.values) < 1e-12)
+    assert np.all(res.coordination.sel(mask="band0").values > 2)
+    assert np.all(res.stress.sel(mask="band0", i="x", j="x").values > 0)
+    # mean spin inside the band is the continuum spin -g/2 (positive rates here)
+    _, rate = sy.oscillating_slip(res.time.values, c["mean_rate"], 0.6, 0.7)
+    np.testing.assert_allclose(res.spin.sel(mask="band0").values, -0.5 * rate / c["width"], rtol=1e-9)
+    # particle rotation in the band follows -gamma/2
+    np.testing.assert_allclose(res.rotation_mean.sel(mask="band0").values[-1],
+                               -0.5 * expected_gamma(c, res.time.values[-1]), rtol=0.05)
+    # velocities from positions: interval rates are exact averages over each interval, so
+    # the sum is exact even with 6 frames, where the trapezoidal rule on stored rates is not
+    res_fd = LocalMeasures([detected_mask], velocities="finite_difference", void_method=None).run(
+        ds.drop_vars("velocity"))
+    want = expected_gamma(c, res.time.values[-1])
+    assert res_fd.accumulated_shear_strain.values[-1, 0] == pytest.approx(want, rel=0.01)
+
+
+def test_rigid_motion_accumulates_no_strain(packing):
+    shapes, X, A = packing
+    c = X.mean(axis=0)
+    frames = []
+    for t in np.linspace(0.0, 2.0, 9):
+        th = 0.8 * t
+        R = np.array([[np.cos(th), -np.sin(th)], [np.sin(th), np.cos(th)]])
+        x = (X - c) @ R.T + c + np.array([1e-3, 0.0]) * t
+        r = x - c
+        v = 0.8 * np.column_stack([-r[:, 1], r[:, 0]]) + np.array([1e-3, 0.0])
+        frames.append(Frame(time=t, positions=x, angles=A + th, velocities=v))
+    d = shapes.mean_diameter
+    m = Mask.from_polygon(c + 8 * d * np.array([[-1, -1], [1, -1], [1, 1], [-1, 1]]), X)
+    res = LocalMeasures(m, void_method="raster", pixels_per_diameter=16).run_frames(shapes, frames)
+    assert np.max(np.abs(res.accumulated_shear_strain.values)) < 1e-12
+    assert np.max(np.abs(res.D.values)) < 1e-12
+    np.testing.assert_allclose(res.spin.values, 0.8, rtol=1e-12)
+    np.testing.assert_allclose(res.rotation_mean.values[:, 0], 0.8 * res.time.values, atol=1e-12)
+    # the void ratio of a rigidly moving mask is constant up to rasterization noise
+    assert np.ptp(res.void_ratio.values) < 0.01
+    turned = res.band_direction.values[:, 0] - res.band_direction.values[0, 0] - 0.8 * res.time.values
+    np.testing.assert_allclose((turned + np.pi / 2) % np.pi - np.pi / 2, 0.0, atol=1e-9)
+
+
+def test_local_measures_validate(detected_mask):
+    with pytest.raises(MeasureError, match="masks"):
+        LocalMeasures([])
+    with pytest.raises(MeasureError, match="names must be unique"):
+        LocalMeasures([detected_mask, detected_mask])
+    with pytest.raises(MeasureError, match="velocities"):
+        LocalMeasures(detected_mask, velocities="magic")
+    with pytest.raises(MeasureError, match="triangles"):
+        LocalMeasures(detected_mask, triangles="voronoi")
+    with pytest.raises(MeasureError, match="pixels_per_diameter"):
+        LocalMeasures(detected_mask, pixels_per_diameter=0.5)
