@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .._numba import njit, njit_parallel, prange
+from .._numba import dual, njit, prange
 from .overlap import edge_planes, halfplane_overlap, polygon_overlap
 
 LINE_WALL = 0
@@ -46,7 +46,7 @@ def _kick(i, h, vel, spin, force, torque, inv_mass, inv_inertia, viscous_force, 
                           + local_force[i, 2] * mw)
 
 
-@njit_parallel
+@dual
 def kick_drift(dt, pos, ang, vel, spin, force, torque, inv_mass, inv_inertia, viscous_force,
                local_force, viscous_loss, local_loss, ref_pos, disp2, local_vertices, shape_nv,
                shape, wv, wn, wo):
@@ -82,7 +82,7 @@ def _world_geometry(i, pos, ang, local_vertices, shape_nv, shape, wv, wn, wo):
     edge_planes(wv[i], nv, wn[i], wo[i])
 
 
-@njit_parallel
+@dual
 def world_geometry(pos, ang, local_vertices, shape_nv, shape, wv, wn, wo):
     """World vertices (N, V, 2), outward edge normals (N, V, 2) and offsets (N, V)."""
     for i in prange(pos.shape[0]):
@@ -147,7 +147,7 @@ def contact_law(area, ex, ey, lx, ly, c, vx, vy, m_eff, xi, dt, friction, dampin
     return fx, fy, nx, ny, xi_new, energy, friction_loss, dfx, dfy
 
 
-@njit_parallel
+@dual
 def pair_forces(pairs, pos, vel, spin, inv_mass, radius, area, shape_nv, shape, wv, wn, wo,
                 kn_over_l2, xi, dt, friction, damping, guard_fraction,
                 out_force, out_torque, out_point, out_normal, out_overlap, out_energy,
@@ -222,7 +222,7 @@ def pair_forces(pairs, pos, vel, spin, inv_mass, radius, area, shape_nv, shape, 
     return n_bad
 
 
-@njit_parallel
+@dual
 def wall_forces(wall_pairs, pos, vel, spin, inv_mass, area, size, shape_nv, shape, wv, wn, wo,
                 wall_kind, wall_normal, wall_offset, wall_velocity, wall_vertices, wall_nv,
                 wall_planes_n, wall_planes_o, kn, xi, dt, friction, damping,
@@ -296,7 +296,7 @@ def wall_forces(wall_pairs, pos, vel, spin, inv_mass, area, size, shape_nv, shap
 
 # --------------------------------------------------------------------------- gather and kick
 
-@njit_parallel
+@dual
 def gather_kick(dt, csr_start, csr_entry, pair_force, pair_torque, pair_point, pair_damping,
                 pair_friction_loss, wall_start, wall_force, wall_torque, wall_point,
                 wall_damping, wall_friction_loss, pos, mass, inv_mass, inv_inertia, vel, spin,
@@ -412,7 +412,7 @@ def bin_particles(pos, x0, y0, cell, nx, ny):
     return counts, members
 
 
-@njit_parallel
+@dual
 def _scan_neighbours(pos, radius, skin, x0, y0, cell, nx, ny, cell_start, members,
                      counts, offsets, out_pairs, fill):
     n = pos.shape[0]
@@ -449,21 +449,24 @@ def _scan_neighbours(pos, radius, skin, x0, y0, cell, nx, ny, cell_start, member
             counts[i] = k
 
 
-@njit
-def verlet_pairs(pos, radius, skin, x0, y0, cell, nx, ny):
-    """Candidate pairs (P, 2), i < j, with centroid distance < r_i + r_j + skin, sorted."""
+def verlet_pairs(pos, radius, skin, x0, y0, cell, nx, ny, parallel=True):
+    """Candidate pairs (P, 2), i < j, with centroid distance < r_i + r_j + skin, sorted.
+
+    Two passes over the grid (count, then fill at prefix-sum offsets) give exact
+    storage and an order that does not depend on the thread count.
+    """
     n = pos.shape[0]
+    scan = _scan_neighbours.parallel if parallel else _scan_neighbours.serial
     cell_start, members = bin_particles(pos, x0, y0, cell, nx, ny)
     counts = np.zeros(n, dtype=np.int64)
     offsets = np.zeros(n + 1, dtype=np.int64)
     dummy = np.empty((0, 2), dtype=np.int64)
-    _scan_neighbours(pos, radius, skin, x0, y0, cell, nx, ny, cell_start, members,
-                     counts, offsets, dummy, False)
-    for i in range(n):
-        offsets[i + 1] = offsets[i] + counts[i]
+    scan(pos, radius, skin, x0, y0, cell, nx, ny, cell_start, members, counts, offsets, dummy,
+         False)
+    np.cumsum(counts, out=offsets[1:])
     pairs = np.empty((offsets[n], 2), dtype=np.int64)
-    _scan_neighbours(pos, radius, skin, x0, y0, cell, nx, ny, cell_start, members,
-                     counts, offsets, pairs, True)
+    scan(pos, radius, skin, x0, y0, cell, nx, ny, cell_start, members, counts, offsets, pairs,
+         True)
     return pairs
 
 
@@ -527,7 +530,7 @@ def _near_wall(i, w, pos, radius, skin, wall_kind, wall_normal, wall_offset, wal
     return dx * dx + dy * dy < r * r
 
 
-@njit_parallel
+@dual
 def carry_history(old_keys, old_xi, new_keys, new_xi):
     """Copy tangential history from old to new pairs with equal keys (both sorted)."""
     n_old = old_keys.shape[0]

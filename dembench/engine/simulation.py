@@ -22,6 +22,7 @@ import time as _time
 from dataclasses import dataclass
 from typing import Callable
 
+import numba
 import numpy as np
 
 from .. import __version__
@@ -92,11 +93,14 @@ class Simulation:
         the run (and is refused in the initial state).
     domain : (xmin, ymin, xmax, ymax), optional
         A particle leaving it stops the run (checked at each list rebuild).
+    parallel : bool, optional
+        Use the multi-threaded kernels; default when N >= 2000 and numba has
+        more than one thread. Both variants give bitwise identical results.
     """
 
     def __init__(self, scene: Scene, dt: float | None = None, safety_factor: float = 0.2,
                  skin: float | None = None, density_scaling: float = 1.0,
-                 guard_overlap_fraction: float = 0.25, domain=None):
+                 guard_overlap_fraction: float = 0.25, domain=None, parallel: bool | None = None):
         self.scene = scene
         p = scene.particles
         if not isinstance(p, Particles):
@@ -118,6 +122,13 @@ class Simulation:
         n = p.n
         shapes = p.shapes
         self.n = n
+        if parallel is None:
+            parallel = n >= 2000 and numba.get_num_threads() > 1
+        self.parallel = bool(parallel)
+        variant = "parallel" if self.parallel else "serial"
+        for name in ("kick_drift", "world_geometry", "pair_forces", "wall_forces", "gather_kick",
+                     "carry_history"):
+            setattr(self, "_" + name, getattr(getattr(K, name), variant))
         self.max_vertices = int(shapes.n_vertices.max())
         self.local_vertices = np.ascontiguousarray(shapes.local_vertices[:, : self.max_vertices])
         self.shape_nv = shapes.n_vertices.astype(np.int64)
@@ -175,7 +186,7 @@ class Simulation:
         self._wb = _Buffer(torque_shape=())
         self._disp2 = np.zeros(n)
         self.n_rebuilds = 0
-        K.world_geometry(self.pos, self.ang, self.local_vertices, self.shape_nv, self.shape,
+        self._world_geometry(self.pos, self.ang, self.local_vertices, self.shape_nv, self.shape,
                          self.wv, self.wn, self.wo)
         self._rebuild()
         self._evaluate(0.0, initial=True)
@@ -314,10 +325,11 @@ class Simulation:
         while (int(ext[0] / cell) + 1) * (int(ext[1] / cell) + 1) > 4 * n + 64:
             cell *= 2.0
         nx, ny = int(ext[0] / cell) + 1, int(ext[1] / cell) + 1
-        pairs = K.verlet_pairs(self.pos, self.radius, self.skin, x0, y0, cell, nx, ny)
+        pairs = K.verlet_pairs(self.pos, self.radius, self.skin, x0, y0, cell, nx, ny,
+                               self.parallel)
         keys = pairs[:, 0] * n + pairs[:, 1]
         xi = np.zeros(len(pairs))
-        K.carry_history(self._pair_keys, self._xi, keys, xi)
+        self._carry_history(self._pair_keys, self._xi, keys, xi)
         self._pairs, self._pair_keys, self._xi = pairs, keys, xi
         lsum = 0.5 * (self.size[pairs[:, 0]] + self.size[pairs[:, 1]])
         self._pair_c = self.kn / (lsum * lsum)
@@ -333,7 +345,7 @@ class Simulation:
             wp, ws = np.zeros((0, 2), dtype=np.int64), np.zeros(n + 1, dtype=np.int64)
         wkeys = wp[:, 0] * max(nw, 1) + wp[:, 1]
         wxi = np.zeros(len(wp))
-        K.carry_history(self._wall_keys, self._wall_xi, wkeys, wxi)
+        self._carry_history(self._wall_keys, self._wall_xi, wkeys, wxi)
         self._wall_pairs, self._wall_keys, self._wall_xi, self._wall_start = wp, wkeys, wxi, ws
         self._wb.resize(len(wp))
         self._ref_pos = self.pos.copy()
@@ -352,13 +364,13 @@ class Simulation:
         pb, wb = self._pb, self._wb
         xi = self._xi.copy() if initial else self._xi
         wxi = self._wall_xi.copy() if initial else self._wall_xi
-        bad_pairs = K.pair_forces(
+        bad_pairs = self._pair_forces(
             self._pairs, self.pos, self.vel, self.spin, self.inv_mass, self.radius, self.area,
             self.shape_nv, self.shape, self.wv, self.wn, self.wo, self._pair_c, xi, dt,
             self._friction, self._damping, self.guard_overlap_fraction,
             pb["force"], pb["torque"], pb["point"], pb["normal"], pb["overlap"], pb["energy"],
             pb["friction_loss"], pb["damping"], pb["bad"])
-        bad_walls = K.wall_forces(
+        bad_walls = self._wall_forces(
             self._wall_pairs, self.pos, self.vel, self.spin, self.inv_mass, self.area, self.size,
             self.shape_nv, self.shape, self.wv, self.wn, self.wo, self.wall_kind,
             self.wall_normal, self.wall_offset, self.wall_velocity, self.wall_vertices,
@@ -366,7 +378,7 @@ class Simulation:
             self._wall_friction, self._damping, self.guard_overlap_fraction,
             wb["force"], wb["torque"], wb["point"], wb["normal"], wb["overlap"], wb["energy"],
             wb["friction_loss"], wb["damping"], wb["bad"])
-        bad_particles = K.gather_kick(
+        bad_particles = self._gather_kick(
             dt, self._csr_start, self._csr_entry, pb["force"], pb["torque"], pb["point"],
             pb["damping"], pb["friction_loss"], self._wall_start, wb["force"], wb["torque"],
             wb["point"], wb["damping"], wb["friction_loss"], self.pos, self.mass,
@@ -407,7 +419,7 @@ class Simulation:
 
     def _advance(self):
         dt = self.dt
-        K.kick_drift(dt, self.pos, self.ang, self.vel, self.spin, self.force, self.torque,
+        self._kick_drift(dt, self.pos, self.ang, self.vel, self.spin, self.force, self.torque,
                      self.inv_mass, self.inv_inertia, self.viscous_force, self.local_force,
                      self.viscous_loss, self.local_loss, self._ref_pos, self._disp2,
                      self.local_vertices, self.shape_nv, self.shape, self.wv, self.wn, self.wo)
@@ -442,11 +454,17 @@ class Simulation:
                 return
         raise ValueError(f"wall {self.wall_names[k]!r} has no WallServo")
 
-    def set_time_step(self, dt: float):
-        """Change the time step (validated against the critical step) from now on."""
+    def set_time_step(self, dt: float, validate: bool = True):
+        """Change the time step from now on.
+
+        ``validate=False`` admits a step above the critical one; only meant for
+        demonstrating that the instability guard stops such a run.
+        """
         dt = float(dt)
-        if not (np.isfinite(dt) and 0.0 < dt <= self.critical_dt):
+        if validate and not (np.isfinite(dt) and 0.0 < dt <= self.critical_dt):
             raise ValueError(f"dt = {dt!r} s: allowed range (0, {self.critical_dt:.6g}]")
+        if not (np.isfinite(dt) and dt > 0.0):
+            raise ValueError(f"dt = {dt!r} s: must be finite and > 0")
         self.dt = dt
 
     def run(self, n_steps: int, triggers=(), checkpoint: str | os.PathLike | None = None,
@@ -589,7 +607,8 @@ class Simulation:
                     thickness=w.thickness, friction=w.friction, name=w.name)
 
     @classmethod
-    def from_checkpoint(cls, path, dt: float | None = None) -> "Simulation":
+    def from_checkpoint(cls, path, dt: float | None = None,
+                        parallel: bool | None = None) -> "Simulation":
         """Rebuild a simulation from a checkpoint; it continues exactly where it stopped.
 
         ``dt`` replaces the stored time step (e.g. to recover from an instability).
@@ -610,7 +629,7 @@ class Simulation:
         scene = Scene(particles, ContactLaw(meta["kn"]), walls,
                       [effect_from_dict(e) for e in meta["effects"]])
         settings = meta["settings"]
-        sim = cls(scene, dt=meta["dt"], **settings)
+        sim = cls(scene, dt=meta["dt"], parallel=parallel, **settings)
         for k in cls._STATE:
             setattr(sim, k, np.array(arrays[k]))
         sim.step, sim.time, sim.wall_work = meta["step"], meta["time"], meta["wall_work"]
@@ -623,8 +642,8 @@ class Simulation:
         sim._pb.resize(len(sim._pairs))
         sim._wb.resize(len(sim._wall_pairs))
         sim._update_wall_geometry()
-        K.world_geometry(sim.pos, sim.ang, sim.local_vertices, sim.shape_nv, sim.shape,
-                         sim.wv, sim.wn, sim.wo)
+        sim._world_geometry(sim.pos, sim.ang, sim.local_vertices, sim.shape_nv, sim.shape,
+                        sim.wv, sim.wn, sim.wo)
         kept = {k: getattr(sim, k).copy() for k in
                 ("force", "torque", "viscous_force", "local_force", "friction_loss",
                  "viscous_loss", "local_loss")}

@@ -56,7 +56,8 @@ def pentagon_packing(n_particles: int, diameter: float = 1e-3, height_to_width: 
     check_scalar(spacing, "spacing", 0.0, low_inclusive=False)
     rng = np.random.default_rng(seed)
     table = pentagon_shapes(n_shapes, diameter, seed=seed)
-    a = spacing * diameter
+    # spacing relative to the drawn shapes, so the packing density does not depend on the seed
+    a = spacing * float(np.mean(table.equivalent_diameter))
     n_cols = max(2, int(round(np.sqrt(n * np.sqrt(3.0) / (2.0 * height_to_width)))))
     n_rows = int(np.ceil(n / n_cols))
     j, i = np.divmod(np.arange(n), n_cols)

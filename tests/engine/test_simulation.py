@@ -12,11 +12,11 @@ from dembench.packing import lattice_box
 EFFECTS = [Gravity(), ContactFriction(0.5), ContactDamping(0.4), LocalDamping(0.3)]
 
 
-def pile(n=150, seed=0, effects=EFFECTS, skin=None, speed=0.3):
+def pile(n=150, seed=0, effects=EFFECTS, skin=None, speed=0.3, parallel=None):
     particles, walls = lattice_box(n, 0.01, spacing=1.05, size_spread=0.3, seed=seed,
                                    speed=speed)
     return Simulation(Scene(particles, ContactLaw(1e7), walls[:2] + walls[3:], list(effects)),
-                      skin=skin)
+                      skin=skin, parallel=parallel)
 
 
 def state(sim):
@@ -71,19 +71,20 @@ def test_unknown_wall_name():
 
 # ------------------------------------------------------------------ invariants
 
-def test_deterministic_across_runs_and_thread_counts():
+def test_deterministic_across_runs_thread_counts_and_kernel_variants():
     before = numba.get_num_threads()
     results = []
     try:
-        for threads in (1, numba.config.NUMBA_NUM_THREADS, 1):
+        for threads, parallel in ((1, True), (numba.config.NUMBA_NUM_THREADS, True), (1, False),
+                                  (1, True)):
             numba.set_num_threads(threads)
-            sim = pile()
+            sim = pile(parallel=parallel)
             sim.run(600)
             results.append(state(sim))
     finally:
         numba.set_num_threads(before)
-    assert np.array_equal(results[0], results[1])
-    assert np.array_equal(results[0], results[2])
+    for r in results[1:]:
+        assert np.array_equal(results[0], r)
 
 
 def test_results_do_not_depend_on_skin():
