@@ -249,8 +249,10 @@ def sized_triangles(positions, size: float, particle_diameter: float,
     particle_diameter : float, m, > 0
         Mean particle diameter used as the unit of ``size``.
     per_particle : int, 1..6
-        Triangles anchored at each particle; 2 gives about 2 N triangles,
-        and a point of a dense specimen then lies in roughly ``size**2`` of them.
+        Triangles anchored at each particle; 2 gives about 2 N triangles. A
+        point then lies in about ``0.55 * per_particle * size**2 / (1 + e)`` of
+        them (e the void ratio). On lattice-like packings, multiples of 3
+        produce coinciding triangles (rejected as duplicates).
     orientation : float, rad
         Direction of the first edge.
     snap_tolerance : float, in (0, 1)
