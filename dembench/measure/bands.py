@@ -31,8 +31,8 @@ from scipy.spatial import Delaunay, cKDTree
 
 from dembench._numba import JIT
 from ._common import MeasureError, as_points, as_vector, check_scalar, da
-from .kinematics import _gradient_array, rate_measures, slip_angle
 from ._common import as_index
+from .kinematics import rate_measures, slip_angle
 
 
 # --------------------------------------------------------------------------- views

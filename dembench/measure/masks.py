@@ -17,7 +17,7 @@ import shapely
 from scipy.spatial import cKDTree
 
 from dembench._numba import JIT
-from ._common import MeasureError, as_index, as_points, check_scalar
+from ._common import MeasureError, as_points, check_scalar
 
 
 @numba.njit(**JIT)
@@ -145,8 +145,8 @@ class Mask:
             Centroids at the frame the polygon was drawn on.
         name : str
         axis : (2, 2) array, m, optional
-            Two points on the band centreline; default: the polygon's principal
-            (long) axis through its centroid, half the polygon's extent each side.
+            Two points on the band centreline; default: on the polygon's principal
+            (long) axis through its centroid, spanning the middle half of its extent.
 
         Raises
         ------

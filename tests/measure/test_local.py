@@ -127,3 +127,31 @@ def test_local_measures_validate(detected_mask):
         LocalMeasures(detected_mask, triangles="voronoi")
     with pytest.raises(MeasureError, match="pixels_per_diameter"):
         LocalMeasures(detected_mask, pixels_per_diameter=0.5)
+
+
+def test_ragged_contacts_round_trip_through_netcdf(tmp_path, packing):
+    from dembench.measure import frame_from_dataset
+
+    shapes, X, A = packing
+    rng = np.random.default_rng(3)
+    frames = []
+    for k, n in enumerate((5, 0, 7)):
+        ci = rng.integers(0, 100, n)
+        fr = Frame(time=0.1 * k, positions=X + k * 1e-5, angles=A, velocities=np.zeros_like(X),
+                   contact_i=ci, contact_j=np.where(rng.random(n) < 0.3, -1, ci + 1),
+                   contact_point=rng.normal(size=(n, 2)), contact_force=rng.normal(size=(n, 2)))
+        frames.append(fr)
+    path = tmp_path / "trajectory.nc"
+    make_trajectory(shapes, frames).to_netcdf(path)
+    import xarray as xr
+
+    with xr.open_dataset(path) as ds:
+        for k, fr in enumerate(frames):
+            got = frame_from_dataset(ds, k)
+            np.testing.assert_array_equal(got.contact_i, fr.contact_i)
+            np.testing.assert_array_equal(got.contact_j, fr.contact_j)
+            np.testing.assert_allclose(got.contact_force, fr.contact_force)
+            np.testing.assert_allclose(got.positions, fr.positions)
+        assert got.time == pytest.approx(0.2)
+        with pytest.raises(MeasureError, match="frame"):
+            frame_from_dataset(ds, 3)
