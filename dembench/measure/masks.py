@@ -184,14 +184,18 @@ class Mask:
 
     @classmethod
     def from_band(cls, band, positions, length_fraction: float = 0.5, width_fraction: float = 0.6,
-                  points_per_side: int = 4, name: str | None = None) -> "Mask":
+                  points_per_side: int = 4, name: str | None = None, position: float = 0.5) -> "Mask":
         """Propose a mask over the centre portion of a detected band.
 
-        The mask is a rectangle centred on the middle of the band's centreline,
-        ``length_fraction`` of the band's length long (so it stays away from the
-        platens where the band meets them) and ``width_fraction`` of its width
-        wide, with ``points_per_side`` vertices along each long side, snapped
-        to the nearest particles.
+        The mask is a rectangle centred on the band's centreline at
+        ``position`` (0 = start, 1 = end, 0.5 = middle), ``length_fraction`` of
+        the band's length long (so it stays away from the platens where the band
+        meets them) and ``width_fraction`` of its width wide, with
+        ``points_per_side`` vertices along each long side, snapped to the
+        nearest particles. For the two arms of an X the middle is the crossing,
+        where both bands act; put one mask on each side of it
+        (e.g. ``position=0.25`` and ``0.75`` with ``length_fraction=0.3``) to
+        measure a single band.
 
         Parameters
         ----------
@@ -203,11 +207,15 @@ class Mask:
         length_fraction, width_fraction : float in (0, 1]
         points_per_side : int, >= 2
         name : str, optional
+        position : float in [0, 1]
+            Mask centre along the centreline; the mask must fit:
+            ``length_fraction / 2 <= position <= 1 - length_fraction / 2``.
         """
         x = as_points(positions, "positions")
         check_scalar(length_fraction, "length_fraction", 0.0, 1.0, low_inclusive=False)
         check_scalar(width_fraction, "width_fraction", 0.0, 1.0, low_inclusive=False)
         check_scalar(points_per_side, "points_per_side", 2, 64, integer=True)
+        check_scalar(position, "position", 0.5 * length_fraction, 1.0 - 0.5 * length_fraction)
         try:
             a = np.asarray(band["start"].values, dtype=np.float64)
             b = np.asarray(band["end"].values, dtype=np.float64)
@@ -221,7 +229,7 @@ class Mask:
             raise MeasureError(f"band: width {width} and length {length} must be > 0")
         t = (b - a) / length
         nrm = np.array([-t[1], t[0]])
-        c = 0.5 * (a + b)
+        c = a + position * (b - a)
         hl = 0.5 * length_fraction * length
         hw = 0.5 * width_fraction * width
         s = np.linspace(-hl, hl, int(points_per_side))

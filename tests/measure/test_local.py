@@ -155,3 +155,44 @@ def test_ragged_contacts_round_trip_through_netcdf(tmp_path, packing):
         assert got.time == pytest.approx(0.2)
         with pytest.raises(MeasureError, match="frame"):
             frame_from_dataset(ds, 3)
+
+
+def test_x_pattern_two_masks_end_to_end():
+    shapes, X, A = sy.pentagon_packing(3000, seed=8)
+    d = shapes.mean_diameter
+    width, c = 7.0 * d, X.mean(axis=0)
+    frames = []
+    for k, s in enumerate(np.linspace(0.0, 1.0, 5)):
+        u = sy.x_band_displacement(X, c, np.radians(56.0), width, s * width)
+        frames.append(Frame(time=float(k), positions=X + u, angles=A))
+    strain = shear_strain_field(X, frames[-1].positions).shear_strain.values
+    bands = BandDetector(max_bands=2).compute(X, strain)
+    assert bands.sizes["band"] == 2
+    # one mask per arm, on either side of the crossing, so that each sees one band only
+    masks = [Mask.from_band(bands.isel(band=k), X, length_fraction=0.25, position=pos, name=f"b{k}{pos}")
+             for k in range(2) for pos in (0.2, 0.8)]
+    res = LocalMeasures(masks, velocities="finite_difference", void_method="raster",
+                        pixels_per_diameter=20).run_frames(shapes, frames)
+    # each arm, away from the crossing, shears by s = 1 in total (|sign| depends on the arm)
+    np.testing.assert_allclose(np.abs(res.accumulated_shear_strain.values[-1]), 1.0, rtol=0.02)
+    # the centre portion of an X band is the crossing, where both bands shear it
+    centre = [Mask.from_band(bands.isel(band=k), X, length_fraction=0.2) for k in range(2)]
+    both = LocalMeasures(centre, velocities="finite_difference", void_method=None).run_frames(shapes, frames)
+    assert np.all(np.abs(np.abs(both.accumulated_shear_strain.values[-1]) - 1.0) > 0.1)
+    assert np.all(np.abs(res.identity_residual.values) < 1e-12)
+    assert np.all((res.alpha.values > 0) & (res.alpha.values < 0.5))
+
+
+@pytest.mark.parametrize("triangles", ["sized", "fixed"])
+def test_other_triangle_sets_are_exact_for_affine_flow(packing, triangles):
+    from dembench.measure import delaunay_triangles
+
+    shapes, X, A = packing
+    L0 = np.array([[0.2, 0.5], [-0.1, -0.3]])
+    d = shapes.mean_diameter
+    frames = [Frame(time=t, positions=X, angles=A, velocities=X @ L0.T) for t in (0.0, 1.0)]
+    tri = delaunay_triangles(X).triangles if triangles == "fixed" else "sized"
+    m = Mask.from_polygon(X.mean(axis=0) + 6 * d * np.array([[-1, -1], [1, -1], [0, 1.5]]), X)
+    res = LocalMeasures(m, triangles=tri, triangle_size=2.0, void_method=None).run_frames(shapes, frames)
+    np.testing.assert_allclose(res.L.values[:, 0], np.broadcast_to(L0, (2, 2, 2)), atol=1e-12)
+    assert np.all(res.n_triangles.values > 10)
