@@ -11,9 +11,10 @@ Typical use::
 
 from .overlap import overlap, overlap_area_gradient
 from .scene import (ContactDamping, ContactFriction, ContactLaw, Effect, Gravity, LineWall,
-                    LocalDamping, Particles, Scene, SegmentWall, WallServo, WallVelocity)
+                    LocalDamping, MembranePressure, Particles, Scene, SegmentWall, WallServo,
+                    WallVelocity)
 from .simulation import InstabilityError, Simulation, Trigger
 
 __all__ = ["ContactDamping", "ContactFriction", "ContactLaw", "Effect", "Gravity", "LineWall",
-           "LocalDamping", "Particles", "Scene", "SegmentWall", "WallServo", "WallVelocity",
+           "LocalDamping", "MembranePressure", "Particles", "Scene", "SegmentWall", "WallServo", "WallVelocity",
            "InstabilityError", "Simulation", "Trigger", "overlap", "overlap_area_gradient"]

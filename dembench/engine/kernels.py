@@ -24,7 +24,7 @@ POLYGON_WALL = 1
 
 @njit
 def _kick(i, h, vel, spin, force, torque, inv_mass, inv_inertia, viscous_force, local_force,
-          viscous_loss, local_loss):
+          viscous_loss, local_loss, external_force, external_work):
     """Half kick of particle i by h = dt/2, booking the work of its dissipative forces.
 
     A kick changes the kinetic energy by exactly F . (v_before + v_after)/2 * h,
@@ -44,21 +44,26 @@ def _kick(i, h, vel, spin, force, torque, inv_mass, inv_inertia, viscous_force, 
                             + viscous_force[i, 2] * mw)
     local_loss[i] -= h * (local_force[i, 0] * mx + local_force[i, 1] * my
                           + local_force[i, 2] * mw)
+    if external_force is not None:
+        external_work[i] += h * (external_force[i, 0] * mx + external_force[i, 1] * my
+                                 + external_force[i, 2] * mw)
 
 
 @dual
 def kick_drift(dt, pos, ang, vel, spin, force, torque, inv_mass, inv_inertia, viscous_force,
-               local_force, viscous_loss, local_loss, ref_pos, disp2, local_vertices, shape_nv,
-               shape, wv, wn, wo):
+               local_force, viscous_loss, local_loss, external_force, external_work, ref_pos,
+               disp2, local_vertices, shape_nv, shape, wv, wn, wo):
     """First half kick, full drift, world geometry; disp2[i] = |x_i - ref_i|^2.
 
     ``viscous_force`` and ``local_force`` (N, 3) are the dissipative parts
-    (fx, fy, torque) of the force of the previous evaluation.
+    (fx, fy, torque) of the force of the previous evaluation; ``external_force``
+    (N, 3) or None the boundary loads (membrane) whose work is booked in
+    ``external_work``.
     """
     n = pos.shape[0]
     for i in prange(n):
         _kick(i, 0.5 * dt, vel, spin, force, torque, inv_mass, inv_inertia, viscous_force,
-              local_force, viscous_loss, local_loss)
+              local_force, viscous_loss, local_loss, external_force, external_work)
         pos[i, 0] += dt * vel[i, 0]
         pos[i, 1] += dt * vel[i, 1]
         ang[i] += dt * spin[i]
@@ -301,7 +306,7 @@ def gather_kick(dt, csr_start, csr_entry, pair_force, pair_torque, pair_point, p
                 pair_friction_loss, wall_start, wall_force, wall_torque, wall_point,
                 wall_damping, wall_friction_loss, pos, mass, inv_mass, inv_inertia, vel, spin,
                 force, torque, viscous_force, local_force, friction_loss, viscous_loss,
-                local_loss, gravity, local_damping):
+                local_loss, gravity, local_damping, external_force, external_work):
     """Sum contact forces per particle, add body forces, second half kick.
 
     ``csr_entry`` holds 2 * pair + side, side 1 when the particle is the pair's j
@@ -347,6 +352,10 @@ def gather_kick(dt, csr_start, csr_entry, pair_force, pair_torque, pair_point, p
         if gravity is not None:
             fx += mass[i] * gravity[0]
             fy += mass[i] * gravity[1]
+        if external_force is not None:
+            fx += external_force[i, 0]
+            fy += external_force[i, 1]
+            t += external_force[i, 2]
         if local_damping is not None:
             # Cundall's non-viscous damping opposes each velocity component with
             # a fraction of the unbalanced force; it vanishes at equilibrium.
@@ -368,7 +377,7 @@ def gather_kick(dt, csr_start, csr_entry, pair_force, pair_torque, pair_point, p
         force[i, 1] = fy
         torque[i] = t
         _kick(i, 0.5 * dt, vel, spin, force, torque, inv_mass, inv_inertia, viscous_force,
-              local_force, viscous_loss, local_loss)
+              local_force, viscous_loss, local_loss, external_force, external_work)
         if not (np.isfinite(vel[i, 0]) and np.isfinite(vel[i, 1]) and np.isfinite(spin[i])):
             n_bad += 1
     return n_bad
@@ -540,3 +549,84 @@ def carry_history(old_keys, old_xi, new_keys, new_xi):
             new_xi[p] = old_xi[k]
         else:
             new_xi[p] = 0.0
+
+
+# --------------------------------------------------------------------------- membrane
+
+@njit
+def membrane_chain(wv, shape_nv, shape, y0, y1, n_bins, side):
+    """Outermost vertex of the specimen in each of n_bins horizontal bins.
+
+    ``side`` is +1 for the right boundary (largest x), -1 for the left. Returns
+    (particle (n_bins,), vertex (n_bins,)), -1 for an empty bin; ties go to the
+    lower particle id, so the chain is deterministic.
+    """
+    owner = -np.ones(n_bins, dtype=np.int64)
+    vert = -np.ones(n_bins, dtype=np.int64)
+    best = np.full(n_bins, -np.inf)
+    h = (y1 - y0) / n_bins
+    for i in range(wv.shape[0]):
+        for k in range(shape_nv[shape[i]]):
+            b = int((wv[i, k, 1] - y0) / h)
+            if b < 0 or b >= n_bins:
+                continue
+            x = side * wv[i, k, 0]
+            if x > best[b]:
+                best[b] = x
+                owner[b] = i
+                vert[b] = k
+    return owner, vert
+
+
+@njit
+def membrane_loads(owner, vert, wv, pos, pressure, side, y_bottom, y_top, out):
+    """Pressure on the polyline through the chain vertices, as point loads.
+
+    The polyline runs from the bottom platen (at the first vertex's x) through
+    the chain to the top platen. A segment a-b carries pressure * |b - a| along
+    its inward normal, half at each end; halves at platen ends are not applied
+    (the platens cannot move sideways). Adds (fx, fy, torque) to ``out`` (N, 3)
+    and returns the load's total x component (N/m).
+    """
+    m = 0
+    for b in range(owner.shape[0]):
+        if owner[b] >= 0:
+            m += 1
+    total = 0.0
+    if m == 0:
+        return total
+    px = np.empty(m + 2)
+    py = np.empty(m + 2)
+    pid = np.empty(m + 2, dtype=np.int64)
+    k = 1
+    for b in range(owner.shape[0]):
+        i = owner[b]
+        if i >= 0:
+            px[k] = wv[i, vert[b], 0]
+            py[k] = wv[i, vert[b], 1]
+            pid[k] = i
+            k += 1
+    px[0] = px[1]
+    py[0] = y_bottom
+    pid[0] = -1
+    px[m + 1] = px[m]
+    py[m + 1] = y_top
+    pid[m + 1] = -1
+    for s in range(m + 1):
+        tx = px[s + 1] - px[s]
+        ty = py[s + 1] - py[s]
+        # inward normal times length: rot(+90) of the upward tangent on the right side
+        fx = -side * ty * pressure
+        fy = side * tx * pressure
+        total += fx
+        for e in range(2):
+            q = s + e
+            i = pid[q]
+            if i < 0:
+                continue
+            hx = 0.5 * fx
+            hy = 0.5 * fy
+            out[i, 0] += hx
+            out[i, 1] += hy
+            out[i, 2] += (px[q] - pos[i, 0]) * hy - (py[q] - pos[i, 1]) * hx
+    return total

@@ -297,8 +297,42 @@ class WallServo(Effect):
         _positive("WallServo.max_speed", self.max_speed)
 
 
+@dataclass(frozen=True)
+class MembranePressure(Effect):
+    """A flexible lateral boundary at constant pressure, between two platens.
+
+    On each side the outermost particle vertex in every horizontal bin (bins of
+    ``bin_size`` spanning the gap between the line walls ``bottom`` and ``top``)
+    is found every ``update_every`` steps; the polyline through those vertices,
+    closed to the platens, carries ``pressure`` (Pa) along its inward normal,
+    applied every step as point loads at the vertices. The polyline follows the
+    bulging specimen and, with the platens, outlines it (``membrane_outline``).
+
+    Parameters
+    ----------
+    pressure : Pa, >= 0
+    bottom, top : names or indices of horizontal line walls (normals +y and -y)
+    bin_size : m; default half the mean equivalent diameter
+    update_every : steps between chain updates, >= 1
+    """
+
+    pressure: float
+    bottom: int | str = "bottom"
+    top: int | str = "top"
+    bin_size: float | None = None
+    update_every: int = 10
+
+    def __post_init__(self):
+        _non_negative("MembranePressure.pressure", self.pressure)
+        if self.bin_size is not None:
+            _positive("MembranePressure.bin_size", self.bin_size)
+        if int(self.update_every) < 1:
+            raise ValueError(f"MembranePressure.update_every = {self.update_every!r}: must be >= 1")
+
+
 EFFECT_TYPES = {cls.__name__: cls for cls in
-                (Gravity, ContactFriction, ContactDamping, LocalDamping, WallVelocity, WallServo)}
+                (Gravity, ContactFriction, ContactDamping, LocalDamping, WallVelocity, WallServo,
+                 MembranePressure)}
 
 
 def effect_to_dict(effect: Effect) -> dict:

@@ -29,8 +29,8 @@ from .. import __version__
 from ..geometry import ShapeTable
 from . import kernels as K
 from .scene import (ContactDamping, ContactFriction, ContactLaw, Gravity, LineWall, LocalDamping,
-                    Particles, Scene, SegmentWall, WallServo, WallVelocity, effect_from_dict,
-                    effect_to_dict)
+                    MembranePressure, Particles, Scene, SegmentWall, WallServo, WallVelocity,
+                    effect_from_dict, effect_to_dict)
 
 
 class InstabilityError(RuntimeError):
@@ -252,7 +252,7 @@ class Simulation:
     def _setup_effects(self, effects):
         self.effects = list(effects)
         kinds = [type(e) for e in effects]
-        for t in (Gravity, ContactFriction, ContactDamping, LocalDamping):
+        for t in (Gravity, ContactFriction, ContactDamping, LocalDamping, MembranePressure):
             if kinds.count(t) > 1:
                 raise ValueError(f"effects: {t.__name__} named more than once")
         self._gravity = None
@@ -262,6 +262,9 @@ class Simulation:
         self._local = None
         self._driven = {}
         self._servos = []
+        self._membrane = None
+        self.external_force = None
+        self.external_work = None
         for e in effects:
             if isinstance(e, Gravity):
                 self._gravity = np.array(e.acceleration, dtype=np.float64)
@@ -276,6 +279,8 @@ class Simulation:
                 self._damping = np.array([e.damping_ratio])
             elif isinstance(e, LocalDamping):
                 self._local = np.array([e.coefficient])
+            elif isinstance(e, MembranePressure):
+                self._setup_membrane(e)
             elif isinstance(e, (WallVelocity, WallServo)):
                 k = self.wall_index(e.wall)
                 if k in self._driven:
@@ -287,6 +292,57 @@ class Simulation:
                     self._servos.append((k, e))
             else:
                 raise TypeError(f"effects: unknown effect {e!r}")
+
+    def _setup_membrane(self, e):
+        kb, kt = self.wall_index(e.bottom), self.wall_index(e.top)
+        for k, ny in ((kb, 1.0), (kt, -1.0)):
+            if self.wall_kind[k] != K.LINE_WALL or not np.allclose(self.wall_normal[k],
+                                                                    (0.0, ny)):
+                raise ValueError(f"MembranePressure: wall {self.wall_names[k]!r} must be a "
+                                 f"horizontal LineWall with normal (0, {ny:+g})")
+        bin_size = 0.5 * float(np.mean(self.size)) if e.bin_size is None else e.bin_size
+        gap = self.wall_point[kt, 1] - self.wall_point[kb, 1]
+        if gap <= 0.0:
+            raise ValueError("MembranePressure: the top wall must lie above the bottom wall")
+        self._membrane = e
+        self._membrane_walls = (kb, kt)
+        self._membrane_bins = max(1, int(np.ceil(gap / bin_size)))
+        self._membrane_chain = -np.ones((4, self._membrane_bins), dtype=np.int64)
+        self._membrane_step = -1
+        self.external_force = np.zeros((self.n, 3))
+        self.external_work = np.zeros(self.n)
+        self.membrane_load = np.zeros(2)
+
+    def _apply_membrane(self):
+        e = self._membrane
+        kb, kt = self._membrane_walls
+        yb, yt = self.wall_point[kb, 1], self.wall_point[kt, 1]
+        if self._membrane_step < 0 or self.step - self._membrane_step >= e.update_every:
+            for c, side in ((0, 1), (2, -1)):
+                owner, vert = K.membrane_chain(self.wv, self.shape_nv, self.shape, yb, yt,
+                                               self._membrane_bins, side)
+                self._membrane_chain[c], self._membrane_chain[c + 1] = owner, vert
+            self._membrane_step = self.step
+        self.external_force[:] = 0.0
+        for c, side in ((0, 1), (2, -1)):
+            self.membrane_load[c // 2] = K.membrane_loads(
+                self._membrane_chain[c], self._membrane_chain[c + 1], self.wv, self.pos,
+                e.pressure, side, yb, yt, self.external_force)
+
+    def membrane_outline(self) -> np.ndarray:
+        """(M, 2) counter-clockwise outline of the specimen: platens and membrane chains, m."""
+        if self._membrane is None:
+            raise ValueError("membrane_outline: the scene has no MembranePressure")
+        kb, kt = self._membrane_walls
+        yb, yt = self.wall_point[kb, 1], self.wall_point[kt, 1]
+        sides = []
+        for c in (0, 2):
+            owner, vert = self._membrane_chain[c], self._membrane_chain[c + 1]
+            ok = owner >= 0
+            sides.append(self.wv[owner[ok], vert[ok]])
+        right, left = sides
+        return np.vstack([[[left[0, 0], yb], [right[0, 0], yb]], right,
+                          [[right[-1, 0], yt], [left[-1, 0], yt]], left[::-1]])
 
     def critical_time_step(self) -> float:
         """Critical time step of the stiffest contact and the lightest particle, s.
@@ -378,13 +434,15 @@ class Simulation:
             self._wall_friction, self._damping, self.guard_overlap_fraction,
             wb["force"], wb["torque"], wb["point"], wb["normal"], wb["overlap"], wb["energy"],
             wb["friction_loss"], wb["damping"], wb["bad"])
+        if self._membrane is not None:
+            self._apply_membrane()
         bad_particles = self._gather_kick(
             dt, self._csr_start, self._csr_entry, pb["force"], pb["torque"], pb["point"],
             pb["damping"], pb["friction_loss"], self._wall_start, wb["force"], wb["torque"],
             wb["point"], wb["damping"], wb["friction_loss"], self.pos, self.mass,
             self.inv_mass, self.inv_inertia, self.vel, self.spin, self.force, self.torque,
             self.viscous_force, self.local_force, self.friction_loss, self.viscous_loss,
-            self.local_loss, self._gravity, self._local)
+            self.local_loss, self._gravity, self._local, self.external_force, self.external_work)
         if len(self.walls):
             K.reduce_wall_loads(self._wall_pairs, wb["force"], len(self.walls), self.wall_load)
         if bad_pairs or bad_walls or bad_particles:
@@ -421,7 +479,8 @@ class Simulation:
         dt = self.dt
         self._kick_drift(dt, self.pos, self.ang, self.vel, self.spin, self.force, self.torque,
                      self.inv_mass, self.inv_inertia, self.viscous_force, self.local_force,
-                     self.viscous_loss, self.local_loss, self._ref_pos, self._disp2,
+                     self.viscous_loss, self.local_loss, self.external_force,
+                     self.external_work, self._ref_pos, self._disp2,
                      self.local_vertices, self.shape_nv, self.shape, self.wv, self.wn, self.wo)
         if len(self.walls):
             moving = np.any(self.wall_velocity != 0.0, axis=1)
@@ -512,7 +571,8 @@ class Simulation:
     def _mechanical_energy(self) -> float:
         e = self.energy(_with_balance=False)
         return (e["kinetic"] + e["elastic"] + e["gravitational"] + e["friction_loss"]
-                + e["viscous_loss"] + e["local_damping_loss"] - e["wall_work"])
+                + e["viscous_loss"] + e["local_damping_loss"] - e["wall_work"]
+                - e["boundary_work"])
 
     def energy(self, _with_balance=True) -> dict:
         """Energy bookkeeping, J/m.
@@ -520,9 +580,10 @@ class Simulation:
         Returns a dict with ``kinetic_translation``, ``kinetic_rotation``,
         ``kinetic``, ``elastic_normal``, ``elastic_tangential``, ``elastic``,
         ``gravitational`` (-sum m g . x), the accumulated ``friction_loss``,
-        ``viscous_loss``, ``local_damping_loss``, the ``wall_work`` done on the
-        particles, and ``balance_error``: (kinetic + elastic + gravitational +
-        losses - wall work) minus its initial value.
+        ``viscous_loss``, ``local_damping_loss``, the ``wall_work`` and the
+        ``boundary_work`` (membrane pressure) done on the particles, and
+        ``balance_error``: (kinetic + elastic + gravitational + losses - work
+        done) minus its initial value.
         """
         m_in = 1.0 / self.inv_mass
         i_in = 1.0 / self.inv_inertia
@@ -540,7 +601,9 @@ class Simulation:
                    elastic_normal=en, elastic_tangential=et, elastic=en + et,
                    gravitational=eg, friction_loss=float(np.sum(self.friction_loss)),
                    viscous_loss=float(np.sum(self.viscous_loss)),
-                   local_damping_loss=float(np.sum(self.local_loss)), wall_work=self.wall_work)
+                   local_damping_loss=float(np.sum(self.local_loss)), wall_work=self.wall_work,
+                   boundary_work=0.0 if self.external_work is None
+                   else float(np.sum(self.external_work)))
         if _with_balance:
             out["balance_error"] = self._mechanical_energy() - self._initial_energy
         return out
@@ -571,9 +634,10 @@ class Simulation:
     # ------------------------------------------------------------------ checkpoints
 
     _STATE = ("pos", "ang", "vel", "spin", "force", "torque", "viscous_force", "local_force",
-              "friction_loss", "viscous_loss", "local_loss", "_pairs", "_pair_keys", "_xi", "_wall_pairs", "_wall_keys",
-              "_wall_xi", "_ref_pos", "_wall_ref", "wall_point", "wall_velocity",
-              "wall_displacement")
+              "friction_loss", "viscous_loss", "local_loss", "_pairs", "_pair_keys", "_xi",
+              "_wall_pairs", "_wall_keys", "_wall_xi", "_ref_pos", "_wall_ref", "wall_point",
+              "wall_velocity", "wall_displacement")
+    _MEMBRANE_STATE = ("external_force", "external_work", "_membrane_chain")
 
     def save_checkpoint(self, path):
         """Write the full state to ``path`` (.npz) atomically (temporary file, then rename)."""
@@ -589,6 +653,9 @@ class Simulation:
                                   guard_overlap_fraction=self.guard_overlap_fraction,
                                   domain=None if self.domain is None else self.domain.tolist()))
         arrays = {k: getattr(self, k) for k in self._STATE}
+        if self._membrane is not None:
+            arrays.update({k: getattr(self, k) for k in self._MEMBRANE_STATE})
+            meta["membrane_step"] = self._membrane_step
         tmp = path + ".tmp"
         with open(tmp, "wb") as fh:
             np.savez(fh, meta=np.array(json.dumps(meta)), shape_index=self.shape,
@@ -632,6 +699,10 @@ class Simulation:
         sim = cls(scene, dt=meta["dt"], parallel=parallel, **settings)
         for k in cls._STATE:
             setattr(sim, k, np.array(arrays[k]))
+        if sim._membrane is not None:
+            for k in cls._MEMBRANE_STATE:
+                setattr(sim, k, np.array(arrays[k]))
+            sim._membrane_step = meta["membrane_step"]
         sim.step, sim.time, sim.wall_work = meta["step"], meta["time"], meta["wall_work"]
         sim._initial_energy, sim.n_rebuilds = meta["initial_energy"], meta["n_rebuilds"]
         n = sim.n
@@ -646,7 +717,8 @@ class Simulation:
                         sim.wv, sim.wn, sim.wo)
         kept = {k: getattr(sim, k).copy() for k in
                 ("force", "torque", "viscous_force", "local_force", "friction_loss",
-                 "viscous_loss", "local_loss")}
+                 "viscous_loss", "local_loss") + (cls._MEMBRANE_STATE[:2] if sim._membrane
+                                                  is not None else ())}
         sim._evaluate(0.0, initial=True)
         for k, v in kept.items():
             setattr(sim, k, v)
