@@ -1,0 +1,125 @@
+"""``global.nc``: one row per frame of named scalars (global measures) with units.
+
+The variables are declared once, from a units table ``{name: (units, long_name)}``
+(e.g. :data:`dembench.measure.global_measures.UNITS`), along the unlimited
+``frame`` dimension. ``step`` (int) and ``time`` (s) are always present. Rows are
+synced one by one; ``n_frames_valid`` marks the complete ones, as in
+:mod:`dembench.io.trajectory`, and :meth:`SeriesWriter.reopen` continues after
+a given row.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import netCDF4
+import numpy as np
+
+from ._netcdf import VALID_FRAMES, check_frame_index, global_attributes
+
+_FIXED = {"step": ("1", "time step number"), "time": ("s", "simulated time")}
+
+
+class SeriesWriter:
+    """Append rows of named scalars to a netCDF file.
+
+    Use :meth:`create` (with the units table) or :meth:`reopen`. A row is a
+    mapping name -> number; names not in the table are refused, names missing
+    from a row are stored as NaN (the measure was not available).
+    """
+
+    def __init__(self, ds, path, n_frames):
+        self._ds = ds
+        self.path = Path(path)
+        self.n_frames = n_frames
+        self.names = [v for v in ds.variables if ds[v].dimensions == ("frame",)]
+
+    @classmethod
+    def create(cls, path, units: dict, config=None, attrs=None, complevel: int = 4,
+               overwrite: bool = False) -> "SeriesWriter":
+        path = Path(path)
+        if path.exists() and not overwrite:
+            raise FileExistsError(f"{path}: exists; use SeriesWriter.reopen to continue it "
+                                  f"or overwrite=True to replace it")
+        table = dict(_FIXED)
+        for name, spec in units.items():
+            if name in _FIXED:
+                continue
+            if not (isinstance(spec, (tuple, list)) and len(spec) == 2):
+                raise ValueError(f"units[{name!r}]: expected (units, long_name), got {spec!r}")
+            table[name] = (str(spec[0]), str(spec[1]))
+        ds = netCDF4.Dataset(path, "w", format="NETCDF4")
+        try:
+            global_attributes(ds, "dembench global measures", config, attrs)
+            ds.createDimension("frame", None)
+            for name, (u, long_name) in table.items():
+                dtype = "i8" if name == "step" else "f8"
+                var = ds.createVariable(name, dtype, ("frame",), zlib=True,
+                                        complevel=int(complevel), chunksizes=(1024,))
+                var.setncatts({"units": u, "long_name": long_name})
+            ds.setncattr(VALID_FRAMES, 0)
+            ds.sync()
+        except BaseException:
+            ds.close()
+            raise
+        return cls(ds, path, 0)
+
+    @classmethod
+    def reopen(cls, path, n_frames: int) -> "SeriesWriter":
+        """Continue ``path`` after its first ``n_frames`` rows (later rows are overwritten)."""
+        path = Path(path)
+        if not path.exists():
+            raise FileNotFoundError(f"{path}: no series to continue")
+        ds = netCDF4.Dataset(path, "r+")
+        try:
+            n_frames = check_frame_index(n_frames, int(ds.getncattr(VALID_FRAMES)))
+            ds.setncattr(VALID_FRAMES, n_frames)
+            ds.sync()
+        except BaseException:
+            ds.close()
+            raise
+        return cls(ds, path, n_frames)
+
+    def append(self, row: dict) -> int:
+        """Write one row and sync; returns its index."""
+        if self._ds is None:
+            raise ValueError(f"{self.path}: writer is closed")
+        unknown = sorted(set(row) - set(self.names))
+        if unknown:
+            raise KeyError(f"row: names {unknown} are not in the series table "
+                           f"(declare them in the units table at create)")
+        if "step" not in row:
+            raise KeyError("row['step']: missing")
+        k = self.n_frames
+        for name in self.names:
+            v = row.get(name, math.nan)
+            if name == "step":
+                self._ds[name][k] = int(v)
+            else:
+                self._ds[name][k] = float(np.asarray(v).item()) if v is not None else math.nan
+        self._ds.setncattr(VALID_FRAMES, k + 1)
+        self._ds.sync()
+        self.n_frames = k + 1
+        return k
+
+    def flush(self):
+        if self._ds is not None:
+            self._ds.sync()
+
+    def close(self):
+        if self._ds is not None:
+            self._ds.close()
+            self._ds = None
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+    def __del__(self):
+        try:
+            self.close()
+        except Exception:
+            pass

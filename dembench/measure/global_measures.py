@@ -1,0 +1,273 @@
+"""Whole-specimen (global) measures of one frame of a biaxial test.
+
+:func:`global_measures` takes a frame dict (``BiaxialTest.frame()``, or
+:func:`dembench.io.read_frame`), the static particle data and a
+:class:`Reference` (the state at the start of shearing) and returns a flat
+dict of floats; :data:`UNITS` gives every key's units and long name (it is the
+units table of ``global.nc``).
+
+Conventions
+-----------
+* Compression positive throughout, as in the paper: axial strain
+  ``eps_a = (H0 - H) / H0`` (H the height of the outline, y extent), volumetric
+  strain, eq. (2), ``eps_v = (V0 - V) / V0`` with V the area enclosed by the
+  specimen outline (``frame["boundary"]``); dilation is negative.
+* Void ratio from eq. (3), ``e = (1 + e0) (1 - eps_v) - 1``, exact (not a
+  small-strain form) when the solid area is constant, since V = V_s (1 + e).
+  ``e0`` is the direct void ratio of the reference frame unless given.
+  The direct void ratio is ``e = (V - V_s) / V_s``, V_s the solid area: the sum
+  of the particle areas minus the overlap areas of particle-particle contacts
+  (each counted once) and of wall contacts (that part of a particle lies behind
+  a platen, outside the outline). The two agree to the change of the overlaps.
+* Axis 1 is y (the platens), axis 3 is x (the membrane). ``sigma1_boundary`` and
+  ``sigma3_boundary`` are the loading's boundary stresses, taken from the frame.
+  The Love-Weber stress ``sigma = (1/V) sum f (x) l`` (centroid-to-centroid
+  branch vectors, wall contacts excluded, :func:`fabric.love_weber_stress`,
+  docs/data-model.md) misses the half-particle layer along the outline, so it
+  falls short of the boundary stress by a relative amount of the order of
+  (particle size) / (specimen size). ``*_love_weber_walls`` adds the wall
+  contacts with branch vectors from the centroid to the contact point; in static
+  equilibrium with all external forces being wall contacts it equals the
+  boundary stress. (Membrane forces that are not contacts are in neither.)
+  Agreement is reported as ``(love_weber - boundary) / boundary``.
+* Fabric: normalised tensors and anisotropy ``a = 2 (f1 - f2)`` with the major
+  direction, from :mod:`dembench.measure.fabric` (particle-particle contacts
+  only; orientation fabric of the long axes, NaN for isotropic shapes such as
+  regular pentagons).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..geometry import polar_second_moment
+from ._common import MeasureError
+from .fabric import contact_fabric, coordination_number, love_weber_stress, orientation_fabric
+
+UNITS = {
+    "axial_strain": ("1", "axial strain (H0 - H) / H0, compression positive"),
+    "volumetric_strain": ("1", "volumetric strain (V0 - V) / V0 from the outline area, "
+                               "compression positive"),
+    "specimen_area": ("m2", "area enclosed by the specimen outline"),
+    "specimen_height": ("m", "height (y extent) of the specimen outline"),
+    "specimen_width": ("m", "width (x extent) of the specimen outline"),
+    "solid_area": ("m2", "particle area minus contact overlaps"),
+    "sigma1_boundary": ("Pa", "axial stress on the platens, compression positive"),
+    "sigma3_boundary": ("Pa", "lateral (confining) stress on the membrane, compression positive"),
+    "stress_ratio": ("1", "principal stress ratio sigma1 / sigma3 from the boundary"),
+    "mean_stress": ("Pa", "(sigma1 + sigma3) / 2 from the boundary"),
+    "deviatoric_stress": ("Pa", "(sigma1 - sigma3) / 2 from the boundary"),
+    "sigma1_love_weber": ("Pa", "axial (yy) Love-Weber stress of the particle-particle contacts"),
+    "sigma3_love_weber": ("Pa", "lateral (xx) Love-Weber stress of the particle-particle contacts"),
+    "sigma13_love_weber": ("Pa", "shear (xy, symmetric part) Love-Weber stress"),
+    "stress_ratio_love_weber": ("1", "principal stress ratio s1 / s2 of the Love-Weber stress"),
+    "principal_angle_love_weber": ("rad", "direction of the major principal Love-Weber stress "
+                                          "from the x axis"),
+    "sigma1_love_weber_walls": ("Pa", "axial Love-Weber stress with the wall contacts "
+                                      "(centroid-to-contact-point branches)"),
+    "sigma3_love_weber_walls": ("Pa", "lateral Love-Weber stress with the wall contacts"),
+    "sigma1_agreement": ("1", "(sigma1_love_weber - sigma1_boundary) / sigma1_boundary"),
+    "sigma3_agreement": ("1", "(sigma3_love_weber - sigma3_boundary) / sigma3_boundary"),
+    "sigma1_agreement_walls": ("1", "(sigma1_love_weber_walls - sigma1_boundary) / sigma1_boundary"),
+    "sigma3_agreement_walls": ("1", "(sigma3_love_weber_walls - sigma3_boundary) / sigma3_boundary"),
+    "void_ratio_eq3": ("1", "global void ratio (1 + e0)(1 - eps_v) - 1, paper eq. (3)"),
+    "void_ratio_direct": ("1", "global void ratio (V - V_s) / V_s from the areas"),
+    "void_ratio_difference": ("1", "void_ratio_direct - void_ratio_eq3"),
+    "coordination_number": ("1", "particle-particle contacts per particle"),
+    "mechanical_coordination_number": ("1", "contacts per particle, rattlers (<= 1 contact) excluded"),
+    "n_contacts": ("1", "particle-particle contacts"),
+    "n_wall_contacts": ("1", "particle-wall contacts"),
+    "contact_anisotropy": ("1", "contact-normal fabric anisotropy 2 (f1 - f2)"),
+    "contact_anisotropy_direction": ("rad", "major direction of the contact-normal fabric"),
+    "orientation_anisotropy": ("1", "particle-orientation fabric anisotropy 2 (f1 - f2)"),
+    "orientation_anisotropy_direction": ("rad", "major direction of the particle long axes"),
+    "mean_abs_rotation": ("rad", "mean |rotation| of the particles since the reference frame"),
+    "kinetic_energy": ("J m-1", "kinetic energy (translation and rotation)"),
+    "elastic_energy": ("J m-1", "elastic energy stored in the contacts"),
+    "boundary_work": ("J m-1", "work done on the particles by walls (and membrane)"),
+    "energy_balance_error": ("J m-1", "energy balance error (stored + dissipated - work input), "
+                                      "change since the start of the simulation"),
+    "energy_balance_relative": ("1", "energy balance error / max(|boundary work|, elastic energy)"),
+    "inertial_number": ("1", "inertial number of the loading"),
+    "axial_strain_loading": ("1", "axial strain as reported by the loading"),
+    "volumetric_strain_loading": ("1", "volumetric strain as reported by the loading"),
+}
+
+
+def polygon_area(vertices) -> float:
+    """Area of a simple polygon (M, 2) given in order (either orientation), m^2."""
+    v = np.asarray(vertices, dtype=np.float64)
+    if v.ndim != 2 or v.shape[1] != 2 or v.shape[0] < 3:
+        raise MeasureError(f"boundary: expected a polygon of shape (M >= 3, 2), got {v.shape}")
+    x, y = v[:, 0], v[:, 1]
+    return 0.5 * abs(float(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y)))
+
+
+def solid_area(static, frame) -> float:
+    """Particle area minus the overlap areas of the contacts in the frame, m^2."""
+    si = np.asarray(static["shape_index"], dtype=np.int64)
+    total = float(np.sum(np.asarray(static["shape_area"], dtype=np.float64)[si]))
+    if "contact_overlap" in frame and frame["contact_overlap"] is not None:
+        total -= float(np.sum(frame["contact_overlap"]))
+    return total
+
+
+@dataclass
+class Reference:
+    """State at the start of shearing that the strains, void ratio and rotations refer to.
+
+    Attributes
+    ----------
+    area : V0, m^2; height : H0, m; void_ratio : e0; angle : (N,) rad
+    """
+
+    area: float
+    height: float
+    void_ratio: float
+    angle: np.ndarray
+
+    @classmethod
+    def from_frame(cls, frame: dict, static: dict, void_ratio: float | None = None) -> "Reference":
+        """The reference of a frame; ``void_ratio`` e0 defaults to its direct void ratio."""
+        b = np.asarray(frame["boundary"], dtype=np.float64)
+        area = polygon_area(b)
+        vs = solid_area(static, frame)
+        e0 = (area - vs) / vs if void_ratio is None else float(void_ratio)
+        angle = np.asarray(static.get("initial_angle", frame["angle"]), dtype=np.float64)
+        return cls(area, float(np.ptp(b[:, 1])), float(e0), angle.copy())
+
+    def to_dict(self) -> dict:
+        return dict(area=self.area, height=self.height, void_ratio=self.void_ratio)
+
+
+def _kinetic(frame, static):
+    si = np.asarray(static["shape_index"], dtype=np.int64)
+    lv = np.asarray(static["local_vertices"], dtype=np.float64)
+    nv = np.asarray(static["n_vertices"], dtype=np.int64)
+    rho = np.broadcast_to(np.asarray(static.get("density", np.nan), dtype=np.float64), si.shape)
+    area = np.asarray(static["shape_area"], dtype=np.float64)[si]
+    jp = np.array([polar_second_moment(lv[s, :nv[s]]) for s in range(lv.shape[0])])[si]
+    v = np.asarray(frame["velocity"], dtype=np.float64)
+    w = np.asarray(frame["spin"], dtype=np.float64)
+    return 0.5 * float(np.sum(rho * area * np.sum(v * v, axis=1))) + \
+        0.5 * float(np.sum(rho * jp * w * w))
+
+
+def _ratio(a, b):
+    return a / b if b != 0 and np.isfinite(b) else np.nan
+
+
+def global_measures(frame: dict, static: dict, reference: Reference) -> dict:
+    """Global measures of one frame (see the module docstring for definitions).
+
+    Parameters
+    ----------
+    frame : dict with ``position`` (N, 2), ``angle`` (N,), contacts
+        (``contact_i``, ``contact_j``, ``contact_normal``, ``contact_force``,
+        ``contact_overlap``), ``boundary`` (M, 2); optionally ``velocity``,
+        ``spin``, ``sigma1_boundary``, ``sigma3_boundary``, ``axial_strain``,
+        ``volumetric_strain``, ``inertial_number``, ``energy`` (dict of
+        ``Simulation.energy()``)
+    static : dict with ``shape_index``, ``local_vertices``, ``n_vertices``,
+        ``shape_area`` and optionally ``density`` (for the kinetic energy when
+        the frame has no ``energy``)
+    reference : Reference
+
+    Returns
+    -------
+    dict name -> float; units in :data:`UNITS`. Measures whose input is missing are NaN.
+    """
+    for key in ("position", "angle", "boundary", "contact_i", "contact_j", "contact_force",
+                "contact_normal"):
+        if key not in frame or frame[key] is None:
+            raise MeasureError(f"frame[{key!r}]: required for the global measures")
+    x = np.asarray(frame["position"], dtype=np.float64)
+    n = x.shape[0]
+    ci = np.asarray(frame["contact_i"], dtype=np.int64)
+    cj = np.asarray(frame["contact_j"], dtype=np.int64)
+    f = np.asarray(frame["contact_force"], dtype=np.float64).reshape(-1, 2)
+    normal = np.asarray(frame["contact_normal"], dtype=np.float64).reshape(-1, 2)
+    b = np.asarray(frame["boundary"], dtype=np.float64)
+    nan = np.nan
+    out = dict.fromkeys(UNITS, nan)
+
+    area = polygon_area(b)
+    height = float(np.ptp(b[:, 1]))
+    out["specimen_area"] = area
+    out["specimen_height"] = height
+    out["specimen_width"] = float(np.ptp(b[:, 0]))
+    out["axial_strain"] = (reference.height - height) / reference.height
+    eps_v = (reference.area - area) / reference.area
+    out["volumetric_strain"] = eps_v
+    for key in ("axial_strain", "volumetric_strain", "inertial_number"):
+        if frame.get(key) is not None:
+            out[key + "_loading" if key != "inertial_number" else key] = float(frame[key])
+
+    s1 = float(frame["sigma1_boundary"]) if frame.get("sigma1_boundary") is not None else nan
+    s3 = float(frame["sigma3_boundary"]) if frame.get("sigma3_boundary") is not None else nan
+    out.update(sigma1_boundary=s1, sigma3_boundary=s3, stress_ratio=_ratio(s1, s3),
+               mean_stress=0.5 * (s1 + s3), deviatoric_stress=0.5 * (s1 - s3))
+
+    pp = cj >= 0
+    lw = love_weber_stress(ci, cj, f, x, area)
+    st = lw["stress"].values
+    out["sigma1_love_weber"] = float(st[1, 1])
+    out["sigma3_love_weber"] = float(st[0, 0])
+    out["sigma13_love_weber"] = float(0.5 * (st[0, 1] + st[1, 0]))
+    out["stress_ratio_love_weber"] = float(lw["stress_ratio"])
+    out["principal_angle_love_weber"] = float(lw["principal_angle"])
+    # Wall contacts as pseudo-particles at their contact points: the same function then
+    # sums f (x) (x_point - x_i) for them.
+    wall = ~pp
+    if np.any(wall):
+        xw = np.vstack([x, np.asarray(frame["contact_point"], dtype=np.float64).reshape(-1, 2)[wall]])
+        cjw = cj.copy()
+        cjw[wall] = n + np.arange(int(wall.sum()))
+        stw = love_weber_stress(ci, cjw, f, xw, area)["stress"].values
+    else:
+        stw = st
+    out["sigma1_love_weber_walls"] = float(stw[1, 1])
+    out["sigma3_love_weber_walls"] = float(stw[0, 0])
+    for k, sb in (("1", s1), ("3", s3)):
+        out[f"sigma{k}_agreement"] = _ratio(out[f"sigma{k}_love_weber"] - sb, sb)
+        out[f"sigma{k}_agreement_walls"] = _ratio(out[f"sigma{k}_love_weber_walls"] - sb, sb)
+
+    vs = solid_area(static, frame)
+    out["solid_area"] = vs
+    out["void_ratio_direct"] = (area - vs) / vs
+    out["void_ratio_eq3"] = (1.0 + reference.void_ratio) * (1.0 - eps_v) - 1.0
+    out["void_ratio_difference"] = out["void_ratio_direct"] - out["void_ratio_eq3"]
+
+    z = coordination_number(ci, cj, np.ones(n, dtype=bool))
+    out["coordination_number"] = float(z["coordination"])
+    out["mechanical_coordination_number"] = float(z["mechanical_coordination"])
+    out["n_contacts"] = float(pp.sum())
+    out["n_wall_contacts"] = float((~pp).sum())
+    cf = contact_fabric(normal, select=pp)
+    out["contact_anisotropy"] = float(cf["anisotropy"])
+    out["contact_anisotropy_direction"] = float(cf["anisotropy_direction"])
+    of = orientation_fabric(frame["angle"], static["shape_index"], static["local_vertices"],
+                            static["n_vertices"])
+    out["orientation_anisotropy"] = float(of["anisotropy"])
+    out["orientation_anisotropy_direction"] = float(of["anisotropy_direction"])
+    out["mean_abs_rotation"] = float(np.mean(np.abs(np.asarray(frame["angle"]) - reference.angle)))
+
+    energy = frame.get("energy") or {}
+    if "kinetic" in energy:
+        out["kinetic_energy"] = float(energy["kinetic"])
+    elif frame.get("velocity") is not None and frame.get("spin") is not None:
+        out["kinetic_energy"] = _kinetic(frame, static)
+    if "elastic" in energy:
+        out["elastic_energy"] = float(energy["elastic"])
+    if "wall_work" in energy or "boundary_work" in energy:
+        out["boundary_work"] = float(energy.get("wall_work", 0.0)) + \
+            float(energy.get("boundary_work", 0.0))
+    if "balance_error" in energy:
+        err = float(energy["balance_error"])
+        out["energy_balance_error"] = err
+        scale = max(abs(out["boundary_work"]) if np.isfinite(out["boundary_work"]) else 0.0,
+                    out["elastic_energy"] if np.isfinite(out["elastic_energy"]) else 0.0)
+        out["energy_balance_relative"] = err / scale if scale > 0 else nan
+    return {k: float(v) for k, v in out.items()}
