@@ -310,7 +310,7 @@ def area_derivatives(quick=False):
         c = rng.uniform(-1.0, 1.0, 2)
         q = q0 + c
         o = overlap(p, q)
-        if o["area"] < 1e-3 or o["n_cross"] != 2:
+        if o["area"] < 1e-3 or o["n_cross"] == 0:
             continue
         grad, dth = overlap_area_gradient(p, q, c)
 

@@ -97,12 +97,13 @@ def world_geometry(pos, ang, local_vertices, shape_nv, shape, wv, wn, wo):
 # --------------------------------------------------------------------------- contact law
 
 @njit
-def contact_law(area, ex, ey, lx, ly, c, vx, vy, m_eff, xi, dt, friction, damping):
+def contact_law(area, dx, dy, c, vx, vy, m_eff, xi, dt, friction, damping):
     """Force on the receiving body of one contact.
 
-    The normal force derives from U = c S^2 / 2: magnitude c S |EL| along the
-    chord's normal. (vx, vy) is the receiver's velocity relative to the other
-    body at the chord midpoint; ``xi`` the tangential spring elongation, m.
+    The normal force derives from U = c S^2 / 2: c S (dy, -dx), with d the chord
+    vector oriented so that (dy, -dx) points towards the receiver. (vx, vy) is
+    the receiver's velocity relative to the other body at the point where the
+    force acts; ``xi`` the tangential spring elongation, m.
     ``friction`` = [mu, k_t] or None; ``damping`` = [zeta] or None.
 
     Returns (fx, fy, nx, ny, xi_new, normal_energy, friction_loss, dfx, dfy):
@@ -110,8 +111,6 @@ def contact_law(area, ex, ey, lx, ly, c, vx, vy, m_eff, xi, dt, friction, dampin
     elongation, c S^2 / 2 (J/m), the energy lost by sliding over dt, and the
     viscous part (dfx, dfy) of the force, whose losses the integrator books.
     """
-    dx = ex - lx
-    dy = ey - ly
     chord = np.sqrt(dx * dx + dy * dy)
     nx = dy / chord
     ny = -dx / chord
@@ -188,19 +187,17 @@ def pair_forces(pairs, pos, vel, spin, inv_mass, radius, area, shape_nv, shape, 
             continue
         si = shape[i]
         sj = shape[j]
-        s, _cx, _cy, ex, ey, lx, ly, n_cross = polygon_overlap(
+        s, _cx, _cy, dx, dy, mx, my, n_cross = polygon_overlap(
             wv[i], shape_nv[si], wn[i], wo[i], wv[j], shape_nv[sj], wn[j], wo[j])
         if s <= 0.0:
             xi[p] = 0.0
             continue
         out_overlap[p] = s
-        if n_cross != 2 or s > guard_fraction * min(area[si], area[sj]):
+        if n_cross == 0 or s > guard_fraction * min(area[si], area[sj]):
             out_bad[p] = 1
             n_bad += 1
             xi[p] = 0.0
             continue
-        mx = 0.5 * (ex + lx)
-        my = 0.5 * (ey + ly)
         rix = mx - pos[i, 0]
         riy = my - pos[i, 1]
         rjx = mx - pos[j, 0]
@@ -208,9 +205,9 @@ def pair_forces(pairs, pos, vel, spin, inv_mass, radius, area, shape_nv, shape, 
         vx = (vel[j, 0] - spin[j] * rjy) - (vel[i, 0] - spin[i] * riy)
         vy = (vel[j, 1] + spin[j] * rjx) - (vel[i, 1] + spin[i] * rix)
         m_eff = 1.0 / (inv_mass[i] + inv_mass[j])
-        # P = i, Q = j: the receiver j is Q, whose force is -w' rot(-90)(E - L).
+        # P = i, Q = j: the receiver j is Q, whose force is -w' rot(-90)(d).
         fx, fy, nx, ny, xi_new, energy, floss, dfx, dfy = contact_law(
-            s, lx, ly, ex, ey, kn_over_l2[p], vx, vy, m_eff, xi[p], dt, friction, damping)
+            s, -dx, -dy, kn_over_l2[p], vx, vy, m_eff, xi[p], dt, friction, damping)
         xi[p] = xi_new
         out_force[p, 0] = fx
         out_force[p, 1] = fy
@@ -255,35 +252,33 @@ def wall_forces(wall_pairs, pos, vel, spin, inv_mass, area, size, shape_nv, shap
         out_bad[p] = 0
         si = shape[i]
         if wall_kind[w] == LINE_WALL:
-            s, _cx, _cy, ex, ey, lx, ly, n_cross = halfplane_overlap(
+            s, _cx, _cy, dx, dy, mx, my, n_cross = halfplane_overlap(
                 wv[i], shape_nv[si], wall_normal[w, 0], wall_normal[w, 1], wall_offset[w])
         else:
-            s, _cx, _cy, ex, ey, lx, ly, n_cross = polygon_overlap(
+            s, _cx, _cy, dx, dy, mx, my, n_cross = polygon_overlap(
                 wv[i], shape_nv[si], wn[i], wo[i],
                 wall_vertices[w], wall_nv[w], wall_planes_n[w], wall_planes_o[w])
         if s <= 0.0:
             xi[p] = 0.0
             continue
         out_overlap[p] = s
-        if n_cross != 2 or s > guard_fraction * area[si]:
+        if n_cross == 0 or s > guard_fraction * area[si]:
             out_bad[p] = 1
             n_bad += 1
             xi[p] = 0.0
             continue
-        mx = 0.5 * (ex + lx)
-        my = 0.5 * (ey + ly)
         rx = mx - pos[i, 0]
         ry = my - pos[i, 1]
         vx = vel[i, 0] - spin[i] * ry - wall_velocity[w, 0]
         vy = vel[i, 1] + spin[i] * rx - wall_velocity[w, 1]
         c = kn / (size[i] * size[i])
-        # The particle is P; the receiver is P, whose force is +w' rot(-90)(E - L).
+        # The particle is P; the receiver is P, whose force is +w' rot(-90)(d).
         if friction is None:
             fx, fy, nx, ny, xi_new, energy, floss, dfx, dfy = contact_law(
-                s, ex, ey, lx, ly, c, vx, vy, 1.0 / inv_mass[i], xi[p], dt, None, damping)
+                s, dx, dy, c, vx, vy, 1.0 / inv_mass[i], xi[p], dt, None, damping)
         else:
             fx, fy, nx, ny, xi_new, energy, floss, dfx, dfy = contact_law(
-                s, ex, ey, lx, ly, c, vx, vy, 1.0 / inv_mass[i], xi[p], dt, friction[w], damping)
+                s, dx, dy, c, vx, vy, 1.0 / inv_mass[i], xi[p], dt, friction[w], damping)
         xi[p] = xi_new
         out_force[p, 0] = fx
         out_force[p, 1] = fy

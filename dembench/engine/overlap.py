@@ -1,15 +1,19 @@
 """Overlap of convex polygons by clipping, and the chord that carries the contact force.
 
-For two convex polygons P and Q whose boundaries cross at two points, the overlap
-boundary is a chain of P's boundary inside Q followed by a chain of Q's boundary
-inside P. Walking P counter-clockwise, its boundary *enters* Q at E and *leaves*
-at L; the chord AB of the energy-conserving contact theory is the segment E-L.
+The overlap boundary of two convex polygons P and Q alternates between chains of
+P's boundary inside Q and chains of Q's boundary inside P. Walking P
+counter-clockwise, its boundary *enters* Q at points E_k and *leaves* at L_k;
+usually there is one of each and the chord AB of the energy-conserving contact
+theory is the segment E-L, but near vertex-vertex contacts there can be more.
 
 With U = w(S) the force on Q is -w'(S) dS/dx_Q, and dS/dx_Q is the integral of
-Q's outward normal along its chain inside P, which for a chain running from L to
-E equals rot(-90)(E - L): magnitude |EL|, perpendicular to the chord. Its torque
-about any point equals that of the same force through the chord's midpoint, which
-is why the force acts there (not at the overlap centroid).
+Q's outward normal along its chains inside P; a chain from L_k to E_(k+1)
+contributes rot(-90)(E_(k+1) - L_k), so dS/dx_Q = rot(-90)(sum E - sum L), the
+chord's normal times its length for a single chain. The rotational derivative is
+-(sum |E - c|^2 - sum |L - c|^2) / 2 about a point c; both together fix a line
+of action, and the force is applied at the point of that line nearest to the
+mean crossing point -- for a single chain, the chord's midpoint (applying it at
+the overlap centroid instead would create energy).
 
 Both chains are clipped segment by segment (Cyrus-Beck against the other polygon's
 half-planes) and their shoelace terms summed, which gives area and centroid of the
@@ -89,6 +93,51 @@ def _clip_edge(ax, ay, bx, by, normals, offsets, n_planes, closed):
 
 
 @njit
+def _add_crossing(qx, qy, entering, acc):
+    """Accumulate a boundary crossing relative to the first one (for precision).
+
+    acc = [p0x, p0y, n, sEx, sEy, sLx, sLy, qE, qL]
+    """
+    if acc[2] == 0.0:
+        acc[0] = qx
+        acc[1] = qy
+    rx = qx - acc[0]
+    ry = qy - acc[1]
+    acc[2] += 1.0
+    if entering:
+        acc[3] += rx
+        acc[4] += ry
+        acc[7] += rx * rx + ry * ry
+    else:
+        acc[5] += rx
+        acc[6] += ry
+        acc[8] += rx * rx + ry * ry
+
+
+@njit
+def _line_of_action(acc):
+    """(dx, dy, mx, my): d = sum E - sum L, and the point M where the force acts."""
+    dx = acc[3] - acc[5]
+    dy = acc[4] - acc[6]
+    n = acc[2]
+    if n == 0.0:
+        return 0.0, 0.0, 0.0, 0.0
+    # mean crossing point, relative to p0
+    ax = (acc[3] + acc[5]) / n
+    ay = (acc[4] + acc[6]) / n
+    gx = dy
+    gy = -dx
+    g2 = gx * gx + gy * gy
+    if g2 == 0.0:
+        return dx, dy, acc[0] + ax, acc[1] + ay
+    t0 = -0.5 * (acc[7] - acc[8])              # dS/dtheta about p0
+    tm = t0 - (ax * gy - ay * gx)              # ... about the mean crossing point
+    # M = mean + s * rot(+90)(g)/|g| with (M - mean) x g = tm  =>  s = -tm / |g|
+    s = -tm / g2
+    return dx, dy, acc[0] + ax - s * gy, acc[1] + ay + s * gx
+
+
+@njit
 def polygon_overlap(vp, nvp, np_normals, np_offsets, vq, nvq, nq_normals, nq_offsets):
     """Overlap of convex polygons P and Q.
 
@@ -103,25 +152,24 @@ def polygon_overlap(vp, nvp, np_normals, np_offsets, vq, nvq, nq_normals, nq_off
     -------
     area : float, m^2 (0 when disjoint)
     cx, cy : overlap centroid, m (0 when disjoint)
-    ex, ey, lx, ly : where P's boundary enters and leaves Q, m
-    n_cross : number of boundary crossings found on P (2 for a proper contact;
-        0 when one polygon contains the other or they are disjoint)
+    dx, dy : sum E - sum L of the points where P's boundary enters / leaves Q;
+        dS/dx_Q = (dy, -dx), m
+    mx, my : point of application of the contact force, m
+    n_cross : number of boundary crossings (0 when one polygon contains the
+        other or they are disjoint, else even)
     """
     area2 = 0.0
     sx = 0.0
     sy = 0.0
-    ex = 0.0
-    ey = 0.0
-    lx = 0.0
-    ly = 0.0
-    n_cross = 0
-    # Chain of P inside Q. The previous edge's state is needed to tell whether a
-    # segment starting at a vertex continues the chain or starts it, so the last
-    # edge is clipped once ahead of the loop.
+    acc = np.zeros(9)
+    # Chain(s) of P inside Q. The previous edge's state tells whether a segment
+    # starting at a vertex continues a chain or starts one, so the last edge is
+    # clipped once ahead of the loop.
     a = nvp - 1
     t0, t1, ins = _clip_edge(vp[a, 0], vp[a, 1], vp[0, 0], vp[0, 1],
                              nq_normals, nq_offsets, nvq, True)
     prev_ends_at_vertex = ins and t1 >= 1.0
+    all_inside = True
     for a in range(nvp):
         b = a + 1 if a + 1 < nvp else 0
         ax = vp[a, 0]
@@ -141,20 +189,18 @@ def polygon_overlap(vp, nvp, np_normals, np_offsets, vq, nvq, nq_normals, nq_off
             sx += (p1x + p2x) * cr
             sy += (p1y + p2y) * cr
             if t0 > 0.0 or not prev_ends_at_vertex:
-                ex = p1x
-                ey = p1y
-                n_cross += 1
+                _add_crossing(p1x, p1y, True, acc)
             if t1 < 1.0:
-                lx = p2x
-                ly = p2y
-                n_cross += 1
+                _add_crossing(p2x, p2y, False, acc)
             prev_ends_at_vertex = t1 >= 1.0
+            all_inside = all_inside and t0 <= 0.0 and t1 >= 1.0
         else:
             prev_ends_at_vertex = False
-    if n_cross == 1 and area2 > 0.0:
-        # Every edge of P lies inside Q: the chain is closed, P is contained.
+            all_inside = False
+    n_cross = int(acc[2])
+    if all_inside:
         n_cross = 0
-    # Chain of Q inside P: only its area and centroid terms are needed.
+    # Chains of Q inside P: only their area and centroid terms are needed.
     for a in range(nvq):
         b = a + 1 if a + 1 < nvq else 0
         ax = vq[a, 0]
@@ -175,8 +221,9 @@ def polygon_overlap(vp, nvp, np_normals, np_offsets, vq, nvq, nq_normals, nq_off
             sy += (p1y + p2y) * cr
     area = 0.5 * area2
     if area <= 0.0:
-        return 0.0, 0.0, 0.0, ex, ey, lx, ly, 0
-    return area, sx / (3.0 * area2), sy / (3.0 * area2), ex, ey, lx, ly, n_cross
+        return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0
+    dx, dy, mx, my = _line_of_action(acc)
+    return area, sx / (3.0 * area2), sy / (3.0 * area2), dx, dy, mx, my, n_cross
 
 
 @njit
@@ -184,9 +231,9 @@ def halfplane_overlap(verts, nv, wnx, wny, wh):
     """Overlap of a convex polygon with the solid half-plane {x : n . x < h}.
 
     The wall's solid lies on the side opposite to its unit normal n (n points
-    into the domain). Returns (area, cx, cy, ex, ey, lx, ly, n_cross) as
-    ``polygon_overlap``; here E and L are where the polygon's boundary enters and
-    leaves the wall solid, both on the wall line.
+    into the domain). Returns (area, cx, cy, dx, dy, mx, my, n_cross) as
+    ``polygon_overlap``; a convex polygon crosses a line twice, at E and L, so
+    d = E - L lies on the wall line and M is the chord's midpoint.
     """
     area2 = 0.0
     sx = 0.0
@@ -250,8 +297,9 @@ def halfplane_overlap(verts, nv, wnx, wny, wh):
         sy += (py + fy0) * cr
     area = 0.5 * area2
     if area <= 0.0:
-        return 0.0, 0.0, 0.0, ex, ey, lx, ly, 0
-    return area, sx / (3.0 * area2), sy / (3.0 * area2), ex, ey, lx, ly, n_cross
+        return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0
+    return (area, sx / (3.0 * area2), sy / (3.0 * area2), ex - lx, ey - ly, 0.5 * (ex + lx),
+            0.5 * (ey + ly), n_cross)
 
 
 def overlap(p, q):
@@ -259,8 +307,9 @@ def overlap(p, q):
 
     Returns
     -------
-    dict with ``area`` (m^2), ``centroid`` (2,), ``enter`` and ``leave`` (2,):
-    where P's boundary enters and leaves Q, and ``n_cross``.
+    dict with ``area`` (m^2), ``centroid`` (2,), ``chord`` (2,): sum E - sum L
+    of where P's boundary enters and leaves Q, ``point`` (2,): where the contact
+    force acts, and ``n_cross``.
     """
     p = np.ascontiguousarray(p, dtype=np.float64)
     q = np.ascontiguousarray(q, dtype=np.float64)
@@ -268,21 +317,20 @@ def overlap(p, q):
     qn, qo = np.empty_like(q), np.empty(len(q))
     edge_planes(p, len(p), pn, po)
     edge_planes(q, len(q), qn, qo)
-    a, cx, cy, ex, ey, lx, ly, nc = polygon_overlap(p, len(p), pn, po, q, len(q), qn, qo)
-    return dict(area=a, centroid=np.array([cx, cy]), enter=np.array([ex, ey]),
-                leave=np.array([lx, ly]), n_cross=int(nc))
+    a, cx, cy, dx, dy, mx, my, nc = polygon_overlap(p, len(p), pn, po, q, len(q), qn, qo)
+    return dict(area=a, centroid=np.array([cx, cy]), chord=np.array([dx, dy]),
+                point=np.array([mx, my]), n_cross=int(nc))
 
 
 def overlap_area_gradient(p, q, q_reference_point):
     """dS/dx_Q (2,) and dS/dtheta_Q of the overlap area S when Q moves rigidly.
 
-    Q rotates about ``q_reference_point``. From the chord: dS/dx_Q = rot(-90)(E - L)
-    and dS/dtheta_Q = -(|E - c|^2 - |L - c|^2) / 2 with c the reference point.
+    Q rotates about ``q_reference_point`` c. dS/dx_Q = rot(-90)(d) with d the
+    chord vector, and dS/dtheta_Q = (M - c) x dS/dx_Q with M the point of
+    application (see the module docstring).
     """
     o = overlap(p, q)
-    e, l_ = o["enter"], o["leave"]
-    d = e - l_
-    c = np.asarray(q_reference_point, dtype=np.float64)
+    d = o["chord"]
     grad = np.array([d[1], -d[0]])
-    dtheta = -0.5 * (np.sum((e - c) ** 2) - np.sum((l_ - c) ** 2))
-    return grad, dtheta
+    r = o["point"] - np.asarray(q_reference_point, dtype=np.float64)
+    return grad, float(r[0] * grad[1] - r[1] * grad[0])

@@ -458,9 +458,11 @@ class Simulation:
                 self.area[self.shape[self._pairs[bad, 1]]]))]
             i, j = self._pairs[worst]
             frac = pb["overlap"][worst] / min(self.area[self.shape[i]], self.area[self.shape[j]])
+            what = ("one particle lies inside the other"
+                    if frac <= self.guard_overlap_fraction else
+                    f"limit guard_overlap_fraction = {self.guard_overlap_fraction}")
             msgs.append(f"overlap of particles {i} and {j} is {frac:.3g} of the smaller "
-                        f"particle's area (limit guard_overlap_fraction = "
-                        f"{self.guard_overlap_fraction}); {bad.size} pair(s) beyond the limit, "
+                        f"particle's area ({what}); {bad.size} pair(s) flagged, "
                         f"first pairs {self._pairs[bad[:5]].tolist()}")
         badw = np.flatnonzero(wb["bad"])
         if badw.size:

@@ -39,7 +39,7 @@ def test_area_gradient_matches_finite_differences(p, q, angle):
     c = q.mean(axis=0)
     q0 = q - c
     o = overlap(p, q)
-    assume(o["area"] > 1e-3 and o["n_cross"] == 2)
+    assume(o["area"] > 1e-3 and o["n_cross"] > 0)
     grad, dth = overlap_area_gradient(p, q, c)
     h = 1e-6
 
@@ -76,7 +76,7 @@ def test_kernel_force_is_minus_gradient_of_potential():
         p = random_convex_polygon(rng, scale=1.0)
         q = random_convex_polygon(rng, scale=0.8, center=rng.uniform(-1, 1, 2))
         o = overlap(p, q)
-        if o["area"] < 1e-3 or o["n_cross"] != 2 or o["area"] > 0.8 * min(
+        if o["area"] < 1e-3 or o["n_cross"] == 0 or o["area"] > 0.8 * min(
                 sg.Polygon(p).area, sg.Polygon(q).area):
             continue
         sim, cp, cq = _two(p, q)
