@@ -161,6 +161,10 @@ def polygon_overlap(vp, nvp, np_normals, np_offsets, vq, nvq, nq_normals, nq_off
     area2 = 0.0
     sx = 0.0
     sy = 0.0
+    # shoelace terms about a nearby origin: cross products of world coordinates
+    # would cancel badly for overlaps far smaller than the distance to (0, 0)
+    ox = vp[0, 0]
+    oy = vp[0, 1]
     acc = np.zeros(9)
     # Chain(s) of P inside Q. The previous edge's state tells whether a segment
     # starting at a vertex continues a chain or starts one, so the last edge is
@@ -184,10 +188,10 @@ def polygon_overlap(vp, nvp, np_normals, np_offsets, vq, nvq, nq_normals, nq_off
             p1y = ay + t0 * dy
             p2x = ax + t1 * dx
             p2y = ay + t1 * dy
-            cr = p1x * p2y - p2x * p1y
+            cr = (p1x - ox) * (p2y - oy) - (p2x - ox) * (p1y - oy)
             area2 += cr
-            sx += (p1x + p2x) * cr
-            sy += (p1y + p2y) * cr
+            sx += (p1x + p2x - 2.0 * ox) * cr
+            sy += (p1y + p2y - 2.0 * oy) * cr
             if t0 > 0.0 or not prev_ends_at_vertex:
                 _add_crossing(p1x, p1y, True, acc)
             if t1 < 1.0:
@@ -215,15 +219,15 @@ def polygon_overlap(vp, nvp, np_normals, np_offsets, vq, nvq, nq_normals, nq_off
             p1y = ay + t0 * dy
             p2x = ax + t1 * dx
             p2y = ay + t1 * dy
-            cr = p1x * p2y - p2x * p1y
+            cr = (p1x - ox) * (p2y - oy) - (p2x - ox) * (p1y - oy)
             area2 += cr
-            sx += (p1x + p2x) * cr
-            sy += (p1y + p2y) * cr
+            sx += (p1x + p2x - 2.0 * ox) * cr
+            sy += (p1y + p2y - 2.0 * oy) * cr
     area = 0.5 * area2
     if area <= 0.0:
         return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0
     dx, dy, mx, my = _line_of_action(acc)
-    return area, sx / (3.0 * area2), sy / (3.0 * area2), dx, dy, mx, my, n_cross
+    return area, ox + sx / (3.0 * area2), oy + sy / (3.0 * area2), dx, dy, mx, my, n_cross
 
 
 @njit

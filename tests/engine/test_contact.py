@@ -30,7 +30,9 @@ def test_overlap_matches_shapely(p, q):
         return
     assert abs(o["area"] - ref.area) <= 1e-9 * ref.area
     c = np.array(ref.centroid.coords[0])
-    assert np.hypot(*(o["centroid"] - c)) <= 1e-9 * np.sqrt(ref.area)
+    # both centroids carry rounding of the coordinates amplified by scale^2 / area
+    tol = 1e-9 * np.sqrt(ref.area) + 1e-13 * scale2 / np.sqrt(ref.area)
+    assert np.hypot(*(o["centroid"] - c)) <= tol
 
 
 @settings(max_examples=150, deadline=None)
@@ -39,7 +41,9 @@ def test_area_gradient_matches_finite_differences(p, q, angle):
     c = q.mean(axis=0)
     q0 = q - c
     o = overlap(p, q)
-    assume(o["area"] > 1e-3 and o["n_cross"] > 0)
+    # near-total overlaps have ill-defined crossings and are refused by the guard
+    assume(o["area"] > 1e-3 and o["n_cross"] > 0
+           and o["area"] < 0.9 * min(sg.Polygon(p).area, sg.Polygon(q).area))
     grad, dth = overlap_area_gradient(p, q, c)
     h = 1e-6
 
@@ -106,3 +110,36 @@ def test_face_face_force_is_linear_in_depth_and_vertex_face_cubic():
         p = Particles(shapes, [0], [[0.0, 0.005 * np.sqrt(2) - d]], [np.pi / 4], density=1000.0)
         sim = Simulation(Scene(p, ContactLaw(kn), [LineWall((0, 0), (0, 1))], []))
         assert sim.force[0, 1] == pytest.approx(2 * kn * 1.0 * d ** 3 / size ** 2, rel=1e-6)
+
+
+def test_many_crossings_give_the_exact_derivatives():
+    """Two squares at 45 deg cross 8 times; a near vertex-vertex pair crosses 4 times."""
+    from dembench.geometry import regular_polygon
+    p4 = np.array([[0.00294231542350776, 0.00938569827464804],
+                   [0.00342735271886513, 0.0094987188409525],
+                   [0.00328315315673258, 0.01021821108559895],
+                   [0.00272281061201328, 0.01045285706873911],
+                   [0.00245472598681109, 0.0100089186091108]])
+    q4 = np.array([[0.00342633907848627, 0.00949845769745725],
+                   [0.00396822591670585, 0.00964182492861364],
+                   [0.00411188486124786, 0.01009562511617829],
+                   [0.00372995403607106, 0.01024628050114702],
+                   [0.00334271735117378, 0.00992294974081707]])
+    cases = [(regular_polygon(4, 1.0), regular_polygon(4, 1.0, np.pi / 4) + [1e-3, 2e-3], 8),
+             (p4, q4, 4)]
+    for p, q, n_cross in cases:
+        o = overlap(p, q)
+        assert o["n_cross"] == n_cross
+        c = polygon_centroid(q)
+        grad, dth = overlap_area_gradient(p, q, c)
+        h = 1e-4 * np.sqrt(o["area"])
+
+        def area(dx=0.0, dy=0.0, th=0.0):
+            rot = np.array([[np.cos(th), -np.sin(th)], [np.sin(th), np.cos(th)]])
+            return overlap(p, (q - c) @ rot.T + c + [dx, dy])["area"]
+
+        fd = np.array([(area(h) - area(-h)) / (2 * h), (area(0, h) - area(0, -h)) / (2 * h)])
+        np.testing.assert_allclose(grad, fd, rtol=1e-6, atol=1e-6 * np.abs(fd).max())
+        hr = h / np.hypot(*(o["point"] - c))  # moves the overlap by about h
+        assert dth == pytest.approx((area(th=hr) - area(th=-hr)) / (2 * hr), rel=1e-5,
+                                    abs=1e-6 * np.abs(fd).max() * np.sqrt(o["area"]))
