@@ -15,7 +15,15 @@ import numpy as np
 
 from dembench.engine import (ContactFriction, ContactLaw, LineWall, LocalDamping,
                              MembranePressure, Scene, Simulation, WallVelocity)
-from dembench.packing import lattice_box
+from dembench.packing import lattice_box, pentagon_shapes
+
+
+ASPECT, SPREAD = 1.3, 0.1
+
+
+def standin_shapes(size, seed):
+    """The shape table ``build`` uses (lattice_box draws it first from default_rng(seed))."""
+    return pentagon_shapes(16, size, SPREAD, ASPECT, np.random.default_rng(seed))
 
 
 class StandinBiaxialTest:
@@ -31,9 +39,9 @@ class StandinBiaxialTest:
 
     @classmethod
     def build(cls, n_particles=30, sigma3=1e5, strain_rate=1.0, size=1e-3, normal_stiffness=1e8,
-              friction=0.5, seed=0, width=None, density=2650.0, dt=None):
+              friction=0.5, seed=0, width=None, density=2650.0, dt=None, density_scaling=1.0):
         particles, walls = lattice_box(n_particles, size, spacing=0.99, width=width, seed=seed,
-                                       aspect_ratio=1.3, size_spread=0.1, density=density)
+                                       aspect_ratio=ASPECT, size_spread=SPREAD, density=density)
         bottom = walls[0]
         ymax = float(particles.positions[:, 1].max() + particles.shapes.circumradius.max())
         top = LineWall((0.0, ymax), (0.0, -1.0), name="top")
@@ -42,7 +50,7 @@ class StandinBiaxialTest:
                    MembranePressure(sigma3, update_every=5),
                    WallVelocity("top", (0.0, -strain_rate * height0))]
         scene = Scene(particles, ContactLaw(normal_stiffness), [bottom, top], effects)
-        sim = Simulation(scene, dt=dt)
+        sim = Simulation(scene, dt=dt, density_scaling=density_scaling)
         test = cls(sim, sigma3, strain_rate, height0, 0.0, particles.positions, particles.angles)
         test.area0 = test._area()
         return test
@@ -105,3 +113,24 @@ class StandinBiaxialTest:
             meta = json.load(fh)
         return cls(sim, meta["sigma3"], meta["strain_rate"], meta["height0"], meta["area0"],
                    meta["initial_position"], meta["initial_angle"])
+
+
+class StandinFactory:
+    """The experiment's factory protocol (shapes, specimen, build, from_checkpoint) for the stand-in."""
+
+    def shapes(self, cfg):
+        return standin_shapes(cfg.specimen.mean_size, cfg.specimen.seed)
+
+    def specimen(self, cfg, progress=None):
+        return None
+
+    def build(self, cfg, specimen, dt):
+        m, ld = cfg.material, cfg.loading
+        return StandinBiaxialTest.build(cfg.specimen.n_particles, ld.sigma3, ld.axial_strain_rate,
+                                        size=cfg.specimen.mean_size,
+                                        normal_stiffness=m.normal_stiffness, friction=m.friction,
+                                        seed=cfg.specimen.seed, density=m.density, dt=dt,
+                                        density_scaling=ld.density_scaling)
+
+    def from_checkpoint(self, path):
+        return StandinBiaxialTest.from_checkpoint(path)

@@ -1,0 +1,9 @@
+# Axial compression by the platens at a constant strain rate, sigma3 by the membrane.
+sigma3: 100.0e3            # Pa
+axial_strain_rate: 1.0     # 1/s
+final_axial_strain: 0.15
+time_step: null            # s; null: safety_factor x the critical step
+safety_factor: 0.2
+density_scaling: 100.0     # quasi-static: inertia x 100; the inertial number is reported
+local_damping: 0.0
+membrane_update_every: 10

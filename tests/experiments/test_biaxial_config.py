@@ -1,0 +1,108 @@
+"""Configuration of experiments/biaxial.py: composition errors name the key, ranges the parameter."""
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from hydra import compose, initialize_config_dir
+from hydra.errors import ConfigCompositionException
+from omegaconf import OmegaConf
+
+import biaxial
+from _config import BiaxialConfig, ConfigError, register, to_config
+from biaxial_standin import StandinFactory
+
+ROOT = Path(__file__).resolve().parents[2]
+CONF = str(ROOT / "conf")
+register()
+
+
+def _compose(overrides=()):
+    with initialize_config_dir(version_base="1.3", config_dir=CONF):
+        return compose("biaxial", overrides=list(overrides))
+
+
+def _chain(exc):
+    msgs = []
+    while exc is not None:
+        msgs.append(str(exc))
+        exc = exc.__cause__ or exc.__context__
+    return "\n".join(msgs)
+
+
+def test_defaults_and_groups_compose_to_the_schema():
+    cfg = OmegaConf.to_object(_compose(["specimen=paper_c", "loading.sigma3=50e3"]))
+    assert isinstance(cfg, BiaxialConfig)
+    assert cfg.specimen.n_particles == 4500 and cfg.specimen.height_to_width == 2.2
+    assert cfg.loading.sigma3 == 50e3
+    assert _compose(["specimen=paper_a"]).specimen.n_particles == 18000
+    assert _compose(["specimen.n_particles=4500"]).specimen.n_particles == 4500
+
+
+@pytest.mark.parametrize("override, key", [
+    ("specimen.n_partcles=4500", "specimen.n_partcles"),
+    ("+loading.sigma_3=1e5", "sigma_3"),
+    ("loading.sigma3=abc", "loading.sigma3"),
+    ("output.n_frames=1.5", "output.n_frames"),
+    ("material.friction=[1]", "material.friction"),
+])
+def test_wrong_key_or_type_fails_at_composition_naming_it(override, key):
+    with pytest.raises((ConfigCompositionException, ConfigError)) as info:
+        to_config(_compose([override]))
+    assert key in _chain(info.value)
+
+
+@pytest.mark.parametrize("path, value, name", [
+    ("material.normal_stiffness", -1e9, "material.normal_stiffness"),
+    ("material.density", -5.0, "material.density"),
+    ("material.friction", -0.1, "material.friction"),
+    ("specimen.n_particles", 9, "specimen.n_particles"),
+    ("loading.sigma3", 0.0, "loading.sigma3"),
+    ("loading.final_axial_strain", 0.9, "loading.final_axial_strain"),
+    ("loading.axial_strain_rate", 1e4, "loading.axial_strain_rate"),   # inertial number > 0.1
+    ("loading.time_step", 1.0, "loading.time_step"),                   # above the critical step
+])
+def test_out_of_range_values_fail_before_simulating(tmp_path, path, value, name):
+    cfg = BiaxialConfig()
+    group, key = path.split(".")
+    setattr(getattr(cfg, group), key, value)
+
+    class NoSimulation(StandinFactory):
+        def specimen(self, cfg, progress=None):
+            raise AssertionError("simulated before validating")
+
+        build = specimen
+
+    with pytest.raises(ConfigError) as info:
+        biaxial.run_experiment(cfg, tmp_path / "run", factory=NoSimulation())
+    msg = str(info.value)
+    assert name in msg and "allowed range" in msg
+    if key == "axial_strain_rate":
+        assert "inertial number" in msg
+    assert not (tmp_path / "run" / "global.nc").exists()
+
+
+def test_all_violations_are_listed_at_once():
+    cfg = BiaxialConfig()
+    cfg.material.density = -1.0
+    cfg.material.friction = -1.0
+    with pytest.raises(ConfigError) as info:
+        biaxial.validate(cfg, StandinFactory())
+    assert "material.density" in str(info.value) and "material.friction" in str(info.value)
+
+
+def test_command_line_reports_the_key_and_the_range(tmp_path):
+    env = dict(os.environ, HYDRA_FULL_ERROR="0")
+    script = str(ROOT / "experiments" / "biaxial.py")
+    bad_key = subprocess.run([sys.executable, script, "specimen.n_partcles=4500",
+                              f"hydra.run.dir={tmp_path}/a"], capture_output=True, text=True,
+                             env=env, timeout=120)
+    assert bad_key.returncode != 0 and "n_partcles" in bad_key.stderr + bad_key.stdout
+    bad_value = subprocess.run([sys.executable, script, "material.normal_stiffness=-1",
+                                f"hydra.run.dir={tmp_path}/b"], capture_output=True, text=True,
+                               env=env, timeout=120)
+    out = bad_value.stderr + bad_value.stdout
+    assert bad_value.returncode != 0
+    assert "material.normal_stiffness = -1.0: allowed range (0, inf)" in out
