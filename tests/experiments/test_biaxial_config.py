@@ -106,3 +106,13 @@ def test_command_line_reports_the_key_and_the_range(tmp_path):
     out = bad_value.stderr + bad_value.stdout
     assert bad_value.returncode != 0
     assert "material.normal_stiffness = -1.0: allowed range (0, inf)" in out
+
+
+def test_resume_runs_in_the_given_run_directory(tmp_path):
+    if not OmegaConf.has_resolver("dembench_run_dir"):
+        OmegaConf.register_new_resolver("dembench_run_dir", biaxial._run_dir)
+    with initialize_config_dir(version_base="1.3", config_dir=CONF):
+        cfg = compose("biaxial", overrides=[f"resume={tmp_path}"], return_hydra_config=True)
+        assert cfg.hydra.run.dir == str(tmp_path)
+        fresh = compose("biaxial", return_hydra_config=True)
+        assert fresh.hydra.run.dir.startswith("outputs/biaxial/")
