@@ -129,7 +129,8 @@ def _biaxial_test_class():
             "dembench.loading.BiaxialTest is not available in this checkout: the biaxial "
             "protocol (platens + membrane) has not landed yet. experiments/biaxial.py is "
             "written against its contract (frame(), static(), run(), sim, save_checkpoint(), "
-            "from_checkpoint()); the configuration ranges have been checked, nothing was simulated.") from exc
+            "from_checkpoint()); the configuration ranges have been checked, nothing was "
+            "simulated.") from exc
     return BiaxialTest
 
 
