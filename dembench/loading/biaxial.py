@@ -1,0 +1,172 @@
+"""Biaxial compression at constant lateral stress between rigid platens.
+
+The platens are line walls driven towards each other at a constant nominal axial
+strain rate; they cannot move sideways, so with platen friction they pin the
+specimen's ends, which forces the X-shaped band pattern the paper reports. The
+lateral stress sigma3 is applied by a flexible boundary (``MembranePressure``:
+pressure on the outline through the outermost vertices, which follows the
+bulging specimen), or, as a baseline, by rigid servo-controlled side walls.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..engine import (ContactDamping, ContactFriction, ContactLaw, LineWall, LocalDamping,
+                      MembranePressure, Scene, Simulation, WallServo, WallVelocity)
+from ..specimen import Specimen, _check
+
+
+class BiaxialTest:
+    """A specimen between platens, confined at sigma3 and compressed axially.
+
+    Parameters
+    ----------
+    specimen : Specimen, consolidated (its box gives the platen positions)
+    sigma3 : lateral (confining) stress, Pa, > 0
+    strain_rate : nominal axial strain rate, 1/s, > 0; default from
+        ``inertial_number``
+    inertial_number : I = strain_rate * d_mean * sqrt(rho / sigma3), used when
+        strain_rate is None; must stay <= 0.1 (quasi-static needs <= 1e-3)
+    friction : particle-particle friction coefficient (default tan 30 deg)
+    platen_friction : particle-platen friction (default tan 10 deg)
+    normal_stiffness : k_n, Pa (default: the specimen's)
+    stiffness_ratio : k_t / k_n
+    restitution : contact damping while shearing (None: no viscous damping)
+    local_damping : Cundall damping coefficient (None: none)
+    lateral : "membrane" (flexible) or "walls" (rigid servo walls, a baseline)
+    density_scaling : >= 1, scales inertia (reported with the inertial number)
+    safety_factor : time step / critical time step
+    """
+
+    def __init__(self, specimen: Specimen, sigma3: float = 100e3, strain_rate: float | None = None,
+                 inertial_number: float = 1e-3, friction: float = float(np.tan(np.radians(30))),
+                 platen_friction: float = float(np.tan(np.radians(10))),
+                 normal_stiffness: float | None = None, stiffness_ratio: float = 0.5,
+                 restitution: float | None = 0.5, local_damping: float | None = None,
+                 lateral: str = "membrane", density_scaling: float = 1.0,
+                 safety_factor: float = 0.2, parallel: bool | None = None):
+        self.specimen = specimen
+        self.sigma3 = _check("sigma3", sigma3, 0.0, low_open=True)
+        friction = _check("friction", friction, 0.0)
+        platen_friction = _check("platen_friction", platen_friction, 0.0)
+        if lateral not in ("membrane", "walls"):
+            raise ValueError(f"lateral = {lateral!r}: allowed values 'membrane', 'walls'")
+        self.lateral = lateral
+        rho = float(np.mean(specimen.density)) * density_scaling
+        d = specimen.mean_size
+        if strain_rate is None:
+            _check("inertial_number", inertial_number, 0.0, 0.1, low_open=True)
+            strain_rate = inertial_number / (d * np.sqrt(rho / self.sigma3))
+        self.strain_rate = _check("strain_rate", strain_rate, 0.0, low_open=True)
+        self.inertial_number = self.strain_rate * d * np.sqrt(rho / self.sigma3)
+        if self.inertial_number > 0.1:
+            raise ValueError(
+                f"strain_rate = {strain_rate:.4g} 1/s gives inertial number "
+                f"{self.inertial_number:.3g}; allowed range: inertial number <= 0.1 "
+                f"(strain_rate <= {0.1 / (d * np.sqrt(rho / self.sigma3)):.4g} 1/s)")
+        kn = specimen.attrs.get("normal_stiffness", 1e9) if normal_stiffness is None \
+            else normal_stiffness
+        kn = _check("normal_stiffness", kn, 0.0, low_open=True)
+        x0, y0, x1, y1 = specimen.box
+        self.height0 = y1 - y0
+        self.width0 = x1 - x0
+        v = 0.5 * self.strain_rate * self.height0
+        walls = [LineWall((0.0, y0), (0.0, 1.0), platen_friction, "bottom"),
+                 LineWall((0.0, y1), (0.0, -1.0), platen_friction, "top")]
+        effects = [ContactFriction(friction, stiffness_ratio, wall_coefficient=platen_friction),
+                   WallVelocity("bottom", (0.0, v)), WallVelocity("top", (0.0, -v))]
+        if restitution is not None:
+            effects.append(ContactDamping(restitution))
+        if local_damping is not None:
+            effects.append(LocalDamping(local_damping))
+        if lateral == "membrane":
+            effects.append(MembranePressure(self.sigma3, "bottom", "top"))
+        else:
+            walls += [LineWall((x1, 0.0), (-1.0, 0.0), 0.0, "right"),
+                      LineWall((x0, 0.0), (1.0, 0.0), 0.0, "left")]
+            f = self.sigma3 * self.height0
+            speed = 1e-3 * self.strain_rate * self.width0 + 1e-12
+            effects += [WallServo(name, f, 10.0 * speed / f, 10.0 * speed)
+                        for name in ("right", "left")]
+        scene = Scene(specimen.particles(), ContactLaw(kn), walls, effects)
+        self.sim = Simulation(scene, safety_factor=safety_factor, density_scaling=density_scaling,
+                              parallel=parallel)
+        self.solid_area = specimen.solid_area
+        self.area0 = self.specimen_area()
+        self.initial_angles = specimen.angles.copy()
+
+    # ------------------------------------------------------------------ geometry
+
+    @property
+    def height(self) -> float:
+        p = self.sim.wall_point
+        return float(p[1, 1] - p[0, 1])
+
+    @property
+    def axial_strain(self) -> float:
+        """(H0 - H) / H0, compression positive."""
+        return (self.height0 - self.height) / self.height0
+
+    def outline(self) -> np.ndarray:
+        """(M, 2) counter-clockwise outline of the specimen, m."""
+        if self.lateral == "membrane":
+            return self.sim.membrane_outline()
+        p = self.sim.wall_point
+        x0, x1, y0, y1 = p[3, 0], p[2, 0], p[0, 1], p[1, 1]
+        return np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1]])
+
+    def specimen_area(self) -> float:
+        o = self.outline()
+        x, y = o[:, 0], o[:, 1]
+        return 0.5 * float(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y))
+
+    def boundary_stresses(self):
+        """(sigma1, sigma3) from the boundary loads, Pa, compression positive.
+
+        sigma1 = mean platen force / mean width (area / height); sigma3 = lateral
+        load (membrane or side walls) / height.
+        """
+        sim = self.sim
+        h = self.height
+        width = self.specimen_area() / h
+        f_axial = 0.5 * (sim.wall_force("bottom")[1] * -1.0 + sim.wall_force("top")[1])
+        if self.lateral == "membrane":
+            f_lat = 0.5 * (sim.membrane_load[1] - sim.membrane_load[0])
+        else:
+            f_lat = 0.5 * (sim.wall_force("right")[0] - sim.wall_force("left")[0])
+        return f_axial / width, f_lat / h
+
+    # ------------------------------------------------------------------ frames
+
+    def static(self) -> dict:
+        s = self.specimen
+        return dict(shape_index=s.shape_index, local_vertices=s.shapes.local_vertices,
+                    n_vertices=s.shapes.n_vertices, shape_area=s.shapes.area,
+                    density=s.density, initial_position=s.positions,
+                    initial_angle=s.angles)
+
+    def frame(self) -> dict:
+        """The current state as plain arrays (see docs/data-model.md)."""
+        sim = self.sim
+        area = self.specimen_area()
+        s1, s3 = self.boundary_stresses()
+        out = dict(step=sim.step, time=sim.time, position=sim.pos.copy(),
+                   angle=sim.ang.copy(), velocity=sim.vel.copy(), spin=sim.spin.copy(),
+                   boundary=self.outline(), axial_strain=self.axial_strain,
+                   volumetric_strain=(self.area0 - area) / self.area0, specimen_area=area,
+                   sigma1_boundary=s1, sigma3_boundary=s3,
+                   inertial_number=self.inertial_number, energy=sim.energy())
+        out.update(sim.contacts())
+        return out
+
+    def steps_for_strain(self, axial_strain: float) -> int:
+        """Steps needed to reach ``axial_strain`` from the current state."""
+        target = _check("axial_strain", axial_strain, 0.0, 0.9, low_open=True)
+        remaining = max(0.0, target - self.axial_strain)
+        v = 2.0 * abs(self.sim.wall_velocity[0, 1])
+        return int(np.ceil(remaining * self.height0 / (v * self.sim.dt)))
+
+    def run(self, n_steps: int, triggers=(), **kw):
+        """Advance ``n_steps`` (see Simulation.run)."""
+        return self.sim.run(n_steps, triggers=triggers, **kw)

@@ -1,0 +1,421 @@
+"""Specimens: pentagon assemblies made by pluviation, consolidated, trimmed, saved.
+
+The paper's specimens (Fu & Dafalias 2011a) are pluviated dense assemblies of
+elongated pentagons whose long axes lie preferentially along a bedding plane
+tilted by delta, consolidated isotropically to sigma0 = 100 kPa (e = 0.173), and
+trimmed: B (9000) and C (4500) are cut out of the centre of A (18000) with the
+same height/width ratio 2.2.
+
+Pluviation here rains particles with long axes at delta (+- a spread) towards a
+bedding plane tilted by delta: gravity acts normal to the bedding plane, so an
+elongated particle lands on its long side and keeps its orientation.
+Consolidation switches gravity off and servo-controls the four container walls
+to sigma0 with a lowered friction, which sets the density.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import __version__
+from .engine import (ContactDamping, ContactFriction, ContactLaw, Gravity, LineWall, LocalDamping,
+                     Particles, Scene, Simulation, WallServo)
+from .geometry import ShapeTable, pentagon
+
+WALL_NAMES = ("bottom", "right", "top", "left")
+
+
+@dataclass
+class Specimen:
+    """A particle assembly in a rectangular box, at rest.
+
+    Attributes
+    ----------
+    shapes : ShapeTable
+    shape_index : (N,) int
+    positions : (N, 2) m
+    angles : (N,) rad
+    density : (N,) kg/m^3
+    box : (4,) xmin, ymin, xmax, ymax of the walls that hold it, m
+    attrs : provenance and state (delta, spread, seed, sigma0, friction, void ratio...)
+    """
+
+    shapes: ShapeTable
+    shape_index: np.ndarray
+    positions: np.ndarray
+    angles: np.ndarray
+    density: np.ndarray
+    box: np.ndarray
+    attrs: dict = field(default_factory=dict)
+
+    @property
+    def n(self) -> int:
+        return int(self.shape_index.shape[0])
+
+    @property
+    def solid_area(self) -> float:
+        """m^2 (overlaps are not subtracted; they are small at the working stress)."""
+        return float(np.sum(self.shapes.area[self.shape_index]))
+
+    @property
+    def box_area(self) -> float:
+        x0, y0, x1, y1 = self.box
+        return float((x1 - x0) * (y1 - y0))
+
+    @property
+    def void_ratio(self) -> float:
+        """(box area - solid area) / solid area."""
+        return self.box_area / self.solid_area - 1.0
+
+    @property
+    def mean_size(self) -> float:
+        """Mean equivalent diameter, m."""
+        return float(np.mean(self.shapes.equivalent_diameter[self.shape_index]))
+
+    def particles(self) -> Particles:
+        return Particles(self.shapes, self.shape_index, self.positions, self.angles,
+                         density=self.density)
+
+    def walls(self, friction: float | None = None) -> list:
+        x0, y0, x1, y1 = self.box
+        return [LineWall((0.0, y0), (0.0, 1.0), friction, "bottom"),
+                LineWall((x1, 0.0), (-1.0, 0.0), friction, "right"),
+                LineWall((0.0, y1), (0.0, -1.0), friction, "top"),
+                LineWall((x0, 0.0), (1.0, 0.0), friction, "left")]
+
+    # ------------------------------------------------------------------ io
+
+    def to_dataset(self):
+        import xarray as xr
+
+        s = self.shapes
+        ds = xr.Dataset(
+            dict(
+                local_vertices=(("shape", "vertex", "xy"), s.local_vertices,
+                                dict(units="m", long_name="body-frame vertices (centroidal)")),
+                n_vertices=(("shape",), s.n_vertices, dict(units="1",
+                                                           long_name="vertex count")),
+                shape_area=(("shape",), s.area, dict(units="m2", long_name="shape area")),
+                shape_polar_moment=(("shape",), s.polar_moment,
+                                    dict(units="m4", long_name="polar second moment of area")),
+                shape_circumradius=(("shape",), s.circumradius,
+                                    dict(units="m", long_name="circumradius")),
+                shape_equivalent_diameter=(("shape",), s.equivalent_diameter,
+                                           dict(units="m", long_name="equivalent diameter")),
+                shape_max_edge=(("shape",), s.max_edge, dict(units="m", long_name="longest edge")),
+                shape_index=(("particle",), self.shape_index, dict(units="1",
+                                                                   long_name="shape of particle")),
+                position=(("particle", "xy"), self.positions,
+                          dict(units="m", long_name="centroid position")),
+                angle=(("particle",), self.angles, dict(units="rad", long_name="orientation")),
+                density=(("particle",), self.density, dict(units="kg m-3", long_name="density")),
+                box=(("side",), np.asarray(self.box, dtype=np.float64),
+                     dict(units="m", long_name="xmin, ymin, xmax, ymax of the container")),
+            ),
+            attrs={**{k: v for k, v in self.attrs.items() if v is not None},
+                   "dembench_version": __version__, "kind": "dembench specimen"},
+        )
+        return ds
+
+    def save(self, path):
+        """Write a netCDF file (temporary name, then rename)."""
+        path = os.fspath(path)
+        tmp = path + ".tmp"
+        self.to_dataset().to_netcdf(tmp, engine="netcdf4")
+        os.replace(tmp, path)
+
+    @classmethod
+    def load(cls, path) -> "Specimen":
+        import xarray as xr
+
+        with xr.open_dataset(os.fspath(path), engine="netcdf4") as ds:
+            ds = ds.load()
+        if ds.attrs.get("kind") != "dembench specimen":
+            raise ValueError(f"{path}: not a dembench specimen file")
+        shapes = ShapeTable(ds.local_vertices.values, ds.n_vertices.values.astype(np.int64),
+                            ds.shape_area.values, ds.shape_polar_moment.values,
+                            ds.shape_circumradius.values, ds.shape_equivalent_diameter.values,
+                            ds.shape_max_edge.values)
+        attrs = {k: (v.item() if hasattr(v, "item") else v) for k, v in ds.attrs.items()
+                 if k not in ("dembench_version", "kind")}
+        return cls(shapes, ds.shape_index.values.astype(np.int64), ds.position.values,
+                   ds.angle.values, ds.density.values, ds.box.values, attrs)
+
+    # ------------------------------------------------------------------ measures
+
+    def orientation_fabric(self):
+        """Bedding direction of the long axes: (angle in degrees mod 180, anisotropy in [0, 1])."""
+        return orientation_of(self.shapes, self.shape_index, self.angles)
+
+
+def orientation_of(shapes: ShapeTable, shape_index, angles):
+    """Mean long-axis direction (deg, in [0, 180)) and the anisotropy of the long-axis fabric.
+
+    The long axis of a shape is the principal axis of its largest second moment;
+    the fabric tensor is the mean of n n^T over particles; its anisotropy is the
+    difference of its eigenvalues over their sum.
+    """
+    axes = np.array([_long_axis_angle(shapes.polygon(k)) for k in range(shapes.n_shapes)])
+    a = axes[shape_index] + np.asarray(angles)
+    n = np.column_stack([np.cos(a), np.sin(a)])
+    f = n.T @ n / len(a)
+    w, v = np.linalg.eigh(f)
+    major = v[:, 1]
+    return float(np.degrees(np.arctan2(major[1], major[0])) % 180.0), float((w[1] - w[0]) / w.sum())
+
+
+def _long_axis_angle(poly):
+    """Angle (rad) of the body-frame axis along which the shape is longest (least inertia)."""
+    x, y = poly[:, 0], poly[:, 1]
+    xn, yn = np.roll(x, -1), np.roll(y, -1)
+    c = x * yn - xn * y
+    ixx = np.sum(c * (y * y + y * yn + yn * yn)) / 12.0    # integral y^2
+    iyy = np.sum(c * (x * x + x * xn + xn * xn)) / 12.0    # integral x^2
+    ixy = np.sum(c * (x * yn + 2 * x * y + 2 * xn * yn + xn * y)) / 24.0
+    # second-moment tensor of positions: [[iyy, ixy], [ixy, ixx]]; long axis = major eigvec
+    m = np.array([[iyy, ixy], [ixy, ixx]])
+    w, v = np.linalg.eigh(m)
+    return float(np.arctan2(v[1, 1], v[0, 1]))
+
+
+# --------------------------------------------------------------------------- fabrication
+
+def pentagon_shape_table(n_shapes: int = 64, mean_size: float = 1e-3,
+                         size_range=(0.6, 1.4), aspect_ratio: float = 1.4,
+                         rng: np.random.Generator | None = None) -> ShapeTable:
+    """Pentagons of equivalent diameters uniform in mean_size * size_range.
+
+    Each shape is stretched to ``aspect_ratio`` along its body x axis (its long
+    axis) and randomly made slightly irregular, so that no two are alike.
+    """
+    lo, hi = size_range
+    if not 0.0 < lo <= hi:
+        raise ValueError(f"size_range = {size_range}: need 0 < low <= high")
+    if aspect_ratio < 1.0:
+        raise ValueError(f"aspect_ratio = {aspect_ratio}: must be >= 1")
+    rng = np.random.default_rng(0) if rng is None else rng
+    sizes = mean_size * rng.uniform(lo, hi, n_shapes)
+    return ShapeTable.from_polygons([pentagon(s, aspect_ratio, 0.08, rng) for s in sizes])
+
+
+def _check(name, value, low=None, high=None, low_open=False):
+    value = float(value)
+    bad = not np.isfinite(value)
+    if low is not None:
+        bad |= value <= low if low_open else value < low
+    if high is not None:
+        bad |= value > high
+    if bad:
+        lo = "" if low is None else (f"> {low}" if low_open else f">= {low}")
+        hi = "" if high is None else f"<= {high}"
+        raise ValueError(f"{name} = {value!r}: allowed range {lo}{' and ' if lo and hi else ''}{hi}")
+    return value
+
+
+def pluviate(n_particles: int, width: float | None = None, height_to_width: float = 2.2,
+             spread: float = 10.0, mean_size: float = 1e-3, size_range=(0.6, 1.4),
+             aspect_ratio: float = 1.4, density: float = 2650.0,
+             normal_stiffness: float = 1e9, friction: float = 0.5, gravity: float = 500.0,
+             restitution: float = 0.2, seed: int = 0, max_steps: int = 400_000,
+             settle_tolerance: float = 1e-4, progress: bool | None = None) -> Specimen:
+    """Rain pentagons into a container, layer by layer, with horizontal bedding.
+
+    Particles start on a loose lattice, one row per layer, long axes at 0 deg
+    with a normal spread, and fall under gravity onto those already deposited.
+
+    Parameters
+    ----------
+    n_particles : >= 10
+    width : container width, m; default from ``height_to_width`` for a packing
+        of solid fraction ~0.82
+    spread : standard deviation of the long-axis angles, degrees, >= 0
+    mean_size, size_range, aspect_ratio : particle shapes (see pentagon_shape_table)
+    density : kg/m^3; normal_stiffness : Pa; friction : during deposition
+    gravity : m/s^2 of the (scaled) deposition gravity; only the deposited fabric
+        is kept, so its magnitude only sets how quickly particles rain
+    restitution : contact damping while raining
+    seed : shapes, positions and orientations are drawn from it
+
+    Returns
+    -------
+    Specimen settled (kinetic energy < settle_tolerance of the gravitational
+    energy released) in a box whose top is the highest particle.
+    """
+    n_particles = int(n_particles)
+    if n_particles < 10:
+        raise ValueError(f"n_particles = {n_particles}: allowed range >= 10")
+    _check("height_to_width", height_to_width, 0.0, low_open=True)
+    _check("spread", spread, 0.0)
+    _check("mean_size", mean_size, 0.0, low_open=True)
+    _check("density", density, 0.0, low_open=True)
+    _check("normal_stiffness", normal_stiffness, 0.0, low_open=True)
+    _check("friction", friction, 0.0)
+    _check("gravity", gravity, 0.0, low_open=True)
+    rng = np.random.default_rng(seed)
+    shapes = pentagon_shape_table(64, mean_size, size_range, aspect_ratio, rng)
+    shape_index = rng.integers(0, shapes.n_shapes, n_particles)
+    area = float(np.sum(shapes.area[shape_index]))
+    if width is None:
+        width = np.sqrt(area / 0.82 / height_to_width)
+    width = _check("width", width, 0.0, low_open=True)
+    rmax = float(shapes.circumradius.max())
+    pitch = 2.05 * rmax
+    per_row = max(1, int(width / pitch))
+    rows = int(np.ceil(n_particles / per_row))
+    k = np.arange(n_particles)
+    r, c = k // per_row, k % per_row
+    slack = width / per_row - 2.0 * rmax
+    x = (c + 0.5) * (width / per_row) + rng.uniform(-0.45, 0.45, n_particles) * max(slack, 0.0)
+    y = (r + 0.5) * pitch
+    angles = np.radians(spread) * rng.standard_normal(n_particles)
+    particles = Particles(shapes, shape_index, np.column_stack([x, y]), angles, density=density)
+    height = (rows + 0.5) * pitch
+    box = np.array([0.0, 0.0, width, height])
+    walls = Specimen(shapes, shape_index, particles.positions, angles, particles.density,
+                     box).walls()
+    walls = [w for w in walls if w.name != "top"]
+    sim = Simulation(Scene(particles, ContactLaw(normal_stiffness), walls,
+                           [Gravity((0.0, -gravity)), ContactFriction(friction),
+                            ContactDamping(restitution)]),
+                     domain=(-width, -height, 2 * width, 2 * height))
+    eg0 = sim.energy()["gravitational"]
+    while sim.step < max_steps:
+        sim.run(2000, progress=progress)
+        e = sim.energy()
+        if e["kinetic"] < settle_tolerance * max(eg0 - e["gravitational"], 1e-300) \
+                and sim.step > 4000:
+            break
+    top = float(np.max(sim.pos[:, 1] + sim.radius))
+    attrs = dict(spread=float(spread), seed=int(seed), aspect_ratio=float(aspect_ratio),
+                 size_min=float(size_range[0]), size_max=float(size_range[1]),
+                 mean_size=float(mean_size), deposition_friction=float(friction),
+                 deposition_gravity=float(gravity), normal_stiffness=float(normal_stiffness),
+                 stage="pluviated", deposition_steps=int(sim.step), delta=0.0)
+    return Specimen(shapes, shape_index, sim.pos.copy(), sim.ang.copy(), particles.density,
+                    np.array([0.0, 0.0, width, top]), attrs)
+
+
+def rotate(specimen: Specimen, delta: float) -> Specimen:
+    """The assembly turned by ``delta`` degrees about its box centre (box left undefined).
+
+    Turning a horizontally bedded deposit tilts its bedding plane, and every
+    particle's long axis with it, by delta: the fabric stays the same in every
+    other respect, as in the paper's Example II.
+    """
+    d = np.radians(_check("delta", delta))
+    x0, y0, x1, y1 = specimen.box
+    c = np.array([0.5 * (x0 + x1), 0.5 * (y0 + y1)])
+    rot = np.array([[np.cos(d), -np.sin(d)], [np.sin(d), np.cos(d)]])
+    pos = (specimen.positions - c) @ rot.T + c
+    attrs = dict(specimen.attrs, delta=float(delta % 180.0), stage="rotated")
+    return Specimen(specimen.shapes, specimen.shape_index, pos, specimen.angles + d,
+                    specimen.density, np.full(4, np.nan), attrs)
+
+
+def trim(specimen: Specimen, n_particles: int, height_to_width: float = 2.2,
+         center=None) -> Specimen:
+    """Cut the ``n_particles`` particles nearest to ``center`` in a box of the given aspect.
+
+    Particles are ranked by max(|dx| / W, |dy| / H) about the centre (default:
+    the centroid of all particles), so the kept set is exactly the content of a
+    rectangle of aspect height_to_width = H / W. The new box has that aspect and
+    is widened by the largest circumradius, so that no particle crosses it.
+    Re-equilibrate it with ``consolidate``.
+    """
+    n_particles = int(n_particles)
+    if not 10 <= n_particles <= specimen.n:
+        raise ValueError(f"n_particles = {n_particles}: allowed range 10..{specimen.n}")
+    _check("height_to_width", height_to_width, 0.0, low_open=True)
+    c = specimen.positions.mean(axis=0) if center is None else np.asarray(center, float)
+    d = specimen.positions - c
+    rank = np.maximum(np.abs(d[:, 0]), np.abs(d[:, 1]) / height_to_width)
+    keep = np.sort(np.argsort(rank, kind="stable")[:n_particles])
+    half_w = rank[keep].max()
+    a = half_w + float(specimen.shapes.circumradius.max())
+    lo = c - np.array([a, height_to_width * a])
+    hi = c + np.array([a, height_to_width * a])
+    attrs = dict(specimen.attrs, stage="trimmed", trimmed_from=int(specimen.n),
+                 trim_half_width=float(half_w))
+    return Specimen(specimen.shapes, specimen.shape_index[keep], specimen.positions[keep].copy(),
+                    specimen.angles[keep].copy(), specimen.density[keep],
+                    np.array([lo[0], lo[1], hi[0], hi[1]]), attrs)
+
+
+def consolidate(specimen: Specimen, sigma0: float = 100e3, friction: float = 0.1,
+                normal_stiffness: float | None = None, tolerance: float = 0.01,
+                kinetic_tolerance: float = 1e-6, max_steps: int = 2_000_000,
+                progress: bool | None = None) -> Specimen:
+    """Isotropic compression to ``sigma0`` by four servo-controlled walls, gravity off.
+
+    Each wall carries sigma0 times the current length of the specimen side it
+    faces; local damping removes kinetic energy. The lowered ``friction`` sets
+    the density reached (0 gives the densest state; the paper's dense e = 0.173
+    needs a low value). Stops when all four wall stresses are within
+    ``tolerance`` of sigma0 and the kinetic energy is below kinetic_tolerance of
+    the elastic energy.
+    """
+    sigma0 = _check("sigma0", sigma0, 0.0, low_open=True)
+    friction = _check("friction", friction, 0.0)
+    kn = specimen.attrs.get("normal_stiffness", 1e9) if normal_stiffness is None         else normal_stiffness
+    kn = _check("normal_stiffness", kn, 0.0, low_open=True)
+    particles = specimen.particles()
+    walls = specimen.walls(friction=0.0)
+    probe = Simulation(Scene(particles, ContactLaw(kn), walls, []))
+    size = specimen.mean_size
+    max_speed = 1e-4 * size / probe.dt
+    x0, y0, x1, y1 = specimen.box
+    lengths = {"bottom": x1 - x0, "top": x1 - x0, "left": y1 - y0, "right": y1 - y0}
+    servos = [WallServo(name, sigma0 * lengths[name], max_speed / (sigma0 * lengths[name]),
+                        max_speed) for name in WALL_NAMES]
+    sim = Simulation(Scene(particles, ContactLaw(kn), walls,
+                           [ContactFriction(friction), LocalDamping(0.7)] + servos))
+    stresses = {}
+    while sim.step < max_steps:
+        sim.run(1000, progress=progress)
+        p = sim.wall_point
+        w, h = p[1, 0] - p[3, 0], p[2, 1] - p[0, 1]
+        for name in WALL_NAMES:
+            length = w if name in ("bottom", "top") else h
+            sim.set_servo_target(name, sigma0 * length)
+            f = sim.wall_force(name)
+            stresses[name] = float(abs(f @ sim.wall_normal[sim.wall_index(name)])) / length
+        e = sim.energy()
+        if (all(abs(v / sigma0 - 1.0) < tolerance for v in stresses.values())
+                and e["kinetic"] < kinetic_tolerance * e["elastic"]):
+            break
+    p = sim.wall_point
+    box = np.array([p[3, 0], p[0, 1], p[1, 0], p[2, 1]])
+    attrs = dict(specimen.attrs, stage="consolidated", sigma0=sigma0,
+                 consolidation_friction=friction, normal_stiffness=kn,
+                 consolidation_steps=int(sim.step),
+                 converged=int(all(abs(v / sigma0 - 1.0) < tolerance
+                                   for v in stresses.values())),
+                 **{f"stress_{k}": v for k, v in stresses.items()})
+    out = Specimen(specimen.shapes, specimen.shape_index, sim.pos.copy(), sim.ang.copy(),
+                   specimen.density, box, attrs)
+    out.attrs["void_ratio"] = out.void_ratio
+    return out
+
+
+def fabricate(n_particles: int, delta: float = 0.0, height_to_width: float = 2.2,
+              sigma0: float = 100e3, consolidation_friction: float = 0.03, seed: int = 0,
+              progress: bool | None = None, **pluviation) -> Specimen:
+    """Pluviate, turn the bedding to ``delta``, trim to n_particles and H/W, consolidate.
+
+    The deposit is made large enough that a rectangle of the target aspect turned
+    by delta fits inside its central part.
+    """
+    d = np.radians(delta % 180.0)
+    # bounding box, in the deposit frame, of a W x H rectangle turned by delta
+    c, s = abs(np.cos(d)), abs(np.sin(d))
+    bw, bh = c + height_to_width * s, s + height_to_width * c
+    factor = 1.15 * bw * bh / height_to_width
+    n_dep = int(np.ceil(factor * n_particles)) + 20
+    deposit = pluviate(n_dep, height_to_width=bh / bw, seed=seed, progress=progress,
+                       **pluviation)
+    turned = rotate(deposit, delta)
+    cut = trim(turned, n_particles, height_to_width)
+    return consolidate(cut, sigma0, consolidation_friction, progress=progress)
