@@ -42,6 +42,7 @@ class MaterialConfig:
     normal_stiffness: float = 1e9       # k_n, Pa
     friction: float = 0.5               # interparticle friction coefficient
     platen_friction: float = 0.5        # particle-platen friction coefficient
+    stiffness_ratio: float = 0.5        # k_t / k_n
     restitution: float = 0.2            # sets the viscous contact damping
 
 
@@ -54,7 +55,7 @@ class LoadingConfig:
     safety_factor: float = 0.2
     density_scaling: float = 100.0      # inertia x this factor (quasi-static); reported with I
     local_damping: float = 0.0          # Cundall local damping coefficient, [0, 1)
-    membrane_update_every: int = 10     # steps between membrane chain updates
+    lateral: str = "membrane"           # "membrane" (flexible) or "walls" (rigid, a baseline)
 
 
 @dataclass
@@ -156,6 +157,7 @@ def check_ranges(cfg: BiaxialConfig):
     _range(e, "material.normal_stiffness", m.normal_stiffness, 0.0, low_open=True)
     _range(e, "material.friction", m.friction, 0.0)
     _range(e, "material.platen_friction", m.platen_friction, 0.0)
+    _range(e, "material.stiffness_ratio", m.stiffness_ratio, 0.0, 1.0, low_open=True)
     _range(e, "material.restitution", m.restitution, 0.0, 1.0, low_open=True)
     _range(e, "loading.sigma3", ld.sigma3, 0.0, low_open=True)
     _range(e, "loading.axial_strain_rate", ld.axial_strain_rate, 0.0, low_open=True)
@@ -165,7 +167,8 @@ def check_ranges(cfg: BiaxialConfig):
     _range(e, "loading.safety_factor", ld.safety_factor, 0.0, 1.0, low_open=True)
     _range(e, "loading.density_scaling", ld.density_scaling, 1.0)
     _range(e, "loading.local_damping", ld.local_damping, 0.0, 1.0, high_open=True)
-    _range(e, "loading.membrane_update_every", ld.membrane_update_every, 1)
+    if ld.lateral not in ("membrane", "walls"):
+        e.append(f"loading.lateral = {ld.lateral!r}: allowed values 'membrane', 'walls'")
     _range(e, "output.n_frames", o.n_frames, 1)
     _range(e, "output.record_every", o.record_every, 1)
     _range(e, "output.checkpoint_every", o.checkpoint_every, 1)

@@ -65,18 +65,22 @@ def critical_time_step(shapes, material, loading) -> float:
     pos = np.column_stack([pitch * np.arange(s), np.zeros(s)])
     particles = Particles(shapes, np.arange(s), pos, density=material.density)
     scene = Scene(particles, ContactLaw(material.normal_stiffness), [],
-                  [ContactFriction(material.friction)])
+                  [ContactFriction(material.friction, material.stiffness_ratio)])
     return Simulation(scene, density_scaling=loading.density_scaling).critical_dt
 
 
 class LoadingFactory:
-    """Builds the test from ``dembench.specimen`` and ``dembench.loading.BiaxialTest``."""
+    """Builds the test from ``dembench.specimen`` and ``dembench.loading.BiaxialTest``.
+
+    The protocol the experiment needs (the stand-in in tests/experiments has it too):
+    ``shapes(cfg)`` without simulating, ``specimen(cfg, progress)``,
+    ``build(cfg, specimen, dt)`` and ``from_checkpoint(path, cfg, specimen_path)``.
+    """
 
     def shapes(self, cfg: BiaxialConfig):
         """The shape table of the specimen, without simulating anything."""
         _biaxial_test_class()   # fail before fabricating a specimen for a test that cannot run
         sp = _specimen_module()
-
         if cfg.specimen.path:
             return sp.Specimen.load(cfg.specimen.path).shapes
         s = cfg.specimen
@@ -86,7 +90,6 @@ class LoadingFactory:
 
     def specimen(self, cfg: BiaxialConfig, progress=None):
         sp = _specimen_module()
-
         s, m = cfg.specimen, cfg.material
         if s.path:
             return sp.Specimen.load(s.path)
@@ -98,18 +101,39 @@ class LoadingFactory:
                             density=m.density, normal_stiffness=m.normal_stiffness,
                             friction=m.friction)
 
-    def build(self, cfg: BiaxialConfig, specimen, dt: float):
+    def build(self, cfg: BiaxialConfig, specimen, dt: float | None):
         BiaxialTest = _biaxial_test_class()
         m, ld = cfg.material, cfg.loading
-        return BiaxialTest(specimen, sigma3=ld.sigma3, strain_rate=ld.axial_strain_rate,
-                           normal_stiffness=m.normal_stiffness, friction=m.friction,
-                           platen_friction=m.platen_friction, restitution=m.restitution,
-                           local_damping=ld.local_damping, dt=dt,
-                           density_scaling=ld.density_scaling,
-                           membrane_update_every=ld.membrane_update_every)
+        test = BiaxialTest(specimen, sigma3=ld.sigma3, strain_rate=ld.axial_strain_rate,
+                           friction=m.friction, platen_friction=m.platen_friction,
+                           normal_stiffness=m.normal_stiffness,
+                           stiffness_ratio=m.stiffness_ratio, restitution=m.restitution,
+                           local_damping=ld.local_damping or None, lateral=ld.lateral,
+                           density_scaling=ld.density_scaling, safety_factor=ld.safety_factor)
+        if ld.time_step is not None:
+            test.sim.set_time_step(dt)
+        return test
 
-    def from_checkpoint(self, path):
-        return _biaxial_test_class().from_checkpoint(path)
+    def from_checkpoint(self, path, cfg: BiaxialConfig, specimen_path):
+        BiaxialTest = _biaxial_test_class()
+        if hasattr(BiaxialTest, "from_checkpoint"):
+            return BiaxialTest.from_checkpoint(path)
+        # Until BiaxialTest checkpoints itself: rebuild it from the same specimen and
+        # configuration (which fixes its reference height, area and angles) and put
+        # the checkpointed simulation in its place.
+        from dembench.engine import Simulation
+
+        test = self.build(cfg, _specimen_module().Specimen.load(specimen_path), None)
+        test.sim = Simulation.from_checkpoint(path)
+        return test
+
+
+def save_checkpoint(test, path):
+    """The test's own checkpoint if it has one, else its simulation's (see from_checkpoint)."""
+    if hasattr(test, "save_checkpoint"):
+        test.save_checkpoint(path)
+    else:
+        test.sim.save_checkpoint(path)
 
 
 def _specimen_module():
@@ -190,7 +214,7 @@ def run_experiment(cfg: BiaxialConfig, out_dir, factory=None, progress=None,
         status = json.loads(status_path.read_text())
         if status.get("done"):
             return status["summary"]
-        test = factory.from_checkpoint(out / CHECKPOINT)
+        test = factory.from_checkpoint(out / CHECKPOINT, cfg, out / "specimen.nc")
         step = int(test.sim.step)
         static = test.static()
         n_keep = frames_through_step(out / "global.nc", step)
@@ -214,7 +238,7 @@ def run_experiment(cfg: BiaxialConfig, out_dir, factory=None, progress=None,
         specimen = factory.specimen(cfg, progress)
         if hasattr(specimen, "save") and not (out / "specimen.nc").exists():
             specimen.save(out / "specimen.nc")
-        test = factory.build(cfg, specimen, dt)
+        test = factory.build(cfg, specimen, dt if cfg.loading.time_step is not None else None)
         static = test.static()
         frame = test.frame()
         reference = Reference.from_frame(frame, static)
@@ -235,12 +259,13 @@ def run_experiment(cfg: BiaxialConfig, out_dir, factory=None, progress=None,
         k0 = 1
 
     n = int(static["shape_index"].shape[0])
+    t_loop = time.perf_counter()
     total_steps = n_frames * frame_every
     steps_this_session = 0
     bar = _bar(progress, total_steps, (k0 - 1) * frame_every)
     try:
         for k in range(k0, n_frames + 1):
-            test.run(frame_every)
+            test.run(frame_every, progress=False)
             steps_this_session += frame_every
             frame = test.frame()
             m = _emit(frame, static, reference, k, series, traj, rec)
@@ -261,7 +286,8 @@ def run_experiment(cfg: BiaxialConfig, out_dir, factory=None, progress=None,
                 w.close()
 
     wall = time.perf_counter() - t_start
-    summary = _summary(out, n, wall, wall_before + wall, steps_this_session)
+    summary = _summary(out, n, wall, wall_before + wall, steps_this_session,
+                       time.perf_counter() - t_loop)
     if cfg.output.figure:
         _figure(out, cfg)
     status.update(done=True, wall_time=wall_before + wall, summary=summary)
@@ -280,7 +306,7 @@ def _emit(frame, static, reference, k, series, traj, rec):
 
 
 def _checkpoint(test, out, status, k, step, wall):
-    test.save_checkpoint(out / CHECKPOINT)
+    save_checkpoint(test, out / CHECKPOINT)
     status.update(checkpoint_frame=k, checkpoint_step=step, wall_time=wall)
     write_json_atomic(out / "status.json", status)
 
@@ -313,7 +339,7 @@ def _bar(progress, total, initial):
                 dynamic_ncols=True, desc="biaxial")
 
 
-def _summary(out, n, wall, wall_total, steps):
+def _summary(out, n, wall, wall_total, steps, loop_time):
     with open_series(out / "global.nc") as gs:
         ea = gs["axial_strain"].values
         ratio = gs["stress_ratio"].values
@@ -332,7 +358,9 @@ def _summary(out, n, wall, wall_total, steps):
         inertial_number=float(np.nanmax(inertial)) if np.isfinite(inertial).any() else math.nan,
         n_particles=n, n_frames=int(ea.size), wall_time=float(wall),
         wall_time_total=float(wall_total),
-        particle_steps_per_second=float(n * steps / wall) if wall > 0 and steps else math.nan)
+        shear_wall_time=float(loop_time),
+        particle_steps_per_second=float(n * steps / loop_time) if loop_time > 0 and steps
+        else math.nan)
 
 
 def summary_line(s: dict, out) -> str:
@@ -341,8 +369,9 @@ def summary_line(s: dict, out) -> str:
             f"steady {s['steady_stress_ratio']:.3f}, final eps_v "
             f"{100 * s['final_volumetric_strain']:+.2f} % (compression +) at eps_a "
             f"{100 * s['final_axial_strain']:.2f} %, e {s['initial_void_ratio']:.3f} -> "
-            f"{s['final_void_ratio']:.3f}; wall {s['wall_time']:.1f} s "
-            f"({s['particle_steps_per_second'] / 1e6:.2f} M particle-steps/s); outputs in {out}")
+            f"{s['final_void_ratio']:.3f}; wall {s['wall_time']:.1f} s, of which shearing "
+            f"{s['shear_wall_time']:.1f} s ({s['particle_steps_per_second'] / 1e6:.3f} M "
+            f"particle-steps/s); outputs in {out}")
 
 
 def _figure(out, cfg):

@@ -6,4 +6,4 @@ time_step: null            # s; null: safety_factor x the critical step
 safety_factor: 0.2
 density_scaling: 100.0     # quasi-static: inertia x 100; the inertial number is reported
 local_damping: 0.0
-membrane_update_every: 10
+lateral: membrane         # membrane (flexible) | walls (rigid servo walls, a baseline)

@@ -62,8 +62,8 @@ class StandinBiaxialTest:
         x, y = b[:, 0], b[:, 1]
         return 0.5 * abs(float(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y)))
 
-    def run(self, n_steps, triggers=()):
-        self.sim.run(n_steps, triggers=triggers, progress=False)
+    def run(self, n_steps, triggers=(), **kw):
+        self.sim.run(n_steps, triggers=triggers, **kw)
         return self
 
     def static(self):
@@ -126,11 +126,15 @@ class StandinFactory:
 
     def build(self, cfg, specimen, dt):
         m, ld = cfg.material, cfg.loading
+        if dt is None:
+            import biaxial
+
+            dt = ld.safety_factor * biaxial.critical_time_step(self.shapes(cfg), m, ld)
         return StandinBiaxialTest.build(cfg.specimen.n_particles, ld.sigma3, ld.axial_strain_rate,
                                         size=cfg.specimen.mean_size,
                                         normal_stiffness=m.normal_stiffness, friction=m.friction,
                                         seed=cfg.specimen.seed, density=m.density, dt=dt,
                                         density_scaling=ld.density_scaling)
 
-    def from_checkpoint(self, path):
+    def from_checkpoint(self, path, cfg=None, specimen_path=None):
         return StandinBiaxialTest.from_checkpoint(path)

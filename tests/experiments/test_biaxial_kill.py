@@ -30,9 +30,9 @@ SCRIPT = textwrap.dedent("""
         def build(self, cfg, specimen, dt):
             test = super().build(cfg, specimen, dt)
             run = test.run
-            def slow(n, triggers=()):
+            def slow(n, triggers=(), **kw):
                 time.sleep(0.25)
-                return run(n, triggers)
+                return run(n, triggers, **kw)
             test.run = slow
             return test
 
