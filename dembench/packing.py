@@ -83,7 +83,9 @@ def compressed_box(n_particles: int, size: float = 1e-2, pressure: float = 1e5,
                    seed: int = 0, tolerance: float = 0.02, max_steps: int = 200_000,
                    progress: bool | None = None, *, wall_speed: float = 2e-4,
                    servo_speed: float | None = None, kinetic_tolerance: float = 1e-6,
-                   check_every: int = 500, checkpoint=None, log=None):
+                   check_every: int = 500, precompress: float = 0.0,
+                   precompress_z: float = 2.5, precompress_steps: int = 300,
+                   checkpoint=None, log=None):
     """A dense packing: a loose lattice compressed by servo walls to ``pressure`` (Pa).
 
     The top and right walls are servo-controlled, bottom and left fixed; local
@@ -105,6 +107,14 @@ def compressed_box(n_particles: int, size: float = 1e-2, pressure: float = 1e5,
     kinetic_tolerance : stop criterion on kinetic / elastic energy (1e-6); a
         benchmark or a starting state can use a looser one.
     check_every : steps between checks of the stop criterion (500).
+    precompress : linear strain of each stage of an affine pre-compression (0:
+        none). Before the servo phase, particle positions and all four walls are
+        scaled towards the box centre by (1 - precompress) and relaxed for
+        ``precompress_steps`` steps with fixed walls, stage after stage, until the
+        coordination number exceeds ``precompress_z`` or a wall stress exceeds
+        a quarter of ``pressure``. This skips the slow travel of the walls
+        through the loose lattice, where colliding particles hold the servo
+        walls back (e.g. 0.02 brings 18000 pentagons near jamming in ~12 stages).
     checkpoint : path; the final simulation (with its tangential contact history,
         servo walls and damping) is saved there with ``Simulation.save_checkpoint``.
     log : callable(str) or None, called at every check with the progress.
@@ -127,9 +137,40 @@ def compressed_box(n_particles: int, size: float = 1e-2, pressure: float = 1e5,
     if int(check_every) < 1:
         raise ValueError(f"check_every = {check_every!r}: must be >= 1")
     check_every = int(check_every)
+    if not 0.0 <= precompress < 0.5:
+        raise ValueError(f"precompress = {precompress!r}: allowed range [0, 0.5)")
     particles, walls = lattice_box(n_particles, size, spacing=1.02, size_spread=size_spread,
                                    seed=seed)
-    probe = Simulation(Scene(particles, ContactLaw(normal_stiffness), walls, []))
+    law = ContactLaw(normal_stiffness)
+    precompress_stages = 0
+    if precompress > 0.0:
+        pos, ang = particles.positions.copy(), particles.angles.copy()
+        wall_points = np.array([w.point for w in walls])
+        while True:
+            centre = 0.5 * np.array([wall_points[3, 0] + wall_points[1, 0],
+                                     wall_points[0, 1] + wall_points[2, 1]])
+            pos = centre + (1.0 - precompress) * (pos - centre)
+            wall_points = centre + (1.0 - precompress) * (wall_points - centre)
+            walls = [LineWall(wall_points[k], w.normal, name=w.name)
+                     for k, w in enumerate(walls)]
+            stage = Simulation(Scene(
+                Particles(particles.shapes, particles.shape_index, pos, ang,
+                          density=particles.density), law, walls,
+                [ContactFriction(friction), LocalDamping(0.7)]))
+            stage.run(int(precompress_steps), progress=progress)
+            precompress_stages += 1
+            pos, ang = stage.pos.copy(), stage.ang.copy()
+            w_, h_ = (wall_points[1, 0] - wall_points[3, 0], wall_points[2, 1] - wall_points[0, 1])
+            s_max = max(stage.wall_force("top")[1] / w_, stage.wall_force("right")[0] / h_)
+            z = stage.coordination_number()
+            if log is not None:
+                log(f"compressed_box: pre-compression stage {precompress_stages}, "
+                    f"z = {z:.3f}, max wall stress / p = {s_max / pressure:.4f}")
+            if z > precompress_z or s_max > 0.25 * pressure:
+                break
+        particles = Particles(particles.shapes, particles.shape_index, pos, ang,
+                              density=particles.density)
+    probe = Simulation(Scene(particles, law, walls, []))
     max_speed = wall_speed * size / probe.dt
     gain_speed = servo_speed * size / probe.dt
 
@@ -141,7 +182,7 @@ def compressed_box(n_particles: int, size: float = 1e-2, pressure: float = 1e5,
     effects = [ContactFriction(friction), LocalDamping(0.7),
                WallServo("top", pressure * w0, gain_speed / (pressure * w0), max_speed),
                WallServo("right", pressure * h0, gain_speed / (pressure * h0), max_speed)]
-    sim = Simulation(Scene(particles, ContactLaw(normal_stiffness), walls, effects))
+    sim = Simulation(Scene(particles, law, walls, effects))
     steps = 0
     converged = False
     ratio = np.inf
@@ -170,5 +211,5 @@ def compressed_box(n_particles: int, size: float = 1e-2, pressure: float = 1e5,
     new_walls = [LineWall(sim.wall_point[k], sim.wall_normal[k], name=names[k]) for k in range(4)]
     info = dict(steps=steps, coordination_number=sim.coordination_number(),
                 stress_xx=float(sx), stress_yy=float(sy), kinetic_over_elastic=float(ratio),
-                converged=converged)
+                converged=converged, precompress_stages=precompress_stages)
     return out, new_walls, info

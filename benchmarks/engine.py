@@ -1,0 +1,807 @@
+#!/usr/bin/env python
+"""Engine benchmark: dense pentagon packings stepped by dembench and, side by side, by pymunk.
+
+    python benchmarks/engine.py                    # N = 4500 and 18000 (~6-10 min)
+    python benchmarks/engine.py --quick            # N = 1000 and 4500, fewer repeats
+    python benchmarks/engine.py --json out.json --markdown table.md
+
+What is measured (all in one process unless said otherwise):
+
+* packings: ``dembench.packing.compressed_box`` at 100 kPa (friction 0.3 during
+  compression, affine pre-compression, then servo walls); generated once and cached
+  as a ``Simulation`` checkpoint under ``--cache`` (default ``~/.cache/dembench``);
+* step throughput (particle-steps/s, median of ``--repeats`` blocks, 1- and
+  2-thread blocks interleaved) for several effect sets, starting from the cached
+  packing with its tangential contact history; the packing walls are fixed;
+* the cost of each kernel (by wrapping the kernel functions the step calls) and
+  the Verlet-list rebuild frequency;
+* memory: the nbytes of every numpy array the Simulation holds, per particle, plus
+  a tracemalloc and an RSS delta of building the simulation and its first steps;
+* first-run numba compile time in a fresh subprocess with an empty
+  ``NUMBA_CACHE_DIR``, and again with the cache it left;
+* determinism: positions, angles and velocities after k steps with 1 and 2 threads;
+* pymunk (Chipmunk2D, default 10 iterations) stepping the same packing (same
+  vertices, fixed walls as static segments, friction 0.3, no gravity) in the same
+  process; ``pymunk_ratio`` = dembench particle-steps/s / pymunk particle-steps/s.
+
+The machine is shared: every rate is the median of several blocks, and the load
+average before and after is recorded.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import hashlib
+import json
+import os
+import platform
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+if str(ROOT) not in sys.path:
+    sys.path.insert(0, str(ROOT))
+
+T0 = time.perf_counter()
+
+
+def log(msg):
+    print(f"[{time.perf_counter() - T0:7.1f} s] {msg}", file=sys.stderr, flush=True)
+
+
+# --------------------------------------------------------------------------- set-up
+
+FRICTION = 0.3
+PRESSURE = 1e5
+KN = 1e8
+SIZE = 1e-2
+
+
+def generation_params(n):
+    """compressed_box arguments.
+
+    The largest wall speed grows like sqrt(N) (a constant strain rate, so the
+    number of steps does not grow with the box); the servo gain is capped so that
+    gain x wall contact stiffness x dt, which is independent of N, stays < 1.
+    """
+    return dict(size=SIZE, pressure=PRESSURE, normal_stiffness=KN, friction=FRICTION,
+                size_spread=0.2, seed=0, tolerance=0.05, max_steps=80_000,
+                wall_speed=round(2.5e-4 * float(np.sqrt(n / 1000.0)), 6),
+                servo_speed=round(min(1e-3 * float(np.sqrt(n / 1000.0)), 2e-3), 6),
+                kinetic_tolerance=1e-3,
+                check_every=500, precompress=0.02, precompress_z=2.5, precompress_steps=300)
+
+
+def effect_sets(walls_extent=None):
+    """Label -> list of effects. ``friction`` is the headline case."""
+    from dembench.engine import (ContactDamping, ContactFriction, Gravity, LocalDamping,
+                                 WallServo)
+    mu = ContactFriction(FRICTION)
+    sets = {
+        "contacts": [],
+        "friction": [mu],
+        "friction+Gravity((0,0))": [mu, Gravity((0.0, 0.0))],
+        "friction+gravity": [mu, Gravity()],
+        "friction+damping": [mu, ContactDamping(0.5)],
+        "friction+local": [mu, LocalDamping(0.7)],
+    }
+    if walls_extent is not None:
+        w, h, dt = walls_extent
+        speed = 2e-4 * SIZE / dt
+        sets["all"] = [mu, ContactDamping(0.5), LocalDamping(0.7), Gravity(),
+                       WallServo("top", PRESSURE * w, speed / (PRESSURE * w), speed),
+                       WallServo("right", PRESSURE * h, speed / (PRESSURE * h), speed)]
+    return sets
+
+
+def describe(effects):
+    return [repr(e) for e in effects]
+
+
+def packing(n, cache_dir: Path):
+    """Path of the cached checkpoint of the compressed packing of n pentagons, and its info."""
+    from dembench import __version__
+    from dembench.engine import Simulation
+    from dembench.packing import compressed_box
+    params = generation_params(n)
+    key = hashlib.sha1(json.dumps([__version__, n, params], sort_keys=True).encode()
+                       ).hexdigest()[:10]
+    path = cache_dir / f"compressed_box-n{n}-{key}.npz"
+    meta_path = path.with_suffix(".json")
+    if path.exists() and meta_path.exists():
+        try:
+            base = Simulation.from_checkpoint(path)
+            info = json.loads(meta_path.read_text())
+            info["cached"] = True
+            log(f"packing N={n}: loaded {path}")
+            return base, info
+        except Exception as exc:       # a checkpoint of an older format: regenerate
+            log(f"packing N={n}: cached checkpoint unusable ({exc!r}); regenerating")
+    cache_dir.mkdir(parents=True, exist_ok=True)
+    log(f"packing N={n}: generating with compressed_box({n}, **{params})")
+    t = time.perf_counter()
+    last = [0.0]
+
+    def progress(msg):
+        if time.perf_counter() - last[0] > 15.0:
+            last[0] = time.perf_counter()
+            log("  " + msg)
+
+    _, _, info = compressed_box(n, checkpoint=path, log=progress, **params)
+    info = dict(info, generation_seconds=time.perf_counter() - t, params=params)
+    meta_path.write_text(json.dumps(info, indent=1))
+    log(f"packing N={n}: {info['steps']} servo steps after {info['precompress_stages']} "
+        f"pre-compression stages, z = {info['coordination_number']:.3f}, "
+        f"{info['generation_seconds']:.0f} s")
+    info["cached"] = False
+    return Simulation.from_checkpoint(path), info
+
+
+def _supports_parallel_flag():
+    import inspect
+    from dembench.engine import Simulation
+    return "parallel" in inspect.signature(Simulation.__init__).parameters
+
+
+def _kernel(sim, name):
+    """The kernel the simulation calls for ``name`` (its bound variant, else the module's)."""
+    from dembench.engine import kernels as K
+    f = sim.__dict__.get("_" + name)
+    if f is None:
+        f = getattr(K, name)
+        f = getattr(f, "parallel" if getattr(sim, "parallel", True) else "serial", f)
+    return f
+
+
+def make_sim(base, effects, parallel=None):
+    """A simulation of the packing ``base`` (a Simulation) with fixed walls and ``effects``.
+
+    The particles start at rest; when friction is named, the tangential history of
+    the compression (elongation of every contact spring) is carried over.
+    ``parallel`` selects the engine's kernel variant where the engine has both.
+    """
+    from dembench.engine import ContactLaw, LineWall, Particles, Scene, Simulation
+    from dembench.engine.scene import ContactFriction
+    p0 = base.scene.particles
+    particles = Particles(p0.shapes, base.shape, base.pos, base.ang, density=p0.density)
+    walls = [LineWall(base.wall_point[k], base.wall_normal[k], name=base.wall_names[k])
+             for k in range(len(base.walls))]
+    kw = {} if parallel is None or not _supports_parallel_flag() else dict(parallel=parallel)
+    sim = Simulation(Scene(particles, ContactLaw(base.kn), walls, list(effects)), **kw)
+    if any(isinstance(e, ContactFriction) for e in effects):
+        try:
+            carry = _kernel(sim, "carry_history")
+            carry(base._pair_keys, base._xi, sim._pair_keys, sim._xi)
+            carry(base._wall_keys, base._wall_xi, sim._wall_keys, sim._wall_xi)
+            sim._evaluate(0.0, initial=True)
+            sim._initial_energy = sim._mechanical_energy()
+        except (AttributeError, TypeError) as exc:   # the engine's internals changed
+            log(f"  tangential history not carried over ({exc!r})")
+    return sim
+
+
+def box_extent(sim):
+    p = sim.wall_point
+    return float(p[1, 0] - p[3, 0]), float(p[2, 1] - p[0, 1])
+
+
+# --------------------------------------------------------------------------- timing
+
+def set_threads(t):
+    import numba
+    numba.set_num_threads(int(t))
+
+
+def time_blocks(sims, steps, repeats, warmup=20):
+    """Median particle-steps/s of each (threads -> sim); the thread counts' blocks alternate."""
+    for t, sim in sims.items():
+        set_threads(t)
+        sim.run(warmup, progress=False)
+    samples = {t: [] for t in sims}
+    rebuilds = {t: 0 for t in sims}
+    for _ in range(repeats):
+        for t, sim in sims.items():
+            set_threads(t)
+            r0 = sim.n_rebuilds
+            t0 = time.perf_counter()
+            sim.run(steps, progress=False)
+            el = time.perf_counter() - t0
+            samples[t].append(sim.n * steps / el)
+            rebuilds[t] += sim.n_rebuilds - r0
+    set_threads(max(sims))
+    return {t: dict(median=float(np.median(samples[t])), min=float(np.min(samples[t])),
+                    max=float(np.max(samples[t])), samples=[float(s) for s in samples[t]],
+                    rebuilds_per_1000_steps=1000.0 * rebuilds[t] / (steps * repeats))
+            for t in sims}
+
+
+def case_sims(base, effects, threads):
+    """threads -> simulation: the serial variant for 1 thread (what NUMBA_NUM_THREADS=1
+    gives), the parallel one otherwise."""
+    out = {}
+    for t in threads:
+        set_threads(t)
+        out[t] = make_sim(base, effects, parallel=t > 1)
+    set_threads(max(threads))
+    return out
+
+
+SIM_KERNELS = ("kick_drift", "pair_forces", "wall_forces", "gather_kick", "carry_history",
+               "world_geometry")
+MODULE_KERNELS = ("kick_drift", "pair_forces", "wall_forces", "gather_kick", "reduce_wall_loads",
+                  "verlet_pairs", "carry_history", "particle_pair_csr", "wall_candidates",
+                  "world_geometry", "membrane_loads", "membrane_chain")
+
+
+@contextlib.contextmanager
+def kernel_timers(sim):
+    """Time every kernel call of ``sim``: its bound kernel variants (``sim._name``) and the
+    module functions it calls through ``kernels``; yields {name: seconds}."""
+    from dembench.engine import kernels as K
+    acc = {}
+    undo = []
+
+    def wrap(f, name):
+        acc.setdefault(name, 0.0)
+
+        def wrapper(*a, **kw):
+            t = time.perf_counter()
+            try:
+                return f(*a, **kw)
+            finally:
+                acc[name] += time.perf_counter() - t
+        return wrapper
+
+    for name in SIM_KERNELS:
+        f = sim.__dict__.get("_" + name)
+        if callable(f):
+            setattr(sim, "_" + name, wrap(f, name))
+            undo.append((sim, "_" + name, f))
+    for name in MODULE_KERNELS:
+        f = getattr(K, name, None)
+        if callable(f) and name not in acc:
+            setattr(K, name, wrap(f, name))
+            undo.append((K, name, f))
+    try:
+        yield acc
+    finally:
+        for obj, name, f in undo:
+            setattr(obj, name, f)
+
+
+def profile(sims, steps):
+    """Per-step milliseconds of each kernel and of the rest (Python, numpy), per thread count."""
+    out = {}
+    for t, sim in sims.items():
+        set_threads(t)
+        sim.run(5, progress=False)
+        r0 = sim.n_rebuilds
+        with kernel_timers(sim) as acc:
+            t0 = time.perf_counter()
+            sim.run(steps, progress=False)
+            total = time.perf_counter() - t0
+        ms = {k: 1e3 * v / steps for k, v in acc.items() if v > 0.0}
+        ms["rest (python, numpy)"] = 1e3 * total / steps - sum(ms.values())
+        out[t] = dict(total_ms=1e3 * total / steps, kernels_ms=ms,
+                      rebuilds=sim.n_rebuilds - r0, steps=steps,
+                      variant="parallel" if getattr(sim, "parallel", t > 1) else "serial")
+    set_threads(max(sims))
+    return out
+
+
+# --------------------------------------------------------------------------- memory
+
+def array_inventory(sim):
+    """{group: bytes} of the numpy arrays reachable from the Simulation (each buffer once)."""
+    seen = set()
+    groups = {}
+
+    def add(group, a):
+        if not isinstance(a, np.ndarray):
+            return
+        b = a
+        while isinstance(b.base, np.ndarray):
+            b = b.base
+        if id(b) in seen:
+            return
+        seen.add(id(b))
+        groups[group] = groups.get(group, 0) + int(b.nbytes)
+
+    n = sim.n
+    for name, v in vars(sim).items():
+        if isinstance(v, np.ndarray):
+            if name.startswith("_wall") or name.startswith("wall"):
+                group = "wall contacts and walls"
+            elif name in ("_pairs", "_pair_keys", "_xi", "_pair_c", "_csr_entry"):
+                group = "pair lists (pairs, keys, history, coefficient, csr)"
+            elif v.ndim and v.shape[0] in (n, n + 1):
+                group = "per-particle state and world geometry"
+            else:
+                group = "other (shape table copies)"
+            add(group, v)
+        elif hasattr(v, "arrays") and isinstance(getattr(v, "arrays"), dict):
+            group = "pair force buffers" if name == "_pb" else "wall contacts and walls"
+            for a in v.arrays.values():
+                add(group, a)
+    p = sim.scene.particles
+    for a in (p.shape_index, p.positions, p.angles, p.velocities, p.spins, p.density):
+        add("input Particles held by sim.scene", a)
+    for a in vars(p.shapes).values():
+        add("other (shape table copies)", a)
+    return groups
+
+
+def memory(base, effects):
+    """nbytes inventory, and the tracemalloc delta of building a simulation and 10 steps.
+
+    numpy reports its buffers to tracemalloc; arrays numba allocates inside a kernel
+    (the Verlet and csr lists) are not traced, the nbytes inventory counts them.
+    """
+    import gc
+    import tracemalloc
+    gc.collect()
+    tracemalloc.start()
+    c0 = tracemalloc.get_traced_memory()[0]
+    sim = make_sim(base, effects)
+    sim.run(10, progress=False)
+    gc.collect()
+    c1, peak = tracemalloc.get_traced_memory()
+    tracemalloc.stop()
+    inv = array_inventory(sim)
+    n = sim.n
+    return sim, dict(n_particles=n, arrays_bytes_per_particle=sum(inv.values()) / n,
+                     groups_bytes_per_particle={k: v / n for k, v in sorted(inv.items())},
+                     n_pairs=len(sim._pairs), pair_capacity=sim._pb.capacity,
+                     tracemalloc_bytes_per_particle=(c1 - c0) / n,
+                     tracemalloc_peak_bytes_per_particle=(peak - c0) / n)
+
+
+# --------------------------------------------------------------------------- compile time
+
+def compile_probe():
+    """Run in a subprocess: import, then the first simulation of each effect set.
+
+    The headline set ('friction') is built with the parallel kernels (as a large
+    scene gets them) and then with the serial ones; the other sets with the
+    parallel ones, as the benchmark uses them.
+    """
+    t0 = time.perf_counter()
+    import numba  # noqa: F401
+    from dembench.engine import ContactLaw, Scene, Simulation
+    from dembench.packing import lattice_box
+    t_import = time.perf_counter() - t0
+    particles, walls = lattice_box(64, SIZE, spacing=0.99, size_spread=0.2, speed=0.05)
+    flag = _supports_parallel_flag()
+    out = dict(import_s=t_import, sets={})
+    t = time.perf_counter()
+    probe = Simulation(Scene(particles, ContactLaw(KN), walls, []))
+    w, h = box_extent(probe)
+    dt = probe.dt
+    del probe
+    probe_s = time.perf_counter() - t
+    sets = effect_sets((w, h, dt))
+    order = [("friction", True), ("friction", False)] if flag else [("friction", None)]
+    order += [(k, True if flag else None) for k in sets if k != "friction"]
+    for label, par in order:
+        t = time.perf_counter()
+        kw = {} if par is None else dict(parallel=par)
+        sim = Simulation(Scene(particles, ContactLaw(KN), walls, sets[label]), **kw)
+        sim.run(3, progress=False)
+        name = label if par is None else f"{label} ({'parallel' if par else 'serial'})"
+        out["sets"][name] = time.perf_counter() - t
+    # the set-up probe (no effects, serial kernels for 64 particles) compiles too
+    out["sets"]["contacts (serial; the set-up probe)"] = probe_s
+    out["total_s"] = time.perf_counter() - t0
+    print(json.dumps(out))
+
+
+def measure_compile():
+    """Cold (empty NUMBA_CACHE_DIR) and warm (the cache the cold run left) subprocesses."""
+    res = {}
+    with tempfile.TemporaryDirectory(prefix="dembench-numba-cache-") as cache:
+        env = dict(os.environ, NUMBA_CACHE_DIR=cache)
+        for label in ("cold", "warm"):
+            t = time.perf_counter()
+            r = subprocess.run([sys.executable, __file__, "--compile-probe"], env=env,
+                               capture_output=True, text=True, cwd=ROOT)
+            wall = time.perf_counter() - t
+            if r.returncode != 0:
+                raise RuntimeError(f"compile probe failed:\n{r.stderr}")
+            d = json.loads(r.stdout.strip().splitlines()[-1])
+            d["process_wall_s"] = wall
+            res[label] = d
+            log(f"compile ({label} cache): process {wall:.1f} s, first set "
+                f"'{next(iter(d['sets']))}' {next(iter(d['sets'].values())):.1f} s, "
+                f"all {len(d['sets'])} sets {sum(d['sets'].values()):.1f} s")
+    return res
+
+
+# --------------------------------------------------------------------------- determinism
+
+def determinism(base, effects, steps):
+    """State after ``steps`` steps: serial variant (1 thread), parallel with 1 and 2 threads."""
+    res = {}
+    for label, t, par in (("serial, 1 thread", 1, False), ("parallel, 1 thread", 1, True),
+                          ("parallel, 2 threads", 2, True)):
+        set_threads(t)
+        sim = make_sim(base, effects, parallel=par)
+        sim.run(steps, progress=False)
+        res[label] = (sim.pos.copy(), sim.ang.copy(), sim.vel.copy(), sim.spin.copy(),
+                      sim.n_rebuilds)
+    set_threads(2)
+    ref = res["parallel, 2 threads"]
+    comparisons = {}
+    for label, a in res.items():
+        if label == "parallel, 2 threads":
+            continue
+        comparisons[label + " vs parallel, 2 threads"] = dict(
+            identical=bool(all(np.array_equal(x, y) for x, y in zip(a[:4], ref[:4]))),
+            max_abs_position_difference=float(np.max(np.abs(a[0] - ref[0]))))
+    moved = float(np.max(np.hypot(*(ref[0] - base.pos).T)))
+    return dict(steps=steps, identical=all(c["identical"] for c in comparisons.values()),
+                comparisons=comparisons,
+                max_abs_position_difference=max(c["max_abs_position_difference"]
+                                                for c in comparisons.values()),
+                rebuilds=[int(r[4]) for r in res.values()], max_displacement_m=moved)
+
+
+# --------------------------------------------------------------------------- pymunk
+
+def pymunk_space(base, threaded=False, scale=1000.0):
+    """The packing as a pymunk Space, lengths in mm (Chipmunk's defaults suit ~1-100 units).
+
+    Chipmunk multiplies the friction of the two shapes, so each shape gets sqrt(0.3).
+    Walls are static segments whose surface lies on the wall lines.
+    """
+    import pymunk
+    space = pymunk.Space(threaded=threaded)
+    if threaded:
+        space.threads = 2
+    space.gravity = (0.0, 0.0)
+    shapes = base.scene.particles.shapes
+    mu = float(np.sqrt(FRICTION))
+    density = float(base.scene.particles.density[0]) / scale ** 2
+    items = []
+    for i in range(base.n):
+        s = int(base.shape[i])
+        verts = [tuple(v) for v in shapes.local_vertices[s, : shapes.n_vertices[s]] * scale]
+        body = pymunk.Body()
+        body.position = tuple(base.pos[i] * scale)
+        body.angle = float(base.ang[i])
+        poly = pymunk.Poly(body, verts, radius=0.0)
+        poly.density = density
+        poly.friction = mu
+        poly.elasticity = 0.0
+        items += [body, poly]
+    lo = base.wall_point.min(axis=0) * scale
+    hi = base.wall_point.max(axis=0) * scale
+    span = 2.0 * float(np.max(hi - lo))
+    r = 0.5 * SIZE * scale
+    for k in range(len(base.walls)):
+        nrm = base.wall_normal[k]
+        d = np.array([-nrm[1], nrm[0]])
+        c = base.wall_point[k] * scale
+        # a point on the wall line near the box: project the box centre on it
+        mid = 0.5 * (lo + hi)
+        c = mid + (nrm @ (c - mid)) * nrm - r * nrm
+        seg = pymunk.Segment(space.static_body, tuple(c - span * d), tuple(c + span * d), r)
+        seg.friction = mu
+        seg.elasticity = 0.0
+        items.append(seg)
+    space.add(*items)
+    return space
+
+
+def time_pymunk(base, dt, steps, repeats, threaded=False):
+    space = pymunk_space(base, threaded)
+    t = time.perf_counter()
+    for _ in range(3):
+        space.step(dt)
+    first = time.perf_counter() - t
+    samples = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        for _ in range(steps):
+            space.step(dt)
+        samples.append(base.n * steps / (time.perf_counter() - t0))
+    contacts = None
+    with contextlib.suppress(Exception):
+        count = [0]
+
+        def visit(arbiter):
+            a, b = arbiter.shapes
+            if a.body.body_type == b.body.body_type == a.body.DYNAMIC:
+                count[0] += 1
+        for body in space.bodies:
+            body.each_arbiter(visit)
+        contacts = count[0] / base.n       # each pair is visited from both bodies
+    return dict(median=float(np.median(samples)), min=float(np.min(samples)),
+                max=float(np.max(samples)), samples=[float(s) for s in samples],
+                warmup_3_steps_s=first, coordination_number=contacts)
+
+
+# --------------------------------------------------------------------------- report
+
+def fmt_rate(x):
+    return f"{x / 1e6:.3f}"
+
+
+def markdown(records, meta):
+    lines = []
+    m = meta
+    lines.append(f"Machine: {m['cpu']} ({m['cores']} cores), Python {m['python']}, numpy "
+                 f"{m['numpy']}, numba {m['numba']} ({m['threading_layer']} threading layer), "
+                 f"pymunk {m['pymunk']}; load average {m['loadavg_start']} at the start and "
+                 f"{m['loadavg_end']} at the end (shared machine). Command: `{m['command']}`, "
+                 f"{m['wall_s'] / 60:.1f} min.")
+    lines.append("")
+    lines.append("Step throughput: median of the blocks (min-max in brackets), M particle-steps/s; "
+                 "`pymunk x` = dembench / pymunk at the same N.")
+    lines.append("")
+    lines.append("| N | effects | threads (kernels) | M particle-steps/s | ms/step "
+                 "| rebuilds/1000 steps | bytes/particle | pymunk x |")
+    lines.append("|---:|---|---:|---:|---:|---:|---:|---:|")
+    for r in records:
+        if r["kind"] != "step":
+            continue
+        ratio = "" if r["pymunk_ratio"] is None else f"{r['pymunk_ratio']:.1f}"
+        lines.append(f"| {r['n_particles']} | {r['effect_set']} | {r['threads']} "
+                     f"({r['variant']}) | {fmt_rate(r['particle_steps_per_s'])} ({fmt_rate(r['min'])}-"
+                     f"{fmt_rate(r['max'])}) | {r['ms_per_step']:.2f} | "
+                     f"{r['rebuilds_per_1000_steps']:.1f} | {r['bytes_per_particle']:.0f} | "
+                     f"{ratio} |")
+    for r in records:
+        if r["kind"] == "pymunk":
+            z = "" if r["coordination_number"] is None else f", z = {r['coordination_number']:.2f}"
+            lines.append(f"| {r['n_particles']} | pymunk ({r['variant']}{z}) | "
+                         f"{r['threads']} | {fmt_rate(r['particle_steps_per_s'])} "
+                         f"({fmt_rate(r['min'])}-{fmt_rate(r['max'])}) | "
+                         f"{1e3 * r['n_particles'] / r['particle_steps_per_s']:.2f} | | | |")
+    lines.append("")
+    pk = [r for r in records if r["kind"] == "packing"]
+    if pk:
+        lines.append("| packing N | z (particle contacts/particle) | pairs in list | "
+                     "generation | servo steps | stress xx, yy / p |")
+        lines.append("|---:|---:|---:|---|---:|---|")
+        for r in pk:
+            gen = f"{r['generation_seconds']:.0f} s" + (" (cached)" if r["cached"] else "")
+            lines.append(f"| {r['n_particles']} | {r['coordination_number']:.2f} | "
+                         f"{r['n_pairs']} | {gen} | {r['steps']} + {r['precompress_stages']} "
+                         f"affine stages | {r['stress_xx'] / PRESSURE:.3f}, "
+                         f"{r['stress_yy'] / PRESSURE:.3f} |")
+        lines.append("")
+    for r in records:
+        if r["kind"] == "memory":
+            lines.append(f"Memory, N = {r['n_particles']} ({r['n_pairs']} candidate pairs, "
+                         f"buffer capacity {r['pair_capacity']}): numpy arrays held by the "
+                         f"Simulation {r['bytes_per_particle']:.0f} B/particle; tracemalloc "
+                         f"after build + 10 steps {r['tracemalloc_bytes_per_particle']:.0f} "
+                         f"B/particle (peak {r['tracemalloc_peak_bytes_per_particle']:.0f}).")
+            lines.append("")
+            lines.append("| arrays | bytes/particle |")
+            lines.append("|---|---:|")
+            for k, v in r["groups_bytes_per_particle"].items():
+                lines.append(f"| {k} | {v:.0f} |")
+            lines.append("")
+    for r in records:
+        if r["kind"] == "compile":
+            c, w = r["cold"], r["warm"]
+            first = next(iter(c["sets"]))
+            lines.append(f"Compile (fresh subprocess, NUMBA_CACHE_DIR empty): import "
+                         f"{c['import_s']:.1f} s, first simulation ('{first}') "
+                         f"{c['sets'][first]:.1f} s, all {len(c['sets'])} effect sets "
+                         f"{sum(c['sets'].values()):.1f} s, process {c['process_wall_s']:.1f} s. "
+                         f"With the cache: import {w['import_s']:.1f} s, first simulation "
+                         f"{w['sets'][first]:.2f} s, all sets {sum(w['sets'].values()):.1f} s, "
+                         f"process {w['process_wall_s']:.1f} s.")
+            lines.append("")
+    for r in records:
+        if r["kind"] == "determinism":
+            comp = "; ".join(f"{k}: {'bitwise identical' if v['identical'] else 'DIFFERENT'}"
+                             + ("" if v["identical"]
+                                else f" (max |dx| {v['max_abs_position_difference']:.1e} m)")
+                             for k, v in r["comparisons"].items())
+            lines.append(f"- Determinism, N = {r['n_particles']}, effects '{r['effect_set']}', "
+                         f"{r['steps']} steps from the packing (max displacement "
+                         f"{r['max_displacement_m']:.2e} m, rebuilds {r['rebuilds']}): "
+                         f"positions, angles, velocities, spins: {comp}.")
+    lines.append("")
+    for r in records:
+        if r["kind"] == "profile":
+            lines.append(f"Kernel profile, N = {r['n_particles']}, '{r['effect_set']}', "
+                         f"{r['threads']} thread(s) ({r['variant']} kernels), {r['steps']} steps, {r['rebuilds']} rebuilds: "
+                         f"{r['total_ms']:.2f} ms/step")
+            lines.append("")
+            lines.append("| part | ms/step | share |")
+            lines.append("|---|---:|---:|")
+            for k, v in sorted(r["kernels_ms"].items(), key=lambda kv: -kv[1]):
+                lines.append(f"| {k} | {v:.3f} | {100 * v / r['total_ms']:.0f} % |")
+            lines.append("")
+    return "\n".join(lines)
+
+
+# --------------------------------------------------------------------------- main
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--quick", action="store_true", help="N = 1000 and 4500, 3 repeats")
+    ap.add_argument("--json", metavar="PATH", help="write one record per case (a JSON list)")
+    ap.add_argument("--markdown", metavar="PATH", help="write the tables as markdown")
+    ap.add_argument("--cache", metavar="DIR", default=str(Path.home() / ".cache" / "dembench"),
+                    help="where generated packings are kept (default ~/.cache/dembench)")
+    ap.add_argument("--sizes", type=int, nargs="+", help="particle counts (default 4500 18000)")
+    ap.add_argument("--repeats", type=int, help="timed blocks per case (default 5, quick 3)")
+    ap.add_argument("--no-pymunk", action="store_true")
+    ap.add_argument("--no-compile", action="store_true", help="skip the compile subprocesses")
+    ap.add_argument("--compile-probe", action="store_true", help=argparse.SUPPRESS)
+    args = ap.parse_args(argv)
+    if args.compile_probe:
+        compile_probe()
+        return 0
+
+    import numba
+    import dembench
+    sizes = sorted(args.sizes or ([1000, 4500] if args.quick else [4500, 18000]))
+    repeats = args.repeats or (3 if args.quick else 5)
+    budget = 1.0e6 if args.quick else 2.0e6        # particle-steps per timed block
+    threads = (1, 2)
+    big = max(sizes)
+    cpu = "unknown"
+    with contextlib.suppress(OSError):
+        for line in open("/proc/cpuinfo"):
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    try:
+        import pymunk
+        pymunk_version = pymunk.version
+    except ImportError:
+        pymunk_version = None
+        args.no_pymunk = True
+    empty = dict(n_particles=None, threads=None, effects=None, particle_steps_per_s=None,
+                 bytes_per_particle=None, pymunk_ratio=None)
+    meta = dict(empty, kind="meta", cpu=cpu, cores=os.cpu_count(),
+                python=platform.python_version(), numpy=np.__version__,
+                numba=numba.__version__, pymunk=pymunk_version, dembench=dembench.__version__,
+                numba_num_threads=numba.config.NUMBA_NUM_THREADS, threading_layer="unknown",
+                loadavg_start=[round(x, 2) for x in os.getloadavg()],
+                command="python benchmarks/engine.py " + " ".join(
+                    argv if argv is not None else sys.argv[1:]),
+                sizes=sizes, repeats=repeats)
+    if numba.config.NUMBA_NUM_THREADS < 2:
+        log("NUMBA_NUM_THREADS < 2: the 2-thread cases are skipped")
+        threads = (1,)
+    compile_recs, packing_recs, step_recs, pymunk_recs, other_recs = [], [], [], [], []
+
+    if not args.no_compile:
+        log("compile time: fresh subprocesses (cold, then warm cache)")
+        compile_recs.append(dict(empty, kind="compile", **measure_compile()))
+
+    cache = Path(args.cache).expanduser()
+    bases = {}
+    for n in sizes:
+        base, info = packing(n, cache)
+        bases[n] = base
+        packing_recs.append(dict(empty, kind="packing", n_particles=n,
+                                 n_pairs=int(len(base._pairs)), **info))
+
+    pymunk_rates = {}
+    for n in sizes:
+        base = bases[n]
+        steps = max(20, int(budget / n))
+        sets = effect_sets((*box_extent(base), base.dt))
+        labels = list(sets) if n == big else ["contacts", "friction"]
+        for label in labels:
+            sims = case_sims(base, sets[label], threads)
+            if meta["threading_layer"] == "unknown":
+                sims[max(threads)].run(1, progress=False)
+                with contextlib.suppress(Exception):
+                    meta["threading_layer"] = numba.threading_layer()
+            bpp = sum(array_inventory(sims[max(threads)]).values()) / n
+            res = time_blocks(sims, steps, repeats)
+            for t in threads:
+                r = res[t]
+                sim = sims[t]
+                rec = dict(kind="step", n_particles=n, threads=t, effect_set=label,
+                           effects=describe(sets[label]),
+                           variant="parallel" if getattr(sim, "parallel", t > 1) else "serial",
+                           particle_steps_per_s=r["median"], min=r["min"], max=r["max"],
+                           samples=r["samples"], ms_per_step=1e3 * n / r["median"],
+                           steps_per_block=steps, repeats=repeats,
+                           rebuilds_per_1000_steps=r["rebuilds_per_1000_steps"],
+                           coordination_number=sim.coordination_number(),
+                           bytes_per_particle=bpp, pymunk_ratio=None)
+                step_recs.append(rec)
+                log(f"N={n:6d} {label:24s} {t} thread(s): {r['median'] / 1e6:.3f} M "
+                    f"particle-steps/s ({r['min'] / 1e6:.3f}-{r['max'] / 1e6:.3f}), "
+                    f"{rec['ms_per_step']:.2f} ms/step, "
+                    f"{r['rebuilds_per_1000_steps']:.1f} rebuilds/1000 steps")
+            del sims
+        if not args.no_pymunk:
+            psteps = max(3, int(budget / 10 / n))
+            for variant, threaded in (("default Space", False),
+                                      ("threaded Space, 2 threads", True)):
+                log(f"pymunk N={n} ({variant}): blocks of {psteps} steps")
+                r = time_pymunk(base, base.dt, psteps, repeats if not threaded else 3, threaded)
+                if not threaded:
+                    pymunk_rates[n] = r["median"]
+                pymunk_recs.append(dict(
+                    empty, kind="pymunk", n_particles=n, threads=2 if threaded else 1,
+                    variant=variant, effects=["pymunk, iterations=10, friction 0.3, no gravity"],
+                    particle_steps_per_s=r["median"], steps_per_block=psteps,
+                    **{k: v for k, v in r.items() if k != "median"}))
+                log(f"  {r['median'] / 1e6:.3f} M particle-steps/s "
+                    f"({r['min'] / 1e6:.3f}-{r['max'] / 1e6:.3f}), z = {r['coordination_number']}")
+    for rec in step_recs + pymunk_recs:
+        if rec["n_particles"] in pymunk_rates:
+            rec["pymunk_ratio"] = rec["particle_steps_per_s"] / pymunk_rates[rec["n_particles"]]
+
+    headline = effect_sets()["friction"]
+    for n in sizes:
+        log(f"memory N={n}")
+        set_threads(max(threads))
+        sim, mem = memory(bases[n], headline)
+        other_recs.append(dict(empty, kind="memory", effect_set="friction",
+                               effects=describe(headline),
+                               bytes_per_particle=mem["arrays_bytes_per_particle"], **mem))
+        del sim
+    n = big
+    log(f"kernel profile N={n}")
+    for t, p in profile(case_sims(bases[n], headline, threads), max(20, int(budget / n))).items():
+        other_recs.append(dict(empty, kind="profile", n_particles=n, threads=t,
+                               effect_set="friction", effects=describe(headline),
+                               particle_steps_per_s=n * 1e3 / p["total_ms"], **p))
+    base = bases[big]
+    sets = effect_sets((*box_extent(base), base.dt))
+    for label in ("all", "contacts"):
+        log(f"determinism N={big} '{label}'")
+        d = determinism(base, sets[label], 200)
+        other_recs.append(dict(empty, kind="determinism", n_particles=big, threads=[1, 2],
+                               effect_set=label, effects=describe(sets[label]), **d))
+        log(f"  identical: {d['identical']}")
+
+    meta["loadavg_end"] = [round(x, 2) for x in os.getloadavg()]
+    meta["wall_s"] = time.perf_counter() - T0
+    records = compile_recs + packing_recs + step_recs + pymunk_recs + other_recs
+
+    checks = []
+    for r in step_recs:
+        if r["n_particles"] == 18000 and r["effect_set"] == "friction":
+            target = {1: 1.0e6, 2: 1.8e6}.get(r["threads"])
+            if target:
+                v = r["particle_steps_per_s"]
+                checks.append((f"18000 dense pentagons, friction, {r['threads']} thread(s) >= "
+                               f"{target / 1e6:.1f} M particle-steps/s", v / 1e6, v >= target))
+    for r in records:
+        if r["kind"] == "memory":
+            checks.append((f"memory N={r['n_particles']} <= 2048 B/particle",
+                           r["bytes_per_particle"], r["bytes_per_particle"] <= 2048))
+        if r["kind"] == "compile":
+            tot = r["cold"]["process_wall_s"]
+            checks.append(("first-run compile (cold subprocess, all effect sets) < 60 s", tot,
+                           tot < 60.0))
+        if r["kind"] == "determinism":
+            checks.append((f"1 vs 2 threads bitwise identical ('{r['effect_set']}')",
+                           r["max_abs_position_difference"], r["identical"]))
+    meta["targets"] = [dict(target=c, value=float(v), met=bool(ok)) for c, v, ok in checks]
+    records.insert(0, meta)
+
+    md = markdown(records, meta)
+    md += "\nTargets:\n\n" + "\n".join(
+        f"- {'met' if ok else 'MISSED'}: {c} (measured {v:.4g})" for c, v, ok in checks) + "\n"
+    print(md)
+    if args.markdown:
+        Path(args.markdown).write_text(md)
+    if args.json:
+        Path(args.json).write_text(json.dumps(records, indent=1, default=float))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
