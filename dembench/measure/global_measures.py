@@ -9,7 +9,9 @@ units table of ``global.nc``).
 Conventions
 -----------
 * Compression positive throughout, as in the paper: axial strain
-  ``eps_a = (H0 - H) / H0`` (H the height of the outline, y extent), volumetric
+  ``eps_a = (H0 - H) / H0``, the loading's value (``frame["axial_strain"]``, from
+  the platen gap) when the frame has it, else from the height (y extent) of the
+  outline (``axial_strain_outline``, always reported); volumetric
   strain, eq. (2), ``eps_v = (V0 - V) / V0`` with V the area enclosed by the
   specimen outline (``frame["boundary"]``); dilation is negative.
 * Void ratio from eq. (3), ``e = (1 + e0) (1 - eps_v) - 1``, exact (not a
@@ -28,7 +30,9 @@ Conventions
   (particle size) / (specimen size). ``*_love_weber_walls`` adds the wall
   contacts with branch vectors from the centroid to the contact point; in static
   equilibrium with all external forces being wall contacts it equals the
-  boundary stress. (Membrane forces that are not contacts are in neither.)
+  boundary stress. Membrane loads are not contacts and are in neither: along
+  an inclined membrane segment they also carry axial load, so with a membrane
+  neither variant equals the boundary stress exactly.
   Agreement is reported as ``(love_weber - boundary) / boundary``.
 * Fabric: normalised tensors and anisotropy ``a = 2 (f1 - f2)`` with the major
   direction, from :mod:`dembench.measure.fabric` (particle-particle contacts
@@ -47,7 +51,9 @@ from ._common import MeasureError
 from .fabric import contact_fabric, coordination_number, love_weber_stress, orientation_fabric
 
 UNITS = {
-    "axial_strain": ("1", "axial strain (H0 - H) / H0, compression positive"),
+    "axial_strain": ("1", "axial strain (H0 - H) / H0, compression positive (the loading's "
+                          "platen value if given, else the outline's)"),
+    "axial_strain_outline": ("1", "axial strain from the height of the outline"),
     "volumetric_strain": ("1", "volumetric strain (V0 - V) / V0 from the outline area, "
                                "compression positive"),
     "specimen_area": ("m2", "area enclosed by the specimen outline"),
@@ -91,7 +97,6 @@ UNITS = {
                                       "change since the start of the simulation"),
     "energy_balance_relative": ("1", "energy balance error / max(|boundary work|, elastic energy)"),
     "inertial_number": ("1", "inertial number of the loading"),
-    "axial_strain_loading": ("1", "axial strain as reported by the loading"),
     "volumetric_strain_loading": ("1", "volumetric strain as reported by the loading"),
 }
 
@@ -198,12 +203,15 @@ def global_measures(frame: dict, static: dict, reference: Reference) -> dict:
     out["specimen_area"] = area
     out["specimen_height"] = height
     out["specimen_width"] = float(np.ptp(b[:, 0]))
-    out["axial_strain"] = (reference.height - height) / reference.height
+    out["axial_strain_outline"] = (reference.height - height) / reference.height
+    out["axial_strain"] = float(frame["axial_strain"]) if frame.get("axial_strain") is not None \
+        else out["axial_strain_outline"]
     eps_v = (reference.area - area) / reference.area
     out["volumetric_strain"] = eps_v
-    for key in ("axial_strain", "volumetric_strain", "inertial_number"):
-        if frame.get(key) is not None:
-            out[key + "_loading" if key != "inertial_number" else key] = float(frame[key])
+    if frame.get("volumetric_strain") is not None:
+        out["volumetric_strain_loading"] = float(frame["volumetric_strain"])
+    if frame.get("inertial_number") is not None:
+        out["inertial_number"] = float(frame["inertial_number"])
 
     s1 = float(frame["sigma1_boundary"]) if frame.get("sigma1_boundary") is not None else nan
     s3 = float(frame["sigma3_boundary"]) if frame.get("sigma3_boundary") is not None else nan

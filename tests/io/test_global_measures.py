@@ -115,6 +115,7 @@ def test_void_ratio_eq3_equals_direct_under_rigid_motion():
     assert trace == pytest.approx(m0["sigma1_love_weber"] + m0["sigma3_love_weber"])
     shifted = global_measures(_rigid(frame, 0.0, np.array([1e-3, 5e-3])), static, ref)
     assert shifted["axial_strain"] == pytest.approx(0.0, abs=1e-12)
+    assert global_measures(dict(frame, axial_strain=0.25), static, ref)["axial_strain"] == 0.25
 
 
 def test_compression_strains_and_eq3():
@@ -153,7 +154,7 @@ def test_standin_measures_from_file_equal_those_in_memory(tmp_path, standin_fram
             a = global_measures(f, static, ref)
             b = global_measures(g, st, ref)
             for key in a:
-                if key.endswith("_loading") or key == "inertial_number":
+                if key.endswith("_loading") or key in ("inertial_number", "axial_strain"):
                     continue
                 np.testing.assert_equal(a[key], b[key], err_msg=key)
     last = global_measures(frames[-1], static, ref)
