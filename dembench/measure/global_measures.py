@@ -32,7 +32,11 @@ Conventions
   equilibrium with all external forces being wall contacts it equals the
   boundary stress. Membrane loads are not contacts and are in neither: along
   an inclined membrane segment they also carry axial load, so with a membrane
-  neither variant equals the boundary stress exactly.
+  neither variant equals the boundary stress exactly. When the frame carries the
+  loading's ``love_weber_stress`` (2, 2) -- the average stress of *all* forces on
+  the particles, membrane loads included, equal to the boundary stress in static
+  equilibrium -- it is reported as ``*_love_weber_all`` with its agreement; the
+  residual then measures inertia.
   Agreement is reported as ``(love_weber - boundary) / boundary``.
 * Fabric: normalised tensors and anisotropy ``a = 2 (f1 - f2)`` with the major
   direction, from :mod:`dembench.measure.fabric` (particle-particle contacts
@@ -74,10 +78,15 @@ UNITS = {
     "sigma1_love_weber_walls": ("Pa", "axial Love-Weber stress with the wall contacts "
                                       "(centroid-to-contact-point branches)"),
     "sigma3_love_weber_walls": ("Pa", "lateral Love-Weber stress with the wall contacts"),
+    "sigma1_love_weber_all": ("Pa", "axial average stress of all forces on the particles "
+                                    "(contacts, platens, membrane), from the loading"),
+    "sigma3_love_weber_all": ("Pa", "lateral average stress of all forces on the particles"),
     "sigma1_agreement": ("1", "(sigma1_love_weber - sigma1_boundary) / sigma1_boundary"),
     "sigma3_agreement": ("1", "(sigma3_love_weber - sigma3_boundary) / sigma3_boundary"),
     "sigma1_agreement_walls": ("1", "(sigma1_love_weber_walls - sigma1_boundary) / sigma1_boundary"),
     "sigma3_agreement_walls": ("1", "(sigma3_love_weber_walls - sigma3_boundary) / sigma3_boundary"),
+    "sigma1_agreement_all": ("1", "(sigma1_love_weber_all - sigma1_boundary) / sigma1_boundary"),
+    "sigma3_agreement_all": ("1", "(sigma3_love_weber_all - sigma3_boundary) / sigma3_boundary"),
     "void_ratio_eq3": ("1", "global void ratio (1 + e0)(1 - eps_v) - 1, paper eq. (3)"),
     "void_ratio_direct": ("1", "global void ratio (V - V_s) / V_s from the areas"),
     "void_ratio_difference": ("1", "void_ratio_direct - void_ratio_eq3"),
@@ -238,9 +247,15 @@ def global_measures(frame: dict, static: dict, reference: Reference) -> dict:
         stw = st
     out["sigma1_love_weber_walls"] = float(stw[1, 1])
     out["sigma3_love_weber_walls"] = float(stw[0, 0])
+    if frame.get("love_weber_stress") is not None:
+        sa = np.asarray(frame["love_weber_stress"], dtype=np.float64)
+        if sa.shape != (2, 2):
+            raise MeasureError(f"frame['love_weber_stress']: expected shape (2, 2), got {sa.shape}")
+        out["sigma1_love_weber_all"] = float(sa[1, 1])
+        out["sigma3_love_weber_all"] = float(sa[0, 0])
     for k, sb in (("1", s1), ("3", s3)):
-        out[f"sigma{k}_agreement"] = _ratio(out[f"sigma{k}_love_weber"] - sb, sb)
-        out[f"sigma{k}_agreement_walls"] = _ratio(out[f"sigma{k}_love_weber_walls"] - sb, sb)
+        for suffix in ("", "_walls", "_all"):
+            out[f"sigma{k}_agreement{suffix}"] = _ratio(out[f"sigma{k}_love_weber{suffix}"] - sb, sb)
 
     vs = solid_area(static, frame)
     out["solid_area"] = vs

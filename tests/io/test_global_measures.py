@@ -53,6 +53,11 @@ def test_love_weber_on_two_particles_against_the_boundary_stress():
     # with the wall contacts (branches of D/2 to the platens) it is the platen stress
     assert m["sigma1_love_weber_walls"] == pytest.approx(F / D)
     assert m["sigma1_agreement_walls"] == pytest.approx(0.0, abs=1e-12)
+    assert np.isnan(m["sigma1_love_weber_all"])
+    full = global_measures(dict(frame, love_weber_stress=[[0.2 * F / D, 0], [0, 1.1 * F / D]]),
+                           static, Reference.from_frame(frame, static))
+    assert full["sigma1_agreement_all"] == pytest.approx(0.1)
+    assert full["sigma3_agreement_all"] == pytest.approx(-0.2)
     assert m["stress_ratio"] == pytest.approx(4.0)
     assert m["mean_stress"] == pytest.approx(0.625 * F / D)
     assert m["deviatoric_stress"] == pytest.approx(0.375 * F / D)
