@@ -201,6 +201,10 @@ def run_experiment(cfg: BiaxialConfig, out_dir, factory=None, progress=None,
     resume = cfg.resume is not None
     if resume:
         out = Path(cfg.resume)
+        if not (out / "status.json").exists() or not (out / CHECKPOINT).exists():
+            raise FileNotFoundError(f"resume={out}: no status.json and {CHECKPOINT} there; the "
+                                    f"run stopped before its first checkpoint (or this is not "
+                                    f"a biaxial run directory): start it anew")
         cfg = load_config(out / "config.yaml")
         cfg.resume = None
     dt = validate(cfg, factory)

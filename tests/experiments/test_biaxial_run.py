@@ -78,3 +78,9 @@ def test_killed_run_resumes_to_the_unbroken_result(unbroken, tmp_path):
     assert {k: v["steps"] for k, v in ra.items()} == {k: v["steps"] for k, v in rb.items()}
     # resuming a finished run only reports it
     assert biaxial.run_experiment(cfg, tmp_path / "x", factory=StandinFactory()) == summary
+
+
+def test_resume_of_a_directory_without_checkpoint_says_so(tmp_path):
+    with pytest.raises(FileNotFoundError, match="before its first checkpoint"):
+        biaxial.run_experiment(BiaxialConfig(resume=str(tmp_path)), tmp_path / "x",
+                               factory=StandinFactory())
