@@ -27,6 +27,7 @@ the same as an unbroken one.
 from __future__ import annotations
 
 import json
+import logging
 import math
 import os
 import sys
@@ -47,6 +48,7 @@ from dembench.io import (SeriesWriter, TrajectoryWriter, frames_through_step,  #
 from dembench.measure.global_measures import UNITS, Reference, global_measures  # noqa: E402
 
 CHECKPOINT = "checkpoint.npz"
+log = logging.getLogger("biaxial")
 
 
 # --------------------------------------------------------------------------- the library side
@@ -417,7 +419,7 @@ def main():
         out = Path(HydraConfig.get().runtime.output_dir)
         # on resume the stored config is used; only output.progress may be given anew
         summary = run_experiment(cfg, out, progress=cfg.output.progress)
-        print(summary_line(summary, cfg.resume or out))
+        log.info(summary_line(summary, cfg.resume or out))   # console and the run's log file
 
     _main()
 
