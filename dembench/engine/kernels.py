@@ -574,25 +574,21 @@ def membrane_chain(wv, shape_nv, shape, y0, y1, n_bins, side):
 
 
 @njit
-def membrane_loads(owner, vert, wv, pos, pressure, side, y_bottom, y_top, out):
-    """Pressure on the polyline through the chain vertices, as point loads.
+def membrane_polyline(owner, vert, wv, y_bottom, y_top):
+    """Points (px, py) and owners pid of the membrane polyline, from platen to platen.
 
-    The polyline runs from the bottom platen (at the first vertex's x) through
-    the chain to the top platen. A segment a-b carries pressure * |b - a| along
-    its inward normal, half at each end; halves at platen ends are not applied
-    (the platens cannot move sideways). Adds (fx, fy, torque) to ``out`` (N, 3)
-    and returns the load's total x component (N/m).
+    The polyline starts on the bottom platen below the first chain vertex and
+    ends on the top platen above the last; platen ends have owner -1.
     """
     m = 0
     for b in range(owner.shape[0]):
         if owner[b] >= 0:
             m += 1
-    total = 0.0
-    if m == 0:
-        return total
     px = np.empty(m + 2)
     py = np.empty(m + 2)
-    pid = np.empty(m + 2, dtype=np.int64)
+    pid = -np.ones(m + 2, dtype=np.int64)
+    if m == 0:
+        return px[:0], py[:0], pid[:0]
     k = 1
     for b in range(owner.shape[0]):
         i = owner[b]
@@ -603,11 +599,23 @@ def membrane_loads(owner, vert, wv, pos, pressure, side, y_bottom, y_top, out):
             k += 1
     px[0] = px[1]
     py[0] = y_bottom
-    pid[0] = -1
     px[m + 1] = px[m]
     py[m + 1] = y_top
-    pid[m + 1] = -1
-    for s in range(m + 1):
+    return px, py, pid
+
+
+@njit
+def membrane_loads(owner, vert, wv, pos, pressure, side, y_bottom, y_top, out):
+    """Pressure on the membrane polyline, as point loads at its vertices.
+
+    A segment a-b carries pressure * |b - a| along its inward normal, half at
+    each end; halves at platen ends are not applied (the platens cannot move
+    sideways). ``side`` is +1 on the right, -1 on the left. Adds (fx, fy,
+    torque) to ``out`` (N, 3) and returns the load's total x component (N/m).
+    """
+    px, py, pid = membrane_polyline(owner, vert, wv, y_bottom, y_top)
+    total = 0.0
+    for s in range(px.shape[0] - 1):
         tx = px[s + 1] - px[s]
         ty = py[s + 1] - py[s]
         # inward normal times length: rot(+90) of the upward tangent on the right side

@@ -329,6 +329,26 @@ class Simulation:
                 self._membrane_chain[c], self._membrane_chain[c + 1], self.wv, self.pos,
                 e.pressure, side, yb, yt, self.external_force)
 
+    def membrane_point_loads(self):
+        """Membrane loads as points (K, 2), forces on particles (K, 2) and their ids (K,)."""
+        if self._membrane is None:
+            raise ValueError("membrane_point_loads: the scene has no MembranePressure")
+        kb, kt = self._membrane_walls
+        yb, yt = self.wall_point[kb, 1], self.wall_point[kt, 1]
+        pts, forces, ids = [], [], []
+        for c, side in ((0, 1), (2, -1)):
+            px, py, pid = K.membrane_polyline(self._membrane_chain[c], self._membrane_chain[c + 1],
+                                              self.wv, yb, yt)
+            t = np.column_stack([np.diff(px), np.diff(py)])
+            f = 0.5 * self._membrane.pressure * side * np.column_stack([-t[:, 1], t[:, 0]])
+            for e in (0, 1):
+                q = np.arange(len(f)) + e
+                ok = pid[q] >= 0
+                pts.append(np.column_stack([px[q], py[q]])[ok])
+                forces.append(f[ok])
+                ids.append(pid[q][ok])
+        return np.concatenate(pts), np.concatenate(forces), np.concatenate(ids)
+
     def membrane_outline(self) -> np.ndarray:
         """(M, 2) counter-clockwise outline of the specimen: platens and membrane chains, m."""
         if self._membrane is None:

@@ -137,6 +137,30 @@ class BiaxialTest:
             f_lat = 0.5 * (sim.wall_force("right")[0] - sim.wall_force("left")[0])
         return f_axial / width, f_lat / h
 
+    def love_weber_stress(self) -> np.ndarray:
+        """Average stress (2, 2) in the specimen from all contact forces, Pa, compression +.
+
+        sigma = -(1/A) sum_p sum_c (x_c - x_p) (x) f_c over every force f_c on
+        particle p at x_c: particle pairs reduce to f (x) l with l the branch
+        vector; platen contacts and membrane loads enter with the lever from the
+        particle's centroid. In static equilibrium this equals the boundary
+        stress exactly (virial theorem); the difference measures inertia.
+        """
+        sim = self.sim
+        c = sim.contacts()
+        pos = sim.pos
+        pair = c["contact_j"] >= 0
+        i, j = c["contact_i"][pair], c["contact_j"][pair]
+        s = np.einsum("ci,cj->ij", c["contact_force"][pair], pos[j] - pos[i])
+        wall = ~pair
+        # contact_force is exerted by the particle on the wall: the particle gets -f
+        iw = c["contact_i"][wall]
+        s += np.einsum("ci,cj->ij", c["contact_force"][wall], c["contact_point"][wall] - pos[iw])
+        if self.lateral == "membrane":
+            pts, f, ids = sim.membrane_point_loads()
+            s -= np.einsum("ci,cj->ij", f, pts - pos[ids])
+        return s / self.specimen_area()
+
     # ------------------------------------------------------------------ frames
 
     def static(self) -> dict:
@@ -156,6 +180,7 @@ class BiaxialTest:
                    boundary=self.outline(), axial_strain=self.axial_strain,
                    volumetric_strain=(self.area0 - area) / self.area0, specimen_area=area,
                    sigma1_boundary=s1, sigma3_boundary=s3,
+                   love_weber_stress=self.love_weber_stress(),
                    inertial_number=self.inertial_number, energy=sim.energy())
         out.update(sim.contacts())
         return out
