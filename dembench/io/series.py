@@ -3,7 +3,7 @@
 The variables are declared once, from a units table ``{name: (units, long_name)}``
 (e.g. :data:`dembench.measure.global_measures.UNITS`), along the unlimited
 ``frame`` dimension. ``step`` (int) and ``time`` (s) are always present. Rows are
-synced one by one; ``n_frames_valid`` marks the complete ones, as in
+synced one by one (uncompressed, so that an append never rewrites synced rows); ``n_frames_valid`` marks the complete ones, as in
 :mod:`dembench.io.trajectory`, and :meth:`SeriesWriter.reopen` continues after
 a given row.
 """
@@ -36,7 +36,7 @@ class SeriesWriter:
         self.names = [v for v in ds.variables if ds[v].dimensions == ("frame",)]
 
     @classmethod
-    def create(cls, path, units: dict, config=None, attrs=None, complevel: int = 4,
+    def create(cls, path, units: dict, config=None, attrs=None,
                overwrite: bool = False) -> "SeriesWriter":
         path = Path(path)
         if path.exists() and not overwrite:
@@ -55,8 +55,9 @@ class SeriesWriter:
             ds.createDimension("frame", None)
             for name, (u, long_name) in table.items():
                 dtype = "i8" if name == "step" else "f8"
-                var = ds.createVariable(name, dtype, ("frame",), zlib=True,
-                                        complevel=int(complevel), chunksizes=(1024,))
+                # Uncompressed: a compressed chunk holds many rows and is rewritten
+                # whole on every append, so a crash then could corrupt synced rows.
+                var = ds.createVariable(name, dtype, ("frame",), chunksizes=(1024,))
                 var.setncatts({"units": u, "long_name": long_name})
             ds.setncattr(VALID_FRAMES, 0)
             ds.sync()

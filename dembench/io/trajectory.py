@@ -10,8 +10,13 @@ outline polygon. Static particle data (shapes, density, initial state) are
 written once when the file is created.
 
 Every variable has ``units`` and ``long_name``; the file carries the resolved
-configuration (``config``) and ``dembench_version``; variables are zlib
-compressed. Each frame is synced to disk after it is written, and the global
+configuration (``config``) and ``dembench_version``. The static data and the
+per-particle frame variables (one chunk per frame) are zlib compressed; the
+ragged arrays and the per-frame counts are not: their chunks span several frames,
+and a compressed chunk is re-encoded and rewritten whole at every append, so a
+crash during an append could corrupt frames already on disk (measured: a writer
+killed at random times left 7 of 12 files unreadable with compressed contacts, 0
+of 42 without; appends were also ~7x faster). Each frame is synced to disk after it is written, and the global
 attributes ``n_frames_valid`` / ``n_contacts_valid`` / ``n_boundary_vertices_valid``
 (updated last) say how much of the file is complete, so a crash loses at most
 the frame being written. :meth:`TrajectoryWriter.reopen` continues a file after
@@ -89,7 +94,7 @@ class TrajectoryWriter:
     attrs : further global attributes
     fields : which optional per-frame parts to store, a subset of
         ("velocity", "spin", "contacts", "boundary")
-    complevel : zlib level 1..9
+    complevel : zlib level 1..9 of the compressed variables (static and per-particle)
     """
 
     def __init__(self, ds: netCDF4.Dataset, path: Path, n_frames: int, n_contacts: int,
@@ -140,8 +145,11 @@ class TrajectoryWriter:
             for name, (dims, dtype, units, long_name) in FRAME_VARIABLES.items():
                 if name in ("velocity", "spin") and name not in fields:
                     continue
-                chunks = (1,) + tuple(ds.dimensions[d].size for d in dims[1:])
-                var = ds.createVariable(name, dtype, dims, chunksizes=chunks, **comp)
+                if dims == ("frame",):   # step, time: plain, like the ragged counts
+                    var = ds.createVariable(name, dtype, dims, chunksizes=(1024,))
+                else:                    # one chunk per frame, written once
+                    chunks = (1,) + tuple(ds.dimensions[d].size for d in dims[1:])
+                    var = ds.createVariable(name, dtype, dims, chunksizes=chunks, **comp)
                 var.setncatts({"units": units, "long_name": long_name})
             if "contacts" in fields:
                 _ragged(ds, "contact", "contact_count", "contacts in each frame",
@@ -264,12 +272,16 @@ def _field_present(ds, field):
 
 
 def _ragged(ds, dim, count_name, count_long_name, variables, comp):
+    # No compression here: these chunks are shared by consecutive frames, and a
+    # compressed chunk is re-encoded and rewritten whole on every append, so a crash
+    # in the middle of it would corrupt frames already synced. Uncompressed, an
+    # append rewrites old bytes with identical values at most.
     ds.createDimension(dim, None)
-    cnt = ds.createVariable(count_name, "i8", ("frame",), chunksizes=(1024,), **comp)
+    cnt = ds.createVariable(count_name, "i8", ("frame",), chunksizes=(1024,))
     cnt.setncatts({"units": "1", "long_name": count_long_name, "sample_dimension": dim})
     for name, (dims, dtype, units, long_name) in variables.items():
         chunks = (_CHUNK_ROWS,) + ((2,) if len(dims) == 2 else ())
-        var = ds.createVariable(name, dtype, dims, chunksizes=chunks, **comp)
+        var = ds.createVariable(name, dtype, dims, chunksizes=chunks)
         var.setncatts({"units": units, "long_name": long_name})
 
 

@@ -83,8 +83,14 @@ def test_every_variable_has_units_and_long_name_and_is_compressed(tmp_path, rng)
     with netCDF4.Dataset(p) as raw:
         for name, var in raw.variables.items():
             assert "units" in var.ncattrs() and "long_name" in var.ncattrs(), name
-            if name != "xy":
-                assert var.filters()["zlib"], name
+            per_particle = var.dimensions[:2] == ("frame", "particle")
+            static = "frame" not in var.dimensions and "contact" not in var.dimensions \
+                and "boundary_vertex" not in var.dimensions and name != "xy"
+            if per_particle:
+                assert var.chunking()[0] == 1, name    # one chunk per frame: written once
+            # ragged rows share chunks across frames: compressed, an append would
+            # rewrite synced frames, so they are stored plain
+            assert var.filters()["zlib"] == (per_particle or static), name
     with open_trajectory(p) as ds:
         assert ds["position"].attrs["units"] == "m"
         assert ds["contact_force"].attrs["units"] == "N m-1"
