@@ -4,7 +4,7 @@
 # before anything is simulated.
 defaults:
   - biaxial_schema
-  - specimen: small
+  - specimen: shipped
   - material: pentagon_sand
   - loading: constant_sigma3
   - output: default

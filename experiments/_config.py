@@ -40,8 +40,8 @@ class SpecimenConfig:
 class MaterialConfig:
     density: float = 2650.0             # kg/m^3
     normal_stiffness: float = 1e9       # k_n, Pa
-    friction: float = 0.5               # interparticle friction coefficient
-    platen_friction: float = 0.5        # particle-platen friction coefficient
+    friction: float = 0.577             # tan 30 deg, interparticle friction coefficient
+    platen_friction: float = 0.176      # tan 10 deg, particle-platen friction coefficient
     stiffness_ratio: float = 0.5        # k_t / k_n
     restitution: float = 0.2            # sets the viscous contact damping
 
@@ -49,7 +49,7 @@ class MaterialConfig:
 @dataclass
 class LoadingConfig:
     sigma3: float = 100e3               # confining stress (membrane pressure), Pa
-    axial_strain_rate: float = 1.0      # 1/s, compression
+    axial_strain_rate: float = 0.5      # 1/s, compression (I = 8e-4 with density_scaling 100)
     final_axial_strain: float = 0.15
     time_step: Optional[float] = None   # s; default safety_factor x critical step
     safety_factor: float = 0.2

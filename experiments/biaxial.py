@@ -84,7 +84,7 @@ class LoadingFactory:
         _biaxial_test_class()   # fail before fabricating a specimen for a test that cannot run
         sp = _specimen_module()
         if cfg.specimen.path:
-            return sp.Specimen.load(cfg.specimen.path).shapes
+            return sp.Specimen.load(specimen_path(cfg.specimen.path)).shapes
         s = cfg.specimen
         # fabricate -> pluviate draws its shape table first from default_rng(seed)
         return sp.pentagon_shape_table(64, s.mean_size, tuple(s.size_range), s.aspect_ratio,
@@ -94,7 +94,7 @@ class LoadingFactory:
         sp = _specimen_module()
         s, m = cfg.specimen, cfg.material
         if s.path:
-            return sp.Specimen.load(s.path)
+            return sp.Specimen.load(specimen_path(s.path))
         return sp.fabricate(s.n_particles, delta=s.delta, height_to_width=s.height_to_width,
                             sigma0=cfg.loading.sigma3,
                             consolidation_friction=s.consolidation_friction, seed=s.seed,
@@ -128,6 +128,14 @@ class LoadingFactory:
         test = self.build(cfg, _specimen_module().Specimen.load(specimen_path), None)
         test.sim = Simulation.from_checkpoint(path)
         return test
+
+
+def specimen_path(path) -> Path:
+    """A specimen file: as given if it exists, else relative to the repository root."""
+    p = Path(path)
+    if p.exists() or p.is_absolute():
+        return p
+    return Path(__file__).resolve().parents[1] / p
 
 
 def save_checkpoint(test, path):

@@ -1,6 +1,6 @@
 # Axial compression by the platens at a constant strain rate, sigma3 by the membrane.
 sigma3: 100.0e3            # Pa
-axial_strain_rate: 1.0     # 1/s
+axial_strain_rate: 0.5     # 1/s; with density_scaling 100 the inertial number is 8e-4
 final_axial_strain: 0.15
 time_step: null            # s; null: safety_factor x the critical step
 safety_factor: 0.2

@@ -37,6 +37,8 @@ class BiaxialTest:
     lateral : "membrane" (flexible) or "walls" (rigid servo walls, a baseline)
     density_scaling : >= 1, scales inertia (reported with the inertial number)
     safety_factor : time step / critical time step
+    ramp_strain : axial strain over which the platen speed rises linearly from
+        zero, >= 0; a sudden start sends a stress wave through the specimen
     """
 
     def __init__(self, specimen: Specimen, sigma3: float = 100e3, strain_rate: float | None = None,
@@ -45,8 +47,10 @@ class BiaxialTest:
                  normal_stiffness: float | None = None, stiffness_ratio: float = 0.5,
                  restitution: float | None = 0.5, local_damping: float | None = None,
                  lateral: str = "membrane", density_scaling: float = 1.0,
-                 safety_factor: float = 0.2, parallel: bool | None = None):
+                 safety_factor: float = 0.2, parallel: bool | None = None,
+                 ramp_strain: float = 2e-3):
         self.specimen = specimen
+        self.ramp_strain = _check("ramp_strain", ramp_strain, 0.0)
         self.sigma3 = _check("sigma3", sigma3, 0.0, low_open=True)
         friction = _check("friction", friction, 0.0)
         platen_friction = _check("platen_friction", platen_friction, 0.0)
@@ -72,6 +76,7 @@ class BiaxialTest:
         self.height0 = y1 - y0
         self.width0 = x1 - x0
         v = 0.5 * self.strain_rate * self.height0
+        self.platen_speed = v
         walls = [LineWall((0.0, y0), (0.0, 1.0), platen_friction, "bottom"),
                  LineWall((0.0, y1), (0.0, -1.0), platen_friction, "top")]
         effects = [ContactFriction(friction, stiffness_ratio, wall_coefficient=platen_friction),
@@ -92,6 +97,8 @@ class BiaxialTest:
         scene = Scene(specimen.particles(), ContactLaw(kn), walls, effects)
         self.sim = Simulation(scene, safety_factor=safety_factor, density_scaling=density_scaling,
                               parallel=parallel)
+        self.ramp_steps = int(np.ceil(2.0 * self.ramp_strain / (self.strain_rate * self.sim.dt)))
+        self._set_platen_speed()
         self.solid_area = specimen.solid_area
         self.area0 = self.specimen_area()
         self.initial_angles = specimen.angles.copy()
@@ -161,6 +168,23 @@ class BiaxialTest:
             s -= np.einsum("ci,cj->ij", f, pts - pos[ids])
         return s / self.specimen_area()
 
+    def boundary_stress_tensor(self) -> np.ndarray:
+        """Average stress (2, 2) from the boundary loads alone, Pa, compression +.
+
+        sigma = (1/A) sum_b x_b (x) f_b over the forces f_b that the particles
+        exert on the platens and the membrane, at their points x_b (the virial of
+        the boundary). Unlike sigma1 = platen force / width, it includes the
+        vertical share carried by an inclined (bulging) membrane.
+        """
+        sim = self.sim
+        c = sim.contacts()
+        wall = c["contact_j"] < 0
+        s = np.einsum("ci,cj->ij", c["contact_force"][wall], c["contact_point"][wall])
+        if self.lateral == "membrane":
+            pts, f, _ = sim.membrane_point_loads()
+            s -= np.einsum("ci,cj->ij", f, pts)
+        return 0.5 * (s + s.T) / self.specimen_area()
+
     # ------------------------------------------------------------------ frames
 
     def static(self) -> dict:
@@ -181,17 +205,42 @@ class BiaxialTest:
                    volumetric_strain=(self.area0 - area) / self.area0, specimen_area=area,
                    sigma1_boundary=s1, sigma3_boundary=s3,
                    love_weber_stress=self.love_weber_stress(),
+                   boundary_stress=self.boundary_stress_tensor(),
                    inertial_number=self.inertial_number, energy=sim.energy())
         out.update(sim.contacts())
         return out
 
     def steps_for_strain(self, axial_strain: float) -> int:
-        """Steps needed to reach ``axial_strain`` from the current state."""
+        """Steps from now until the platens have compressed the specimen to ``axial_strain``."""
         target = _check("axial_strain", axial_strain, 0.0, 0.9, low_open=True)
-        remaining = max(0.0, target - self.axial_strain)
-        v = 2.0 * abs(self.sim.wall_velocity[0, 1])
-        return int(np.ceil(remaining * self.height0 / (v * self.sim.dt)))
+        delta = 2.0 * self.platen_speed * self.sim.dt / self.height0  # strain per step
+        if delta == 0.0:
+            raise ValueError("steps_for_strain: the platens do not move")
+        r = self.ramp_steps
+        if r > 0 and target <= 0.5 * delta * r:
+            n = np.sqrt(2.0 * target * r / delta)      # strain = delta n^2 / (2 r) on the ramp
+        else:
+            n = target / delta + 0.5 * r
+        return max(0, int(np.ceil(n)) - self.sim.step)
+
+    RAMP_CHUNK = 100
+
+    def _set_platen_speed(self):
+        # a function of the step count alone, so that resumed runs match unbroken ones
+        f = 1.0 if self.ramp_steps == 0 else min(1.0, self.sim.step / self.ramp_steps)
+        v = f * self.platen_speed
+        self.sim.wall_velocity[0] = (0.0, v)
+        self.sim.wall_velocity[1] = (0.0, -v)
 
     def run(self, n_steps: int, triggers=(), **kw):
-        """Advance ``n_steps`` (see Simulation.run)."""
-        return self.sim.run(n_steps, triggers=triggers, **kw)
+        """Advance ``n_steps`` (see Simulation.run); the platens ramp up first."""
+        remaining = int(n_steps)
+        while remaining > 0:
+            self._set_platen_speed()
+            if self.sim.step < self.ramp_steps:
+                k = min(remaining, self.RAMP_CHUNK - self.sim.step % self.RAMP_CHUNK)
+            else:
+                k = remaining
+            self.sim.run(k, triggers=triggers, **kw)
+            remaining -= k
+        return self.sim

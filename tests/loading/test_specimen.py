@@ -1,0 +1,70 @@
+import numpy as np
+import pytest
+
+from dembench.specimen import (Specimen, consolidate, orientation_of, pentagon_shape_table,
+                               pluviate, rotate, trim)
+
+
+@pytest.fixture(scope="module")
+def deposit():
+    return pluviate(120, seed=4, settle_tolerance=1e-2)
+
+
+def test_pluviation_deposits_everything_inside_the_container(deposit):
+    x0, y0, x1, y1 = deposit.box
+    assert deposit.n == 120
+    assert np.all((deposit.positions[:, 0] > x0) & (deposit.positions[:, 0] < x1))
+    assert np.all(deposit.positions[:, 1] > y0)
+    assert 0.1 < deposit.void_ratio < 0.6
+
+
+def test_rotation_turns_the_bedding_by_delta(deposit):
+    base, a0 = deposit.orientation_fabric()
+    for delta in (15.0, 60.0, 90.0, 170.0, 200.0):
+        angle, a = rotate(deposit, delta).orientation_fabric()
+        diff = (angle - base - delta + 90.0) % 180.0 - 90.0
+        assert abs(diff) < 1e-9
+        assert a == pytest.approx(a0)
+
+
+def test_fabric_direction_of_aligned_shapes():
+    shapes = pentagon_shape_table(8, aspect_ratio=1.6, rng=np.random.default_rng(0))
+    idx = np.arange(400) % 8
+    angles = np.radians(37.0) + np.radians(5.0) * np.random.default_rng(1).standard_normal(400)
+    angle, a = orientation_of(shapes, idx, angles)
+    assert angle == pytest.approx(37.0, abs=1.0)
+    assert a > 0.8
+
+
+def test_trim_keeps_count_and_aspect(deposit):
+    cut = trim(deposit, 50, 2.2)
+    assert cut.n == 50
+    x0, y0, x1, y1 = cut.box
+    assert (y1 - y0) / (x1 - x0) == pytest.approx(2.2)
+    assert len(np.unique(cut.positions, axis=0)) == 50
+    with pytest.raises(ValueError, match="n_particles = 500: allowed range 10..120"):
+        trim(deposit, 500)
+
+
+def test_consolidation_reaches_sigma0_and_save_load_round_trip(deposit, tmp_path):
+    sp = consolidate(trim(deposit, 60, 2.2), 1e5, 0.1, tolerance=0.01)
+    assert sp.attrs["converged"] == 1
+    for side in ("bottom", "right", "top", "left"):
+        assert sp.attrs[f"stress_{side}"] == pytest.approx(1e5, rel=0.01)
+    sp.save(tmp_path / "s.nc")
+    back = Specimen.load(tmp_path / "s.nc")
+    np.testing.assert_array_equal(back.positions, sp.positions)
+    np.testing.assert_array_equal(back.shapes.local_vertices, sp.shapes.local_vertices)
+    assert back.void_ratio == sp.void_ratio
+    assert back.attrs["sigma0"] == 1e5
+
+
+@pytest.mark.parametrize("kw, match", [
+    (dict(n_particles=5), "n_particles = 5: allowed range >= 10"),
+    (dict(n_particles=50, friction=-0.1), "friction"),
+    (dict(n_particles=50, density=0.0), "density"),
+    (dict(n_particles=50, normal_stiffness=-1.0), "normal_stiffness"),
+])
+def test_bad_pluviation_parameters(kw, match):
+    with pytest.raises(ValueError, match=match):
+        pluviate(**kw)
