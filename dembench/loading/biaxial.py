@@ -226,8 +226,10 @@ class BiaxialTest:
     RAMP_CHUNK = 100
 
     def _set_platen_speed(self):
-        # a function of the step count alone, so that resumed runs match unbroken ones
-        f = 1.0 if self.ramp_steps == 0 else min(1.0, self.sim.step / self.ramp_steps)
+        # a function of the step count alone, so that resumed runs match unbroken ones;
+        # the speed of a chunk is the ramp's value at the chunk's middle
+        mid = self.sim.step - self.sim.step % self.RAMP_CHUNK + 0.5 * self.RAMP_CHUNK
+        f = 1.0 if self.ramp_steps == 0 else min(1.0, mid / self.ramp_steps)
         v = f * self.platen_speed
         self.sim.wall_velocity[0] = (0.0, v)
         self.sim.wall_velocity[1] = (0.0, -v)
