@@ -80,7 +80,8 @@ class BiaxialTest:
         walls = [LineWall((0.0, y0), (0.0, 1.0), platen_friction, "bottom"),
                  LineWall((0.0, y1), (0.0, -1.0), platen_friction, "top")]
         effects = [ContactFriction(friction, stiffness_ratio, wall_coefficient=platen_friction),
-                   WallVelocity("bottom", (0.0, v)), WallVelocity("top", (0.0, -v))]
+                   # the platens start at rest; _set_platen_speed drives them (ramp)
+                   WallVelocity("bottom", (0.0, 0.0)), WallVelocity("top", (0.0, 0.0))]
         if restitution is not None:
             effects.append(ContactDamping(restitution))
         if local_damping is not None:
