@@ -23,21 +23,26 @@ def test_shipped_specimen_state(specimen):
     assert 0.12 < specimen.void_ratio < 0.22
 
 
-def test_membrane_holds_sigma3_and_love_weber_matches_the_boundary(specimen):
+def test_love_weber_matches_the_boundary_in_the_quasi_static_initial_state(specimen):
+    """The consolidated specimen, now held by platens and the membrane."""
     bt = BiaxialTest(specimen, sigma3=1e5, inertial_number=1e-3)
-    bt.run(2000)
-    bt.platen_speed = 0.0          # hold the platens: a quasi-static state
-    bt.run(3000)
     s1, s3 = bt.boundary_stresses()
-    assert s1 > 1.1e5
-    assert s3 == pytest.approx(1e5, rel=1e-9)
     lw = bt.love_weber_stress()
-    boundary = bt.boundary_stress_tensor()
-    np.testing.assert_allclose(lw, boundary, rtol=0, atol=0.03 * boundary[1, 1])
-    # platen stress and lateral stress against the average (the bulging membrane
-    # carries a little of the vertical load, so sigma1 agrees less tightly)
+    assert s3 == pytest.approx(1e5, rel=1e-9)
     assert lw[0, 0] == pytest.approx(s3, rel=0.03)
-    assert lw[1, 1] == pytest.approx(s1, rel=0.10)
+    assert lw[1, 1] == pytest.approx(s1, rel=0.03)
+
+
+@pytest.mark.parametrize("lateral", ["membrane", "walls"])
+def test_love_weber_equals_boundary_virial_plus_inertia_while_shearing(specimen, lateral):
+    """sigma_LW = sigma_boundary + (1/A) sum_p F_p (x) x_p exactly, at any instant."""
+    bt = BiaxialTest(specimen, sigma3=1e5, inertial_number=1e-3, lateral=lateral)
+    bt.run(800)
+    sim = bt.sim
+    lw = bt.love_weber_stress()
+    inertial = np.einsum("ci,cj->ij", sim.force, sim.pos) / bt.specimen_area()
+    expected = bt.boundary_stress_tensor() + 0.5 * (inertial + inertial.T)
+    np.testing.assert_allclose(np.diag(lw), np.diag(expected), rtol=1e-8)
     f = bt.frame()
     assert f["axial_strain"] > 0 and f["boundary"].shape[1] == 2
     assert f["specimen_area"] == pytest.approx(bt.specimen_area())
