@@ -669,7 +669,7 @@ class Simulation:
         meta = dict(version=__version__, step=self.step, time=self.time, dt=self.dt,
                     wall_work=self.wall_work, initial_energy=self._initial_energy,
                     n_rebuilds=self.n_rebuilds, kn=self.kn, walls=walls,
-                    effects=[effect_to_dict(e) for e in self.effects],
+                    effects=[effect_to_dict(self._current_effect(e)) for e in self.effects],
                     settings=dict(safety_factor=self.safety_factor, skin=self.skin,
                                   density_scaling=self.density_scaling,
                                   guard_overlap_fraction=self.guard_overlap_fraction,
@@ -686,6 +686,14 @@ class Simulation:
             fh.flush()
             os.fsync(fh.fileno())
         os.replace(tmp, path)
+
+    def _current_effect(self, e):
+        """The effect as it acts now (servo targets may have been changed since set-up)."""
+        if isinstance(e, WallServo):
+            for _, servo in self._servos:
+                if servo.wall == e.wall:
+                    return servo
+        return e
 
     @staticmethod
     def _wall_spec(w):
@@ -718,7 +726,10 @@ class Simulation:
         scene = Scene(particles, ContactLaw(meta["kn"]), walls,
                       [effect_from_dict(e) for e in meta["effects"]])
         settings = meta["settings"]
-        sim = cls(scene, dt=meta["dt"], parallel=parallel, **settings)
+        # the stored step may have been set unvalidated (set_time_step(validate=False));
+        # build with the default step and put the stored one back as it was
+        sim = cls(scene, parallel=parallel, **settings)
+        sim.dt = float(meta["dt"])
         for k in cls._STATE:
             setattr(sim, k, np.array(arrays[k]))
         if sim._membrane is not None:

@@ -1,0 +1,160 @@
+"""Minimal reproducers of the engine defects the stability cases found.
+
+Each is marked ``xfail(strict=True)``: it fails today for the reason given; a
+fix makes it pass, pytest then reports XPASS as a failure, and the marker (and
+the matching KNOWN entry in test_stability_cases.py) must be removed.
+docs/stability.md describes each defect, its numbers and the proposed fix.
+"""
+import os
+import shutil
+import subprocess
+import sys
+import textwrap
+
+import numpy as np
+import pytest
+
+from dembench import stability as st
+from dembench.engine import (ContactFriction, ContactLaw, Gravity, InstabilityError, LineWall,
+                             Particles, Scene, Simulation, Trigger, WallServo)
+from dembench.geometry import ShapeTable, pentagon
+
+
+def _frictional_impact_balance(safety_factor):
+    effects = [ContactFriction(0.5)]
+    p = st._two_pentagons(0.05, 0.5, 20.0, effects)
+    sim = Simulation(Scene(p, ContactLaw(st.KN), [], effects), safety_factor=safety_factor)
+    k0 = sim.energy()["kinetic"]
+    sim.run(int(400 / safety_factor))
+    assert sim.contacts()["contact_i"].size == 0      # the impact is over
+    return sim.energy()["balance_error"] / k0
+
+
+@pytest.mark.xfail(strict=True, reason="D1: friction loss booked as limit * |xi_trial - xi_new| "
+                                       "is first order in dt (over-books while the normal force "
+                                       "rises); the balance of a frictional impact is 2e-3 of "
+                                       "the kinetic energy at the default step and halves with dt")
+def test_frictional_impact_energy_balance_is_second_order():
+    e1 = _frictional_impact_balance(0.2)
+    e2 = _frictional_impact_balance(0.1)
+    assert abs(e1) <= 1e-3
+    assert abs(e1) / abs(e2) > 3.0          # 4 for a second-order scheme, 2 for first order
+
+
+@pytest.mark.xfail(strict=True, reason="D2: critical_time_step bounds one contact; with several "
+                                       "sticking contacts per particle (k_t = 0.5 k_n each) the "
+                                       "tangential springs flip sign every step at 0.9 x "
+                                       "critical (Coulomb sliding caps the amplitude)")
+def test_no_tangential_chatter_at_0_9_critical():
+    packing = st.ServoPacking(36, st.KN / 1e4, st.KN, safety_factor=0.9, check_every=200)
+    sim, triggers = packing.make(False)
+    chatter = st.Chatter()
+    sim.run(4000, triggers=triggers + [Trigger(1, chatter)])
+    assert chatter.fraction < 0.05             # 0.1 % at 0.2 x critical, ~0.7 at 0.9
+
+
+# D3 (fixed): from_checkpoint used to validate the stored dt before applying dt=...
+def test_checkpoint_written_above_critical_resumes_with_a_corrected_step(tmp_path):
+    shapes = ShapeTable.from_polygons([pentagon(0.01)])
+    p = Particles(shapes, [0], [[0.0, 0.01]], velocities=[[0.0, -0.1]])
+    sim = Simulation(Scene(p, ContactLaw(1e7), [LineWall((0, 0), (0, 1))], [Gravity()]))
+    crit = sim.critical_dt
+    sim.set_time_step(3.0 * crit, validate=False)
+    sim.run(2, checkpoint=tmp_path / "c.npz")
+    back = Simulation.from_checkpoint(tmp_path / "c.npz", dt=0.2 * crit)
+    assert back.dt == 0.2 * crit and back.step == 2
+
+
+def _servo_scene():
+    shapes = ShapeTable.from_polygons([pentagon(0.01)])
+    pos = [[x, 0.0045 + 0.0095 * k] for k in range(3) for x in (-0.0095, 0.0, 0.0095)]
+    p = Particles(shapes, [0] * len(pos), pos)
+    walls = [LineWall((0.0, 0.0), (0.0, 1.0), name="bottom"),
+             LineWall((0.0, 0.03), (0.0, -1.0), name="top"),
+             LineWall((-0.016, 0.0), (1.0, 0.0), name="left"),
+             LineWall((0.016, 0.0), (-1.0, 0.0), name="right")]
+    return Simulation(Scene(p, ContactLaw(1e7), walls,
+                            [Gravity(), ContactFriction(0.3),
+                             WallServo("top", 20.0, 1e-3, 0.02)]))
+
+
+# D4 (fixed): save_checkpoint used to store servo targets as constructed
+def test_checkpoint_keeps_servo_targets(tmp_path):
+    a = _servo_scene()
+    a.run(3000)
+    assert a.wall_force("top")[1] > 0.0             # the servo wall is pressing
+    a.set_servo_target("top", 60.0)
+    a.run(100)
+    a.save_checkpoint(tmp_path / "c.npz")
+    b = Simulation.from_checkpoint(tmp_path / "c.npz")
+    a.run(500)
+    b.run(500)
+    assert np.array_equal(a.pos, b.pos)
+
+
+@pytest.mark.xfail(strict=True, reason="D6: the guard checks overlaps and finiteness only; at "
+                                       "1.6 x critical a frictional packing chatters (and its "
+                                       "balance error grows to tens of times the wall work) "
+                                       "without an InstabilityError")
+def test_guard_notices_a_run_at_1_6_critical():
+    packing = st.ServoPacking(36, st.KN / 1e4, st.KN, check_every=200)
+    sim, triggers = packing.make(False)
+    sim.run(2000, triggers=triggers)
+    sim.set_time_step(1.6 * sim.critical_dt, validate=False)
+    chatter = st.Chatter()
+    with pytest.raises(InstabilityError):
+        sim.run(4000, triggers=triggers + [Trigger(1, chatter)])
+    # (or, equivalently, a run that goes on must not chatter)
+
+
+SCRIPT = textwrap.dedent("""
+    import numpy as np
+    from dembench.engine import kernels as K
+    from dembench.engine.overlap import edge_planes
+
+    def square(cx):
+        v = np.zeros((12, 2))
+        v[:4] = np.array([[0., 0.], [1., 0.], [1., 1.], [0., 1.]]) + [cx, 0.0]
+        n, o = np.zeros((12, 2)), np.zeros(12)
+        edge_planes(v, 4, n, o)
+        return v, n, o
+
+    (va, na, oa), (vb, nb, ob) = square(0.0), square(0.9)
+    wv, wn, wo = np.stack([va, vb]), np.stack([na, nb]), np.stack([oa, ob])
+    pos = np.array([[0.5, 0.5], [1.4, 0.5]])
+    p2 = lambda: np.zeros((1, 2))
+    p1 = lambda: np.zeros(1)
+    out = [p2(), p2(), p2(), p2(), p1(), p1(), p1(), p2(), np.zeros(1, dtype=np.int8)]
+    K.pair_forces.serial(np.array([[0, 1]]), pos, np.zeros((2, 2)), np.zeros(2), np.ones(2),
+                         np.full(2, 0.75), np.ones(1), np.array([4]),
+                         np.zeros(2, dtype=np.int64), wv, wn, wo, np.ones(1), np.zeros(1),
+                         1e-3, None, None, 0.9, *out)
+    print(repr(float(out[4][0])))
+""")
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason="D5: numba's cache=True keys a kernel on its own source "
+                                       "file only; kernels.py inlines overlap.py, so editing "
+                                       "overlap.py alone leaves stale compiled kernels in use")
+def test_editing_overlap_py_invalidates_the_compiled_kernels(tmp_path):
+    import dembench
+    src = os.path.dirname(os.path.dirname(dembench.__file__))
+    work = tmp_path / "copy"
+    shutil.copytree(os.path.join(src, "dembench"), work / "dembench",
+                    ignore=shutil.ignore_patterns("__pycache__"))
+    env = dict(os.environ, PYTHONPATH=str(work), NUMBA_CACHE_DIR=str(tmp_path / "cache"))
+
+    def overlap_area():
+        out = subprocess.run([sys.executable, "-c", SCRIPT], env=env, cwd=work,
+                             capture_output=True, text=True, check=True)
+        return float(out.stdout.strip().splitlines()[-1])
+
+    before = overlap_area()                 # 0.1: two unit squares overlapping by 0.1
+    path = work / "dembench" / "engine" / "overlap.py"
+    text = path.read_text()
+    assert "    area = 0.5 * area2\n" in text
+    path.write_text(text.replace("    area = 0.5 * area2\n", "    area = 1.0 * area2\n"))
+    after = overlap_area()
+    assert before == pytest.approx(0.1)
+    assert after == pytest.approx(0.2)      # stale cache: still 0.1
