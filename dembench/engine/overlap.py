@@ -93,6 +93,25 @@ def _clip_edge(ax, ay, bx, by, normals, offsets, n_planes, closed):
 
 
 @njit
+def _clip_polygon_edge(v, a, nv, normals, offsets, n_planes, closed):
+    """Edge a of polygon v clipped to a convex region: (inside, t0, t1, p1x, p1y, p2x, p2y)."""
+    b = a + 1 if a + 1 < nv else 0
+    ax = v[a, 0]
+    ay = v[a, 1]
+    dx = v[b, 0] - ax
+    dy = v[b, 1] - ay
+    t0, t1, ins = _clip_edge(ax, ay, v[b, 0], v[b, 1], normals, offsets, n_planes, closed)
+    return ins, t0, t1, ax + t0 * dx, ay + t0 * dy, ax + t1 * dx, ay + t1 * dy
+
+
+@njit
+def _shoelace_terms(p1x, p1y, p2x, p2y, ox, oy):
+    """Twice the signed area of (o, p1, p2) and its first moments times 3, about o."""
+    cr = (p1x - ox) * (p2y - oy) - (p2x - ox) * (p1y - oy)
+    return cr, (p1x + p2x - 2.0 * ox) * cr, (p1y + p2y - 2.0 * oy) * cr
+
+
+@njit
 def _add_crossing(qx, qy, entering, acc):
     """Accumulate a boundary crossing relative to the first one (for precision).
 
@@ -169,29 +188,18 @@ def polygon_overlap(vp, nvp, np_normals, np_offsets, vq, nvq, nq_normals, nq_off
     # Chain(s) of P inside Q. The previous edge's state tells whether a segment
     # starting at a vertex continues a chain or starts one, so the last edge is
     # clipped once ahead of the loop.
-    a = nvp - 1
-    t0, t1, ins = _clip_edge(vp[a, 0], vp[a, 1], vp[0, 0], vp[0, 1],
-                             nq_normals, nq_offsets, nvq, True)
+    ins, t0, t1, _, _, _, _ = _clip_polygon_edge(vp, nvp - 1, nvp, nq_normals, nq_offsets, nvq,
+                                                 True)
     prev_ends_at_vertex = ins and t1 >= 1.0
     all_inside = True
     for a in range(nvp):
-        b = a + 1 if a + 1 < nvp else 0
-        ax = vp[a, 0]
-        ay = vp[a, 1]
-        bx = vp[b, 0]
-        by = vp[b, 1]
-        t0, t1, ins = _clip_edge(ax, ay, bx, by, nq_normals, nq_offsets, nvq, True)
+        ins, t0, t1, p1x, p1y, p2x, p2y = _clip_polygon_edge(vp, a, nvp, nq_normals, nq_offsets,
+                                                             nvq, True)
         if ins:
-            dx = bx - ax
-            dy = by - ay
-            p1x = ax + t0 * dx
-            p1y = ay + t0 * dy
-            p2x = ax + t1 * dx
-            p2y = ay + t1 * dy
-            cr = (p1x - ox) * (p2y - oy) - (p2x - ox) * (p1y - oy)
+            cr, cx, cy = _shoelace_terms(p1x, p1y, p2x, p2y, ox, oy)
             area2 += cr
-            sx += (p1x + p2x - 2.0 * ox) * cr
-            sy += (p1y + p2y - 2.0 * oy) * cr
+            sx += cx
+            sy += cy
             if t0 > 0.0 or not prev_ends_at_vertex:
                 _add_crossing(p1x, p1y, True, acc)
             if t1 < 1.0:
@@ -206,23 +214,13 @@ def polygon_overlap(vp, nvp, np_normals, np_offsets, vq, nvq, nq_normals, nq_off
         n_cross = 0
     # Chains of Q inside P: only their area and centroid terms are needed.
     for a in range(nvq):
-        b = a + 1 if a + 1 < nvq else 0
-        ax = vq[a, 0]
-        ay = vq[a, 1]
-        bx = vq[b, 0]
-        by = vq[b, 1]
-        t0, t1, ins = _clip_edge(ax, ay, bx, by, np_normals, np_offsets, nvp, False)
+        ins, t0, t1, p1x, p1y, p2x, p2y = _clip_polygon_edge(vq, a, nvq, np_normals, np_offsets,
+                                                             nvp, False)
         if ins:
-            dx = bx - ax
-            dy = by - ay
-            p1x = ax + t0 * dx
-            p1y = ay + t0 * dy
-            p2x = ax + t1 * dx
-            p2y = ay + t1 * dy
-            cr = (p1x - ox) * (p2y - oy) - (p2x - ox) * (p1y - oy)
+            cr, cx, cy = _shoelace_terms(p1x, p1y, p2x, p2y, ox, oy)
             area2 += cr
-            sx += (p1x + p2x - 2.0 * ox) * cr
-            sy += (p1y + p2y - 2.0 * oy) * cr
+            sx += cx
+            sy += cy
     area = 0.5 * area2
     if area <= 0.0:
         return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0
