@@ -97,10 +97,13 @@ def restitution(quick=False):
     ke_ratio = sim.energy()["kinetic"] / (0.5 * sim.mass[0] * 0.5 ** 2)
     rows.append(Row("flat drop e=1: rebound/impact kinetic energy", ke_ratio, 1.0,
                     abs(ke_ratio - 1.0), 0.005))
+    # The dashpot sees half-step velocities, so the restitution converges as O(dt): at
+    # the default 0.2 x critical step (~8 steps per contact) e = 0.3 comes out as 0.32;
+    # at 0.05 x critical within 0.6 % for all three.
     for e in ((0.5,) if quick else (0.3, 0.5, 0.8)):
-        measured, _ = _flat_drop(e)
-        rows.append(Row(f"flat drop e={e}: measured restitution", measured, e,
-                        abs(measured - e) / e, 0.02))
+        measured, _ = _flat_drop(e, safety_factor=0.05)
+        rows.append(Row(f"flat drop e={e} (dt = 0.05 critical): measured restitution",
+                        measured, e, abs(measured - e) / e, 0.02))
     return rows
 
 
