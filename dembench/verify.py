@@ -243,19 +243,33 @@ def settling_pile(quick=False):
 # --------------------------------------------------------------------------- 7 energy drift
 
 def energy_drift(quick=False):
+    """A frictionless packing compressed by servo walls to 10 kPa, then run undamped.
+
+    Random velocities (rms 0.05 m/s, zero momentum) give it kinetic energy; the
+    walls are then fixed and nothing feeds or removes energy.
+    """
+    from .packing import compressed_box
+
     n = 200 if quick else 1200
     steps = 4000 if quick else 20000
-    particles, walls = lattice_box(n, SIZE, spacing=0.97, size_spread=0.2, seed=5, speed=0.05)
+    particles, walls, _ = compressed_box(
+        n, SIZE, pressure=1e4, normal_stiffness=KN, friction=0.0, size_spread=0.2, seed=5,
+        tolerance=0.05, max_steps=60_000, wall_speed=2.5e-4 * np.sqrt(n / 1000.0),
+        kinetic_tolerance=1e-3, precompress=0.02, precompress_z=2.5, precompress_steps=300)
+    rng = np.random.default_rng(5)
+    vel = rng.normal(0.0, 0.05 / np.sqrt(2.0), (n, 2))
+    vel -= vel.mean(axis=0)
+    particles.velocities = vel
     sim = Simulation(Scene(particles, ContactLaw(KN), walls, []))
     e = sim.energy()
     e0 = e["kinetic"] + e["elastic"]
+    z = sim.coordination_number()
     worst = 0.0
     for _ in range(steps // 500):
         sim.run(500)
         e = sim.energy()
         worst = max(worst, abs(e["kinetic"] + e["elastic"] - e0) / e0)
-    z = sim.coordination_number()
-    return [Row(f"undamped frictionless packing of {n}, {steps} steps (z={z:.2f}): "
+    return [Row(f"undamped frictionless dense packing of {n} (z={z:.2f}), {steps} steps: "
                 "max |E - E0| / E0", worst, 0.0, worst, 0.005)]
 
 
@@ -283,6 +297,7 @@ def overlap_vs_shapely(quick=False):
     rng = np.random.default_rng(11)
     worst_a = worst_c = 0.0
     count = 0
+    # the centroid error is relative to the polygons' size: a position's relative error
     for _ in range(300 if quick else 5000):
         p = random_convex_polygon(rng)
         q = random_convex_polygon(rng, scale=rng.uniform(0.3, 1.5),
@@ -294,10 +309,11 @@ def overlap_vs_shapely(quick=False):
         count += 1
         worst_a = max(worst_a, abs(o["area"] - ref.area) / ref.area)
         c = np.array(ref.centroid.coords[0])
-        worst_c = max(worst_c, np.hypot(*(o["centroid"] - c)) / np.sqrt(ref.area))
+        scale = max(np.ptp(p, axis=0).max(), np.ptp(q, axis=0).max())
+        worst_c = max(worst_c, np.hypot(*(o["centroid"] - c)) / scale)
     return [Row(f"overlap area vs shapely ({count} random pairs): max rel. error", worst_a, 0.0,
                 worst_a, 1e-9),
-            Row(f"overlap centroid vs shapely ({count} pairs): max error / sqrt(area)",
+            Row(f"overlap centroid vs shapely ({count} pairs): max error / polygon size",
                 worst_c, 0.0, worst_c, 1e-9)]
 
 
