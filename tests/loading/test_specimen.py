@@ -68,3 +68,13 @@ def test_consolidation_reaches_sigma0_and_save_load_round_trip(deposit, tmp_path
 def test_bad_pluviation_parameters(kw, match):
     with pytest.raises(ValueError, match=match):
         pluviate(**kw)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("delta", [0.0, 30.0, 90.0])
+def test_pluviated_bedding_reports_delta_within_3_degrees(delta):
+    """A 1000-particle deposit, turned to delta: its long-axis fabric points at delta."""
+    deposit = pluviate(1000, seed=3, settle_tolerance=1e-3)
+    angle, anisotropy = rotate(deposit, delta).orientation_fabric()
+    assert abs((angle - delta + 90.0) % 180.0 - 90.0) < 3.0
+    assert anisotropy > 0.2
