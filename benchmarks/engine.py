@@ -133,8 +133,21 @@ def packing(n, cache_dir: Path):
             last[0] = time.perf_counter()
             log("  " + msg)
 
-    _, _, info = compressed_box(n, checkpoint=path, log=progress, **params)
-    info = dict(info, generation_seconds=time.perf_counter() - t, params=params)
+    from dembench.engine import InstabilityError
+    for attempt in range(3):
+        # an engine instability (a degenerate contact) depends on the arrangement:
+        # another seed gives another packing of the same kind
+        seeded = dict(params, seed=params["seed"] + attempt)
+        try:
+            _, _, info = compressed_box(n, checkpoint=path, log=progress, **seeded)
+            break
+        except InstabilityError as exc:
+            log(f"packing N={n}, seed {seeded['seed']}: {exc}; retrying with another seed")
+            failure = str(exc)
+    else:
+        raise RuntimeError(f"packing N={n}: compressed_box failed 3 times")
+    info = dict(info, generation_seconds=time.perf_counter() - t, params=seeded,
+                failed_attempts=[failure] if attempt else [])
     meta_path.write_text(json.dumps(info, indent=1))
     log(f"packing N={n}: {info['steps']} servo steps after {info['precompress_stages']} "
         f"pre-compression stages, z = {info['coordination_number']:.3f}, "
@@ -362,6 +375,35 @@ def memory(base, effects):
                      tracemalloc_peak_bytes_per_particle=(peak - c0) / n)
 
 
+# --------------------------------------------------------------------------- threading variants
+
+ENV_VARIANTS = {
+    "OMP_WAIT_POLICY=PASSIVE": dict(OMP_WAIT_POLICY="PASSIVE"),
+    "NUMBA_THREADING_LAYER=workqueue": dict(NUMBA_THREADING_LAYER="workqueue"),
+}
+
+
+def case_probe(n, label, steps, repeats, cache):
+    """Run in a subprocess: time one case of the cached packing (1 and 2 threads)."""
+    import numba
+    base, _ = packing(n, Path(cache))
+    sims = case_sims(base, effect_sets((*box_extent(base), base.dt))[label], (1, 2))
+    res = time_blocks(sims, steps, repeats)
+    out = {str(t): r for t, r in res.items()}
+    out["threading_layer"] = numba.threading_layer()
+    print(json.dumps(out))
+
+
+def measure_env_variant(name, n, label, steps, repeats, cache):
+    env = dict(os.environ, **ENV_VARIANTS[name])
+    r = subprocess.run([sys.executable, __file__, "--case-probe", str(n), label, str(steps),
+                        str(repeats), "--cache", str(cache)], env=env, capture_output=True,
+                       text=True, cwd=ROOT)
+    if r.returncode != 0:
+        raise RuntimeError(f"case probe ({name}) failed:\n{r.stderr}")
+    return json.loads(r.stdout.strip().splitlines()[-1])
+
+
 # --------------------------------------------------------------------------- compile time
 
 def compile_probe():
@@ -541,8 +583,9 @@ def markdown(records, meta):
                  f"{m['loadavg_end']} at the end (shared machine). Command: `{m['command']}`, "
                  f"{m['wall_s'] / 60:.1f} min.")
     lines.append("")
-    lines.append("Step throughput: median of the blocks (min-max in brackets), M particle-steps/s; "
-                 "`pymunk x` = dembench / pymunk at the same N.")
+    lines.append("Step throughput in M particle-steps/s: median of the timed blocks, (min-max) "
+                 "in brackets; a block slowed by another process's load shows as a low min. "
+                 "`pymunk x` = dembench median / pymunk median at the same N.")
     lines.append("")
     lines.append("| N | effects | threads (kernels) | M particle-steps/s | ms/step "
                  "| rebuilds/1000 steps | bytes/particle | pymunk x |")
@@ -554,7 +597,8 @@ def markdown(records, meta):
         lines.append(f"| {r['n_particles']} | {r['effect_set']} | {r['threads']} "
                      f"({r['variant']}) | {fmt_rate(r['particle_steps_per_s'])} ({fmt_rate(r['min'])}-"
                      f"{fmt_rate(r['max'])}) | {r['ms_per_step']:.2f} | "
-                     f"{r['rebuilds_per_1000_steps']:.1f} | {r['bytes_per_particle']:.0f} | "
+                     f"{r['rebuilds_per_1000_steps']:.1f} | "
+                     f"{'' if r['bytes_per_particle'] is None else round(r['bytes_per_particle'])} | "
                      f"{ratio} |")
     for r in records:
         if r["kind"] == "pymunk":
@@ -639,10 +683,18 @@ def main(argv=None):
     ap.add_argument("--repeats", type=int, help="timed blocks per case (default 5, quick 3)")
     ap.add_argument("--no-pymunk", action="store_true")
     ap.add_argument("--no-compile", action="store_true", help="skip the compile subprocesses")
+    ap.add_argument("--no-variants", action="store_true",
+                    help="skip the headline case under other threading settings (subprocesses)")
     ap.add_argument("--compile-probe", action="store_true", help=argparse.SUPPRESS)
+    ap.add_argument("--case-probe", nargs=4, metavar=("N", "LABEL", "STEPS", "REPEATS"),
+                    help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.compile_probe:
         compile_probe()
+        return 0
+    if args.case_probe:
+        n, label, steps, repeats = args.case_probe
+        case_probe(int(n), label, int(steps), int(repeats), args.cache)
         return 0
 
     import numba
@@ -738,6 +790,29 @@ def main(argv=None):
                     **{k: v for k, v in r.items() if k != "median"}))
                 log(f"  {r['median'] / 1e6:.3f} M particle-steps/s "
                     f"({r['min'] / 1e6:.3f}-{r['max'] / 1e6:.3f}), z = {r['coordination_number']}")
+    if not args.no_variants and len(threads) == 2:
+        steps = max(20, int(budget / big))
+        for name in ENV_VARIANTS:
+            log(f"N={big} friction with {name} (subprocess)")
+            try:
+                res = measure_env_variant(name, big, "friction", steps, repeats, cache)
+            except RuntimeError as exc:
+                log(f"  failed: {exc}")
+                continue
+            for t in threads:
+                r = res[str(t)]
+                step_recs.append(dict(
+                    kind="step", n_particles=big, threads=t, effect_set=f"friction [{name}]",
+                    env=ENV_VARIANTS[name], threading_layer=res["threading_layer"],
+                    effects=describe(effect_sets()["friction"]),
+                    variant="parallel" if t > 1 else "serial",
+                    particle_steps_per_s=r["median"], min=r["min"], max=r["max"],
+                    samples=r["samples"], ms_per_step=1e3 * big / r["median"],
+                    steps_per_block=steps, repeats=repeats,
+                    rebuilds_per_1000_steps=r["rebuilds_per_1000_steps"],
+                    coordination_number=None, bytes_per_particle=None, pymunk_ratio=None))
+                log(f"  {t} thread(s): {r['median'] / 1e6:.3f} M particle-steps/s "
+                    f"({r['min'] / 1e6:.3f}-{r['max'] / 1e6:.3f})")
     for rec in step_recs + pymunk_recs:
         if rec["n_particles"] in pymunk_rates:
             rec["pymunk_ratio"] = rec["particle_steps_per_s"] / pymunk_rates[rec["n_particles"]]
