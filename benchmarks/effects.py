@@ -47,7 +47,8 @@ if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
 from dembench.engine import (ContactDamping, ContactFriction, ContactLaw, Gravity,  # noqa: E402
-                             LocalDamping, MembranePressure, Particles, Scene, Simulation)
+                             LineWall, LocalDamping, MembranePressure, Particles, Scene,
+                             Simulation)
 from dembench.packing import lattice_box  # noqa: E402
 from dembench.stability import precompress  # noqa: E402
 
@@ -73,7 +74,6 @@ def packing(n, seed, cache):
         np.savez(path, pos=pos, ang=ang, wall_points=points)
         print(f"# packing of {n}: {stages} pre-compression stages in "
               f"{time.perf_counter() - t0:.0f} s, cached in {path}", file=sys.stderr)
-    from dembench.engine import LineWall
     walls = [LineWall(points[k], w.normal, name=w.name) for k, w in enumerate(walls)]
     rng = np.random.default_rng(seed + 1)
     vel = rng.normal(0.0, 0.02, (n, 2))
@@ -179,7 +179,8 @@ def main(argv=None):
     for label, _, _ in PAIRS:
         a = row(f"{label}: absent")
         z = row(f"{label}: at zero", f"{label}: absent")
-        same = bool(np.array_equal(state(sims[f"{label}: absent"]), state(sims[f"{label}: at zero"])))
+        same = bool(np.array_equal(state(sims[f"{label}: absent"]),
+                                   state(sims[f"{label}: at zero"])))
         z["same_result"] = same
         print(f"| {label} | {a['ms_per_step']:.3f} | {z['ms_per_step']:.3f} | "
               f"{z['vs_baseline']:.3f} | {a['min_ms']:.3f}-{a['max_ms']:.3f} | "

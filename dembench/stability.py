@@ -187,7 +187,9 @@ class Case:
     allow_guard_stop: bool = False
     extra: Callable | None = None      # extra(sim, monitor) -> list[Row]
     observers: list = field(default_factory=list)   # Triggers of the serial run only
-    on_resume: Callable | None = None  # on_resume(sim) after Simulation.from_checkpoint
+    # on_resume(sim) after Simulation.from_checkpoint: re-applies what a checkpoint did
+    # not keep (servo targets, before the fix of D4 in ec48987; now a no-op check)
+    on_resume: Callable | None = None
     det_align: int = 1                 # the window starts on a multiple of this step
     results: dict = field(default_factory=dict)
 
@@ -490,6 +492,7 @@ class ServoPacking:
     size_spread: float = 0.2
     seed: int = 0
     safety_factor: float = 0.2
+    stiffness_ratio: float = 0.5   # k_t / k_n of the servo phase
     wall_speed: float = 2e-4       # particle sizes per step, largest servo speed
     servo_gain: float = 1.0
     check_every: int = 200
@@ -516,7 +519,7 @@ class ServoPacking:
         w0 = walls[1].point[0] - walls[3].point[0]
         h0 = walls[2].point[1] - walls[0].point[1]
         p = self.pressure
-        effects = [ContactFriction(self.friction), LocalDamping(0.7),
+        effects = [ContactFriction(self.friction, self.stiffness_ratio), LocalDamping(0.7),
                    WallServo("top", p * w0, gain_speed / (p * w0), speed),
                    WallServo("right", p * h0, gain_speed / (p * h0), speed)]
         sim = Simulation(Scene(particles, ContactLaw(self.kn), walls, effects),
@@ -942,7 +945,8 @@ def time_step_09(quick=False):
                               _wall_work_scale, 1e-2, packing.overlap_bound,
                               overlap_note=OVERLAP_NOTE,
                               energy_note="scale: work done by the walls", every=20,
-                              det_steps=window(quick), on_resume=packing.follow, det_align=packing.check_every, extra=extra,
+                              det_steps=window(quick), on_resume=packing.follow,
+                              det_align=packing.check_every, extra=extra,
                               observers=[packing.stress_observer(), Trigger(1, chatter)]))
     return rows
 
@@ -982,7 +986,8 @@ def stiffness_ratio(quick=False):
                     packing.overlap_bound, overlap_note=OVERLAP_NOTE,
                     energy_note="scale: work done by the walls", every=20,
                     det_steps=window(quick), extra=extra, allow_guard_stop=guard_ok,
-                    on_resume=packing.follow, det_align=packing.check_every, observers=[packing.stress_observer()])
+                    on_resume=packing.follow, det_align=packing.check_every,
+                    observers=[packing.stress_observer()])
         r = run_case(case)
         if guard_ok:
             err = case.results["error"]
@@ -1072,7 +1077,8 @@ def confinement_10mpa(quick=False):
     return run_case(Case(name, packing.make, steps, box_domain(walls, SIZE), _wall_work_scale,
                          1e-2, packing.overlap_bound, overlap_note=OVERLAP_NOTE,
                          energy_note="scale: work done by the walls", every=20,
-                         det_steps=window(quick), on_resume=packing.follow, det_align=packing.check_every,
+                         det_steps=window(quick), on_resume=packing.follow,
+                         det_align=packing.check_every,
                          observers=[packing.stress_observer()],
                          extra=packing.equilibrium_rows(
                              name, 0.02, 1e-2, "2 x the 4.7e-3 max of docs/contact-law.md at "
@@ -1304,10 +1310,12 @@ def write_markdown(rows, path, seconds, quick):
              f"numba threads {numba.config.NUMBA_NUM_THREADS}, load average "
              f"{os.getloadavg()[0]:.1f} at the end.", "",
              "| case | measure | value | bound | pass | note |", "|---|---|---|---|---|---|"]
+    def esc(text):
+        return text.replace("|", "\\|")
+
     for r in rows:
-        note = r.note.replace("|", "/")
-        lines.append(f"| {r.case} | {r.measure} | {fmt(r.value)} | {fmt(r.bound)} | "
-                     f"{'yes' if r.passed else '**NO**'} | {note} |")
+        lines.append(f"| {esc(r.case)} | {esc(r.measure)} | {fmt(r.value)} | {fmt(r.bound)} | "
+                     f"{'yes' if r.passed else '**NO**'} | {esc(r.note)} |")
     with open(path, "w") as fh:
         fh.write("\n".join(lines) + "\n")
 

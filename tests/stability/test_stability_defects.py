@@ -50,7 +50,7 @@ def test_no_tangential_chatter_at_0_9_critical():
     sim, triggers = packing.make(False)
     chatter = st.Chatter()
     sim.run(4000, triggers=triggers + [Trigger(1, chatter)])
-    assert chatter.fraction < 0.05             # 0.1 % at 0.2 x critical, ~0.7 at 0.9
+    assert chatter.fraction < 0.05             # 0.06 % at 0.2 x critical, ~0.85 at 0.9
 
 
 # D3 (fixed): from_checkpoint used to validate the stored dt before applying dt=...
@@ -133,7 +133,6 @@ SCRIPT = textwrap.dedent("""
 """)
 
 
-@pytest.mark.slow
 @pytest.mark.xfail(strict=True, reason="D5: numba's cache=True keys a kernel on its own source "
                                        "file only; kernels.py inlines overlap.py, so editing "
                                        "overlap.py alone leaves stale compiled kernels in use")
