@@ -212,35 +212,40 @@ def set_threads(t):
 
 
 def time_blocks(sims, steps, repeats, warmup=20):
-    """Median particle-steps/s of each (threads -> sim); the thread counts' blocks alternate."""
-    for t, sim in sims.items():
+    """Median particle-steps/s of each ((threads, parallel) -> sim); their blocks alternate."""
+    for (t, _), sim in sims.items():
         set_threads(t)
         sim.run(warmup, progress=False)
     samples = {t: [] for t in sims}
     rebuilds = {t: 0 for t in sims}
     for _ in range(repeats):
-        for t, sim in sims.items():
-            set_threads(t)
+        for key, sim in sims.items():
+            t = key
+            set_threads(key[0])
             r0 = sim.n_rebuilds
             t0 = time.perf_counter()
             sim.run(steps, progress=False)
             el = time.perf_counter() - t0
             samples[t].append(sim.n * steps / el)
             rebuilds[t] += sim.n_rebuilds - r0
-    set_threads(max(sims))
+    set_threads(max(k[0] for k in sims))
     return {t: dict(median=float(np.median(samples[t])), min=float(np.min(samples[t])),
                     max=float(np.max(samples[t])), samples=[float(s) for s in samples[t]],
                     rebuilds_per_1000_steps=1000.0 * rebuilds[t] / (steps * repeats))
             for t in sims}
 
 
-def case_sims(base, effects, threads):
-    """threads -> simulation: the serial variant for 1 thread (what NUMBA_NUM_THREADS=1
-    gives), the parallel one otherwise."""
+def case_sims(base, effects, threads, parallel_on_1=False):
+    """(threads, parallel) -> simulation: the serial kernels for 1 thread (what
+    NUMBA_NUM_THREADS=1 gives), the parallel ones for more; ``parallel_on_1`` adds
+    the parallel kernels on 1 thread."""
+    keys = [(t, t > 1) for t in threads]
+    if parallel_on_1 and 1 in threads:
+        keys.insert(1, (1, True))
     out = {}
-    for t in threads:
+    for t, par in keys:
         set_threads(t)
-        out[t] = make_sim(base, effects, parallel=t > 1)
+        out[(t, par)] = make_sim(base, effects, parallel=par)
     set_threads(max(threads))
     return out
 
@@ -291,7 +296,7 @@ def kernel_timers(sim):
 def profile(sims, steps):
     """Per-step milliseconds of each kernel and of the rest (Python, numpy), per thread count."""
     out = {}
-    for t, sim in sims.items():
+    for (t, par), sim in sims.items():
         set_threads(t)
         sim.run(5, progress=False)
         r0 = sim.n_rebuilds
@@ -301,10 +306,10 @@ def profile(sims, steps):
             total = time.perf_counter() - t0
         ms = {k: 1e3 * v / steps for k, v in acc.items() if v > 0.0}
         ms["rest (python, numpy)"] = 1e3 * total / steps - sum(ms.values())
-        out[t] = dict(total_ms=1e3 * total / steps, kernels_ms=ms,
-                      rebuilds=sim.n_rebuilds - r0, steps=steps,
-                      variant="parallel" if getattr(sim, "parallel", t > 1) else "serial")
-    set_threads(max(sims))
+        out[(t, par)] = dict(total_ms=1e3 * total / steps, kernels_ms=ms,
+                             rebuilds=sim.n_rebuilds - r0, steps=steps, threads=t,
+                             variant="parallel" if getattr(sim, "parallel", par) else "serial")
+    set_threads(max(k[0] for k in sims))
     return out
 
 
@@ -389,7 +394,7 @@ def case_probe(n, label, steps, repeats, cache):
     base, _ = packing(n, Path(cache))
     sims = case_sims(base, effect_sets((*box_extent(base), base.dt))[label], (1, 2))
     res = time_blocks(sims, steps, repeats)
-    out = {str(t): r for t, r in res.items()}
+    out = {str(t): r for (t, _), r in res.items()}
     out["threading_layer"] = numba.threading_layer()
     print(json.dumps(out))
 
@@ -750,19 +755,19 @@ def main(argv=None):
         sets = effect_sets((*box_extent(base), base.dt))
         labels = list(sets) if n == big else ["contacts", "friction"]
         for label in labels:
-            sims = case_sims(base, sets[label], threads)
+            sims = case_sims(base, sets[label], threads, parallel_on_1=label == "friction")
+            last = list(sims)[-1]
             if meta["threading_layer"] == "unknown":
-                sims[max(threads)].run(1, progress=False)
+                sims[last].run(1, progress=False)
                 with contextlib.suppress(Exception):
                     meta["threading_layer"] = numba.threading_layer()
-            bpp = sum(array_inventory(sims[max(threads)]).values()) / n
+            bpp = sum(array_inventory(sims[last]).values()) / n
             res = time_blocks(sims, steps, repeats)
-            for t in threads:
-                r = res[t]
-                sim = sims[t]
+            for (t, par), sim in sims.items():
+                r = res[(t, par)]
                 rec = dict(kind="step", n_particles=n, threads=t, effect_set=label,
                            effects=describe(sets[label]),
-                           variant="parallel" if getattr(sim, "parallel", t > 1) else "serial",
+                           variant="parallel" if getattr(sim, "parallel", par) else "serial",
                            particle_steps_per_s=r["median"], min=r["min"], max=r["max"],
                            samples=r["samples"], ms_per_step=1e3 * n / r["median"],
                            steps_per_block=steps, repeats=repeats,
@@ -770,7 +775,8 @@ def main(argv=None):
                            coordination_number=sim.coordination_number(),
                            bytes_per_particle=bpp, pymunk_ratio=None)
                 step_recs.append(rec)
-                log(f"N={n:6d} {label:24s} {t} thread(s): {r['median'] / 1e6:.3f} M "
+                log(f"N={n:6d} {label:24s} {t} thread(s) {rec['variant']:8s}: "
+                    f"{r['median'] / 1e6:.3f} M "
                     f"particle-steps/s ({r['min'] / 1e6:.3f}-{r['max'] / 1e6:.3f}), "
                     f"{rec['ms_per_step']:.2f} ms/step, "
                     f"{r['rebuilds_per_1000_steps']:.1f} rebuilds/1000 steps")
@@ -828,9 +834,10 @@ def main(argv=None):
         del sim
     n = big
     log(f"kernel profile N={n}")
-    for t, p in profile(case_sims(bases[n], headline, threads), max(20, int(budget / n))).items():
-        other_recs.append(dict(empty, kind="profile", n_particles=n, threads=t,
-                               effect_set="friction", effects=describe(headline),
+    for p in profile(case_sims(bases[n], headline, threads, parallel_on_1=True),
+                     max(20, int(budget / n))).values():
+        other_recs.append(dict(empty, kind="profile", n_particles=n, effect_set="friction",
+                               effects=describe(headline),
                                particle_steps_per_s=n * 1e3 / p["total_ms"], **p))
     base = bases[big]
     sets = effect_sets((*box_extent(base), base.dt))
@@ -847,7 +854,8 @@ def main(argv=None):
 
     checks = []
     for r in step_recs:
-        if r["n_particles"] == 18000 and r["effect_set"] == "friction":
+        if r["n_particles"] == 18000 and r["effect_set"] == "friction" and \
+                r["variant"] == ("serial" if r["threads"] == 1 else "parallel"):
             target = {1: 1.0e6, 2: 1.8e6}.get(r["threads"])
             if target:
                 v = r["particle_steps_per_s"]
