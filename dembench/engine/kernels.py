@@ -112,6 +112,10 @@ def contact_law(area, dx, dy, c, vx, vy, m_eff, xi, dt, friction, damping):
     viscous part (dfx, dfy) of the force, whose losses the integrator books.
     """
     chord = np.sqrt(dx * dx + dy * dy)
+    if chord == 0.0:
+        # Crossings that cancel (sum E = sum L): dS/dx = 0, so the potential
+        # exerts no force; dividing by the chord would give NaN.
+        return 0.0, 0.0, 0.0, 0.0, xi, 0.5 * c * area * area, 0.0, 0.0, 0.0
     nx = dy / chord
     ny = -dx / chord
     fn_elastic = c * area * chord

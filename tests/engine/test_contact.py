@@ -143,3 +143,15 @@ def test_many_crossings_give_the_exact_derivatives():
         hr = h / np.hypot(*(o["point"] - c))  # moves the overlap by about h
         assert dth == pytest.approx((area(th=hr) - area(th=-hr)) / (2 * hr), rel=1e-5,
                                     abs=1e-6 * np.abs(fd).max() * np.sqrt(o["area"]))
+
+
+def test_cancelling_crossings_give_no_force_not_nan():
+    """Two squares at 45 deg about one centre: sum E = sum L, so dS/dx = 0."""
+    from dembench.engine import kernels as K
+    from dembench.geometry import regular_polygon
+    o = overlap(regular_polygon(4, 1.0), regular_polygon(4, 1.0, np.pi / 4))
+    assert o["n_cross"] == 8 and np.allclose(o["chord"], 0.0)
+    out = K.contact_law(o["area"], 0.0, 0.0, 1.0, 0.1, -0.2, 1.0, 1e-3, 1e-4,
+                        np.array([0.5, 1.0]), np.array([0.3]))
+    assert np.all(np.isfinite(out))
+    assert out[0] == 0.0 and out[1] == 0.0 and out[4] == 1e-3
