@@ -51,10 +51,7 @@ from .engine import (ContactDamping, ContactFriction, ContactLaw, Gravity, Insta
 from .geometry import ShapeTable, pentagon
 from .packing import lattice_box
 
-SIZE = 0.01          # equivalent diameter of the standard pentagon, m
-DENSITY = 2650.0     # kg/m^3
-KN = 1e7             # normal stiffness, Pa
-G = 9.81
+from .verify import DENSITY, G, KN, SIZE  # the standard pentagon of the verification cases
 
 
 # --------------------------------------------------------------------------- result rows

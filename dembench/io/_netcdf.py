@@ -96,3 +96,30 @@ def check_frame_index(n_frames: int, n_valid: int, name: str = "n_frames") -> in
         raise ValueError(f"{name} = {n_frames}: allowed range 0..{n_valid} "
                          f"(the file holds {n_valid} complete frames)")
     return n_frames
+
+
+class OpenFile:
+    """The lifecycle both appending writers share: an open netCDF4 Dataset in ``_ds``."""
+
+    _ds = None
+
+    def flush(self):
+        if self._ds is not None:
+            self._ds.sync()
+
+    def close(self):
+        if self._ds is not None:
+            self._ds.close()
+            self._ds = None
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+    def __del__(self):
+        try:
+            self.close()
+        except Exception:
+            pass

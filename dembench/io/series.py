@@ -16,12 +16,12 @@ from pathlib import Path
 import netCDF4
 import numpy as np
 
-from ._netcdf import VALID_FRAMES, check_frame_index, global_attributes
+from ._netcdf import OpenFile, VALID_FRAMES, check_frame_index, global_attributes
 
 _FIXED = {"step": ("1", "time step number"), "time": ("s", "simulated time")}
 
 
-class SeriesWriter:
+class SeriesWriter(OpenFile):
     """Append rows of named scalars to a netCDF file.
 
     Use :meth:`create` (with the units table) or :meth:`reopen`. A row is a
@@ -103,24 +103,3 @@ class SeriesWriter:
         self._ds.sync()
         self.n_frames = k + 1
         return k
-
-    def flush(self):
-        if self._ds is not None:
-            self._ds.sync()
-
-    def close(self):
-        if self._ds is not None:
-            self._ds.close()
-            self._ds = None
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        self.close()
-
-    def __del__(self):
-        try:
-            self.close()
-        except Exception:
-            pass

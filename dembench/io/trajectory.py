@@ -33,8 +33,8 @@ from pathlib import Path
 import netCDF4
 import numpy as np
 
-from ._netcdf import (VALID_BOUNDARY, VALID_CONTACTS, VALID_FRAMES, check_frame_index,
-                      global_attributes)
+from ._netcdf import (OpenFile, VALID_BOUNDARY, VALID_CONTACTS, VALID_FRAMES,
+                      check_frame_index, global_attributes)
 
 # name: (dims, dtype, units, long_name)
 STATIC_VARIABLES = {
@@ -77,7 +77,7 @@ FIELDS = ("velocity", "spin", "contacts", "boundary")
 _CHUNK_ROWS = 1 << 14
 
 
-class TrajectoryWriter:
+class TrajectoryWriter(OpenFile):
     """Append frames (the dicts of ``BiaxialTest.frame()``) to a trajectory file.
 
     Use :meth:`create` for a new file and :meth:`reopen` to continue one after a
@@ -239,26 +239,6 @@ class TrajectoryWriter:
         self.n_frames, self._c0, self._b0 = k + 1, c1, b1
         return k
 
-    def flush(self):
-        if self._ds is not None:
-            self._ds.sync()
-
-    def close(self):
-        if self._ds is not None:
-            self._ds.close()
-            self._ds = None
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        self.close()
-
-    def __del__(self):
-        try:
-            self.close()
-        except Exception:
-            pass
 
 
 # --------------------------------------------------------------------------- helpers
