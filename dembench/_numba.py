@@ -4,14 +4,137 @@ Every kernel in dembench is compiled with these options. ``fastmath`` stays off:
 it would let LLVM assume that NaN and inf never occur, and the instability guard
 depends on seeing them. ``cache`` stores compiled kernels beside the sources so
 that only the first run pays the compile time.
+
+numba keys a cached function on its own source file only, but kernels call, and
+inline, ``@njit`` helpers from other modules (``kernels.py`` uses ``overlap.py``).
+Importing this module therefore registers a cache locator that adds a digest of
+every ``.py`` file of the package to the freshness stamp of each dembench
+function: editing any of them invalidates all cached dembench kernels. The
+locator only wraps numba's own ones, so the cache stays where numba would put it
+(``NUMBA_CACHE_DIR``, ``__pycache__`` beside the source, or the user-wide cache
+dir for a read-only tree), and a stale entry is overwritten in place rather than
+left beside the fresh one. Functions outside the package are not affected. An
+explicit ``NUMBA_CACHE_LOCATOR_CLASSES`` replaces numba's locator list and so
+also bypasses this one.
 """
 
+import functools
+import hashlib
+import os
 import types
 
 import numba
+from numba.core import caching
 
 JIT = dict(cache=True, nogil=True, fastmath=False, error_model="numpy")
 PARALLEL_JIT = dict(JIT, parallel=True)
+
+_PACKAGE_DIR = os.path.dirname(os.path.abspath(__file__))
+_digests = {}
+
+
+@functools.lru_cache(maxsize=None)
+def package_files(root=_PACKAGE_DIR):
+    """Return the ``.py`` files under `root`, sorted, ignoring ``__pycache__``.
+
+    Walked once per process: files added later are not seen, but edits to the
+    listed ones are (see `package_digest`).
+
+    Parameters
+    ----------
+    root : str
+        Package directory.
+
+    Returns
+    -------
+    tuple of str
+        Absolute paths in a platform-independent order.
+    """
+    found = []
+    for top, dirs, files in os.walk(root):
+        dirs[:] = [d for d in dirs if d != "__pycache__" and not d.startswith(".")]
+        found.extend(os.path.join(top, f) for f in files if f.endswith(".py"))
+    return tuple(sorted(found, key=lambda p: os.path.relpath(p, root).split(os.sep)))
+
+
+def package_digest(root=_PACKAGE_DIR):
+    """Digest of the names and contents of all ``.py`` files under `root`.
+
+    The result is memoized on every file's path, mtime and size, so a file
+    edited while the process runs is hashed again.
+
+    Parameters
+    ----------
+    root : str
+        Package directory.
+
+    Returns
+    -------
+    str
+        Hex SHA-256 digest.
+    """
+    files = package_files(root)
+    key = (root,) + tuple((p, st.st_mtime_ns, st.st_size)
+                          for p, st in ((p, os.stat(p)) for p in files))
+    if key not in _digests:
+        h = hashlib.sha256()
+        for path in files:
+            with open(path, "rb") as f:
+                data = f.read()
+            # Lengths delimit the records, so no two file sets hash alike.
+            name = os.path.relpath(path, root).replace(os.sep, "/").encode()
+            h.update(b"%d:%s%d:" % (len(name), name, len(data)))
+            h.update(data)
+        _digests.clear()
+        _digests[key] = h.hexdigest()
+    return _digests[key]
+
+
+_CacheImpl = getattr(caching, "CacheImpl", None) or caching._CacheImpl  # renamed in 0.68
+
+
+class PackageDigestLocator(caching._CacheLocator):
+    """Cache locator for dembench functions: numba's choice, stricter stamp.
+
+    Parameters
+    ----------
+    inner : numba.core.caching._CacheLocator
+        The locator numba itself would have used for the function.
+    """
+
+    def __init__(self, inner):
+        self._inner = inner
+
+    def ensure_cache_path(self):
+        self._inner.ensure_cache_path()
+
+    def get_cache_path(self):
+        return self._inner.get_cache_path()
+
+    def get_disambiguator(self):
+        return self._inner.get_disambiguator()
+
+    def get_source_stamp(self):
+        return self._inner.get_source_stamp(), package_digest()
+
+    @classmethod
+    def from_function(cls, py_func, py_file):
+        path = os.path.abspath(py_file)
+        if not path.startswith(_PACKAGE_DIR + os.sep):
+            return None
+        for other in _CacheImpl._locator_classes:
+            if other is not cls:
+                inner = other.from_function(py_func, py_file)
+                if inner is not None:
+                    return cls(inner)
+        return None
+
+
+# In place, so that every CacheImpl subclass sharing the list sees it; a
+# reload replaces the previous copy of the class instead of stacking another.
+_CacheImpl._locator_classes[:] = [PackageDigestLocator] + [
+    c for c in _CacheImpl._locator_classes
+    if (c.__module__, c.__qualname__) != (__name__, PackageDigestLocator.__qualname__)]
 
 njit = numba.njit(**JIT)
 """Decorator for serial kernels and the helpers they call."""
@@ -32,5 +155,5 @@ def dual(fn):
                                fn.__defaults__, fn.__closure__)
     clone.__qualname__ = fn.__qualname__ + "_serial"
     clone.__doc__ = fn.__doc__
-    return types.SimpleNamespace(parallel=numba.njit(**PARALLEL_JIT)(fn),
+    return types.SimpleNamespace(parallel=numba.njit(**JIT)(fn),
                                  serial=numba.njit(**JIT)(clone), __doc__=fn.__doc__)
