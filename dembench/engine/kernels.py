@@ -24,12 +24,14 @@ POLYGON_WALL = 1
 
 @njit
 def _kick(i, h, vel, spin, force, torque, inv_mass, inv_inertia, viscous_force, local_force,
-          viscous_loss, local_loss, external_force, external_work):
-    """Half kick of particle i by h = dt/2, booking the work of its dissipative forces.
+          friction_force, viscous_loss, local_loss, friction_work, external_force,
+          external_work):
+    """Half kick of particle i by h = dt/2, booking the work of its non-conservative forces.
 
     A kick changes the kinetic energy by exactly F . (v_before + v_after)/2 * h,
-    which splits linearly over the parts of F; booking the dissipative parts this
-    way makes the energy balance exact for them, whatever the time step.
+    which splits linearly over the parts of F; booking the dissipative parts, the
+    tangential (spring-slider) forces and the boundary loads this way makes the
+    energy balance exact for them, whatever the time step.
     """
     vx0 = vel[i, 0]
     vy0 = vel[i, 1]
@@ -44,6 +46,9 @@ def _kick(i, h, vel, spin, force, torque, inv_mass, inv_inertia, viscous_force, 
                             + viscous_force[i, 2] * mw)
     local_loss[i] -= h * (local_force[i, 0] * mx + local_force[i, 1] * my
                           + local_force[i, 2] * mw)
+    if friction_force is not None:
+        friction_work[i] += h * (friction_force[i, 0] * mx + friction_force[i, 1] * my
+                                 + friction_force[i, 2] * mw)
     if external_force is not None:
         external_work[i] += h * (external_force[i, 0] * mx + external_force[i, 1] * my
                                  + external_force[i, 2] * mw)
@@ -51,19 +56,22 @@ def _kick(i, h, vel, spin, force, torque, inv_mass, inv_inertia, viscous_force, 
 
 @dual
 def kick_drift(dt, pos, ang, vel, spin, force, torque, inv_mass, inv_inertia, viscous_force,
-               local_force, viscous_loss, local_loss, external_force, external_work, ref_pos,
-               disp2, local_vertices, shape_nv, shape, wv, wn, wo):
+               local_force, friction_force, viscous_loss, local_loss, friction_work,
+               external_force, external_work, ref_pos, disp2, local_vertices, shape_nv, shape,
+               wv, wn, wo):
     """First half kick, full drift, world geometry; disp2[i] = |x_i - ref_i|^2.
 
     ``viscous_force`` and ``local_force`` (N, 3) are the dissipative parts
-    (fx, fy, torque) of the force of the previous evaluation; ``external_force``
-    (N, 3) or None the boundary loads (membrane) whose work is booked in
-    ``external_work``.
+    (fx, fy, torque) of the force of the previous evaluation, ``friction_force``
+    (N, 3) or None its tangential spring-slider part, whose work is booked in
+    ``friction_work``; ``external_force`` (N, 3) or None the boundary loads
+    (membrane) whose work is booked in ``external_work``.
     """
     n = pos.shape[0]
     for i in prange(n):
         _kick(i, 0.5 * dt, vel, spin, force, torque, inv_mass, inv_inertia, viscous_force,
-              local_force, viscous_loss, local_loss, external_force, external_work)
+              local_force, friction_force, viscous_loss, local_loss, friction_work,
+              external_force, external_work)
         pos[i, 0] += dt * vel[i, 0]
         pos[i, 1] += dt * vel[i, 1]
         ang[i] += dt * spin[i]
@@ -106,16 +114,17 @@ def contact_law(area, dx, dy, c, vx, vy, m_eff, xi, dt, friction, damping):
     force acts; ``xi`` the tangential spring elongation, m.
     ``friction`` = [mu, k_t] or None; ``damping`` = [zeta] or None.
 
-    Returns (fx, fy, nx, ny, xi_new, normal_energy, friction_loss, dfx, dfy):
-    the total force, the unit normal pointing towards the receiver, the new
-    elongation, c S^2 / 2 (J/m), the energy lost by sliding over dt, and the
-    viscous part (dfx, dfy) of the force, whose losses the integrator books.
+    Returns (fx, fy, nx, ny, xi_new, normal_energy, tfx, tfy, dfx, dfy): the
+    total force, the unit normal pointing towards the receiver, the new
+    elongation, c S^2 / 2 (J/m), the tangential spring-slider part (tfx, tfy)
+    and the viscous part (dfx, dfy) of the force; the integrator books the work
+    of both.
     """
     chord = np.sqrt(dx * dx + dy * dy)
     if chord == 0.0:
         # Crossings that cancel (sum E = sum L): dS/dx = 0, so the potential
         # exerts no force; dividing by the chord would give NaN.
-        return 0.0, 0.0, 0.0, 0.0, xi, 0.5 * c * area * area, 0.0, 0.0, 0.0
+        return 0.0, 0.0, 0.0, 0.0, xi, 0.5 * c * area * area, 0.0, 0.0, 0.0, 0.0
     nx = dy / chord
     ny = -dx / chord
     fn_elastic = c * area * chord
@@ -126,7 +135,6 @@ def contact_law(area, dx, dy, c, vx, vy, m_eff, xi, dt, friction, damping):
     ft = 0.0
     ft_visc = 0.0
     xi_new = 0.0
-    friction_loss = 0.0
     zeta = 0.0
     if damping is not None:
         zeta = damping[0]
@@ -144,29 +152,30 @@ def contact_law(area, dx, dy, c, vx, vy, m_eff, xi, dt, friction, damping):
             ft = limit if ft > 0.0 else -limit
             ft_visc = 0.0
             xi_new = -ft / kt
-            friction_loss = limit * abs(xi_trial - xi_new)
         else:
             xi_new = xi_trial
     fn = fn_elastic + fn_visc
     fx = fn * nx - ft * ny
     fy = fn * ny + ft * nx
+    ft_spring = ft - ft_visc
     dfx = fn_visc * nx - ft_visc * ny
     dfy = fn_visc * ny + ft_visc * nx
-    return fx, fy, nx, ny, xi_new, energy, friction_loss, dfx, dfy
+    return fx, fy, nx, ny, xi_new, energy, -ft_spring * ny, ft_spring * nx, dfx, dfy
 
 
 @dual
 def pair_forces(pairs, pos, vel, spin, inv_mass, radius, area, shape_nv, shape, wv, wn, wo,
                 kn_over_l2, xi, dt, friction, damping, guard_fraction,
                 out_force, out_torque, out_point, out_normal, out_overlap, out_energy,
-                out_friction_loss, out_damping, out_bad):
+                out_tangential, out_damping, out_bad):
     """Contact forces of every candidate pair (i < j); the force acts on j, -force on i.
 
     ``kn_over_l2`` (P,) is the coefficient c of each pair's potential; out_torque
-    (P, 2) holds the torques on i and on j, out_damping (P, 2) the viscous part of
-    the force on j. Returns the number of pairs whose
-    overlap exceeds ``guard_fraction`` of the smaller particle or is degenerate
-    (one polygon swallowed by the other); those are flagged in ``out_bad``.
+    (P, 2) holds the torques on i and on j, out_tangential and out_damping (P, 2)
+    the spring-slider and the viscous parts of the force on j. Returns the
+    number of pairs whose overlap exceeds ``guard_fraction`` of the smaller
+    particle or is degenerate (one polygon swallowed by the other); those are
+    flagged in ``out_bad``.
     """
     n_pairs = pairs.shape[0]
     n_bad = 0
@@ -179,7 +188,8 @@ def pair_forces(pairs, pos, vel, spin, inv_mass, radius, area, shape_nv, shape, 
         out_torque[p, 1] = 0.0
         out_overlap[p] = 0.0
         out_energy[p] = 0.0
-        out_friction_loss[p] = 0.0
+        out_tangential[p, 0] = 0.0
+        out_tangential[p, 1] = 0.0
         out_damping[p, 0] = 0.0
         out_damping[p, 1] = 0.0
         out_bad[p] = 0
@@ -210,7 +220,7 @@ def pair_forces(pairs, pos, vel, spin, inv_mass, radius, area, shape_nv, shape, 
         vy = (vel[j, 1] + spin[j] * rjx) - (vel[i, 1] + spin[i] * rix)
         m_eff = 1.0 / (inv_mass[i] + inv_mass[j])
         # P = i, Q = j: the receiver j is Q, whose force is -w' rot(-90)(d).
-        fx, fy, nx, ny, xi_new, energy, floss, dfx, dfy = contact_law(
+        fx, fy, nx, ny, xi_new, energy, tfx, tfy, dfx, dfy = contact_law(
             s, -dx, -dy, kn_over_l2[p], vx, vy, m_eff, xi[p], dt, friction, damping)
         xi[p] = xi_new
         out_force[p, 0] = fx
@@ -222,7 +232,8 @@ def pair_forces(pairs, pos, vel, spin, inv_mass, radius, area, shape_nv, shape, 
         out_normal[p, 0] = nx
         out_normal[p, 1] = ny
         out_energy[p] = energy
-        out_friction_loss[p] = floss
+        out_tangential[p, 0] = tfx
+        out_tangential[p, 1] = tfy
         out_damping[p, 0] = dfx
         out_damping[p, 1] = dfy
     return n_bad
@@ -233,7 +244,7 @@ def wall_forces(wall_pairs, pos, vel, spin, inv_mass, area, size, shape_nv, shap
                 wall_kind, wall_normal, wall_offset, wall_velocity, wall_vertices, wall_nv,
                 wall_planes_n, wall_planes_o, kn, xi, dt, friction, damping,
                 guard_fraction, out_force, out_torque, out_point, out_normal, out_overlap,
-                out_energy, out_friction_loss, out_damping, out_bad):
+                out_energy, out_tangential, out_damping, out_bad):
     """Forces of walls on particles, for each candidate (particle, wall) pair.
 
     Line walls are half-planes {x : n . x < offset}; polygon walls are convex
@@ -250,7 +261,8 @@ def wall_forces(wall_pairs, pos, vel, spin, inv_mass, area, size, shape_nv, shap
         out_torque[p] = 0.0
         out_overlap[p] = 0.0
         out_energy[p] = 0.0
-        out_friction_loss[p] = 0.0
+        out_tangential[p, 0] = 0.0
+        out_tangential[p, 1] = 0.0
         out_damping[p, 0] = 0.0
         out_damping[p, 1] = 0.0
         out_bad[p] = 0
@@ -278,10 +290,10 @@ def wall_forces(wall_pairs, pos, vel, spin, inv_mass, area, size, shape_nv, shap
         c = kn / (size[i] * size[i])
         # The particle is P; the receiver is P, whose force is +w' rot(-90)(d).
         if friction is None:
-            fx, fy, nx, ny, xi_new, energy, floss, dfx, dfy = contact_law(
+            fx, fy, nx, ny, xi_new, energy, tfx, tfy, dfx, dfy = contact_law(
                 s, dx, dy, c, vx, vy, 1.0 / inv_mass[i], xi[p], dt, None, damping)
         else:
-            fx, fy, nx, ny, xi_new, energy, floss, dfx, dfy = contact_law(
+            fx, fy, nx, ny, xi_new, energy, tfx, tfy, dfx, dfy = contact_law(
                 s, dx, dy, c, vx, vy, 1.0 / inv_mass[i], xi[p], dt, friction[w], damping)
         xi[p] = xi_new
         out_force[p, 0] = fx
@@ -292,7 +304,8 @@ def wall_forces(wall_pairs, pos, vel, spin, inv_mass, area, size, shape_nv, shap
         out_normal[p, 0] = nx
         out_normal[p, 1] = ny
         out_energy[p] = energy
-        out_friction_loss[p] = floss
+        out_tangential[p, 0] = tfx
+        out_tangential[p, 1] = tfy
         out_damping[p, 0] = dfx
         out_damping[p, 1] = dfy
     return n_bad
@@ -302,18 +315,20 @@ def wall_forces(wall_pairs, pos, vel, spin, inv_mass, area, size, shape_nv, shap
 
 @dual
 def gather_kick(dt, csr_start, csr_entry, pair_force, pair_torque, pair_point, pair_damping,
-                pair_friction_loss, wall_start, wall_force, wall_torque, wall_point,
-                wall_damping, wall_friction_loss, pos, mass, inv_mass, inv_inertia, vel, spin,
-                force, torque, viscous_force, local_force, friction_loss, viscous_loss,
-                local_loss, gravity, local_damping, external_force, external_work):
+                pair_tangential, wall_start, wall_force, wall_torque, wall_point,
+                wall_damping, wall_tangential, pos, mass, inv_mass, inv_inertia, vel, spin,
+                force, torque, viscous_force, local_force, friction_force, viscous_loss,
+                local_loss, friction_work, gravity, local_damping, external_force,
+                external_work):
     """Sum contact forces per particle, add body forces, second half kick.
 
     ``csr_entry`` holds 2 * pair + side, side 1 when the particle is the pair's j
     (it receives +force). Wall contacts of particle i are rows
     wall_start[i]:wall_start[i + 1]. ``gravity`` is None or (2,) m/s^2 acting on
     the true mass; ``local_damping`` None or [alpha]. The dissipative parts of
-    the force are kept in viscous_force / local_force (N, 3) for the next kick.
-    Returns the number of particles whose velocity is not finite.
+    the force are kept in viscous_force / local_force (N, 3), the tangential
+    spring-slider part in friction_force (N, 3, or None without friction), for
+    the next kick. Returns the number of particles whose velocity is not finite.
     """
     n = vel.shape[0]
     n_bad = 0
@@ -324,7 +339,9 @@ def gather_kick(dt, csr_start, csr_entry, pair_force, pair_torque, pair_point, p
         dfx = 0.0
         dfy = 0.0
         dtq = 0.0
-        floss = 0.0
+        tfx = 0.0
+        tfy = 0.0
+        ttq = 0.0
         for k in range(csr_start[i], csr_start[i + 1]):
             e = csr_entry[k]
             p = e >> 1
@@ -332,22 +349,36 @@ def gather_kick(dt, csr_start, csr_entry, pair_force, pair_torque, pair_point, p
             fx += sign * pair_force[p, 0]
             fy += sign * pair_force[p, 1]
             t += pair_torque[p, e & 1]
+            rx = pair_point[p, 0] - pos[i, 0]
+            ry = pair_point[p, 1] - pos[i, 1]
             gx = sign * pair_damping[p, 0]
             gy = sign * pair_damping[p, 1]
             dfx += gx
             dfy += gy
-            dtq += (pair_point[p, 0] - pos[i, 0]) * gy - (pair_point[p, 1] - pos[i, 1]) * gx
-            floss += 0.5 * pair_friction_loss[p]
+            dtq += rx * gy - ry * gx
+            if friction_force is not None:
+                gx = sign * pair_tangential[p, 0]
+                gy = sign * pair_tangential[p, 1]
+                tfx += gx
+                tfy += gy
+                ttq += rx * gy - ry * gx
         for k in range(wall_start[i], wall_start[i + 1]):
             fx += wall_force[k, 0]
             fy += wall_force[k, 1]
             t += wall_torque[k]
+            rx = wall_point[k, 0] - pos[i, 0]
+            ry = wall_point[k, 1] - pos[i, 1]
             gx = wall_damping[k, 0]
             gy = wall_damping[k, 1]
             dfx += gx
             dfy += gy
-            dtq += (wall_point[k, 0] - pos[i, 0]) * gy - (wall_point[k, 1] - pos[i, 1]) * gx
-            floss += wall_friction_loss[k]
+            dtq += rx * gy - ry * gx
+            if friction_force is not None:
+                gx = wall_tangential[k, 0]
+                gy = wall_tangential[k, 1]
+                tfx += gx
+                tfy += gy
+                ttq += rx * gy - ry * gx
         if gravity is not None:
             fx += mass[i] * gravity[0]
             fy += mass[i] * gravity[1]
@@ -371,12 +402,16 @@ def gather_kick(dt, csr_start, csr_entry, pair_force, pair_torque, pair_point, p
         viscous_force[i, 0] = dfx
         viscous_force[i, 1] = dfy
         viscous_force[i, 2] = dtq
-        friction_loss[i] += floss
+        if friction_force is not None:
+            friction_force[i, 0] = tfx
+            friction_force[i, 1] = tfy
+            friction_force[i, 2] = ttq
         force[i, 0] = fx
         force[i, 1] = fy
         torque[i] = t
         _kick(i, 0.5 * dt, vel, spin, force, torque, inv_mass, inv_inertia, viscous_force,
-              local_force, viscous_loss, local_loss, external_force, external_work)
+              local_force, friction_force, viscous_loss, local_loss, friction_work,
+              external_force, external_work)
         if not (np.isfinite(vel[i, 0]) and np.isfinite(vel[i, 1]) and np.isfinite(spin[i])):
             n_bad += 1
     return n_bad

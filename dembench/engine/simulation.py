@@ -53,7 +53,7 @@ class _Buffer:
     """Fixed-capacity per-pair arrays; a list that outgrows them is answered by reallocation."""
 
     FIELDS = {"force": (2,), "torque": (2,), "point": (2,), "normal": (2,), "overlap": (),
-              "energy": (), "friction_loss": (), "damping": (2,), "bad": ()}
+              "energy": (), "tangential": (2,), "damping": (2,), "bad": ()}
 
     def __init__(self, torque_shape=(2,)):
         self.capacity = 0
@@ -149,12 +149,13 @@ class Simulation:
         self.wv = np.zeros((n, self.max_vertices, 2))
         self.wn = np.zeros((n, self.max_vertices, 2))
         self.wo = np.zeros((n, self.max_vertices))
-        self.friction_loss = np.zeros(n)
         self.viscous_loss = np.zeros(n)
         self.local_loss = np.zeros(n)
         self.viscous_force = np.zeros((n, 3))
         self.local_force = np.zeros((n, 3))
         self.wall_work = 0.0
+        self.wall_friction_work = 0.0
+        self.wall_viscous_work = 0.0
         self.step = 0
         self.time = 0.0
         self.kn = float(scene.contact.normal_stiffness)
@@ -190,6 +191,7 @@ class Simulation:
                          self.wv, self.wn, self.wo)
         self._rebuild()
         self._evaluate(0.0, initial=True)
+        self._initial_tangential_energy = self._tangential_energy()
         self._initial_energy = self._mechanical_energy()
 
     # ------------------------------------------------------------------ set-up
@@ -211,6 +213,7 @@ class Simulation:
         self.wall_center = np.zeros((nw, 2))
         self.wall_radius = np.zeros(nw)
         self.wall_load = np.zeros((nw, 2))
+        self._wall_part_load = np.zeros((nw, 2))
         self._wall_box0 = np.zeros((nw, 4, 2))
         for k, w in enumerate(walls):
             if isinstance(w, LineWall):
@@ -258,6 +261,8 @@ class Simulation:
         self._gravity = None
         self._friction = None
         self._wall_friction = None
+        self.friction_force = None
+        self.friction_work = None
         self._damping = None
         self._local = None
         self._driven = {}
@@ -275,6 +280,8 @@ class Simulation:
                 self._wall_friction = np.array(
                     [[wall_mu if w.friction is None else w.friction, kt] for w in self.walls],
                     dtype=np.float64).reshape(len(self.walls), 2)
+                self.friction_force = np.zeros((self.n, 3))
+                self.friction_work = np.zeros(self.n)
             elif isinstance(e, ContactDamping):
                 self._damping = np.array([e.damping_ratio])
             elif isinstance(e, LocalDamping):
@@ -445,7 +452,7 @@ class Simulation:
             self.shape_nv, self.shape, self.wv, self.wn, self.wo, self._pair_c, xi, dt,
             self._friction, self._damping, self.guard_overlap_fraction,
             pb["force"], pb["torque"], pb["point"], pb["normal"], pb["overlap"], pb["energy"],
-            pb["friction_loss"], pb["damping"], pb["bad"])
+            pb["tangential"], pb["damping"], pb["bad"])
         bad_walls = self._wall_forces(
             self._wall_pairs, self.pos, self.vel, self.spin, self.inv_mass, self.area, self.size,
             self.shape_nv, self.shape, self.wv, self.wn, self.wo, self.wall_kind,
@@ -453,16 +460,17 @@ class Simulation:
             self.wall_nv, self.wall_plane_n, self.wall_plane_o, self.kn, wxi, dt,
             self._wall_friction, self._damping, self.guard_overlap_fraction,
             wb["force"], wb["torque"], wb["point"], wb["normal"], wb["overlap"], wb["energy"],
-            wb["friction_loss"], wb["damping"], wb["bad"])
+            wb["tangential"], wb["damping"], wb["bad"])
         if self._membrane is not None:
             self._apply_membrane()
         bad_particles = self._gather_kick(
             dt, self._csr_start, self._csr_entry, pb["force"], pb["torque"], pb["point"],
-            pb["damping"], pb["friction_loss"], self._wall_start, wb["force"], wb["torque"],
-            wb["point"], wb["damping"], wb["friction_loss"], self.pos, self.mass,
+            pb["damping"], pb["tangential"], self._wall_start, wb["force"], wb["torque"],
+            wb["point"], wb["damping"], wb["tangential"], self.pos, self.mass,
             self.inv_mass, self.inv_inertia, self.vel, self.spin, self.force, self.torque,
-            self.viscous_force, self.local_force, self.friction_loss, self.viscous_loss,
-            self.local_loss, self._gravity, self._local, self.external_force, self.external_work)
+            self.viscous_force, self.local_force, self.friction_force, self.viscous_loss,
+            self.local_loss, self.friction_work, self._gravity, self._local,
+            self.external_force, self.external_work)
         if len(self.walls):
             K.reduce_wall_loads(self._wall_pairs, wb["force"], len(self.walls), self.wall_load)
         if bad_pairs or bad_walls or bad_particles:
@@ -501,8 +509,9 @@ class Simulation:
         dt = self.dt
         self._kick_drift(dt, self.pos, self.ang, self.vel, self.spin, self.force, self.torque,
                      self.inv_mass, self.inv_inertia, self.viscous_force, self.local_force,
-                     self.viscous_loss, self.local_loss, self.external_force,
-                     self.external_work, self._ref_pos, self._disp2,
+                     self.friction_force, self.viscous_loss, self.local_loss,
+                     self.friction_work, self.external_force, self.external_work,
+                     self._ref_pos, self._disp2,
                      self.local_vertices, self.shape_nv, self.shape, self.wv, self.wn, self.wo)
         if len(self.walls):
             moving = np.any(self.wall_velocity != 0.0, axis=1)
@@ -518,12 +527,25 @@ class Simulation:
         if len(self.walls):
             # Power delivered by the walls to the particles over this step.
             self.wall_work -= dt * float(np.sum(self.wall_load * self.wall_velocity))
+            if moving.any():
+                # Friction and dashpots dissipate F . (v_particle - v_wall); the kicks
+                # book F . v_particle, this the moving wall's share, by wall_work's rule.
+                if self._friction is not None:
+                    self.wall_friction_work += self._wall_share("tangential")
+                if self._damping is not None:
+                    self.wall_viscous_work += self._wall_share("damping")
             for k, servo in self._servos:
                 n = self.wall_normal[k]
                 compressive = -float(self.wall_load[k] @ n)
                 speed = np.clip(servo.gain * (servo.target_force - compressive),
                                 -servo.max_speed, servo.max_speed)
                 self.wall_velocity[k] = speed * n
+
+    def _wall_share(self, part):
+        """dt * sum over wall contacts of F_part . v_wall, J/m (F on the particle)."""
+        K.reduce_wall_loads(self._wall_pairs, self._wb[part], len(self.walls),
+                            self._wall_part_load)
+        return -self.dt * float(np.sum(self._wall_part_load * self.wall_velocity))
 
     def set_servo_target(self, wall, target_force: float):
         """Change the target force (N/m) of the servo driving ``wall``."""
@@ -596,6 +618,12 @@ class Simulation:
                 + e["viscous_loss"] + e["local_damping_loss"] - e["wall_work"]
                 - e["boundary_work"])
 
+    def _tangential_energy(self) -> float:
+        if self._friction is None:
+            return 0.0
+        return 0.5 * self._friction[1] * (float(np.sum(self._xi ** 2))
+                                          + float(np.sum(self._wall_xi ** 2)))
+
     def energy(self, _with_balance=True) -> dict:
         """Energy bookkeeping, J/m.
 
@@ -612,17 +640,21 @@ class Simulation:
         kt_ = 0.5 * float(np.sum(m_in * np.sum(self.vel ** 2, axis=1)))
         kr_ = 0.5 * float(np.sum(i_in * self.spin ** 2))
         en = float(np.sum(self._pb["energy"])) + float(np.sum(self._wb["energy"]))
-        et = 0.0
+        et = self._tangential_energy()
+        friction_loss = 0.0
         if self._friction is not None:
-            et = 0.5 * self._friction[1] * (float(np.sum(self._xi ** 2))
-                                            + float(np.sum(self._wall_xi ** 2)))
+            # Work of the tangential forces is booked exactly in the kicks; what
+            # the springs do not hold now was dissipated (by sliding, or when a
+            # contact opened with its spring loaded).
+            friction_loss = (-float(np.sum(self.friction_work)) + self.wall_friction_work
+                             - (et - self._initial_tangential_energy))
         eg = 0.0
         if self._gravity is not None:
             eg = -float(np.sum(self.mass * (self.pos @ self._gravity)))
         out = dict(kinetic_translation=kt_, kinetic_rotation=kr_, kinetic=kt_ + kr_,
                    elastic_normal=en, elastic_tangential=et, elastic=en + et,
-                   gravitational=eg, friction_loss=float(np.sum(self.friction_loss)),
-                   viscous_loss=float(np.sum(self.viscous_loss)),
+                   gravitational=eg, friction_loss=friction_loss,
+                   viscous_loss=float(np.sum(self.viscous_loss)) + self.wall_viscous_work,
                    local_damping_loss=float(np.sum(self.local_loss)), wall_work=self.wall_work,
                    boundary_work=0.0 if self.external_work is None
                    else float(np.sum(self.external_work)))
@@ -656,10 +688,16 @@ class Simulation:
     # ------------------------------------------------------------------ checkpoints
 
     _STATE = ("pos", "ang", "vel", "spin", "force", "torque", "viscous_force", "local_force",
-              "friction_loss", "viscous_loss", "local_loss", "_pairs", "_pair_keys", "_xi",
+              "viscous_loss", "local_loss", "_pairs", "_pair_keys", "_xi",
               "_wall_pairs", "_wall_keys", "_wall_xi", "_ref_pos", "_wall_ref", "wall_point",
               "wall_velocity", "wall_displacement")
+    _FRICTION_STATE = ("friction_force", "friction_work")
     _MEMBRANE_STATE = ("external_force", "external_work", "_membrane_chain")
+
+    def _effect_state(self):
+        """Names of the state arrays that exist only with friction or a membrane."""
+        return ((self._FRICTION_STATE if self._friction is not None else ())
+                + (self._MEMBRANE_STATE if self._membrane is not None else ()))
 
     def save_checkpoint(self, path):
         """Write the full state to ``path`` (.npz) atomically (temporary file, then rename)."""
@@ -667,16 +705,18 @@ class Simulation:
         shapes = self.scene.particles.shapes
         walls = [self._wall_spec(w) for w in self.walls]
         meta = dict(version=__version__, step=self.step, time=self.time, dt=self.dt,
-                    wall_work=self.wall_work, initial_energy=self._initial_energy,
+                    wall_work=self.wall_work, wall_friction_work=self.wall_friction_work,
+                    wall_viscous_work=self.wall_viscous_work,
+                    initial_energy=self._initial_energy,
+                    initial_tangential_energy=self._initial_tangential_energy,
                     n_rebuilds=self.n_rebuilds, kn=self.kn, walls=walls,
                     effects=[effect_to_dict(self._current_effect(e)) for e in self.effects],
                     settings=dict(safety_factor=self.safety_factor, skin=self.skin,
                                   density_scaling=self.density_scaling,
                                   guard_overlap_fraction=self.guard_overlap_fraction,
                                   domain=None if self.domain is None else self.domain.tolist()))
-        arrays = {k: getattr(self, k) for k in self._STATE}
+        arrays = {k: getattr(self, k) for k in self._STATE + self._effect_state()}
         if self._membrane is not None:
-            arrays.update({k: getattr(self, k) for k in self._MEMBRANE_STATE})
             meta["membrane_step"] = self._membrane_step
         tmp = path + ".tmp"
         with open(tmp, "wb") as fh:
@@ -730,14 +770,15 @@ class Simulation:
         # build with the default step and put the stored one back as it was
         sim = cls(scene, parallel=parallel, **settings)
         sim.dt = float(meta["dt"])
-        for k in cls._STATE:
+        for k in cls._STATE + sim._effect_state():
             setattr(sim, k, np.array(arrays[k]))
         if sim._membrane is not None:
-            for k in cls._MEMBRANE_STATE:
-                setattr(sim, k, np.array(arrays[k]))
             sim._membrane_step = meta["membrane_step"]
         sim.step, sim.time, sim.wall_work = meta["step"], meta["time"], meta["wall_work"]
+        sim.wall_friction_work = meta["wall_friction_work"]
+        sim.wall_viscous_work = meta["wall_viscous_work"]
         sim._initial_energy, sim.n_rebuilds = meta["initial_energy"], meta["n_rebuilds"]
+        sim._initial_tangential_energy = meta["initial_tangential_energy"]
         n = sim.n
         lsum = 0.5 * (sim.size[sim._pairs[:, 0]] + sim.size[sim._pairs[:, 1]])
         sim._pair_c = sim.kn / (lsum * lsum)
@@ -749,9 +790,8 @@ class Simulation:
         sim._world_geometry(sim.pos, sim.ang, sim.local_vertices, sim.shape_nv, sim.shape,
                         sim.wv, sim.wn, sim.wo)
         kept = {k: getattr(sim, k).copy() for k in
-                ("force", "torque", "viscous_force", "local_force", "friction_loss",
-                 "viscous_loss", "local_loss") + (cls._MEMBRANE_STATE[:2] if sim._membrane
-                                                  is not None else ())}
+                ("force", "torque", "viscous_force", "local_force", "viscous_loss",
+                 "local_loss") + sim._effect_state() if k != "_membrane_chain"}
         sim._evaluate(0.0, initial=True)
         for k, v in kept.items():
             setattr(sim, k, v)

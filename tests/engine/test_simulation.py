@@ -112,7 +112,7 @@ def test_energy_balance_with_all_dissipation():
     e = sim.energy()
     lost = e["friction_loss"] + e["viscous_loss"] + e["local_damping_loss"]
     assert lost > 0.1 * abs(sim._initial_energy)
-    assert abs(e["balance_error"]) < 0.01 * lost
+    assert abs(e["balance_error"]) < 1e-3 * lost          # 7e-5 measured
 
 
 def test_moving_and_servo_walls_do_work():
@@ -124,7 +124,9 @@ def test_moving_and_servo_walls_do_work():
     sim.run(4000)
     e = sim.energy()
     assert e["wall_work"] > 0
-    assert abs(e["balance_error"]) < 0.02 * e["wall_work"]
+    # 1.6e-4 measured; 1.5e-2 before the walls' share of friction and dashpot
+    # losses was booked against their velocity
+    assert abs(e["balance_error"]) < 1e-3 * e["wall_work"]
     assert sim.wall_force("top")[1] > 0
 
 
@@ -199,3 +201,26 @@ def test_guard_stops_a_violent_impact_and_keeps_the_checkpoint(tmp_path):
         sim.run(100, checkpoint=path, checkpoint_every=1000)
     back = Simulation.from_checkpoint(path)
     assert back.step == 0
+
+
+def test_block_on_a_belt_loses_half_the_belt_work_to_friction():
+    """A block set down on a belt moving at v: friction dissipates m v^2 / 2.
+
+    The belt's impulse m v (the block ends co-moving) at speed v does work m v^2,
+    half of which becomes kinetic energy: a check of friction booked against the
+    *relative* velocity of a moving wall. The block starts resting at its
+    equilibrium overlap; mu = 0.2 keeps it from rocking.
+    """
+    kn, size, mu, g, v = 1e7, 0.01, 0.2, 9.81, 0.02
+    shapes = ShapeTable.from_polygons([pentagon(size)])
+    base = -float(shapes.local_vertices[0, :5, 1].min())
+    face = float(shapes.max_edge[0])
+    mass = Particles(shapes, [0], [[0.0, 0.0]]).mass[0]
+    depth = mass * g / (kn / size ** 2 * face) / face
+    p = Particles(shapes, [0], [[0.0, base - depth]])
+    sim = Simulation(Scene(p, ContactLaw(kn), [LineWall((0, 0), (0, 1), name="belt")],
+                           [Gravity(), ContactFriction(mu), WallVelocity("belt", (v, 0.0))]))
+    sim.run(int(2.0 * v / (mu * g) / sim.dt))     # slipping ends at v / (mu g)
+    e = sim.energy()
+    assert e["friction_loss"] == pytest.approx(0.5 * mass * v ** 2, rel=1e-2)   # 0.2 %
+    assert abs(e["balance_error"]) < 1e-5 * mass * v ** 2                        # 3e-6

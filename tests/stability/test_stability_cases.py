@@ -13,7 +13,6 @@ import pytest
 
 from dembench import stability
 
-FRICTION_BOOKING = "D1: friction loss booked as limit * |slip| is first order in dt"
 TANGENTIAL_CHATTER = "D2: k_t springs of several contacts chatter at 0.9 x critical_dt"
 COARSE_IMPACT = ("L1: an impact resolved at 20 % overlap per step (guard raised to 0.9) "
                  "does not conserve energy; the default guard stops it")
@@ -21,10 +20,6 @@ RANDOM_WALK = ("L2: undamped energy random-walks through non-smooth contact even
                "~0.3 % in 1e6 default steps, ~8 x less at half the step")
 
 KNOWN = [
-    (r"vertex-vertex impact, .*mu=0\.5", r"energy balance error", FRICTION_BOOKING),
-    (r"vertex resting on a vertex", r"energy balance error", FRICTION_BOOKING),
-    (r"settling pile", r"energy balance error", FRICTION_BOOKING),
-    (r"dt = 0\.9 critical, .*mu=0\.[35]", r"balance error", FRICTION_BOOKING),
     (r"dt = 0\.9 critical, .*mu=0\.[35]", r"reversing sign", TANGENTIAL_CHATTER),
     (r"high-speed impact .*guard 0\.9", r"energy gained|energy balance|outcome: resolved",
      COARSE_IMPACT),

@@ -20,25 +20,25 @@ from dembench.engine import (ContactFriction, ContactLaw, Gravity, InstabilityEr
 from dembench.geometry import ShapeTable, pentagon
 
 
-def _frictional_impact_balance(safety_factor):
+def _frictional_impact(safety_factor):
     effects = [ContactFriction(0.5)]
     p = st._two_pentagons(0.05, 0.5, 20.0, effects)
     sim = Simulation(Scene(p, ContactLaw(st.KN), [], effects), safety_factor=safety_factor)
     k0 = sim.energy()["kinetic"]
     sim.run(int(400 / safety_factor))
     assert sim.contacts()["contact_i"].size == 0      # the impact is over
-    return sim.energy()["balance_error"] / k0
+    e = sim.energy()
+    return e["balance_error"] / k0, e["friction_loss"] / k0
 
 
-@pytest.mark.xfail(strict=True, reason="D1: friction loss booked as limit * |xi_trial - xi_new| "
-                                       "is first order in dt (over-books while the normal force "
-                                       "rises); the balance of a frictional impact is 2e-3 of "
-                                       "the kinetic energy at the default step and halves with dt")
-def test_frictional_impact_energy_balance_is_second_order():
-    e1 = _frictional_impact_balance(0.2)
-    e2 = _frictional_impact_balance(0.1)
-    assert abs(e1) <= 1e-3
-    assert abs(e1) / abs(e2) > 3.0          # 4 for a second-order scheme, 2 for first order
+# D1 (fixed): the sliding loss used to be booked as limit * |slip|, first order in
+# dt (2e-3 of the kinetic energy at the default step); the kicks now book the
+# tangential force's work exactly, like the viscous forces'.
+def test_frictional_impact_balances_and_its_friction_loss_converges():
+    (e1, loss1), (e2, loss2) = _frictional_impact(0.2), _frictional_impact(0.1)
+    assert abs(e1) <= 1e-4 and abs(e2) <= 1e-4       # 9e-6 and 5e-6 measured
+    assert loss1 > 0.04                               # 4.5 % of the kinetic energy is lost
+    assert loss1 == pytest.approx(loss2, rel=1e-2)    # 0.5 % apart
 
 
 @pytest.mark.xfail(strict=True, reason="D2: critical_time_step bounds one contact; with several "
@@ -124,7 +124,7 @@ SCRIPT = textwrap.dedent("""
     pos = np.array([[0.5, 0.5], [1.4, 0.5]])
     p2 = lambda: np.zeros((1, 2))
     p1 = lambda: np.zeros(1)
-    out = [p2(), p2(), p2(), p2(), p1(), p1(), p1(), p2(), np.zeros(1, dtype=np.int8)]
+    out = [p2(), p2(), p2(), p2(), p1(), p1(), p2(), p2(), np.zeros(1, dtype=np.int8)]
     K.pair_forces.serial(np.array([[0, 1]]), pos, np.zeros((2, 2)), np.zeros(2), np.ones(2),
                          np.full(2, 0.75), np.ones(1), np.array([4]),
                          np.zeros(2, dtype=np.int64), wv, wn, wo, np.ones(1), np.zeros(1),
@@ -133,9 +133,9 @@ SCRIPT = textwrap.dedent("""
 """)
 
 
-@pytest.mark.xfail(strict=True, reason="D5: numba's cache=True keys a kernel on its own source "
-                                       "file only; kernels.py inlines overlap.py, so editing "
-                                       "overlap.py alone leaves stale compiled kernels in use")
+# D5 (fixed): numba's cache=True keys a kernel on its own source file only, and
+# kernels.py inlines overlap.py; dembench._numba now stamps every cached kernel
+# with a digest of all the package's sources.
 def test_editing_overlap_py_invalidates_the_compiled_kernels(tmp_path):
     import dembench
     src = os.path.dirname(os.path.dirname(dembench.__file__))
@@ -156,4 +156,4 @@ def test_editing_overlap_py_invalidates_the_compiled_kernels(tmp_path):
     path.write_text(text.replace("    area = 0.5 * area2\n", "    area = 1.0 * area2\n"))
     after = overlap_area()
     assert before == pytest.approx(0.1)
-    assert after == pytest.approx(0.2)      # stale cache: still 0.1
+    assert after == pytest.approx(0.2)      # a stale cache would give 0.1 again
