@@ -429,6 +429,79 @@ def reduce_wall_loads(wall_pairs, wall_force, n_walls, out_force):
         out_force[w, 1] -= wall_force[p, 1]
 
 
+# --------------------------------------------------------------------------- stiffness
+
+@njit
+def _add_contact_stiffness(out, i, weight, rx, ry, nx, ny, kn, kt, k_rock):
+    """Add one contact's stiffness, seen by body i at lever arm r, to out[i].
+
+    out[i] holds the upper triangle (xx, xy, xw, yy, yw, ww) of a symmetric
+    3 x 3 matrix over (x, y, rotation).
+    """
+    tx = -ny
+    ty = nx
+    an = rx * ny - ry * nx
+    at = rx * ty - ry * tx
+    out[i, 0] += weight * (kn * nx * nx + kt * tx * tx)
+    out[i, 1] += weight * (kn * nx * ny + kt * tx * ty)
+    out[i, 2] += weight * (kn * nx * an + kt * tx * at)
+    out[i, 3] += weight * (kn * ny * ny + kt * ty * ty)
+    out[i, 4] += weight * (kn * ny * an + kt * ty * at)
+    out[i, 5] += weight * (kn * an * an + kt * at * at + k_rock)
+
+
+@njit
+def _normal_stiffness(force, tangential, damping, overlap, c):
+    """(normal, rocking) stiffness bounds of a contact from its elastic normal force.
+
+    The elastic normal force is c S |d|, so |d| follows from the force. Along
+    the normal U = c S^2 / 2 has U'' = c |d|^2 for a face contact and 1.5 c |d|^2
+    for a vertex contact; turning a face contact of chord |d| about its middle
+    moves the line of action, a rocking stiffness c |d|^4 / 12.
+    """
+    fx = force[0] - tangential[0] - damping[0]
+    fy = force[1] - tangential[1] - damping[1]
+    d = np.sqrt(fx * fx + fy * fy) / (c * overlap)
+    return 1.5 * c * d * d, c * d * d * d * d / 12.0
+
+
+@njit
+def network_stiffness(pairs, pair_c, pair_overlap, pair_force, pair_tangential, pair_damping,
+                      pair_point, pair_normal, wall_pairs, wall_overlap, wall_force,
+                      wall_tangential, wall_damping, wall_point, wall_normal, pos, size, kn,
+                      kt, out):
+    """Per-particle stiffness matrices (N, 6) of the current contact network.
+
+    For the linearised network M u'' = -K u, with K the sum over contacts of
+    k b b^T, (a + b)^2 <= 2 a^2 + 2 b^2 splits a pair's term over its two
+    bodies, so lambda_max(M^-1 K) <= max_i lambda_max(M_i^-1 A_i) with A_i the
+    sum of 2 k g g^T over i's particle contacts and k g g^T over its wall
+    contacts (g: the contact direction and lever arm seen by i). ``kt`` is the
+    tangential stiffness (0 without friction), counted for every contact.
+    Contacts are visited in pair order: the result is deterministic.
+    """
+    out[:] = 0.0
+    for p in range(pairs.shape[0]):
+        if pair_overlap[p] <= 0.0:
+            continue
+        k_n, k_rock = _normal_stiffness(pair_force[p], pair_tangential[p], pair_damping[p],
+                                        pair_overlap[p], pair_c[p])
+        for side in range(2):
+            i = pairs[p, side]
+            _add_contact_stiffness(out, i, 2.0, pair_point[p, 0] - pos[i, 0],
+                                   pair_point[p, 1] - pos[i, 1], pair_normal[p, 0],
+                                   pair_normal[p, 1], k_n, kt, k_rock)
+    for p in range(wall_pairs.shape[0]):
+        if wall_overlap[p] <= 0.0:
+            continue
+        i = wall_pairs[p, 0]
+        k_n, k_rock = _normal_stiffness(wall_force[p], wall_tangential[p], wall_damping[p],
+                                        wall_overlap[p], kn / (size[i] * size[i]))
+        _add_contact_stiffness(out, i, 1.0, wall_point[p, 0] - pos[i, 0],
+                               wall_point[p, 1] - pos[i, 1], wall_normal[p, 0],
+                               wall_normal[p, 1], k_n, kt, k_rock)
+
+
 # --------------------------------------------------------------------------- neighbour search
 
 @njit

@@ -18,7 +18,6 @@ from __future__ import annotations
 import json
 import os
 import sys
-import time as _time
 from dataclasses import dataclass
 from typing import Callable
 
@@ -80,8 +79,11 @@ class Simulation:
     ----------
     scene : Scene
     dt : float, optional
-        Time step, s; default ``safety_factor`` times the critical step. A value
-        above the critical step is rejected.
+        Time step, s; default ``safety_factor`` times the critical step
+        (``critical_time_step``). A value above the critical step is rejected,
+        and a run stops with an InstabilityError when its contacts have made
+        the critical step shorter than dt (checked every
+        ``TIME_STEP_CHECK_EVERY`` steps).
     safety_factor : float in (0, 1]
     skin : float, optional
         Verlet skin, m; default 0.1 of the mean equivalent diameter.
@@ -97,6 +99,9 @@ class Simulation:
         Use the multi-threaded kernels; default when N >= 2000 and numba has
         more than one thread. Both variants give bitwise identical results.
     """
+
+    TIME_STEP_CHECK_EVERY = 100
+    """Steps between checks of the time step against the contact network."""
 
     def __init__(self, scene: Scene, dt: float | None = None, safety_factor: float = 0.2,
                  skin: float | None = None, density_scaling: float = 1.0,
@@ -163,15 +168,6 @@ class Simulation:
         self._setup_walls(scene.walls)
         self._setup_effects(scene.effects)
 
-        self.critical_dt = self.critical_time_step()
-        if dt is None:
-            dt = self.safety_factor * self.critical_dt
-        dt = float(dt)
-        if not (np.isfinite(dt) and 0.0 < dt <= self.critical_dt):
-            raise ValueError(f"dt = {dt!r} s: allowed range (0, {self.critical_dt:.6g}] "
-                             f"(the critical time step of the stiffest contact and the "
-                             f"lightest particle)")
-        self.dt = dt
         mean_size = float(np.mean(self.size))
         self.skin = 0.1 * mean_size if skin is None else float(skin)
         if not self.skin > 0.0:
@@ -191,6 +187,15 @@ class Simulation:
                          self.wv, self.wn, self.wo)
         self._rebuild()
         self._evaluate(0.0, initial=True)
+        self._stiffness = np.zeros((n, 6))
+        self.critical_dt = self.critical_time_step()
+        if dt is None:
+            dt = self.safety_factor * self.critical_dt
+        dt = float(dt)
+        if not (np.isfinite(dt) and 0.0 < dt <= self.critical_dt):
+            raise ValueError(f"dt = {dt!r} s: allowed range (0, {self.critical_dt:.6g}] (the "
+                             f"critical time step of the particles and their contacts)")
+        self.dt = dt
         self._initial_tangential_energy = self._tangential_energy()
         self._initial_energy = self._mechanical_energy()
 
@@ -372,24 +377,68 @@ class Simulation:
                           [[right[-1, 0], yt], [left[-1, 0], yt]], left[::-1]])
 
     def critical_time_step(self) -> float:
-        """Critical time step of the stiffest contact and the lightest particle, s.
+        """Critical time step of the particles in their current contacts, s.
 
-        Each particle's stiffest contact is a flat face of its longest edge l
-        against an equal face or a wall, with stiffness k_n (l / L)^2 (tangential
-        k_t when larger). A contact between bodies i and j along a line at
-        lever arm r has the frequency omega^2 = k (1/m_i + r_i^2/I_i + 1/m_j +
-        r_j^2/I_j); taking r as the circumradius and j as light as i bounds it.
-        dt_crit = 2 / omega_max.
+        dt_crit = 2 / max_i omega_i, with omega_i the larger of two bounds of
+        the highest angular frequency that involves particle i:
+
+        * a single contact of the stiffest kind it could make: a flat face of
+          its longest edge l against an equal face or a wall, stiffness
+          k_n (l / L)^2 (k_t when larger), along a line at the circumradius r,
+          omega^2 = 2 k (1/m + r^2/I) (j as light as i);
+        * the contacts it has now (``kernels.network_stiffness``): their
+          normal, tangential and rocking stiffnesses at their actual lever
+          arms, summed. Several contacts per particle raise the frequency; in
+          dense packings this bound is the larger (dt_crit 0.7-0.8 of the
+          first).
+
+        The run checks the step against this every ``TIME_STEP_CHECK_EVERY``
+        steps, since the network changes.
         """
         shapes = self.scene.particles.shapes
         edge = shapes.max_edge[self.shape]
         k = self.kn * (edge / self.size) ** 2
         if self._friction is not None:
             k = np.maximum(k, self._friction[1])
-        m = self.mass * self.density_scaling
-        inertia = self.inertia * self.density_scaling
-        omega2 = 2.0 * k * (1.0 / m + self.radius ** 2 / inertia)
-        return float(2.0 / np.sqrt(np.max(omega2)))
+        omega2 = np.maximum(2.0 * k * (self.inv_mass + self.radius ** 2 * self.inv_inertia),
+                            self._network_omega2())
+        self._stiffest = int(np.argmax(omega2))
+        return float(2.0 / np.sqrt(omega2[self._stiffest]))
+
+    def _network_omega2(self) -> np.ndarray:
+        """Largest eigenvalue (N,) of M_i^-1 A_i over the current contacts, 1/s^2."""
+        pb, wb, a = self._pb, self._wb, self._stiffness
+        K.network_stiffness(self._pairs, self._pair_c, pb["overlap"], pb["force"],
+                            pb["tangential"], pb["damping"], pb["point"], pb["normal"],
+                            self._wall_pairs, wb["overlap"], wb["force"], wb["tangential"],
+                            wb["damping"], wb["point"], wb["normal"], self.pos, self.size,
+                            self.kn, 0.0 if self._friction is None else self._friction[1], a)
+        sm = np.sqrt(self.inv_mass)
+        sr = np.sqrt(self.inv_inertia)
+        scaled = np.empty((self.n, 3, 3))
+        scaled[:, 0, 0] = a[:, 0] * sm * sm
+        scaled[:, 0, 1] = scaled[:, 1, 0] = a[:, 1] * sm * sm
+        scaled[:, 0, 2] = scaled[:, 2, 0] = a[:, 2] * sm * sr
+        scaled[:, 1, 1] = a[:, 3] * sm * sm
+        scaled[:, 1, 2] = scaled[:, 2, 1] = a[:, 4] * sm * sr
+        scaled[:, 2, 2] = a[:, 5] * sr * sr
+        return np.linalg.eigvalsh(scaled)[:, -1]
+
+    def _check_time_step(self):
+        """Stop the run when the contact network has made the time step unstable."""
+        self.critical_dt = self.critical_time_step()
+        if self.dt > self.critical_dt:
+            i = self._stiffest
+            z = (int(np.count_nonzero(self._pb["overlap"][self._csr_entry[
+                self._csr_start[i]:self._csr_start[i + 1]] >> 1] > 0.0))
+                 + int(np.count_nonzero(self._wb["overlap"][
+                     self._wall_start[i]:self._wall_start[i + 1]] > 0.0)))
+            raise InstabilityError(
+                f"step {self.step}: time step {self.dt:.4g} s is {self.dt / self.critical_dt:.3g}"
+                f" x the critical step {self.critical_dt:.4g} s of the current contacts, set "
+                f"by particle {i} ({z} contacts); resume from a checkpoint with a smaller dt "
+                f"(e.g. dt={self.safety_factor * self.critical_dt:.4g}, {self.safety_factor} x "
+                f"critical)")
 
     # ------------------------------------------------------------------ neighbour lists
 
@@ -540,6 +589,8 @@ class Simulation:
                 speed = np.clip(servo.gain * (servo.target_force - compressive),
                                 -servo.max_speed, servo.max_speed)
                 self.wall_velocity[k] = speed * n
+        if self.step % self.TIME_STEP_CHECK_EVERY == 0:
+            self._check_time_step()
 
     def _wall_share(self, part):
         """dt * sum over wall contacts of F_part . v_wall, J/m (F on the particle)."""

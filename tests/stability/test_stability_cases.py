@@ -13,14 +13,12 @@ import pytest
 
 from dembench import stability
 
-TANGENTIAL_CHATTER = "D2: k_t springs of several contacts chatter at 0.9 x critical_dt"
 COARSE_IMPACT = ("L1: an impact resolved at 20 % overlap per step (guard raised to 0.9) "
                  "does not conserve energy; the default guard stops it")
 RANDOM_WALK = ("L2: undamped energy random-walks through non-smooth contact events: "
                "~0.3 % in 1e6 default steps, ~8 x less at half the step")
 
 KNOWN = [
-    (r"dt = 0\.9 critical, .*mu=0\.[35]", r"reversing sign", TANGENTIAL_CHATTER),
     (r"high-speed impact .*guard 0\.9", r"energy gained|energy balance|outcome: resolved",
      COARSE_IMPACT),
     (r"undamped packing of 64, 1e\+06 steps", r"energy gained|energy balance|E - E0|drift",

@@ -1,9 +1,9 @@
-"""Minimal reproducers of the engine defects the stability cases found.
+"""Regression tests of the engine defects the stability cases found (D1-D6, all fixed).
 
-Each is marked ``xfail(strict=True)``: it fails today for the reason given; a
-fix makes it pass, pytest then reports XPASS as a failure, and the marker (and
-the matching KNOWN entry in test_stability_cases.py) must be removed.
-docs/stability.md describes each defect, its numbers and the proposed fix.
+A defect found later gets a minimal reproducer here marked
+``xfail(strict=True)``: a fix turns it into an unexpected pass, which fails the
+suite until the marker (and the matching KNOWN entry in test_stability_cases.py)
+is removed. docs/stability.md describes each defect, its numbers and its fix.
 """
 import os
 import shutil
@@ -15,8 +15,8 @@ import numpy as np
 import pytest
 
 from dembench import stability as st
-from dembench.engine import (ContactFriction, ContactLaw, Gravity, InstabilityError, LineWall,
-                             Particles, Scene, Simulation, Trigger, WallServo)
+from dembench.engine import (ContactFriction, ContactLaw, Gravity, LineWall, Particles, Scene,
+                             Simulation, WallServo)
 from dembench.geometry import ShapeTable, pentagon
 
 
@@ -41,16 +41,9 @@ def test_frictional_impact_balances_and_its_friction_loss_converges():
     assert loss1 == pytest.approx(loss2, rel=1e-2)    # 0.5 % apart
 
 
-@pytest.mark.xfail(strict=True, reason="D2: critical_time_step bounds one contact; with several "
-                                       "sticking contacts per particle (k_t = 0.5 k_n each) the "
-                                       "tangential springs flip sign every step at 0.9 x "
-                                       "critical (Coulomb sliding caps the amplitude)")
-def test_no_tangential_chatter_at_0_9_critical():
-    packing = st.ServoPacking(36, st.KN / 1e4, st.KN, safety_factor=0.9, check_every=200)
-    sim, triggers = packing.make(False)
-    chatter = st.Chatter()
-    sim.run(4000, triggers=triggers + [Trigger(1, chatter)])
-    assert chatter.fraction < 0.05             # 0.06 % at 0.2 x critical, ~0.85 at 0.9
+# D2 (fixed): critical_time_step bounded a single contact, and at 0.9 x that step
+# a frictional packing's tangential springs chattered; it now bounds the contact
+# network too (tests/engine/test_critical_step.py has the reproducer).
 
 
 # D3 (fixed): from_checkpoint used to validate the stored dt before applying dt=...
@@ -92,19 +85,10 @@ def test_checkpoint_keeps_servo_targets(tmp_path):
     assert np.array_equal(a.pos, b.pos)
 
 
-@pytest.mark.xfail(strict=True, reason="D6: the guard checks overlaps and finiteness only; at "
-                                       "1.6 x critical a frictional packing chatters (and its "
-                                       "balance error grows to tens of times the wall work) "
-                                       "without an InstabilityError")
-def test_guard_notices_a_run_at_1_6_critical():
-    packing = st.ServoPacking(36, st.KN / 1e4, st.KN, check_every=200)
-    sim, triggers = packing.make(False)
-    sim.run(2000, triggers=triggers)
-    sim.set_time_step(1.6 * sim.critical_dt, validate=False)
-    chatter = st.Chatter()
-    with pytest.raises(InstabilityError):
-        sim.run(4000, triggers=triggers + [Trigger(1, chatter)])
-    # (or, equivalently, a run that goes on must not chatter)
+# D6 (fixed): the guard saw overlaps and NaN only, and a frictional packing at
+# 1.6 x critical chattered on; the time step is now checked against the contact
+# network every Simulation.TIME_STEP_CHECK_EVERY steps
+# (tests/engine/test_critical_step.py).
 
 
 SCRIPT = textwrap.dedent("""
