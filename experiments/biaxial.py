@@ -57,8 +57,10 @@ def critical_time_step(shapes, material, loading) -> float:
     """Critical time step (s) of these shapes with the material and density scaling.
 
     A probe Simulation of one particle of each shape, far apart, is built (not run),
-    so the bound is the engine's own (stiffest contact, lightest particle,
-    tangential stiffness included).
+    so the bound is the engine's own single-contact bound (stiffest contact,
+    lightest particle, tangential stiffness included). The specimen's contact
+    network lowers it further (0.8 x for the shipped one); the engine checks a
+    ``loading.time_step`` against that when the test is built.
     """
     from dembench.engine import ContactFriction, ContactLaw, Particles, Scene, Simulation
 
