@@ -384,7 +384,8 @@ class Simulation:
 
         * a single contact of the stiffest kind it could make: a flat face of
           its longest edge l against an equal face or a wall, stiffness
-          k_n (l / L)^2 (k_t when larger), along a line at the circumradius r,
+          k_n (l / L)^2 (k_t when larger and some friction coefficient is
+          above 0), along a line at the circumradius r,
           omega^2 = 2 k (1/m + r^2/I) (j as light as i);
         * the contacts it has now (``kernels.network_stiffness``): their
           normal, tangential and rocking stiffnesses at their actual lever
@@ -398,12 +399,18 @@ class Simulation:
         shapes = self.scene.particles.shapes
         edge = shapes.max_edge[self.shape]
         k = self.kn * (edge / self.size) ** 2
-        if self._friction is not None:
-            k = np.maximum(k, self._friction[1])
+        k = np.maximum(k, self._loaded_kt())
         omega2 = np.maximum(2.0 * k * (self.inv_mass + self.radius ** 2 * self.inv_inertia),
                             self._network_omega2())
         self._stiffest = int(np.argmax(omega2))
         return float(2.0 / np.sqrt(omega2[self._stiffest]))
+
+    def _loaded_kt(self) -> float:
+        """k_t, or 0 when no tangential spring can carry a load (no friction, or mu = 0)."""
+        if self._friction is None or not (self._friction[0] > 0.0
+                                          or np.any(self._wall_friction[:, 0] > 0.0)):
+            return 0.0
+        return float(self._friction[1])
 
     def _network_omega2(self) -> np.ndarray:
         """Largest eigenvalue (N,) of M_i^-1 A_i over the current contacts, 1/s^2."""
@@ -412,7 +419,7 @@ class Simulation:
                             pb["tangential"], pb["damping"], pb["point"], pb["normal"],
                             self._wall_pairs, wb["overlap"], wb["force"], wb["tangential"],
                             wb["damping"], wb["point"], wb["normal"], self.pos, self.size,
-                            self.kn, 0.0 if self._friction is None else self._friction[1], a)
+                            self.kn, self._loaded_kt(), a)
         sm = np.sqrt(self.inv_mass)
         sr = np.sqrt(self.inv_inertia)
         scaled = np.empty((self.n, 3, 3))

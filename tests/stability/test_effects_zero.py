@@ -52,23 +52,12 @@ def test_contact_damping_with_restitution_one_is_absent():
     assert b.energy()["viscous_loss"] == 0.0
 
 
-def test_friction_with_zero_coefficient_is_absent_at_the_same_time_step():
+def test_friction_with_zero_coefficient_is_absent():
+    """Its spring never loads, so it neither changes a force nor shortens the step."""
     a = make([ContactDamping(0.5)])
-    b = make([ContactDamping(0.5), ContactFriction(0.0)], dt=a.dt)
+    b = make([ContactDamping(0.5), ContactFriction(0.0)])
+    assert b.dt == a.dt
     a.run(1500)
     b.run(1500)
     assert np.array_equal(state(a), state(b))
     assert b.energy()["friction_loss"] == 0.0 and not np.any(b._xi)
-
-
-def test_friction_with_zero_coefficient_still_shortens_the_default_step():
-    """ContactFriction(0) never loads its spring, but critical_time_step counts k_t.
-
-    So the *default* time step is shorter (k_t = 0.5 k_n exceeds the face
-    stiffness k_n (l/L)^2 = 0.457 k_n of a regular pentagon) and the run is not
-    the same as without friction. Conservative, hence only ``<=`` is asserted;
-    docs/stability.md reports the factor.
-    """
-    a = make([ContactDamping(0.5)])
-    b = make([ContactDamping(0.5), ContactFriction(0.0)])
-    assert b.critical_dt <= a.critical_dt
