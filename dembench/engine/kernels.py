@@ -58,8 +58,11 @@ def _kick(i, h, vel, spin, force, torque, inv_mass, inv_inertia, viscous_force, 
 def kick_drift(dt, pos, ang, vel, spin, force, torque, inv_mass, inv_inertia, viscous_force,
                local_force, friction_force, viscous_loss, local_loss, friction_work,
                external_force, external_work, ref_pos, disp2, local_vertices, shape_nv, shape,
-               wv, wn, wo):
+               wv, wn, wo, radius, size, step_fraction):
     """First half kick, full drift, world geometry; disp2[i] = |x_i - ref_i|^2.
+
+    Returns the number of particles whose vertices may move by more than
+    ``step_fraction`` of their size in this drift: dt (|v| + |w| r) > f size.
 
     ``viscous_force`` and ``local_force`` (N, 3) are the dissipative parts
     (fx, fy, torque) of the force of the previous evaluation, ``friction_force``
@@ -68,10 +71,15 @@ def kick_drift(dt, pos, ang, vel, spin, force, torque, inv_mass, inv_inertia, vi
     (membrane) whose work is booked in ``external_work``.
     """
     n = pos.shape[0]
+    n_fast = 0
     for i in prange(n):
         _kick(i, 0.5 * dt, vel, spin, force, torque, inv_mass, inv_inertia, viscous_force,
               local_force, friction_force, viscous_loss, local_loss, friction_work,
               external_force, external_work)
+        reach = dt * (np.sqrt(vel[i, 0] * vel[i, 0] + vel[i, 1] * vel[i, 1])
+                      + abs(spin[i]) * radius[i])
+        if not reach <= step_fraction * size[i]:
+            n_fast += 1
         pos[i, 0] += dt * vel[i, 0]
         pos[i, 1] += dt * vel[i, 1]
         ang[i] += dt * spin[i]
@@ -79,6 +87,7 @@ def kick_drift(dt, pos, ang, vel, spin, force, torque, inv_mass, inv_inertia, vi
         dy = pos[i, 1] - ref_pos[i, 1]
         disp2[i] = dx * dx + dy * dy
         _world_geometry(i, pos, ang, local_vertices, shape_nv, shape, wv, wn, wo)
+    return n_fast
 
 
 @njit

@@ -93,6 +93,9 @@ class Simulation:
     guard_overlap_fraction : float in (0, 1)
         An overlap larger than this fraction of the smaller particle's area stops
         the run (and is refused in the initial state).
+    guard_step_fraction : float in (0, 1]
+        A particle whose vertices move by more than this fraction of its size in
+        one step stops the run: contacts could be crossed between two steps.
     domain : (xmin, ymin, xmax, ymax), optional
         A particle leaving it stops the run (checked at each list rebuild).
     parallel : bool, optional
@@ -105,7 +108,8 @@ class Simulation:
 
     def __init__(self, scene: Scene, dt: float | None = None, safety_factor: float = 0.2,
                  skin: float | None = None, density_scaling: float = 1.0,
-                 guard_overlap_fraction: float = 0.25, domain=None, parallel: bool | None = None):
+                 guard_overlap_fraction: float = 0.25, guard_step_fraction: float = 0.1,
+                 domain=None, parallel: bool | None = None):
         self.scene = scene
         p = scene.particles
         if not isinstance(p, Particles):
@@ -122,6 +126,10 @@ class Simulation:
         self.safety_factor = float(safety_factor)
         self.density_scaling = float(density_scaling)
         self.guard_overlap_fraction = float(guard_overlap_fraction)
+        if not 0.0 < guard_step_fraction <= 1.0:
+            raise ValueError(
+                f"guard_step_fraction = {guard_step_fraction!r}: allowed range (0, 1]")
+        self.guard_step_fraction = float(guard_step_fraction)
         self.domain = None if domain is None else np.asarray(domain, dtype=np.float64)
 
         n = p.n
@@ -563,12 +571,15 @@ class Simulation:
 
     def _advance(self):
         dt = self.dt
-        self._kick_drift(dt, self.pos, self.ang, self.vel, self.spin, self.force, self.torque,
-                     self.inv_mass, self.inv_inertia, self.viscous_force, self.local_force,
-                     self.friction_force, self.viscous_loss, self.local_loss,
-                     self.friction_work, self.external_force, self.external_work,
-                     self._ref_pos, self._disp2,
-                     self.local_vertices, self.shape_nv, self.shape, self.wv, self.wn, self.wo)
+        n_fast = self._kick_drift(
+            dt, self.pos, self.ang, self.vel, self.spin, self.force, self.torque, self.inv_mass,
+            self.inv_inertia, self.viscous_force, self.local_force, self.friction_force,
+            self.viscous_loss, self.local_loss, self.friction_work, self.external_force,
+            self.external_work, self._ref_pos, self._disp2, self.local_vertices, self.shape_nv,
+            self.shape, self.wv, self.wn, self.wo, self.radius, self.size,
+            self.guard_step_fraction)
+        if n_fast:
+            self._raise_too_fast(n_fast)
         if len(self.walls):
             moving = np.any(self.wall_velocity != 0.0, axis=1)
             if moving.any():
@@ -604,6 +615,16 @@ class Simulation:
         K.reduce_wall_loads(self._wall_pairs, self._wb[part], len(self.walls),
                             self._wall_part_load)
         return -self.dt * float(np.sum(self._wall_part_load * self.wall_velocity))
+
+    def _raise_too_fast(self, n_fast):
+        with np.errstate(invalid="ignore"):
+            reach = self.dt * (np.hypot(self.vel[:, 0], self.vel[:, 1])
+                               + np.abs(self.spin) * self.radius) / self.size
+        i = int(np.argmax(np.where(np.isfinite(reach), reach, np.inf)))
+        raise InstabilityError(
+            f"step {self.step + 1}: particle {i} moves {reach[i]:.3g} of its size in one step "
+            f"(limit guard_step_fraction = {self.guard_step_fraction}; {n_fast} such "
+            f"particle(s)): contacts could be crossed between steps; reduce dt or the speeds")
 
     def set_servo_target(self, wall, target_force: float):
         """Change the target force (N/m) of the servo driving ``wall``."""
@@ -772,6 +793,7 @@ class Simulation:
                     settings=dict(safety_factor=self.safety_factor, skin=self.skin,
                                   density_scaling=self.density_scaling,
                                   guard_overlap_fraction=self.guard_overlap_fraction,
+                                  guard_step_fraction=self.guard_step_fraction,
                                   domain=None if self.domain is None else self.domain.tolist()))
         arrays = {k: getattr(self, k) for k in self._STATE + self._effect_state()}
         if self._membrane is not None:

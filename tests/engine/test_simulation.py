@@ -193,14 +193,29 @@ def test_checkpoint_restart_is_bit_identical(tmp_path):
 
 def test_guard_stops_a_violent_impact_and_keeps_the_checkpoint(tmp_path):
     shapes = ShapeTable.from_polygons([pentagon(0.01)])
-    p = Particles(shapes, [0, 0], [[0.0, 0.0], [0.0105, 0.0]], velocities=[[0, 0], [-400.0, 0]])
+    p = Particles(shapes, [0, 0], [[0.0, 0.0], [0.0105, 0.0]])
     sim = Simulation(Scene(p, ContactLaw(1e7)), guard_overlap_fraction=0.1)
+    sim.vel[1, 0] = -0.09 * sim.size[1] / sim.dt        # just below the step guard
     path = tmp_path / "c.npz"
     sim.save_checkpoint(path)
     with pytest.raises(InstabilityError, match=r"step \d+: overlap of particles 0 and 1"):
         sim.run(100, checkpoint=path, checkpoint_every=1000)
     back = Simulation.from_checkpoint(path)
     assert back.step == 0
+
+
+def test_step_guard_stops_a_particle_that_could_cross_a_contact_in_one_step():
+    shapes = ShapeTable.from_polygons([pentagon(0.01)])
+    p = Particles(shapes, [0, 0], [[0.0, 0.0], [0.05, 0.0]], velocities=[[0, 0], [-1.0, 0]],
+                  spins=[0.0, 0.0])
+    sim = Simulation(Scene(p, ContactLaw(1e7)))
+    sim.run(10)
+    sim.vel[1, 0] = -0.15 * sim.size[1] / sim.dt          # 0.15 of its size per step
+    with pytest.raises(InstabilityError, match=r"step 11: particle 1 moves 0\.15 of its size "
+                                               r"in one step \(limit guard_step_fraction"):
+        sim.run(1)
+    with pytest.raises(ValueError, match=r"guard_step_fraction = 0: allowed range \(0, 1\]"):
+        Simulation(Scene(p, ContactLaw(1e7)), guard_step_fraction=0)
 
 
 def test_block_on_a_belt_loses_half_the_belt_work_to_friction():

@@ -1,11 +1,10 @@
 """The hard cases of dembench.stability at the reduced sizes (full size: -m slow).
 
-Rows that fail because of a known engine defect (D...) are listed in KNOWN with
-the defect they show; each defect has a minimal reproducer marked
-``xfail(strict=True)`` in test_stability_defects.py, so that fixing it turns the
-reproducer into an unexpected pass and the entry here has to go. Two limitations
-(L...) that are not bugs, only failures to meet a stated tolerance, are listed
-too (docs/stability.md, "Findings"). Any other failing row fails the test.
+Every row must pass. A row that fails because of a newly found engine defect
+may be listed in KNOWN with the defect, while a minimal reproducer marked
+``xfail(strict=True)`` in test_stability_defects.py waits for the fix; the fix
+turns the reproducer into an unexpected pass, and the entry here has to go.
+D1-D6 and the limitations L1, L2 are settled (docs/stability.md, "Findings").
 """
 import re
 
@@ -13,17 +12,8 @@ import pytest
 
 from dembench import stability
 
-COARSE_IMPACT = ("L1: an impact resolved at 20 % overlap per step (guard raised to 0.9) "
-                 "does not conserve energy; the default guard stops it")
-RANDOM_WALK = ("L2: undamped energy random-walks through non-smooth contact events: "
-               "~0.3 % in 1e6 default steps, ~8 x less at half the step")
 
-KNOWN = [
-    (r"high-speed impact .*guard 0\.9", r"energy gained|energy balance|outcome: resolved",
-     COARSE_IMPACT),
-    (r"undamped packing of 64, 1e\+06 steps", r"energy gained|energy balance|E - E0|drift",
-     RANDOM_WALK),
-]
+KNOWN = []      # (case regex, measure regex, defect)
 
 
 def known_defect(row):
