@@ -13,7 +13,8 @@ function: editing any of them invalidates all cached dembench kernels. The
 locator only wraps numba's own ones, so the cache stays where numba would put it
 (``NUMBA_CACHE_DIR``, ``__pycache__`` beside the source, or the user-wide cache
 dir for a read-only tree), and a stale entry is overwritten in place rather than
-left beside the fresh one. Functions outside the package are not affected. An
+left beside the fresh one (while the function's line number, part of the file
+name, stays the same). Functions outside the package are not affected. An
 explicit ``NUMBA_CACHE_LOCATOR_CLASSES`` replaces numba's locator list and so
 also bypasses this one.
 """
@@ -92,6 +93,13 @@ def package_digest(root=_PACKAGE_DIR):
 
 _CacheImpl = getattr(caching, "CacheImpl", None) or caching._CacheImpl  # renamed in 0.68
 
+SOURCE_DIGEST = package_digest()
+"""Digest of the package's sources when this module was imported.
+
+Taken once: a kernel compiled later in the same process comes from modules
+already loaded, so a file edited meanwhile must not lend it a fresh stamp.
+"""
+
 
 class PackageDigestLocator(caching._CacheLocator):
     """Cache locator for dembench functions: numba's choice, stricter stamp.
@@ -115,7 +123,7 @@ class PackageDigestLocator(caching._CacheLocator):
         return self._inner.get_disambiguator()
 
     def get_source_stamp(self):
-        return self._inner.get_source_stamp(), package_digest()
+        return self._inner.get_source_stamp(), SOURCE_DIGEST
 
     @classmethod
     def from_function(cls, py_func, py_file):

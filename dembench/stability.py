@@ -118,6 +118,25 @@ class Monitor:
         self.observations += 1
 
 
+class FollowCritical:
+    """Trigger callback keeping dt at ``fraction`` x the current critical step.
+
+    The run recomputes its critical step every ``Simulation.TIME_STEP_CHECK_EVERY``
+    steps, and stops when a fixed dt has come to exceed it (a gas clustering, a
+    packing compressed). Fired at that period, this sets dt from the fresh value,
+    so a case "at 0.9 x critical" stays at 0.9 x critical as its contacts change.
+    """
+
+    def __init__(self, fraction):
+        self.fraction = fraction
+
+    def __call__(self, sim):
+        sim.set_time_step(self.fraction * sim.critical_dt)
+
+    def trigger(self):
+        return Trigger(Simulation.TIME_STEP_CHECK_EVERY, self)
+
+
 class Chatter:
     """Trigger callback (every step) counting tangential springs that reverse sign.
 
@@ -883,7 +902,12 @@ def size_ratio(quick=False):
 # --------------------------------------------------------------------------- 5 time step, stiffness
 
 def time_step_09(quick=False):
-    """Dense undamped gases and a frictional servo packing at dt = 0.9 x the critical step."""
+    """Dense undamped gases and a frictional servo packing at dt = 0.9 x the critical step.
+
+    The critical step is that of the current contacts (``critical_time_step``),
+    which shortens as the gas clusters or the packing is compressed; dt follows it
+    (``FollowCritical``), since a fixed dt would be stopped by the time-step check.
+    """
     rows = []
     n = 64 if quick else 300
     variants = [("mu=0", [])] + ([] if quick else [("mu=0.5", [ContactFriction(0.5)])])
@@ -896,8 +920,9 @@ def time_step_09(quick=False):
         def make(parallel, effects=effects):
             particles, walls = lattice_box(n, SIZE, spacing=0.97, size_spread=0.2, seed=5,
                                            speed=0.3)
-            return Simulation(Scene(particles, ContactLaw(KN), walls, list(effects)),
-                              safety_factor=0.9, parallel=parallel, domain=domain), []
+            return (Simulation(Scene(particles, ContactLaw(KN), walls, list(effects)),
+                               safety_factor=0.9, parallel=parallel, domain=domain),
+                    [FollowCritical(0.9).trigger()])
 
         sim0, _ = make(False)
         e0 = sim0.energy()
@@ -922,9 +947,16 @@ def time_step_09(quick=False):
     # and vertex contacts stiffer than the face contact critical_time_step assumes
     variants = [(0.9, 1e4, 0.3)] + ([] if quick else [(0.5, 1e4, 0.3), (0.9, 10.0, 0.0)])
     for sf, ratio, mu in variants:
+        # at k_n/sigma0 = 10 equilibrium needs overlaps near the default guard's 25 %
         packing = ServoPacking(36 if quick else 144, KN / ratio, KN, friction=mu,
-                               safety_factor=sf, check_every=200)
+                               safety_factor=sf, check_every=200,
+                               guard=0.4 if ratio <= 10.0 else 0.25)
         name = f"dt = {sf:g} critical, servo packing k_n/sigma0 = {ratio:g}, mu={mu:g}"
+
+        def make(parallel, packing=packing, sf=sf):
+            sim, triggers = packing.make(parallel)
+            return sim, triggers + [FollowCritical(sf).trigger()]
+
         steps = 8000 if quick else 40000
         _, walls = packing.scene()
 
@@ -938,7 +970,7 @@ def time_step_09(quick=False):
                           f"{e['friction_loss'] / e['wall_work']:.3g}, local damping loss / "
                           f"wall work {e['local_damping_loss'] / e['wall_work']:.3g}")]
 
-        rows += run_case(Case(name, packing.make, steps, box_domain(walls, SIZE),
+        rows += run_case(Case(name, make, steps, box_domain(walls, SIZE),
                               _wall_work_scale, 1e-2, packing.overlap_bound,
                               overlap_note=OVERLAP_NOTE,
                               energy_note="scale: work done by the walls", every=20,
@@ -1120,11 +1152,11 @@ def corner_wedge(quick=False):
                  LineWall((width, 0.0), (-1.0, 0.0), name="right"),
                  SegmentWall((width - gap, y_platen), (gap, y_platen), thickness=SIZE,
                              name="platen")]
-        probe = Simulation(Scene(p, ContactLaw(KN), walls, []))
+        effects = [Gravity(), ContactFriction(0.3), ContactDamping(0.3)]
+        probe = Simulation(Scene(p, ContactLaw(KN), walls, effects))     # the run's dt
         speed = 2e-4 * SIZE / probe.dt
         return Simulation(Scene(p, ContactLaw(KN), walls,
-                                [Gravity(), ContactFriction(0.3), ContactDamping(0.3),
-                                 WallServo("platen", force, speed / force, speed)]),
+                                effects + [WallServo("platen", force, speed / force, speed)]),
                           parallel=parallel, domain=domain), []
 
     steps = 15000 if quick else 60000

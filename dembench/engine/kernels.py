@@ -175,13 +175,14 @@ def contact_law(area, dx, dy, c, vx, vy, m_eff, xi, dt, friction, damping):
 @dual
 def pair_forces(pairs, pos, vel, spin, inv_mass, radius, area, shape_nv, shape, wv, wn, wo,
                 kn_over_l2, xi, dt, friction, damping, guard_fraction,
-                out_force, out_torque, out_point, out_normal, out_overlap, out_energy,
-                out_tangential, out_damping, out_bad):
+                out_force, out_torque, out_point, out_normal, out_overlap, out_chord,
+                out_energy, out_tangential, out_damping, out_bad):
     """Contact forces of every candidate pair (i < j); the force acts on j, -force on i.
 
     ``kn_over_l2`` (P,) is the coefficient c of each pair's potential; out_torque
-    (P, 2) holds the torques on i and on j, out_tangential and out_damping (P, 2)
-    the spring-slider and the viscous parts of the force on j. Returns the
+    (P, 2) holds the torques on i and on j, out_chord (P,) the chord length |d|,
+    out_tangential and out_damping (P, 2) the spring-slider and the viscous parts
+    of the force on j. Returns the
     number of pairs whose overlap exceeds ``guard_fraction`` of the smaller
     particle or is degenerate (one polygon swallowed by the other); those are
     flagged in ``out_bad``.
@@ -196,6 +197,7 @@ def pair_forces(pairs, pos, vel, spin, inv_mass, radius, area, shape_nv, shape, 
         out_torque[p, 0] = 0.0
         out_torque[p, 1] = 0.0
         out_overlap[p] = 0.0
+        out_chord[p] = 0.0
         out_energy[p] = 0.0
         out_tangential[p, 0] = 0.0
         out_tangential[p, 1] = 0.0
@@ -241,6 +243,7 @@ def pair_forces(pairs, pos, vel, spin, inv_mass, radius, area, shape_nv, shape, 
         out_normal[p, 0] = nx
         out_normal[p, 1] = ny
         out_energy[p] = energy
+        out_chord[p] = np.sqrt(dx * dx + dy * dy)
         out_tangential[p, 0] = tfx
         out_tangential[p, 1] = tfy
         out_damping[p, 0] = dfx
@@ -253,7 +256,7 @@ def wall_forces(wall_pairs, pos, vel, spin, inv_mass, area, size, shape_nv, shap
                 wall_kind, wall_normal, wall_offset, wall_velocity, wall_vertices, wall_nv,
                 wall_planes_n, wall_planes_o, kn, xi, dt, friction, damping,
                 guard_fraction, out_force, out_torque, out_point, out_normal, out_overlap,
-                out_energy, out_tangential, out_damping, out_bad):
+                out_chord, out_energy, out_tangential, out_damping, out_bad):
     """Forces of walls on particles, for each candidate (particle, wall) pair.
 
     Line walls are half-planes {x : n . x < offset}; polygon walls are convex
@@ -269,6 +272,7 @@ def wall_forces(wall_pairs, pos, vel, spin, inv_mass, area, size, shape_nv, shap
         out_force[p, 1] = 0.0
         out_torque[p] = 0.0
         out_overlap[p] = 0.0
+        out_chord[p] = 0.0
         out_energy[p] = 0.0
         out_tangential[p, 0] = 0.0
         out_tangential[p, 1] = 0.0
@@ -313,6 +317,7 @@ def wall_forces(wall_pairs, pos, vel, spin, inv_mass, area, size, shape_nv, shap
         out_normal[p, 0] = nx
         out_normal[p, 1] = ny
         out_energy[p] = energy
+        out_chord[p] = np.sqrt(dx * dx + dy * dy)
         out_tangential[p, 0] = tfx
         out_tangential[p, 1] = tfy
         out_damping[p, 0] = dfx
@@ -460,52 +465,45 @@ def _add_contact_stiffness(out, i, weight, rx, ry, nx, ny, kn, kt, k_rock):
 
 
 @njit
-def _normal_stiffness(force, tangential, damping, overlap, c):
-    """(normal, rocking) stiffness bounds of a contact from its elastic normal force.
+def _normal_stiffness(chord, c):
+    """(normal, rocking) stiffness bounds of a contact of chord length |d|.
 
-    The elastic normal force is c S |d|, so |d| follows from the force. Along
-    the normal U = c S^2 / 2 has U'' = c |d|^2 for a face contact and 1.5 c |d|^2
-    for a vertex contact; turning a face contact of chord |d| about its middle
-    moves the line of action, a rocking stiffness c |d|^4 / 12.
+    Along the normal U = c S^2 / 2 has U'' = c |d|^2 for a face contact and
+    1.5 c |d|^2 for a vertex contact; turning a face contact of chord |d| about
+    its middle moves the line of action, a rocking stiffness c |d|^4 / 12.
     """
-    fx = force[0] - tangential[0] - damping[0]
-    fy = force[1] - tangential[1] - damping[1]
-    d = np.sqrt(fx * fx + fy * fy) / (c * overlap)
-    return 1.5 * c * d * d, c * d * d * d * d / 12.0
+    d2 = chord * chord
+    return 1.5 * c * d2, c * d2 * d2 / 12.0
 
 
 @njit
-def network_stiffness(pairs, pair_c, pair_overlap, pair_force, pair_tangential, pair_damping,
-                      pair_point, pair_normal, wall_pairs, wall_overlap, wall_force,
-                      wall_tangential, wall_damping, wall_point, wall_normal, pos, size, kn,
-                      kt, out):
+def network_stiffness(pairs, pair_c, pair_chord, pair_point, pair_normal, wall_pairs,
+                      wall_chord, wall_point, wall_normal, pos, size, kn, kt, out):
     """Per-particle stiffness matrices (N, 6) of the current contact network.
 
     For the linearised network M u'' = -K u, with K the sum over contacts of
     k b b^T, (a + b)^2 <= 2 a^2 + 2 b^2 splits a pair's term over its two
     bodies, so lambda_max(M^-1 K) <= max_i lambda_max(M_i^-1 A_i) with A_i the
     sum of 2 k g g^T over i's particle contacts and k g g^T over its wall
-    contacts (g: the contact direction and lever arm seen by i). ``kt`` is the
-    tangential stiffness (0 without friction), counted for every contact.
-    Contacts are visited in pair order: the result is deterministic.
+    contacts (g: the contact direction and lever arm seen by i). Contacts are
+    those with a chord (> 0); ``kt`` is the tangential stiffness (0 without
+    friction), counted for each. Visited in pair order: deterministic.
     """
     out[:] = 0.0
     for p in range(pairs.shape[0]):
-        if pair_overlap[p] <= 0.0:
+        if pair_chord[p] <= 0.0:
             continue
-        k_n, k_rock = _normal_stiffness(pair_force[p], pair_tangential[p], pair_damping[p],
-                                        pair_overlap[p], pair_c[p])
+        k_n, k_rock = _normal_stiffness(pair_chord[p], pair_c[p])
         for side in range(2):
             i = pairs[p, side]
             _add_contact_stiffness(out, i, 2.0, pair_point[p, 0] - pos[i, 0],
                                    pair_point[p, 1] - pos[i, 1], pair_normal[p, 0],
                                    pair_normal[p, 1], k_n, kt, k_rock)
     for p in range(wall_pairs.shape[0]):
-        if wall_overlap[p] <= 0.0:
+        if wall_chord[p] <= 0.0:
             continue
         i = wall_pairs[p, 0]
-        k_n, k_rock = _normal_stiffness(wall_force[p], wall_tangential[p], wall_damping[p],
-                                        wall_overlap[p], kn / (size[i] * size[i]))
+        k_n, k_rock = _normal_stiffness(wall_chord[p], kn / (size[i] * size[i]))
         _add_contact_stiffness(out, i, 1.0, wall_point[p, 0] - pos[i, 0],
                                wall_point[p, 1] - pos[i, 1], wall_normal[p, 0],
                                wall_normal[p, 1], k_n, kt, k_rock)

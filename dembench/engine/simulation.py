@@ -52,7 +52,7 @@ class _Buffer:
     """Fixed-capacity per-pair arrays; a list that outgrows them is answered by reallocation."""
 
     FIELDS = {"force": (2,), "torque": (2,), "point": (2,), "normal": (2,), "overlap": (),
-              "energy": (), "tangential": (2,), "damping": (2,), "bad": ()}
+              "chord": (), "energy": (), "tangential": (2,), "damping": (2,), "bad": ()}
 
     def __init__(self, torque_shape=(2,)):
         self.capacity = 0
@@ -105,6 +105,8 @@ class Simulation:
 
     TIME_STEP_CHECK_EVERY = 100
     """Steps between checks of the time step against the contact network."""
+    CHECKPOINT_FORMAT = 2
+    """Version of the checkpoint layout (2: friction work booked in the kicks)."""
 
     def __init__(self, scene: Scene, dt: float | None = None, safety_factor: float = 0.2,
                  skin: float | None = None, density_scaling: float = 1.0,
@@ -204,7 +206,6 @@ class Simulation:
             raise ValueError(f"dt = {dt!r} s: allowed range (0, {self.critical_dt:.6g}] (the "
                              f"critical time step of the particles and their contacts)")
         self.dt = dt
-        self._initial_tangential_energy = self._tangential_energy()
         self._initial_energy = self._mechanical_energy()
 
     # ------------------------------------------------------------------ set-up
@@ -411,7 +412,10 @@ class Simulation:
         omega2 = np.maximum(2.0 * k * (self.inv_mass + self.radius ** 2 * self.inv_inertia),
                             self._network_omega2())
         self._stiffest = int(np.argmax(omega2))
-        return float(2.0 / np.sqrt(omega2[self._stiffest]))
+        # Dashpots fed with half-step velocities lower the leapfrog's limit from
+        # omega dt = 2 to 2 (sqrt(1 + zeta^2) - zeta) (central differences).
+        zeta = 0.0 if self._damping is None else float(self._damping[0])
+        return float(2.0 * (np.sqrt(1.0 + zeta * zeta) - zeta) / np.sqrt(omega2[self._stiffest]))
 
     def _loaded_kt(self) -> float:
         """k_t, or 0 when no tangential spring can carry a load (no friction, or mu = 0)."""
@@ -423,11 +427,9 @@ class Simulation:
     def _network_omega2(self) -> np.ndarray:
         """Largest eigenvalue (N,) of M_i^-1 A_i over the current contacts, 1/s^2."""
         pb, wb, a = self._pb, self._wb, self._stiffness
-        K.network_stiffness(self._pairs, self._pair_c, pb["overlap"], pb["force"],
-                            pb["tangential"], pb["damping"], pb["point"], pb["normal"],
-                            self._wall_pairs, wb["overlap"], wb["force"], wb["tangential"],
-                            wb["damping"], wb["point"], wb["normal"], self.pos, self.size,
-                            self.kn, self._loaded_kt(), a)
+        K.network_stiffness(self._pairs, self._pair_c, pb["chord"], pb["point"], pb["normal"],
+                            self._wall_pairs, wb["chord"], wb["point"], wb["normal"], self.pos,
+                            self.size, self.kn, self._loaded_kt(), a)
         sm = np.sqrt(self.inv_mass)
         sr = np.sqrt(self.inv_inertia)
         scaled = np.empty((self.n, 3, 3))
@@ -515,16 +517,16 @@ class Simulation:
             self._pairs, self.pos, self.vel, self.spin, self.inv_mass, self.radius, self.area,
             self.shape_nv, self.shape, self.wv, self.wn, self.wo, self._pair_c, xi, dt,
             self._friction, self._damping, self.guard_overlap_fraction,
-            pb["force"], pb["torque"], pb["point"], pb["normal"], pb["overlap"], pb["energy"],
-            pb["tangential"], pb["damping"], pb["bad"])
+            pb["force"], pb["torque"], pb["point"], pb["normal"], pb["overlap"], pb["chord"],
+            pb["energy"], pb["tangential"], pb["damping"], pb["bad"])
         bad_walls = self._wall_forces(
             self._wall_pairs, self.pos, self.vel, self.spin, self.inv_mass, self.area, self.size,
             self.shape_nv, self.shape, self.wv, self.wn, self.wo, self.wall_kind,
             self.wall_normal, self.wall_offset, self.wall_velocity, self.wall_vertices,
             self.wall_nv, self.wall_plane_n, self.wall_plane_o, self.kn, wxi, dt,
             self._wall_friction, self._damping, self.guard_overlap_fraction,
-            wb["force"], wb["torque"], wb["point"], wb["normal"], wb["overlap"], wb["energy"],
-            wb["tangential"], wb["damping"], wb["bad"])
+            wb["force"], wb["torque"], wb["point"], wb["normal"], wb["overlap"], wb["chord"],
+            wb["energy"], wb["tangential"], wb["damping"], wb["bad"])
         if self._membrane is not None:
             self._apply_membrane()
         bad_particles = self._gather_kick(
@@ -725,8 +727,7 @@ class Simulation:
             # Work of the tangential forces is booked exactly in the kicks; what
             # the springs do not hold now was dissipated (by sliding, or when a
             # contact opened with its spring loaded).
-            friction_loss = (-float(np.sum(self.friction_work)) + self.wall_friction_work
-                             - (et - self._initial_tangential_energy))
+            friction_loss = -float(np.sum(self.friction_work)) + self.wall_friction_work - et
         eg = 0.0
         if self._gravity is not None:
             eg = -float(np.sum(self.mass * (self.pos @ self._gravity)))
@@ -769,7 +770,7 @@ class Simulation:
     _STATE = ("pos", "ang", "vel", "spin", "force", "torque", "viscous_force", "local_force",
               "viscous_loss", "local_loss", "_pairs", "_pair_keys", "_xi",
               "_wall_pairs", "_wall_keys", "_wall_xi", "_ref_pos", "_wall_ref", "wall_point",
-              "wall_velocity", "wall_displacement")
+              "wall_velocity", "wall_displacement", "_wall_box0")
     _FRICTION_STATE = ("friction_force", "friction_work")
     _MEMBRANE_STATE = ("external_force", "external_work", "_membrane_chain")
 
@@ -783,11 +784,11 @@ class Simulation:
         path = os.fspath(path)
         shapes = self.scene.particles.shapes
         walls = [self._wall_spec(w) for w in self.walls]
-        meta = dict(version=__version__, step=self.step, time=self.time, dt=self.dt,
+        meta = dict(format=self.CHECKPOINT_FORMAT, version=__version__, step=self.step,
+                    time=self.time, dt=self.dt,
                     wall_work=self.wall_work, wall_friction_work=self.wall_friction_work,
                     wall_viscous_work=self.wall_viscous_work,
                     initial_energy=self._initial_energy,
-                    initial_tangential_energy=self._initial_tangential_energy,
                     n_rebuilds=self.n_rebuilds, kn=self.kn, walls=walls,
                     effects=[effect_to_dict(self._current_effect(e)) for e in self.effects],
                     settings=dict(safety_factor=self.safety_factor, skin=self.skin,
@@ -833,16 +834,26 @@ class Simulation:
         with np.load(os.fspath(path), allow_pickle=False) as z:
             meta = json.loads(str(z["meta"]))
             arrays = {k: z[k] for k in z.files}
+        if meta.get("format", 1) != cls.CHECKPOINT_FORMAT:
+            raise ValueError(f"checkpoint {os.fspath(path)!r}: format {meta.get('format', 1)}, "
+                             f"this dembench reads format {cls.CHECKPOINT_FORMAT} only (written "
+                             f"by dembench {meta.get('version', '?')}); rerun from the start")
         # The table is restored as stored: re-deriving it would shift the
         # centroids by rounding and break the bitwise continuation.
         shapes = ShapeTable(**{k[7:]: v for k, v in arrays.items() if k.startswith("shapes.")})
         particles = Particles(shapes, arrays["shape_index"], arrays["pos"], arrays["ang"],
                               arrays["vel"], arrays["spin"], arrays["density"])
         walls = []
-        for spec in meta["walls"]:
+        for spec, point in zip(meta["walls"], arrays["wall_point"]):
+            # where the wall is now, so that the first evaluation sees the true contacts
             spec = dict(spec)
             kind = spec.pop("type")
-            walls.append(LineWall(**spec) if kind == "LineWall" else SegmentWall(**spec))
+            if kind == "LineWall":
+                walls.append(LineWall(**dict(spec, point=point)))
+            else:
+                shift = point - np.asarray(spec["start"])
+                walls.append(SegmentWall(**dict(spec, start=point,
+                                                end=np.asarray(spec["end"]) + shift)))
         scene = Scene(particles, ContactLaw(meta["kn"]), walls,
                       [effect_from_dict(e) for e in meta["effects"]])
         settings = meta["settings"]
@@ -858,7 +869,6 @@ class Simulation:
         sim.wall_friction_work = meta["wall_friction_work"]
         sim.wall_viscous_work = meta["wall_viscous_work"]
         sim._initial_energy, sim.n_rebuilds = meta["initial_energy"], meta["n_rebuilds"]
-        sim._initial_tangential_energy = meta["initial_tangential_energy"]
         n = sim.n
         lsum = 0.5 * (sim.size[sim._pairs[:, 0]] + sim.size[sim._pairs[:, 1]])
         sim._pair_c = sim.kn / (lsum * lsum)
@@ -875,6 +885,7 @@ class Simulation:
         sim._evaluate(0.0, initial=True)
         for k, v in kept.items():
             setattr(sim, k, v)
+        sim.critical_dt = sim.critical_time_step()
         if dt is not None:
             sim.set_time_step(dt)
         return sim

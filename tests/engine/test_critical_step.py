@@ -4,14 +4,15 @@ critical_time_step() takes, per particle, the larger of a single-contact bound
 and a bound from its current contacts (kernels.network_stiffness). Checked here
 against the exact highest frequency of a frictionless packing, from its
 Hessian by finite differences of the contact forces, and end to end: at 0.9 x
-the critical step a frictional packing runs without chatter, and a step made
-too long on purpose is stopped by the check with an error naming the particle.
+the critical step a frictional packing runs without chatter, a step made too
+long on purpose is stopped by the check with an error naming the particle, and
+contact damping shortens the step by the leapfrog's factor.
 """
 import numpy as np
 import pytest
 
 from dembench import stability as st
-from dembench.engine import (ContactLaw, InstabilityError, LineWall, Particles, Scene,
+from dembench.engine import (ContactDamping, ContactLaw, InstabilityError, LineWall, Particles, Scene,
                              Simulation, Trigger)
 
 
@@ -76,10 +77,24 @@ def test_no_tangential_chatter_at_0_9_critical():
     assert chatter.fraction < 0.05             # 0.6 % measured; 48 % at the old bound
 
 
-def test_a_step_made_too_long_stops_naming_the_particle(packing):
-    sim = packing
+def test_a_step_made_too_long_stops_naming_the_particle(packing, tmp_path):
+    packing.save_checkpoint(tmp_path / "c.npz")
+    sim = Simulation.from_checkpoint(tmp_path / "c.npz")     # leaves the fixture untouched
+    assert sim.critical_dt == packing.critical_dt
     sim.set_time_step(1.6 * sim.critical_dt, validate=False)
     with pytest.raises(InstabilityError,
                        match=r"step \d+: time step .* x the critical step .* particle \d+ "
                              r"\(\d+ contacts\)"):
         sim.run(Simulation.TIME_STEP_CHECK_EVERY)
+
+
+def test_contact_damping_shortens_the_critical_step_by_the_leapfrog_factor():
+    """Central differences with damping ratio zeta are stable up to 2 (sqrt(1 + z^2) - z)."""
+    servo = st.ServoPacking(36, st.KN / 1e4, st.KN, check_every=200)
+    particles, walls = servo.scene()
+    plain = Simulation(Scene(particles, ContactLaw(st.KN), walls, []))
+    damping = ContactDamping(0.3)
+    damped = Simulation(Scene(particles, ContactLaw(st.KN), walls, [damping]))
+    zeta = damping.damping_ratio
+    assert damped.critical_dt == pytest.approx(
+        plain.critical_dt * (np.sqrt(1.0 + zeta ** 2) - zeta), rel=1e-12)

@@ -239,3 +239,23 @@ def test_block_on_a_belt_loses_half_the_belt_work_to_friction():
     e = sim.energy()
     assert e["friction_loss"] == pytest.approx(0.5 * mass * v ** 2, rel=1e-2)   # 0.2 %
     assert abs(e["balance_error"]) < 1e-5 * mass * v ** 2                        # 3e-6
+
+
+def test_sliding_block_stops_after_v2_over_2_mu_g_and_loses_its_kinetic_energy():
+    """A block launched at v0 on a fixed floor: distance v0^2 / (2 mu g), loss m v0^2 / 2."""
+    kn, size, mu, g, v0 = 1e7, 0.01, 0.2, 9.81, 0.05
+    shapes = ShapeTable.from_polygons([pentagon(size)])
+    base = -float(shapes.local_vertices[0, :5, 1].min())
+    face = float(shapes.max_edge[0])
+    mass = Particles(shapes, [0], [[0.0, 0.0]]).mass[0]
+    depth = mass * g / (kn / size ** 2 * face) / face
+    p = Particles(shapes, [0], [[0.0, base - depth]], velocities=[[v0, 0.0]])
+    sim = Simulation(Scene(p, ContactLaw(kn), [LineWall((0, 0), (0, 1))],
+                           [Gravity(), ContactFriction(mu)]))
+    losses = []
+    sim.run(int(1.5 * v0 / (mu * g) / sim.dt), triggers=[
+        Trigger(10, lambda s: losses.append(s.energy()["friction_loss"]))])
+    k0 = 0.5 * mass * v0 ** 2
+    assert sim.pos[0, 0] == pytest.approx(v0 ** 2 / (2.0 * mu * g), rel=1e-2)   # 1e-4
+    assert sim.energy()["friction_loss"] == pytest.approx(k0, rel=1e-2)        # 4e-4
+    assert np.all(np.diff(losses) > -1e-6 * k0)        # dissipation, up to O(dt^2) wiggles

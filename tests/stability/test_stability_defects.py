@@ -83,6 +83,8 @@ def test_checkpoint_keeps_servo_targets(tmp_path):
     a.run(500)
     b.run(500)
     assert np.array_equal(a.pos, b.pos)
+    assert a.energy() == b.energy()           # the moving walls' shares of the losses too
+    assert b.energy()["friction_loss"] > 0.0
 
 
 # D6 (fixed): the guard saw overlaps and NaN only, and a frictional packing at
@@ -108,7 +110,7 @@ SCRIPT = textwrap.dedent("""
     pos = np.array([[0.5, 0.5], [1.4, 0.5]])
     p2 = lambda: np.zeros((1, 2))
     p1 = lambda: np.zeros(1)
-    out = [p2(), p2(), p2(), p2(), p1(), p1(), p2(), p2(), np.zeros(1, dtype=np.int8)]
+    out = [p2(), p2(), p2(), p2(), p1(), p1(), p1(), p2(), p2(), np.zeros(1, dtype=np.int8)]
     K.pair_forces.serial(np.array([[0, 1]]), pos, np.zeros((2, 2)), np.zeros(2), np.ones(2),
                          np.full(2, 0.75), np.ones(1), np.array([4]),
                          np.zeros(2, dtype=np.int64), wv, wn, wo, np.ones(1), np.zeros(1),
