@@ -52,7 +52,7 @@ class LoadingConfig:
     axial_strain_rate: float = 0.5      # 1/s, compression (I = 8e-4 with density_scaling 100)
     final_axial_strain: float = 0.15
     time_step: Optional[float] = None   # s; default safety_factor x critical step
-    safety_factor: float = 0.2
+    safety_factor: float = 0.35        # of the network and damping-aware critical step
     density_scaling: float = 100.0      # inertia x this factor (quasi-static); reported with I
     local_damping: float = 0.0          # Cundall local damping coefficient, [0, 1)
     lateral: str = "membrane"           # "membrane" (flexible) or "walls" (rigid, a baseline)

@@ -3,7 +3,7 @@ sigma3: 100.0e3            # Pa
 axial_strain_rate: 0.5     # 1/s; with density_scaling 100 the inertial number is 8e-4
 final_axial_strain: 0.15
 time_step: null            # s; null: safety_factor x the critical step
-safety_factor: 0.2
+safety_factor: 0.35        # of the critical step of the contacts, dashpots included
 density_scaling: 100.0     # quasi-static: inertia x 100; the inertial number is reported
 local_damping: 0.0
 lateral: membrane         # membrane (flexible) | walls (rigid servo walls, a baseline)

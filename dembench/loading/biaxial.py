@@ -36,7 +36,10 @@ class BiaxialTest:
     local_damping : Cundall damping coefficient (None: none)
     lateral : "membrane" (flexible) or "walls" (rigid servo walls, a baseline)
     density_scaling : >= 1, scales inertia (reported with the inertial number)
-    safety_factor : time step / critical time step
+    safety_factor : time step / critical time step. The critical step counts the
+        specimen's contact network and the dashpots (0.53 of a lone undamped
+        contact's for the shipped specimen at e = 0.2), so the default 0.35 gives
+        about the step the tests were validated with before those were counted.
     ramp_strain : axial strain over which the platen speed rises linearly from
         zero, >= 0; a sudden start sends a stress wave through the specimen
     """
@@ -47,7 +50,7 @@ class BiaxialTest:
                  normal_stiffness: float | None = None, stiffness_ratio: float = 0.5,
                  restitution: float | None = 0.5, local_damping: float | None = None,
                  lateral: str = "membrane", density_scaling: float = 1.0,
-                 safety_factor: float = 0.2, parallel: bool | None = None,
+                 safety_factor: float = 0.35, parallel: bool | None = None,
                  ramp_strain: float = 2e-3):
         self.specimen = specimen
         self.ramp_strain = _check("ramp_strain", ramp_strain, 0.0)
