@@ -121,20 +121,23 @@ class Monitor:
 class FollowCritical:
     """Trigger callback keeping dt at ``fraction`` x the current critical step.
 
-    The run recomputes its critical step every ``Simulation.TIME_STEP_CHECK_EVERY``
-    steps, and stops when a fixed dt has come to exceed it (a gas clustering, a
-    packing compressed). Fired at that period, this sets dt from the fresh value,
-    so a case "at 0.9 x critical" stays at 0.9 x critical as its contacts change.
+    The run checks its step against the critical step of its contacts every
+    ``Simulation.TIME_STEP_CHECK_EVERY`` steps and stops when a fixed dt has come
+    to exceed it (a gas clustering, a packing compressed). Fired every ``every``
+    steps, well inside that period, this recomputes the critical step and sets
+    dt from it, so a case "at 0.9 x critical" stays there as its contacts change.
     """
 
-    def __init__(self, fraction):
+    def __init__(self, fraction, every=10):
         self.fraction = fraction
+        self.every = every
 
     def __call__(self, sim):
+        sim.critical_dt = sim.critical_time_step()
         sim.set_time_step(self.fraction * sim.critical_dt)
 
     def trigger(self):
-        return Trigger(Simulation.TIME_STEP_CHECK_EVERY, self)
+        return Trigger(self.every, self)
 
 
 class Chatter:

@@ -83,7 +83,7 @@ class Simulation:
         (``critical_time_step``). A value above the critical step is rejected,
         and a run stops with an InstabilityError when its contacts have made
         the critical step shorter than dt (checked every
-        ``TIME_STEP_CHECK_EVERY`` steps).
+        ``TIME_STEP_CHECK_EVERY`` steps; at two checks in a row).
     safety_factor : float in (0, 1]
     skin : float, optional
         Verlet skin, m; default 0.1 of the mean equivalent diameter.
@@ -171,6 +171,7 @@ class Simulation:
         self.wall_work = 0.0
         self.wall_friction_work = 0.0
         self.wall_viscous_work = 0.0
+        self._over_critical = False
         self.step = 0
         self.time = 0.0
         self.kn = float(scene.contact.normal_stiffness)
@@ -442,9 +443,15 @@ class Simulation:
         return np.linalg.eigvalsh(scaled)[:, -1]
 
     def _check_time_step(self):
-        """Stop the run when the contact network has made the time step unstable."""
+        """Stop the run when the contact network has made the time step unstable.
+
+        Only an excess seen at two checks in a row counts: a contact made and
+        lost between checks (a particle of a gas briefly touching two others)
+        does not last long enough for an instability to grow.
+        """
         self.critical_dt = self.critical_time_step()
-        if self.dt > self.critical_dt:
+        previous, self._over_critical = self._over_critical, self.dt > self.critical_dt
+        if previous and self._over_critical:
             i = self._stiffest
             z = (int(np.count_nonzero(self._pb["overlap"][self._csr_entry[
                 self._csr_start[i]:self._csr_start[i + 1]] >> 1] > 0.0))
@@ -787,7 +794,7 @@ class Simulation:
         meta = dict(format=self.CHECKPOINT_FORMAT, version=__version__, step=self.step,
                     time=self.time, dt=self.dt,
                     wall_work=self.wall_work, wall_friction_work=self.wall_friction_work,
-                    wall_viscous_work=self.wall_viscous_work,
+                    wall_viscous_work=self.wall_viscous_work, over_critical=self._over_critical,
                     initial_energy=self._initial_energy,
                     n_rebuilds=self.n_rebuilds, kn=self.kn, walls=walls,
                     effects=[effect_to_dict(self._current_effect(e)) for e in self.effects],
@@ -868,6 +875,7 @@ class Simulation:
         sim.step, sim.time, sim.wall_work = meta["step"], meta["time"], meta["wall_work"]
         sim.wall_friction_work = meta["wall_friction_work"]
         sim.wall_viscous_work = meta["wall_viscous_work"]
+        sim._over_critical = meta["over_critical"]
         sim._initial_energy, sim.n_rebuilds = meta["initial_energy"], meta["n_rebuilds"]
         n = sim.n
         lsum = 0.5 * (sim.size[sim._pairs[:, 0]] + sim.size[sim._pairs[:, 1]])

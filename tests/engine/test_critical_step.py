@@ -85,7 +85,7 @@ def test_a_step_made_too_long_stops_naming_the_particle(packing, tmp_path):
     with pytest.raises(InstabilityError,
                        match=r"step \d+: time step .* x the critical step .* particle \d+ "
                              r"\(\d+ contacts\)"):
-        sim.run(Simulation.TIME_STEP_CHECK_EVERY)
+        sim.run(2 * Simulation.TIME_STEP_CHECK_EVERY)    # seen at two checks in a row
 
 
 def test_contact_damping_shortens_the_critical_step_by_the_leapfrog_factor():
