@@ -2,12 +2,15 @@
 
 Order of one step (velocity Verlet, kick-drift-kick)::
 
-    1. v += dt/2 a(t); x += dt v; walls move; world geometry        (kick_drift)
+    1. v += dt/2 a(t); x += dt v; walls move; world geometry        (kick_drift;
+       the step guard: no vertex may move more than a fraction of its size)
     2. rebuild the Verlet lists when max |dx| + max |dx_wall| > skin/2
     3. pair and wall contact forces at x(t + dt), with the half-step velocities
     4. per-particle gather, body forces (gravity, local damping), v += dt/2 a
     5. wall loads, wall work, servo walls choose their next velocity
-    6. instability guard; callbacks whose trigger fires; checkpoint
+    6. instability guards (overlaps, NaN; every TIME_STEP_CHECK_EVERY steps dt
+       against the critical step of the current contacts); callbacks whose
+       trigger fires; checkpoint
 
 Damping forces see the half-step velocity, as is usual for DEM leapfrog schemes;
 without damping the scheme is symplectic and time-reversible.
@@ -717,8 +720,10 @@ class Simulation:
 
         Returns a dict with ``kinetic_translation``, ``kinetic_rotation``,
         ``kinetic``, ``elastic_normal``, ``elastic_tangential``, ``elastic``,
-        ``gravitational`` (-sum m g . x), the accumulated ``friction_loss``,
-        ``viscous_loss``, ``local_damping_loss``, the ``wall_work`` and the
+        ``gravitational`` (-sum m g . x), the accumulated ``friction_loss``
+        (minus the tangential forces' work relative to the bodies they act
+        between, minus the energy their springs hold now), ``viscous_loss``,
+        ``local_damping_loss``, the ``wall_work`` and the
         ``boundary_work`` (membrane pressure) done on the particles, and
         ``balance_error``: (kinetic + elastic + gravitational + losses - work
         done) minus its initial value.
