@@ -218,24 +218,35 @@ def test_step_guard_stops_a_particle_that_could_cross_a_contact_in_one_step():
         Simulation(Scene(p, ContactLaw(1e7)), guard_step_fraction=0)
 
 
+KN, SIZE, MU, G = 1e7, 0.01, 0.2, 9.81
+
+
+def block_on_floor(effects, velocity=(0.0, 0.0), floor_name="floor"):
+    """A pentagon resting face down at its equilibrium overlap on a floor; (sim, mass).
+
+    mu = 0.2 keeps it from rocking when friction acts at its base.
+    """
+    shapes = ShapeTable.from_polygons([pentagon(SIZE)])
+    base = -float(shapes.local_vertices[0, :5, 1].min())
+    face = float(shapes.max_edge[0])
+    mass = Particles(shapes, [0], [[0.0, 0.0]]).mass[0]
+    depth = mass * G / (KN / SIZE ** 2 * face) / face      # c S |AB| = m g, S = face depth
+    p = Particles(shapes, [0], [[0.0, base - depth]], velocities=[velocity])
+    floor = LineWall((0, 0), (0, 1), name=floor_name)
+    return Simulation(Scene(p, ContactLaw(KN), [floor], [Gravity(), ContactFriction(MU)]
+                            + list(effects))), mass
+
+
 def test_block_on_a_belt_loses_half_the_belt_work_to_friction():
     """A block set down on a belt moving at v: friction dissipates m v^2 / 2.
 
     The belt's impulse m v (the block ends co-moving) at speed v does work m v^2,
     half of which becomes kinetic energy: a check of friction booked against the
-    *relative* velocity of a moving wall. The block starts resting at its
-    equilibrium overlap; mu = 0.2 keeps it from rocking.
+    *relative* velocity of a moving wall.
     """
-    kn, size, mu, g, v = 1e7, 0.01, 0.2, 9.81, 0.02
-    shapes = ShapeTable.from_polygons([pentagon(size)])
-    base = -float(shapes.local_vertices[0, :5, 1].min())
-    face = float(shapes.max_edge[0])
-    mass = Particles(shapes, [0], [[0.0, 0.0]]).mass[0]
-    depth = mass * g / (kn / size ** 2 * face) / face
-    p = Particles(shapes, [0], [[0.0, base - depth]])
-    sim = Simulation(Scene(p, ContactLaw(kn), [LineWall((0, 0), (0, 1), name="belt")],
-                           [Gravity(), ContactFriction(mu), WallVelocity("belt", (v, 0.0))]))
-    sim.run(int(2.0 * v / (mu * g) / sim.dt))     # slipping ends at v / (mu g)
+    v = 0.02
+    sim, mass = block_on_floor([WallVelocity("floor", (v, 0.0))])
+    sim.run(int(2.0 * v / (MU * G) / sim.dt))     # slipping ends at v / (mu g)
     e = sim.energy()
     assert e["friction_loss"] == pytest.approx(0.5 * mass * v ** 2, rel=1e-2)   # 0.2 %
     assert abs(e["balance_error"]) < 1e-5 * mass * v ** 2                        # 3e-6
@@ -243,19 +254,12 @@ def test_block_on_a_belt_loses_half_the_belt_work_to_friction():
 
 def test_sliding_block_stops_after_v2_over_2_mu_g_and_loses_its_kinetic_energy():
     """A block launched at v0 on a fixed floor: distance v0^2 / (2 mu g), loss m v0^2 / 2."""
-    kn, size, mu, g, v0 = 1e7, 0.01, 0.2, 9.81, 0.05
-    shapes = ShapeTable.from_polygons([pentagon(size)])
-    base = -float(shapes.local_vertices[0, :5, 1].min())
-    face = float(shapes.max_edge[0])
-    mass = Particles(shapes, [0], [[0.0, 0.0]]).mass[0]
-    depth = mass * g / (kn / size ** 2 * face) / face
-    p = Particles(shapes, [0], [[0.0, base - depth]], velocities=[[v0, 0.0]])
-    sim = Simulation(Scene(p, ContactLaw(kn), [LineWall((0, 0), (0, 1))],
-                           [Gravity(), ContactFriction(mu)]))
+    v0 = 0.05
+    sim, mass = block_on_floor([], velocity=(v0, 0.0))
     losses = []
-    sim.run(int(1.5 * v0 / (mu * g) / sim.dt), triggers=[
+    sim.run(int(1.5 * v0 / (MU * G) / sim.dt), triggers=[
         Trigger(10, lambda s: losses.append(s.energy()["friction_loss"]))])
     k0 = 0.5 * mass * v0 ** 2
-    assert sim.pos[0, 0] == pytest.approx(v0 ** 2 / (2.0 * mu * g), rel=1e-2)   # 1e-4
+    assert sim.pos[0, 0] == pytest.approx(v0 ** 2 / (2.0 * MU * G), rel=1e-2)   # 1e-4
     assert sim.energy()["friction_loss"] == pytest.approx(k0, rel=1e-2)        # 4e-4
     assert np.all(np.diff(losses) > -1e-6 * k0)        # dissipation, up to O(dt^2) wiggles
