@@ -947,7 +947,7 @@ def time_step_09(quick=False):
                               det_steps=window(quick), det_start=steps // 2, extra=extra))
     # a frictional packing under load, where every particle has several sticking contacts,
     # and (full mode) a frictionless one at k_n/sigma0 = 10, where vertex overlaps are deep
-    # and vertex contacts stiffer than the face contact critical_time_step assumes
+    # and vertex contacts stiffen with their chord
     variants = [(0.9, 1e4, 0.3)] + ([] if quick else [(0.5, 1e4, 0.3), (0.9, 10.0, 0.0)])
     for sf, ratio, mu in variants:
         # at k_n/sigma0 = 10 equilibrium needs overlaps near the default guard's 25 %
