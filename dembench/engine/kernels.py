@@ -182,10 +182,9 @@ def pair_forces(pairs, pos, vel, spin, inv_mass, radius, area, shape_nv, shape, 
     ``kn_over_l2`` (P,) is the coefficient c of each pair's potential; out_torque
     (P, 2) holds the torques on i and on j, out_chord (P,) the chord length |d|,
     out_tangential and out_damping (P, 2) the spring-slider and the viscous parts
-    of the force on j. Returns the
-    number of pairs whose overlap exceeds ``guard_fraction`` of the smaller
-    particle or is degenerate (one polygon swallowed by the other); those are
-    flagged in ``out_bad``.
+    of the force on j. Returns the number of pairs whose overlap exceeds
+    ``guard_fraction`` of the smaller particle or is degenerate (one polygon
+    swallowed by the other); those are flagged in ``out_bad``.
     """
     n_pairs = pairs.shape[0]
     n_bad = 0
