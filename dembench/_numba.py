@@ -163,5 +163,5 @@ def dual(fn):
                                fn.__defaults__, fn.__closure__)
     clone.__qualname__ = fn.__qualname__ + "_serial"
     clone.__doc__ = fn.__doc__
-    return types.SimpleNamespace(parallel=numba.njit(**JIT)(fn),
+    return types.SimpleNamespace(parallel=numba.njit(**PARALLEL_JIT)(fn),
                                  serial=numba.njit(**JIT)(clone), __doc__=fn.__doc__)

@@ -65,3 +65,10 @@ def test_functions_outside_the_package_are_left_to_numba():
     def f():
         return 1
     assert _numba.PackageDigestLocator.from_function(f, __file__) is None
+
+
+def test_dual_kernels_compile_one_parallel_and_one_serial_variant():
+    # ee538c0 compiled both variants serially for a session: results stayed
+    # identical (as designed), so only the options show it
+    assert K.pair_forces.parallel.targetoptions.get("parallel") is True
+    assert not K.pair_forces.serial.targetoptions.get("parallel")
