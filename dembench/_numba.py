@@ -19,7 +19,6 @@ explicit ``NUMBA_CACHE_LOCATOR_CLASSES`` replaces numba's locator list and so
 also bypasses this one.
 """
 
-import functools
 import hashlib
 import os
 import types
@@ -31,25 +30,12 @@ JIT = dict(cache=True, nogil=True, fastmath=False, error_model="numpy")
 PARALLEL_JIT = dict(JIT, parallel=True)
 
 _PACKAGE_DIR = os.path.dirname(os.path.abspath(__file__))
-_digests = {}
 
 
-@functools.lru_cache(maxsize=None)
 def package_files(root=_PACKAGE_DIR):
-    """Return the ``.py`` files under `root`, sorted, ignoring ``__pycache__``.
+    """The ``.py`` files (str) under ``root``, in a platform-independent order.
 
-    Walked once per process: files added later are not seen, but edits to the
-    listed ones are (see `package_digest`).
-
-    Parameters
-    ----------
-    root : str
-        Package directory.
-
-    Returns
-    -------
-    tuple of str
-        Absolute paths in a platform-independent order.
+    ``__pycache__`` and hidden directories are skipped.
     """
     found = []
     for top, dirs, files in os.walk(root):
@@ -59,36 +45,16 @@ def package_files(root=_PACKAGE_DIR):
 
 
 def package_digest(root=_PACKAGE_DIR):
-    """Digest of the names and contents of all ``.py`` files under `root`.
-
-    The result is memoized on every file's path, mtime and size, so a file
-    edited while the process runs is hashed again.
-
-    Parameters
-    ----------
-    root : str
-        Package directory.
-
-    Returns
-    -------
-    str
-        Hex SHA-256 digest.
-    """
-    files = package_files(root)
-    key = (root,) + tuple((p, st.st_mtime_ns, st.st_size)
-                          for p, st in ((p, os.stat(p)) for p in files))
-    if key not in _digests:
-        h = hashlib.sha256()
-        for path in files:
-            with open(path, "rb") as f:
-                data = f.read()
-            # Lengths delimit the records, so no two file sets hash alike.
-            name = os.path.relpath(path, root).replace(os.sep, "/").encode()
-            h.update(b"%d:%s%d:" % (len(name), name, len(data)))
-            h.update(data)
-        _digests.clear()
-        _digests[key] = h.hexdigest()
-    return _digests[key]
+    """Hex SHA-256 of the relative names and contents of ``package_files(root)``."""
+    h = hashlib.sha256()
+    for path in package_files(root):
+        with open(path, "rb") as f:
+            data = f.read()
+        # Lengths delimit the records, so no two file sets hash alike.
+        name = os.path.relpath(path, root).replace(os.sep, "/").encode()
+        h.update(b"%d:%s%d:" % (len(name), name, len(data)))
+        h.update(data)
+    return h.hexdigest()
 
 
 _CacheImpl = getattr(caching, "CacheImpl", None) or caching._CacheImpl  # renamed in 0.68
