@@ -47,10 +47,23 @@ def lattice_box(n_particles: int, size: float = 1e-2, spacing: float = 1.0, widt
     particles : Particles
     walls : list of LineWall named bottom, right, top, left
     """
-    if n_particles < 1:
-        raise ValueError(f"n_particles = {n_particles}: must be >= 1")
     rng = np.random.default_rng(seed)
     shapes = pentagon_shapes(n_shapes, size, size_spread, aspect_ratio, rng)
+    return shapes_in_box(shapes, n_particles, rng, spacing=spacing, width=width,
+                         density=density, wall_gap=wall_gap, speed=speed)
+
+
+def shapes_in_box(shapes: ShapeTable, n_particles: int, rng: np.random.Generator,
+                  spacing: float = 1.0, width: int | None = None, density: float = 2650.0,
+                  wall_gap: float = 0.05, speed: float = 0.0):
+    """Particles of any shape table on a triangular lattice in a box of four line walls.
+
+    ``rng`` draws the shape of each site, then the orientations, then the
+    velocities; the other parameters are those of ``lattice_box``. Returns
+    (particles, walls).
+    """
+    if n_particles < 1:
+        raise ValueError(f"n_particles = {n_particles}: must be >= 1")
     a = spacing * 2.0 * float(shapes.circumradius.max())
     if width is None:
         width = max(1, int(np.ceil(np.sqrt(n_particles))))

@@ -49,7 +49,7 @@ from .engine import (ContactDamping, ContactFriction, ContactLaw, Gravity, Insta
                      LineWall, LocalDamping, Particles, Scene, SegmentWall, Simulation, Trigger,
                      WallServo)
 from .geometry import ShapeTable, pentagon
-from .packing import lattice_box
+from .packing import lattice_box, shapes_in_box
 
 from .verify import DENSITY, G, KN, SIZE  # the standard pentagon of the verification cases
 
@@ -393,28 +393,8 @@ def short_edge_pentagon(size, short=1e-3, rng=None):
 
 def box_of(shapes, n, spacing=1.05, width=None, seed=0, speed=0.0, gap=0.05):
     """Particles of a shape table on a triangular lattice in a box of four line walls."""
-    rng = np.random.default_rng(seed)
-    a = spacing * 2.0 * float(shapes.circumradius.max())
-    width = max(1, int(np.ceil(np.sqrt(n)))) if width is None else width
-    rows = int(np.ceil(n / width))
-    k = np.arange(n)
-    r, col = k // width, k % width
-    pos = np.column_stack([(col + 0.5 * (r % 2)) * a, r * a * np.sqrt(3.0) / 2.0])
-    index = rng.integers(0, shapes.n_shapes, n)
-    angles = rng.uniform(0.0, 2.0 * np.pi, n)
-    vel = np.zeros((n, 2))
-    if speed > 0.0:
-        vel = rng.normal(0.0, speed / np.sqrt(2.0), (n, 2))
-        vel -= vel.mean(axis=0)
-    rmax = float(shapes.circumradius.max())
-    g = gap * a + rmax
-    xmin, xmax = -g, (width - 0.5) * a + g
-    ymin, ymax = -g, (rows - 1) * a * np.sqrt(3.0) / 2.0 + g
-    walls = [LineWall((0.0, ymin), (0.0, 1.0), name="bottom"),
-             LineWall((xmax, 0.0), (-1.0, 0.0), name="right"),
-             LineWall((0.0, ymax), (0.0, -1.0), name="top"),
-             LineWall((xmin, 0.0), (1.0, 0.0), name="left")]
-    return Particles(shapes, index, pos, angles, vel, density=DENSITY), walls
+    return shapes_in_box(shapes, n, np.random.default_rng(seed), spacing=spacing, width=width,
+                         density=DENSITY, wall_gap=gap, speed=speed)
 
 
 def box_domain(walls, margin):
