@@ -1,0 +1,86 @@
+"""Bitwise reference trajectories: engine speed work must not change a single bit.
+
+``speed_reference.npz`` was written by ``python tests/engine/test_speed_reference.py``
+from the engine as it was before the speed work of issue 9 (main at 5e8d5b3). Two
+scenes: a frictional, damped pile with gravity, a servo wall and a polygon (segment)
+wall, and the biaxial test of the shipped specimen (membrane, moving platens). Both
+are stepped with the serial and with the parallel kernels; every state array must
+equal the stored one exactly. A change that must alter bits regenerates the file
+and says why in its commit.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+REFERENCE = Path(__file__).with_name("data") / "speed_reference.npz"
+PILE_STEPS = 400
+BIAXIAL_STEPS = 300
+
+
+def pile_state(parallel):
+    from dembench.engine import (ContactDamping, ContactFriction, ContactLaw, Gravity,
+                                 Scene, SegmentWall, Simulation, WallServo)
+    from dembench.packing import lattice_box
+    # rows of 20, the last one half full: room for a segment wall in the top right corner
+    particles, walls = lattice_box(390, 0.01, spacing=0.99, width=20, size_spread=0.3,
+                                   seed=3, speed=0.4)
+    x1 = walls[1].point[0]
+    y1 = walls[2].point[1]
+    ramp = SegmentWall((x1, y1 - 0.03), (x1 - 0.03, y1), 0.02, name="ramp")
+    effects = [Gravity(), ContactFriction(0.4), ContactDamping(0.3),
+               WallServo("right", 2e3, 1e-4, 0.05)]
+    sim = Simulation(Scene(particles, ContactLaw(1e7), walls + [ramp], effects),
+                     parallel=parallel)
+    sim.run(PILE_STEPS, progress=False)
+    return sim
+
+
+def biaxial_state(parallel):
+    from dembench.loading import BiaxialTest
+    from dembench.specimen import Specimen
+    test = BiaxialTest(Specimen.load(ROOT / "data" / "specimen_1500_delta0.nc"),
+                       parallel=parallel)
+    test.run(BIAXIAL_STEPS)
+    return test.sim
+
+
+def arrays(sim):
+    e = sim.energy()
+    out = dict(pos=sim.pos, ang=sim.ang, vel=sim.vel, spin=sim.spin, force=sim.force,
+               torque=sim.torque, wall_point=sim.wall_point, wall_load=sim.wall_load,
+               xi=sim._xi, wall_xi=sim._wall_xi,
+               energy=np.array([e[k] for k in sorted(e)]),
+               n_rebuilds=np.array(sim.n_rebuilds))
+    if getattr(sim, "membrane_load", None) is not None:
+        out["membrane_load"] = sim.membrane_load
+    return out
+
+
+CASES = {"pile": pile_state, "biaxial": biaxial_state}
+
+
+@pytest.mark.parametrize("parallel", [False, True], ids=["serial", "parallel"])
+@pytest.mark.parametrize("case", sorted(CASES))
+def test_trajectory_is_bitwise_the_reference(case, parallel):
+    ref = np.load(REFERENCE)
+    got = arrays(CASES[case](parallel))
+    for k, v in got.items():
+        stored = ref[f"{case}.{k}"]
+        assert stored.shape == np.shape(v), k
+        assert np.array_equal(stored, v), (
+            f"{case}.{k}: max |difference| {np.max(np.abs(stored - v)):.3g}")
+
+
+if __name__ == "__main__":
+    sys.path.insert(0, str(ROOT))
+    out = {f"{c}.{k}": np.asarray(v) for c, f in CASES.items()
+           for k, v in arrays(f(False)).items()}
+    REFERENCE.parent.mkdir(exist_ok=True)
+    np.savez_compressed(REFERENCE, **out)
+    print(f"wrote {REFERENCE}: {len(out)} arrays")
