@@ -104,15 +104,32 @@ def describe(effects):
     return [repr(e) for e in effects]
 
 
-def packing(n, cache_dir: Path):
-    """Path of the cached checkpoint of the compressed packing of n pentagons, and its info."""
+TILE_BASE = 1125
+"""The packings of ``TILES`` are k x k copies of the compressed packing of this many."""
+TILES = {4500: 2, 18000: 4}
+RELAX = dict(check_every=500, max_steps=3000, tolerance=0.05, kinetic_tolerance=1e-2)
+"""Servo relaxation of a tiled packing: until both wall stresses are within
+``tolerance`` of the target and kinetic / elastic < ``kinetic_tolerance``."""
+
+
+def _cache_key(*parts):
     from dembench import __version__
+    return hashlib.sha1(json.dumps([__version__, *parts], sort_keys=True).encode()
+                        ).hexdigest()[:10]
+
+
+def packing(n, cache_dir: Path):
+    """The compressed packing of n pentagons (a Simulation) and its info, cached.
+
+    N in ``TILES`` is built from copies of the ``TILE_BASE`` packing (``tiled``);
+    other N directly by ``compressed_box``.
+    """
     from dembench.engine import Simulation
-    from dembench.packing import compressed_box
-    params = generation_params(n)
-    key = hashlib.sha1(json.dumps([__version__, n, params], sort_keys=True).encode()
-                       ).hexdigest()[:10]
-    path = cache_dir / f"compressed_box-n{n}-{key}.npz"
+    if n in TILES:
+        k = TILES[n]
+        path = cache_dir / f"tiled_box-n{n}-{_cache_key(n, TILE_BASE, k, RELAX, generation_params(TILE_BASE))}.npz"
+    else:
+        path = cache_dir / f"compressed_box-n{n}-{_cache_key(n, generation_params(n))}.npz"
     meta_path = path.with_suffix(".json")
     if path.exists() and meta_path.exists():
         try:
@@ -124,79 +141,181 @@ def packing(n, cache_dir: Path):
         except Exception as exc:       # a checkpoint of an older format: regenerate
             log(f"packing N={n}: cached checkpoint unusable ({exc!r}); regenerating")
     cache_dir.mkdir(parents=True, exist_ok=True)
-    log(f"packing N={n}: generating with compressed_box({n}, **{params})")
     t = time.perf_counter()
+    c = time.process_time()
+    if n in TILES:
+        tile, tile_info = packing(TILE_BASE, cache_dir)
+        info = tiled(tile, TILES[n], path)
+        info["tile"] = dict(tile_info, n_particles=TILE_BASE)
+        # what a newcomer without the cache waits for: the tile, then the tiling
+        info["generation_with_tile_seconds"] = (time.perf_counter() - t
+                                                + (0.0 if tile_info.get("cached")
+                                                   else tile_info["generation_seconds"]))
+    else:
+        info = compressed(n, path)
+    info = dict(info, generation_seconds=time.perf_counter() - t,
+                generation_cpu_seconds=time.process_time() - c)
+    meta_path.write_text(json.dumps(info, indent=1))
+    log(f"packing N={n}: z = {info['coordination_number']:.3f}, "
+        f"{info['generation_seconds']:.0f} s")
+    info["cached"] = False
+    return Simulation.from_checkpoint(path), info
+
+
+def _progress():
     last = [0.0]
 
     def progress(msg):
         if time.perf_counter() - last[0] > 15.0:
             last[0] = time.perf_counter()
             log("  " + msg)
+    return progress
 
+
+def compressed(n, path):
+    """Generate the packing of n by ``compressed_box`` into the checkpoint ``path``."""
     from dembench.engine import InstabilityError
+    from dembench.packing import compressed_box
+    params = generation_params(n)
+    log(f"packing N={n}: generating with compressed_box({n}, **{params})")
     for attempt in range(3):
         # an engine instability (a degenerate contact) depends on the arrangement:
         # another seed gives another packing of the same kind
         seeded = dict(params, seed=params["seed"] + attempt)
         try:
-            _, _, info = compressed_box(n, checkpoint=path, log=progress, **seeded)
+            _, _, info = compressed_box(n, checkpoint=path, log=_progress(), **seeded)
             break
         except InstabilityError as exc:
             log(f"packing N={n}, seed {seeded['seed']}: {exc}; retrying with another seed")
             failure = str(exc)
     else:
         raise RuntimeError(f"packing N={n}: compressed_box failed 3 times")
-    info = dict(info, generation_seconds=time.perf_counter() - t, params=seeded,
+    return dict(info, recipe="compressed_box", params=seeded,
                 failed_attempts=[failure] if attempt else [])
-    meta_path.write_text(json.dumps(info, indent=1))
-    log(f"packing N={n}: {info['steps']} servo steps after {info['precompress_stages']} "
-        f"pre-compression stages, z = {info['coordination_number']:.3f}, "
-        f"{info['generation_seconds']:.0f} s")
-    info["cached"] = False
-    return Simulation.from_checkpoint(path), info
 
 
-def _supports_parallel_flag():
-    import inspect
-    from dembench.engine import Simulation
-    return "parallel" in inspect.signature(Simulation.__init__).parameters
+def tiled(tile, k, path):
+    """k x k copies of the packing ``tile`` in one box, relaxed by servo walls; saved at ``path``.
 
-
-def _kernel(sim, name):
-    """The kernel the simulation calls for ``name`` (its bound variant, else the module's)."""
+    The copies touch where their walls were; the tangential springs of the
+    contacts inside each copy are carried over. Then the top and right walls
+    servo to ``PRESSURE`` with local damping (``RELAX``), as in ``compressed_box``.
+    """
+    from dembench.engine import (ContactFriction, ContactLaw, LineWall, LocalDamping,
+                                 Particles, Scene, Simulation, WallServo)
     from dembench.engine import kernels as K
-    f = sim.__dict__.get("_" + name)
-    if f is None:
-        f = getattr(K, name)
-        f = getattr(f, "parallel" if getattr(sim, "parallel", True) else "serial", f)
-    return f
+    n0 = tile.n
+    x0, y0 = tile.wall_point[3, 0], tile.wall_point[0, 1]
+    w, h = box_extent(tile)
+    offsets = np.array([(a * w, b * h) for b in range(k) for a in range(k)])
+    p0 = tile.scene.particles
+    particles = Particles(p0.shapes, np.tile(tile.shape, k * k),
+                          (tile.pos[None] + offsets[:, None]).reshape(-1, 2),
+                          np.tile(tile.ang, k * k), density=np.tile(p0.density, k * k))
+    n = particles.n
+    walls = [LineWall((0.0, y0), (0.0, 1.0), name="bottom"),
+             LineWall((x0 + k * w, 0.0), (-1.0, 0.0), name="right"),
+             LineWall((0.0, y0 + k * h), (0.0, -1.0), name="top"),
+             LineWall((x0, 0.0), (1.0, 0.0), name="left")]
+    W, H = k * w, k * h
+    probe_dt = tile.dt
+    speed = generation_params(n)["servo_speed"] * SIZE / probe_dt
+    effects = [ContactFriction(FRICTION), LocalDamping(0.7),
+               WallServo("top", PRESSURE * W, speed / (PRESSURE * W), speed),
+               WallServo("right", PRESSURE * H, speed / (PRESSURE * H), speed)]
+    sim = Simulation(Scene(particles, ContactLaw(tile.kn), walls, effects))
+    # pair keys i * n + j of each copy, in order (copies are numbered like their keys)
+    i0, j0 = tile._pairs[:, 0], tile._pairs[:, 1]
+    keys = np.concatenate([(i0 + t * n0) * n + j0 + t * n0 for t in range(k * k)])
+    K.carry_history.serial(keys, np.tile(tile._xi, k * k), sim._pair_keys, sim._xi)
+    sim._evaluate(0.0, initial=True)
+    log(f"packing N={n}: {k} x {k} copies of the N={n0} packing, relaxing ({RELAX})")
+    steps, converged, progress = 0, False, _progress()
+    while steps < RELAX["max_steps"]:
+        sim.run(RELAX["check_every"], progress=False)
+        steps += RELAX["check_every"]
+        W, H = box_extent(sim)
+        sim.set_servo_target("top", PRESSURE * W)
+        sim.set_servo_target("right", PRESSURE * H)
+        sy, sx = sim.wall_force("top")[1] / W, sim.wall_force("right")[0] / H
+        e = sim.energy()
+        ratio = e["kinetic"] / max(e["elastic"], 1e-300)
+        progress(f"step {steps}: stress xx, yy / p = {sx / PRESSURE:.4f}, {sy / PRESSURE:.4f}, "
+                 f"kinetic/elastic = {ratio:.3g}, z = {sim.coordination_number():.3f}")
+        if (abs(sx / PRESSURE - 1.0) < RELAX["tolerance"]
+                and abs(sy / PRESSURE - 1.0) < RELAX["tolerance"]
+                and ratio < RELAX["kinetic_tolerance"]):
+            converged = True
+            break
+    sim.save_checkpoint(path)
+    return dict(recipe=f"{k} x {k} copies of the N = {n0} packing", steps=steps,
+                precompress_stages=0, coordination_number=sim.coordination_number(),
+                stress_xx=float(sx), stress_yy=float(sy), kinetic_over_elastic=float(ratio),
+                converged=converged, relax=RELAX)
 
 
-def make_sim(base, effects, parallel=None):
+def shipped_specimen():
+    from dembench.specimen import Specimen
+    return Specimen.load(ROOT / "data" / "specimen_1500_delta0.nc")
+
+
+BIAXIAL_TILES = {1500: (1, 1), 6000: (2, 2), 18000: (3, 4)}
+"""Biaxial scenes: the shipped specimen and copies of it side by side (across, up)."""
+
+
+def biaxial_specimen(n):
+    """The shipped 1500-pentagon specimen, or (across x up) copies of it in one box.
+
+    The copies touch where their walls were; the membrane and the platens of
+    ``BiaxialTest`` then hold the whole, as they hold the shipped specimen.
+    """
+    from dembench.specimen import Specimen
+    sp = shipped_specimen()
+    nx, ny = BIAXIAL_TILES[n]
+    if (nx, ny) == (1, 1):
+        return sp
+    x0, y0, x1, y1 = sp.box
+    w, h = x1 - x0, y1 - y0
+    offsets = np.array([(a * w, b * h) for b in range(ny) for a in range(nx)])
+    m = nx * ny
+    return Specimen(sp.shapes, np.tile(sp.shape_index, m),
+                    (sp.positions[None] + offsets[:, None]).reshape(-1, 2),
+                    np.tile(sp.angles, m), np.tile(sp.density, m),
+                    np.array([x0, y0, x0 + nx * w, y0 + ny * h]),
+                    dict(sp.attrs, tiled=f"{nx} x {ny} copies"))
+
+
+MODES = {"serial": False, "parallel": True, "default": None}
+"""Kernel choice of a case -> ``Simulation(parallel=...)``; "default" is what users get."""
+
+
+def make_sim(base, effects, mode="default"):
     """A simulation of the packing ``base`` (a Simulation) with fixed walls and ``effects``.
 
     The particles start at rest; when friction is named, the tangential history of
     the compression (elongation of every contact spring) is carried over.
-    ``parallel`` selects the engine's kernel variant where the engine has both.
     """
     from dembench.engine import ContactLaw, LineWall, Particles, Scene, Simulation
+    from dembench.engine import kernels as K
     from dembench.engine.scene import ContactFriction
     p0 = base.scene.particles
     particles = Particles(p0.shapes, base.shape, base.pos, base.ang, density=p0.density)
     walls = [LineWall(base.wall_point[k], base.wall_normal[k], name=base.wall_names[k])
              for k in range(len(base.walls))]
-    kw = {} if parallel is None or not _supports_parallel_flag() else dict(parallel=parallel)
-    sim = Simulation(Scene(particles, ContactLaw(base.kn), walls, list(effects)), **kw)
+    sim = Simulation(Scene(particles, ContactLaw(base.kn), walls, list(effects)),
+                     parallel=MODES[mode])
     if any(isinstance(e, ContactFriction) for e in effects):
-        try:
-            carry = _kernel(sim, "carry_history")
-            carry(base._pair_keys, base._xi, sim._pair_keys, sim._xi)
-            carry(base._wall_keys, base._wall_xi, sim._wall_keys, sim._wall_xi)
-            sim._evaluate(0.0, initial=True)
-            sim._initial_energy = sim._mechanical_energy()
-        except (AttributeError, TypeError) as exc:   # the engine's internals changed
-            log(f"  tangential history not carried over ({exc!r})")
+        K.carry_history.serial(base._pair_keys, base._xi, sim._pair_keys, sim._xi)
+        K.carry_history.serial(base._wall_keys, base._wall_xi, sim._wall_keys, sim._wall_xi)
+        sim._evaluate(0.0, initial=True)
+        sim._initial_energy = sim._mechanical_energy()
     return sim
+
+
+def make_biaxial(n, mode="default"):
+    """``BiaxialTest`` with its defaults (membrane, platens) on ``biaxial_specimen(n)``."""
+    from dembench.loading import BiaxialTest
+    return BiaxialTest(biaxial_specimen(n), parallel=MODES[mode])
 
 
 def box_extent(sim):
@@ -211,43 +330,93 @@ def set_threads(t):
     numba.set_num_threads(int(t))
 
 
-def time_blocks(sims, steps, repeats, warmup=20):
-    """Median particle-steps/s of each ((threads, parallel) -> sim); their blocks alternate."""
-    for (t, _), sim in sims.items():
+def _sim_of(case):
+    return getattr(case, "sim", case)
+
+
+def time_blocks(cases, steps, repeats, warmup=20):
+    """Rates of each case ((threads, mode) -> Simulation or BiaxialTest); blocks alternate.
+
+    Returns per key the median, min, max and samples of particle-steps per
+    wall-second, the median per CPU-second of this process (all its threads),
+    and the rebuild rate.
+    """
+    for (t, _), case in cases.items():
         set_threads(t)
-        sim.run(warmup, progress=False)
-    samples = {t: [] for t in sims}
-    rebuilds = {t: 0 for t in sims}
+        case.run(warmup, progress=False)
+    wall = {k: [] for k in cases}
+    cpu = {k: [] for k in cases}
+    rebuilds = {k: 0 for k in cases}
     for _ in range(repeats):
-        for key, sim in sims.items():
-            t = key
+        for key, case in cases.items():
+            sim = _sim_of(case)
             set_threads(key[0])
             r0 = sim.n_rebuilds
-            t0 = time.perf_counter()
-            sim.run(steps, progress=False)
-            el = time.perf_counter() - t0
-            samples[t].append(sim.n * steps / el)
-            rebuilds[t] += sim.n_rebuilds - r0
-    set_threads(max(k[0] for k in sims))
-    return {t: dict(median=float(np.median(samples[t])), min=float(np.min(samples[t])),
-                    max=float(np.max(samples[t])), samples=[float(s) for s in samples[t]],
-                    rebuilds_per_1000_steps=1000.0 * rebuilds[t] / (steps * repeats))
-            for t in sims}
+            t0, c0 = time.perf_counter(), time.process_time()
+            case.run(steps, progress=False)
+            el, ec = time.perf_counter() - t0, time.process_time() - c0
+            wall[key].append(sim.n * steps / el)
+            cpu[key].append(sim.n * steps / max(ec, 1e-9))
+            rebuilds[key] += sim.n_rebuilds - r0
+    set_threads(max(k[0] for k in cases))
+    return {k: dict(median=float(np.median(wall[k])), min=float(np.min(wall[k])),
+                    max=float(np.max(wall[k])), samples=[float(x) for x in wall[k]],
+                    per_cpu_s=float(np.median(cpu[k])),
+                    rebuilds_per_1000_steps=1000.0 * rebuilds[k] / (steps * repeats))
+            for k in cases}
+
+
+def case_keys(threads, parallel_on_1=False):
+    """(threads, mode) of a case: the serial kernels on 1 thread (what NUMBA_NUM_THREADS=1
+    gives), the parallel ones and the default choice on more; ``parallel_on_1`` adds the
+    parallel kernels on 1 thread."""
+    keys = [(1, "serial")] if 1 in threads else []
+    if parallel_on_1 and 1 in threads:
+        keys.append((1, "parallel"))
+    for t in threads:
+        if t > 1:
+            keys += [(t, "parallel"), (t, "default")]
+    return keys
 
 
 def case_sims(base, effects, threads, parallel_on_1=False):
-    """(threads, parallel) -> simulation: the serial kernels for 1 thread (what
-    NUMBA_NUM_THREADS=1 gives), the parallel ones for more; ``parallel_on_1`` adds
-    the parallel kernels on 1 thread."""
-    keys = [(t, t > 1) for t in threads]
-    if parallel_on_1 and 1 in threads:
-        keys.insert(1, (1, True))
     out = {}
-    for t, par in keys:
+    for t, mode in case_keys(threads, parallel_on_1):
         set_threads(t)
-        out[(t, par)] = make_sim(base, effects, parallel=par)
+        out[(t, mode)] = make_sim(base, effects, mode)
     set_threads(max(threads))
     return out
+
+
+def biaxial_cases(n, threads):
+    out = {}
+    for t, mode in case_keys(threads):
+        set_threads(t)
+        out[(t, mode)] = make_biaxial(n, mode)
+    set_threads(max(threads))
+    return out
+
+
+def variant_of(case, mode):
+    """The kernel variant a case ran at its end: serial, parallel, or default -> either."""
+    from dembench._numba import runs_parallel
+    v = "parallel" if runs_parallel(_sim_of(case)._pair_forces) else "serial"
+    return f"default -> {v}" if mode == "default" else v
+
+
+@contextlib.contextmanager
+def spinner(active=True):
+    """A second process spinning on one core while the block runs (started and stopped here)."""
+    if not active:
+        yield None
+        return
+    proc = subprocess.Popen([sys.executable, "-c", "while True: pass"])
+    try:
+        time.sleep(0.5)
+        yield proc.pid
+    finally:
+        proc.kill()
+        proc.wait()
 
 
 SIM_KERNELS = ("kick_drift", "pair_forces", "wall_forces", "gather_kick", "carry_history",
@@ -296,7 +465,7 @@ def kernel_timers(sim):
 def profile(sims, steps):
     """Per-step milliseconds of each kernel and of the rest (Python, numpy), per thread count."""
     out = {}
-    for (t, par), sim in sims.items():
+    for (t, mode), sim in sims.items():
         set_threads(t)
         sim.run(5, progress=False)
         r0 = sim.n_rebuilds
@@ -306,9 +475,9 @@ def profile(sims, steps):
             total = time.perf_counter() - t0
         ms = {k: 1e3 * v / steps for k, v in acc.items() if v > 0.0}
         ms["rest (python, numpy)"] = 1e3 * total / steps - sum(ms.values())
-        out[(t, par)] = dict(total_ms=1e3 * total / steps, kernels_ms=ms,
-                             rebuilds=sim.n_rebuilds - r0, steps=steps, threads=t,
-                             variant="parallel" if getattr(sim, "parallel", par) else "serial")
+        out[(t, mode)] = dict(total_ms=1e3 * total / steps, kernels_ms=ms,
+                              rebuilds=sim.n_rebuilds - r0, steps=steps, threads=t,
+                              variant=variant_of(sim, mode))
     set_threads(max(k[0] for k in sims))
     return out
 
@@ -382,30 +551,43 @@ def memory(base, effects):
 
 # --------------------------------------------------------------------------- threading variants
 
-ENV_VARIANTS = {
-    "OMP_WAIT_POLICY=PASSIVE": dict(OMP_WAIT_POLICY="PASSIVE"),
-    "NUMBA_THREADING_LAYER=workqueue": dict(NUMBA_THREADING_LAYER="workqueue"),
-}
+VARIANT_N = 4500
+"""N of the threading-setting variants (subprocesses)."""
 
 
-def case_probe(n, label, steps, repeats, cache):
-    """Run in a subprocess: time one case of the cached packing (1 and 2 threads)."""
+def env_variants():
+    """Other threading settings for the headline case, as environment variables.
+
+    ``dembench._numba`` sets OMP_WAIT_POLICY=PASSIVE unless it is set; an empty
+    value gives libgomp's own default (spin, then sleep; it warns on stderr).
+    """
+    out = {"libgomp's default wait policy": dict(OMP_WAIT_POLICY=""),
+           "NUMBA_THREADING_LAYER=workqueue": dict(NUMBA_THREADING_LAYER="workqueue")}
+    with contextlib.suppress(ImportError):
+        import tbb  # noqa: F401
+        out["NUMBA_THREADING_LAYER=tbb"] = dict(NUMBA_THREADING_LAYER="tbb")
+    return out
+
+
+def case_probe(n, label, steps, repeats, cache, loaded):
+    """Run in a subprocess: time one case of the cached packing (every mode)."""
     import numba
     base, _ = packing(n, Path(cache))
     sims = case_sims(base, effect_sets((*box_extent(base), base.dt))[label], (1, 2))
-    res = time_blocks(sims, steps, repeats)
-    out = {str(t): r for (t, _), r in res.items()}
+    with spinner(loaded):
+        res = time_blocks(sims, steps, repeats)
+    out = {f"{t} {mode}": dict(r, variant=variant_of(sims[(t, mode)], mode))
+           for (t, mode), r in res.items()}
     out["threading_layer"] = numba.threading_layer()
     print(json.dumps(out))
 
 
-def measure_env_variant(name, n, label, steps, repeats, cache):
-    env = dict(os.environ, **ENV_VARIANTS[name])
+def measure_env_variant(env, n, label, steps, repeats, cache, loaded):
     r = subprocess.run([sys.executable, __file__, "--case-probe", str(n), label, str(steps),
-                        str(repeats), "--cache", str(cache)], env=env, capture_output=True,
-                       text=True, cwd=ROOT)
+                        str(repeats), str(int(loaded)), "--cache", str(cache)],
+                       env=dict(os.environ, **env), capture_output=True, text=True, cwd=ROOT)
     if r.returncode != 0:
-        raise RuntimeError(f"case probe ({name}) failed:\n{r.stderr}")
+        raise RuntimeError(f"case probe ({env}) failed:\n{r.stderr}")
     return json.loads(r.stdout.strip().splitlines()[-1])
 
 
@@ -424,7 +606,6 @@ def compile_probe():
     from dembench.packing import lattice_box
     t_import = time.perf_counter() - t0
     particles, walls = lattice_box(64, SIZE, spacing=0.99, size_spread=0.2, speed=0.05)
-    flag = _supports_parallel_flag()
     out = dict(import_s=t_import, sets={})
     t = time.perf_counter()
     probe = Simulation(Scene(particles, ContactLaw(KN), walls, []))
@@ -433,15 +614,13 @@ def compile_probe():
     del probe
     probe_s = time.perf_counter() - t
     sets = effect_sets((w, h, dt))
-    order = [("friction", True), ("friction", False)] if flag else [("friction", None)]
-    order += [(k, True if flag else None) for k in sets if k != "friction"]
+    order = [("friction", True), ("friction", False)]
+    order += [(k, True) for k in sets if k != "friction"]
     for label, par in order:
         t = time.perf_counter()
-        kw = {} if par is None else dict(parallel=par)
-        sim = Simulation(Scene(particles, ContactLaw(KN), walls, sets[label]), **kw)
+        sim = Simulation(Scene(particles, ContactLaw(KN), walls, sets[label]), parallel=par)
         sim.run(3, progress=False)
-        name = label if par is None else f"{label} ({'parallel' if par else 'serial'})"
-        out["sets"][name] = time.perf_counter() - t
+        out["sets"][f"{label} ({'parallel' if par else 'serial'})"] = time.perf_counter() - t
     # the set-up probe (no effects, serial kernels for 64 particles) compiles too
     out["sets"]["contacts (serial; the set-up probe)"] = probe_s
     out["total_s"] = time.perf_counter() - t0
@@ -474,10 +653,11 @@ def measure_compile():
 def determinism(base, effects, steps):
     """State after ``steps`` steps: serial variant (1 thread), parallel with 1 and 2 threads."""
     res = {}
-    for label, t, par in (("serial, 1 thread", 1, False), ("parallel, 1 thread", 1, True),
-                          ("parallel, 2 threads", 2, True)):
+    for label, t, mode in (("serial, 1 thread", 1, "serial"),
+                           ("parallel, 1 thread", 1, "parallel"),
+                           ("parallel, 2 threads", 2, "parallel")):
         set_threads(t)
-        sim = make_sim(base, effects, parallel=par)
+        sim = make_sim(base, effects, mode)
         sim.run(steps, progress=False)
         res[label] = (sim.pos.copy(), sim.ang.copy(), sim.vel.copy(), sim.spin.copy(),
                       sim.n_rebuilds)
@@ -588,39 +768,47 @@ def markdown(records, meta):
                  f"{m['loadavg_end']} at the end (shared machine). Command: `{m['command']}`, "
                  f"{m['wall_s'] / 60:.1f} min.")
     lines.append("")
-    lines.append("Step throughput in M particle-steps/s: median of the timed blocks, (min-max) "
-                 "in brackets; a block slowed by another process's load shows as a low min. "
-                 "`pymunk x` = dembench median / pymunk median at the same N.")
+    lines.append("Step throughput in M particle-steps/s: median of the timed blocks per "
+                 "wall-second, (min-max) in brackets, and the median per CPU-second of the "
+                 "process (all its threads). 'loaded': a second process spins on one core "
+                 "(started by the benchmark). Kernels 'default -> x': the default "
+                 "(`parallel=None`) ran x at the end of the case. `pymunk x` = dembench "
+                 "median / pymunk median at the same N.")
     lines.append("")
-    lines.append("| N | effects | threads (kernels) | M particle-steps/s | ms/step "
-                 "| rebuilds/1000 steps | bytes/particle | pymunk x |")
-    lines.append("|---:|---|---:|---:|---:|---:|---:|---:|")
+    lines.append("| scene | N | effects | load | threads (kernels) | M particle-steps/s "
+                 "| M per CPU-s | ms/step | rebuilds/1000 steps | bytes/particle | pymunk x |")
+    lines.append("|---|---:|---|---|---|---:|---:|---:|---:|---:|---:|")
     for r in records:
         if r["kind"] != "step":
             continue
         ratio = "" if r["pymunk_ratio"] is None else f"{r['pymunk_ratio']:.1f}"
-        lines.append(f"| {r['n_particles']} | {r['effect_set']} | {r['threads']} "
-                     f"({r['variant']}) | {fmt_rate(r['particle_steps_per_s'])} ({fmt_rate(r['min'])}-"
-                     f"{fmt_rate(r['max'])}) | {r['ms_per_step']:.2f} | "
-                     f"{r['rebuilds_per_1000_steps']:.1f} | "
-                     f"{'' if r['bytes_per_particle'] is None else round(r['bytes_per_particle'])} | "
+        bpp = "" if r["bytes_per_particle"] is None else round(r["bytes_per_particle"])
+        lines.append(f"| {r['scene']} | {r['n_particles']} | {r['effect_set']} | {r['load']} | "
+                     f"{r['threads']} ({r['variant']}) | "
+                     f"{fmt_rate(r['particle_steps_per_s'])} ({fmt_rate(r['min'])}-"
+                     f"{fmt_rate(r['max'])}) | {fmt_rate(r['particle_steps_per_cpu_s'])} | "
+                     f"{r['ms_per_step']:.2f} | {r['rebuilds_per_1000_steps']:.1f} | {bpp} | "
                      f"{ratio} |")
     for r in records:
         if r["kind"] == "pymunk":
             z = "" if r["coordination_number"] is None else f", z = {r['coordination_number']:.2f}"
-            lines.append(f"| {r['n_particles']} | pymunk ({r['variant']}{z}) | "
+            lines.append(f"| pymunk | {r['n_particles']} | {r['variant']}{z} | quiet | "
                          f"{r['threads']} | {fmt_rate(r['particle_steps_per_s'])} "
-                         f"({fmt_rate(r['min'])}-{fmt_rate(r['max'])}) | "
+                         f"({fmt_rate(r['min'])}-{fmt_rate(r['max'])}) | | "
                          f"{1e3 * r['n_particles'] / r['particle_steps_per_s']:.2f} | | | |")
     lines.append("")
     pk = [r for r in records if r["kind"] == "packing"]
     if pk:
-        lines.append("| packing N | z (particle contacts/particle) | pairs in list | "
-                     "generation | servo steps | stress xx, yy / p |")
-        lines.append("|---:|---:|---:|---|---:|---|")
+        lines.append("| packing N | recipe | z (particle contacts/particle) | pairs in list | "
+                     "generation (wall, CPU) | servo steps | stress xx, yy / p |")
+        lines.append("|---:|---|---:|---:|---|---:|---|")
         for r in pk:
-            gen = f"{r['generation_seconds']:.0f} s" + (" (cached)" if r["cached"] else "")
-            lines.append(f"| {r['n_particles']} | {r['coordination_number']:.2f} | "
+            gen = (f"{r['generation_seconds']:.0f} s, {r.get('generation_cpu_seconds', 0):.0f} s"
+                   + (" (cached)" if r["cached"] else ""))
+            if "generation_with_tile_seconds" in r:
+                gen += f"; {r['generation_with_tile_seconds']:.0f} s with the tile"
+            lines.append(f"| {r['n_particles']} | {r.get('recipe', 'compressed_box')} | "
+                         f"{r['coordination_number']:.2f} | "
                          f"{r['n_pairs']} | {gen} | {r['steps']} + {r['precompress_stages']} "
                          f"affine stages | {r['stress_xx'] / PRESSURE:.3f}, "
                          f"{r['stress_yy'] / PRESSURE:.3f} |")
@@ -679,32 +867,40 @@ def markdown(records, meta):
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--quick", action="store_true", help="N = 1000 and 4500, 3 repeats")
+    ap.add_argument("--quick", action="store_true",
+                    help="packings N = 1500 and 4500, biaxial N = 1500, 3 repeats")
     ap.add_argument("--json", metavar="PATH", help="write one record per case (a JSON list)")
     ap.add_argument("--markdown", metavar="PATH", help="write the tables as markdown")
     ap.add_argument("--cache", metavar="DIR", default=str(Path.home() / ".cache" / "dembench"),
                     help="where generated packings are kept (default ~/.cache/dembench)")
-    ap.add_argument("--sizes", type=int, nargs="+", help="particle counts (default 4500 18000)")
+    ap.add_argument("--sizes", type=int, nargs="+",
+                    help="packing sizes (default 1500 4500 18000)")
+    ap.add_argument("--biaxial-sizes", type=int, nargs="*", choices=sorted(BIAXIAL_TILES),
+                    help="biaxial scene sizes (default 1500 6000 18000)")
+    ap.add_argument("--no-loaded", action="store_true",
+                    help="skip the cases with a spinning second process")
     ap.add_argument("--repeats", type=int, help="timed blocks per case (default 5, quick 3)")
     ap.add_argument("--no-pymunk", action="store_true")
     ap.add_argument("--no-compile", action="store_true", help="skip the compile subprocesses")
     ap.add_argument("--no-variants", action="store_true",
                     help="skip the headline case under other threading settings (subprocesses)")
     ap.add_argument("--compile-probe", action="store_true", help=argparse.SUPPRESS)
-    ap.add_argument("--case-probe", nargs=4, metavar=("N", "LABEL", "STEPS", "REPEATS"),
-                    help=argparse.SUPPRESS)
+    ap.add_argument("--case-probe", nargs=5,
+                    metavar=("N", "LABEL", "STEPS", "REPEATS", "LOADED"), help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.compile_probe:
         compile_probe()
         return 0
     if args.case_probe:
-        n, label, steps, repeats = args.case_probe
-        case_probe(int(n), label, int(steps), int(repeats), args.cache)
+        n, label, steps, repeats, loaded = args.case_probe
+        case_probe(int(n), label, int(steps), int(repeats), args.cache, bool(int(loaded)))
         return 0
 
     import numba
     import dembench
-    sizes = sorted(args.sizes or ([1000, 4500] if args.quick else [4500, 18000]))
+    sizes = sorted(args.sizes or ([1500, 4500] if args.quick else [1500, 4500, 18000]))
+    biaxial_sizes = sorted(([1500] if args.quick else [1500, 6000, 18000])
+                           if args.biaxial_sizes is None else args.biaxial_sizes)
     repeats = args.repeats or (3 if args.quick else 5)
     budget = 1.0e6 if args.quick else 2.0e6        # particle-steps per timed block
     threads = (1, 2)
@@ -734,7 +930,7 @@ def main(argv=None):
     if numba.config.NUMBA_NUM_THREADS < 2:
         log("NUMBA_NUM_THREADS < 2: the 2-thread cases are skipped")
         threads = (1,)
-    compile_recs, packing_recs, step_recs, pymunk_recs, other_recs = [], [], [], [], []
+    compile_recs, packing_recs, pymunk_recs, other_recs = [], [], [], []
 
     if not args.no_compile:
         log("compile time: fresh subprocesses (cold, then warm cache)")
@@ -748,40 +944,65 @@ def main(argv=None):
         packing_recs.append(dict(empty, kind="packing", n_particles=n,
                                  n_pairs=int(len(base._pairs)), **info))
 
+    step_recs = []
     pymunk_rates = {}
-    for n in sizes:
-        base = bases[n]
-        steps = max(20, int(budget / n))
-        sets = effect_sets((*box_extent(base), base.dt))
-        labels = list(sets) if n == big else ["contacts", "friction"]
-        for label in labels:
-            sims = case_sims(base, sets[label], threads, parallel_on_1=label == "friction")
-            last = list(sims)[-1]
-            if meta["threading_layer"] == "unknown":
-                sims[last].run(1, progress=False)
-                with contextlib.suppress(Exception):
-                    meta["threading_layer"] = numba.threading_layer()
-            bpp = sum(array_inventory(sims[last]).values()) / n
-            res = time_blocks(sims, steps, repeats)
-            for (t, par), sim in sims.items():
-                r = res[(t, par)]
-                rec = dict(kind="step", n_particles=n, threads=t, effect_set=label,
-                           effects=describe(sets[label]),
-                           variant="parallel" if getattr(sim, "parallel", par) else "serial",
-                           particle_steps_per_s=r["median"], min=r["min"], max=r["max"],
-                           samples=r["samples"], ms_per_step=1e3 * n / r["median"],
-                           steps_per_block=steps, repeats=repeats,
-                           rebuilds_per_1000_steps=r["rebuilds_per_1000_steps"],
-                           coordination_number=sim.coordination_number(),
-                           bytes_per_particle=bpp, pymunk_ratio=None)
-                step_recs.append(rec)
-                log(f"N={n:6d} {label:24s} {t} thread(s) {rec['variant']:8s}: "
-                    f"{r['median'] / 1e6:.3f} M "
-                    f"particle-steps/s ({r['min'] / 1e6:.3f}-{r['max'] / 1e6:.3f}), "
-                    f"{rec['ms_per_step']:.2f} ms/step, "
-                    f"{r['rebuilds_per_1000_steps']:.1f} rebuilds/1000 steps")
-            del sims
-        if not args.no_pymunk:
+
+    def record(n, label, effects, scene, load, cases, steps, res):
+        for (t, mode), case in cases.items():
+            r = res[(t, mode)]
+            sim = _sim_of(case)
+            rec = dict(kind="step", scene=scene, load=load, n_particles=n, threads=t,
+                       effect_set=label, effects=effects, mode=mode,
+                       variant=variant_of(case, mode),
+                       particle_steps_per_s=r["median"], min=r["min"], max=r["max"],
+                       samples=r["samples"], particle_steps_per_cpu_s=r["per_cpu_s"],
+                       ms_per_step=1e3 * n / r["median"], steps_per_block=steps,
+                       repeats=repeats, rebuilds_per_1000_steps=r["rebuilds_per_1000_steps"],
+                       coordination_number=sim.coordination_number(),
+                       bytes_per_particle=None, pymunk_ratio=None)
+            step_recs.append(rec)
+            log(f"{scene:7s} N={n:6d} {label:24s} {load:6s} {t} thread(s) {rec['variant']:19s}: "
+                f"{r['median'] / 1e6:.3f} M particle-steps/s ({r['min'] / 1e6:.3f}-"
+                f"{r['max'] / 1e6:.3f}), {r['per_cpu_s'] / 1e6:.3f} M per CPU-s, "
+                f"{r['rebuilds_per_1000_steps']:.1f} rebuilds/1000 steps")
+        if meta["threading_layer"] == "unknown":
+            with contextlib.suppress(Exception):
+                meta["threading_layer"] = numba.threading_layer()
+
+    loads = ("quiet",) if args.no_loaded else ("quiet", "loaded")
+    for load in loads:
+        with spinner(load == "loaded") as pid:
+            if pid is not None:
+                log(f"loaded cases: a spinning process (pid {pid}) holds one core")
+            for n in sizes:
+                base = bases[n]
+                steps = max(20, int(budget / n))
+                sets = effect_sets((*box_extent(base), base.dt))
+                labels = ["friction"]
+                if load == "quiet":
+                    labels = list(sets) if n == big and not args.quick else ["contacts", "friction"]
+                for label in labels:
+                    sims = case_sims(base, sets[label], threads,
+                                     parallel_on_1=label == "friction" and load == "quiet")
+                    res = time_blocks(sims, steps, repeats)
+                    record(n, label, describe(sets[label]), "packing", load, sims, steps, res)
+                    if load == "quiet" and label == "friction":
+                        last = sims[(1, "serial")]
+                        for rec in step_recs[-len(sims):]:
+                            rec["bytes_per_particle"] = sum(array_inventory(last).values()) / n
+                    del sims
+            for n in biaxial_sizes:
+                log(f"biaxial N={n} ({load}): BiaxialTest of {BIAXIAL_TILES[n]} copies of the "
+                    f"shipped specimen")
+                tests = biaxial_cases(n, threads)
+                steps = max(20, int(budget / n))
+                res = time_blocks(tests, steps, repeats)
+                record(n, "BiaxialTest (membrane, platens)", describe(
+                    next(iter(tests.values())).sim.effects), "biaxial", load, tests, steps, res)
+                del tests
+    if not args.no_pymunk:
+        for n in sizes:
+            base = bases[n]
             psteps = max(3, int(budget / 10 / n))
             for variant, threaded in (("default Space", False),
                                       ("threaded Space, 2 threads", True)):
@@ -797,28 +1018,34 @@ def main(argv=None):
                 log(f"  {r['median'] / 1e6:.3f} M particle-steps/s "
                     f"({r['min'] / 1e6:.3f}-{r['max'] / 1e6:.3f}), z = {r['coordination_number']}")
     if not args.no_variants and len(threads) == 2:
-        steps = max(20, int(budget / big))
-        for name in ENV_VARIANTS:
-            log(f"N={big} friction with {name} (subprocess)")
-            try:
-                res = measure_env_variant(name, big, "friction", steps, repeats, cache)
-            except RuntimeError as exc:
-                log(f"  failed: {exc}")
-                continue
-            for t in threads:
-                r = res[str(t)]
-                step_recs.append(dict(
-                    kind="step", n_particles=big, threads=t, effect_set=f"friction [{name}]",
-                    env=ENV_VARIANTS[name], threading_layer=res["threading_layer"],
-                    effects=describe(effect_sets()["friction"]),
-                    variant="parallel" if t > 1 else "serial",
-                    particle_steps_per_s=r["median"], min=r["min"], max=r["max"],
-                    samples=r["samples"], ms_per_step=1e3 * big / r["median"],
-                    steps_per_block=steps, repeats=repeats,
-                    rebuilds_per_1000_steps=r["rebuilds_per_1000_steps"],
-                    coordination_number=None, bytes_per_particle=None, pymunk_ratio=None))
-                log(f"  {t} thread(s): {r['median'] / 1e6:.3f} M particle-steps/s "
-                    f"({r['min'] / 1e6:.3f}-{r['max'] / 1e6:.3f})")
+        n = VARIANT_N if VARIANT_N in sizes else big
+        steps = max(20, int(budget / n))
+        for name, env in env_variants().items():
+            for load in loads:
+                log(f"N={n} friction with {name}, {load} (subprocess)")
+                try:
+                    res = measure_env_variant(env, n, "friction", steps, 3, cache,
+                                              load == "loaded")
+                except RuntimeError as exc:
+                    log(f"  failed: {exc}")
+                    continue
+                for key, r in res.items():
+                    if key == "threading_layer":
+                        continue
+                    t, mode = key.split()
+                    step_recs.append(dict(
+                        kind="step", scene="packing", load=load, n_particles=n,
+                        threads=int(t), effect_set=f"friction [{name}]", env=env,
+                        threading_layer=res["threading_layer"],
+                        effects=describe(effect_sets()["friction"]), mode=mode,
+                        variant=r["variant"], particle_steps_per_s=r["median"], min=r["min"],
+                        max=r["max"], samples=r["samples"],
+                        particle_steps_per_cpu_s=r["per_cpu_s"],
+                        ms_per_step=1e3 * n / r["median"], steps_per_block=steps, repeats=3,
+                        rebuilds_per_1000_steps=r["rebuilds_per_1000_steps"],
+                        coordination_number=None, bytes_per_particle=None, pymunk_ratio=None))
+                    log(f"  {t} thread(s) {r['variant']}: {r['median'] / 1e6:.3f} M "
+                        f"particle-steps/s, {r['per_cpu_s'] / 1e6:.3f} M per CPU-s")
     for rec in step_recs + pymunk_recs:
         if rec["n_particles"] in pymunk_rates:
             rec["pymunk_ratio"] = rec["particle_steps_per_s"] / pymunk_rates[rec["n_particles"]]
@@ -853,14 +1080,45 @@ def main(argv=None):
     records = compile_recs + packing_recs + step_recs + pymunk_recs + other_recs
 
     checks = []
-    for r in step_recs:
-        if r["n_particles"] == 18000 and r["effect_set"] == "friction" and \
-                r["variant"] == ("serial" if r["threads"] == 1 else "parallel"):
-            target = {1: 1.0e6, 2: 1.8e6}.get(r["threads"])
-            if target:
-                v = r["particle_steps_per_s"]
-                checks.append((f"18000 dense pentagons, friction, {r['threads']} thread(s) >= "
-                               f"{target / 1e6:.1f} M particle-steps/s", v / 1e6, v >= target))
+
+    def rate(scene, n, load, threads, mode, label="friction", key="particle_steps_per_s"):
+        for r in step_recs:
+            if (r["scene"], r["n_particles"], r["load"], r["threads"], r["mode"],
+                    r["effect_set"]) == (scene, n, load, threads, mode, label):
+                return r[key]
+        return None
+
+    serial18 = rate("packing", 18000, "quiet", 1, "serial")
+    if serial18:
+        checks.append(("18000 dense pentagons, friction, 1 core (serial kernels) >= 2.0 M "
+                       "particle-steps/s", serial18 / 1e6, serial18 >= 2.0e6))
+    for n in sizes:
+        s1, d2 = rate("packing", n, "quiet", 1, "serial"), rate("packing", n, "quiet", 2,
+                                                               "default")
+        if s1 and d2 and n >= 4500:
+            checks.append((f"N={n} friction, quiet: default (2 threads) >= 1.8 x serial",
+                           d2 / s1, d2 >= 1.8 * s1))
+        s1, d2 = rate("packing", n, "loaded", 1, "serial"), rate("packing", n, "loaded", 2,
+                                                                "default")
+        if s1 and d2:
+            checks.append((f"N={n} friction, loaded: default >= serial", d2 / s1, d2 >= s1))
+    for n in biaxial_sizes:
+        for load in loads:
+            pk = rate("packing", n, load, 1, "serial", key="particle_steps_per_cpu_s")
+            bx = rate("biaxial", n, load, 1, "serial", "BiaxialTest (membrane, platens)",
+                      key="particle_steps_per_cpu_s")
+            if pk and bx:
+                checks.append((f"N={n} {load}: biaxial scene cost per particle-step <= 1.25 x "
+                               f"the packing's (serial, per CPU-s)", pk / bx, pk / bx <= 1.25))
+            s1 = rate("biaxial", n, load, 1, "serial", "BiaxialTest (membrane, platens)")
+            d2 = rate("biaxial", n, load, 2, "default", "BiaxialTest (membrane, platens)")
+            if s1 and d2 and load == "loaded":
+                checks.append((f"biaxial N={n} loaded: default >= serial", d2 / s1, d2 >= s1))
+    for r in packing_recs:
+        if r["n_particles"] == 18000 and not r["cached"]:
+            g = r.get("generation_with_tile_seconds", r["generation_seconds"])
+            checks.append(("packing N=18000 generated without a cache in <= 300 s", g,
+                           g <= 300.0))
     for r in records:
         if r["kind"] == "memory":
             checks.append((f"memory N={r['n_particles']} <= 2048 B/particle",

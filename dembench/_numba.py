@@ -21,10 +21,19 @@ also bypasses this one.
 
 import hashlib
 import os
+import statistics
+import time
 import types
 
-import numba
-from numba.core import caching
+# Before numba starts its OpenMP pool: idle OpenMP threads sleep instead of spinning.
+# Spinning pays on idle cores, but a spinning thread competes with every other
+# runnable thread, this process's own serial kernels included, and with one
+# other busy process on a 2-core machine the parallel kernels then ran at
+# 0.55 x the serial ones (BENCHMARKS.md); PASSIVE costs little on idle cores.
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+
+import numba  # noqa: E402
+from numba.core import caching  # noqa: E402
 
 JIT = dict(cache=True, nogil=True, fastmath=False, error_model="numpy")
 PARALLEL_JIT = dict(JIT, parallel=True)
@@ -131,3 +140,98 @@ def dual(fn):
     clone.__doc__ = fn.__doc__
     return types.SimpleNamespace(parallel=numba.njit(**PARALLEL_JIT)(fn),
                                  serial=numba.njit(**JIT)(clone), __doc__=fn.__doc__)
+
+
+class OneThread:
+    """A ``dual`` kernel's parallel variant run on one thread.
+
+    numba compiles the body of a ``prange`` loop into faster code than the
+    same loop in the serial clone (0.72-0.83 x its time for ``pair_forces`` on
+    the shipped specimen, 0.8 x for a whole step; the cause is not known): on
+    one thread the parallel variant is the better serial kernel, at the cost
+    of two ``numba.set_num_threads`` calls (microseconds), so it serves large
+    scenes. Results are the same either way.
+    """
+
+    def __init__(self, kernel):
+        self._kernel = kernel.parallel
+
+    def __call__(self, *args):
+        before = numba.get_num_threads()
+        if before == 1:
+            return self._kernel(*args)
+        numba.set_num_threads(1)
+        try:
+            return self._kernel(*args)
+        finally:
+            numba.set_num_threads(before)
+
+
+class Fastest:
+    """Runs a ``dual`` kernel on one thread or on all, whichever ran faster lately.
+
+    Both variants give bitwise identical results, so the choice changes the wall
+    time only. Parallel kernels win on idle cores and lose badly when another
+    process holds one (a preempted thread stalls every parallel region of the
+    step), and that changes while a run goes on, so the choice is re-measured:
+    every ``period`` calls the other variant runs ``PROBE`` times and the
+    medians of the last ``PROBE`` wall times of each decide. A variant found
+    much slower (``SLOWER`` x) is probed half as often next time, down to every
+    ``MAX_PERIOD`` calls, which bounds the cost of probing a collapsed variant.
+
+    Parameters
+    ----------
+    kernel : the namespace returned by ``dual``
+    """
+
+    PROBE = 3
+    PERIOD = 100
+    MAX_PERIOD = 3200
+    SLOWER = 1.5
+
+    def __init__(self, kernel):
+        self._variants = (OneThread(kernel), kernel.parallel)
+        self.parallel = True
+        self._times = ([], [])
+        self._probing = 0
+        self._since = self.PERIOD - self.PROBE      # the first probe after PROBE calls
+        self._period = self.PERIOD
+
+    def __call__(self, *args):
+        v = int(self.parallel) ^ (self._probing > 0)
+        t = time.perf_counter()
+        out = self._variants[v](*args)
+        times = self._times[v]
+        times.append(time.perf_counter() - t)
+        if len(times) > self.PROBE:
+            del times[0]
+        if self._probing:
+            self._probing -= 1
+            if not self._probing:
+                self._decide()
+        else:
+            self._since += 1
+            if self._since >= self._period:
+                self._since = 0
+                self._times[1 - v].clear()
+                self._probing = self.PROBE
+        return out
+
+    def _decide(self):
+        now = statistics.median(self._times[int(self.parallel)])
+        other = statistics.median(self._times[1 - int(self.parallel)])
+        if other < now:
+            self.parallel = not self.parallel
+        ratio = max(now, other) / max(min(now, other), 1e-9)
+        self._period = min(2 * self._period, self.MAX_PERIOD) if ratio > self.SLOWER \
+            else self.PERIOD
+
+
+def runs_parallel(kernel) -> bool:
+    """Whether ``kernel`` (a variant of a ``dual`` kernel, a ``OneThread`` or a
+    ``Fastest``) runs on more than one thread now."""
+    if isinstance(kernel, Fastest):
+        return kernel.parallel
+    if isinstance(kernel, OneThread):
+        return False
+    return bool(getattr(kernel, "targetoptions", {}).get("parallel"))

@@ -13,11 +13,40 @@ from __future__ import annotations
 
 import numpy as np
 
-from .._numba import dual, njit, prange
+import numba
+
+from .._numba import Fastest, OneThread, dual, njit, prange
 from .overlap import edge_planes, halfplane_overlap, polygon_overlap
 
 LINE_WALL = 0
 POLYGON_WALL = 1
+
+STEP_KERNELS = ("kick_drift", "world_geometry", "pair_forces", "wall_forces", "gather_kick",
+                "carry_history")
+"""The ``dual`` kernels a simulation calls (bound as ``sim._<name>``)."""
+
+ADAPTIVE_MIN_PARTICLES = 1000
+"""Below this many particles the default is the serial kernels (see ``step_kernels``)."""
+
+
+def step_kernels(n_particles: int, parallel: bool | None) -> dict:
+    """{name: callable} of the ``STEP_KERNELS`` for a scene of ``n_particles``.
+
+    True: the parallel variants on all numba threads. False: one thread; from
+    ``ADAPTIVE_MIN_PARTICLES`` on the parallel variants on one thread
+    (``OneThread``, faster code), below the serial ones (no thread pool).
+    None: from ``ADAPTIVE_MIN_PARTICLES`` on and with more than one numba thread
+    a ``Fastest`` chooser per kernel (one thread or all, re-measured as the run
+    goes), else as False. Results are bitwise the same in every case.
+    """
+    big = n_particles >= ADAPTIVE_MIN_PARTICLES
+    if parallel is None and big and numba.get_num_threads() > 1:
+        return {name: Fastest(globals()[name]) for name in STEP_KERNELS}
+    if parallel:
+        return {name: globals()[name].parallel for name in STEP_KERNELS}
+    if big:
+        return {name: OneThread(globals()[name]) for name in STEP_KERNELS}
+    return {name: globals()[name].serial for name in STEP_KERNELS}
 
 
 # --------------------------------------------------------------------------- integrator

@@ -112,48 +112,52 @@ def _shoelace_terms(p1x, p1y, p2x, p2y, ox, oy):
 
 
 @njit
-def _add_crossing(qx, qy, entering, acc):
-    """Accumulate a boundary crossing relative to the first one (for precision).
+def _add_crossing(qx, qy, entering, c):
+    """c with a boundary crossing added, relative to the first one (for precision).
 
-    acc = [p0x, p0y, n, sEx, sEy, sLx, sLy, qE, qL]
+    c = (p0x, p0y, n, sEx, sEy, sLx, sLy, qE, qL): the first crossing, the
+    count, the sums of the entering and leaving points and of their squared
+    distances from p0.
     """
-    if acc[2] == 0.0:
-        acc[0] = qx
-        acc[1] = qy
-    rx = qx - acc[0]
-    ry = qy - acc[1]
-    acc[2] += 1.0
+    p0x, p0y, n, sex, sey, slx, sly, qe, ql = c
+    if n == 0.0:
+        p0x = qx
+        p0y = qy
+    rx = qx - p0x
+    ry = qy - p0y
+    n += 1.0
     if entering:
-        acc[3] += rx
-        acc[4] += ry
-        acc[7] += rx * rx + ry * ry
+        sex += rx
+        sey += ry
+        qe += rx * rx + ry * ry
     else:
-        acc[5] += rx
-        acc[6] += ry
-        acc[8] += rx * rx + ry * ry
+        slx += rx
+        sly += ry
+        ql += rx * rx + ry * ry
+    return p0x, p0y, n, sex, sey, slx, sly, qe, ql
 
 
 @njit
-def _line_of_action(acc):
+def _line_of_action(c):
     """(dx, dy, mx, my): d = sum E - sum L, and the point M where the force acts."""
-    dx = acc[3] - acc[5]
-    dy = acc[4] - acc[6]
-    n = acc[2]
+    p0x, p0y, n, sex, sey, slx, sly, qe, ql = c
+    dx = sex - slx
+    dy = sey - sly
     if n == 0.0:
         return 0.0, 0.0, 0.0, 0.0
     # mean crossing point, relative to p0
-    ax = (acc[3] + acc[5]) / n
-    ay = (acc[4] + acc[6]) / n
+    ax = (sex + slx) / n
+    ay = (sey + sly) / n
     gx = dy
     gy = -dx
     g2 = gx * gx + gy * gy
     if g2 == 0.0:
-        return dx, dy, acc[0] + ax, acc[1] + ay
-    t0 = -0.5 * (acc[7] - acc[8])              # dS/dtheta about p0
+        return dx, dy, p0x + ax, p0y + ay
+    t0 = -0.5 * (qe - ql)                      # dS/dtheta about p0
     tm = t0 - (ax * gy - ay * gx)              # ... about the mean crossing point
     # M = mean + s * rot(+90)(g)/|g| with (M - mean) x g = tm  =>  s = -tm / |g|
     s = -tm / g2
-    return dx, dy, acc[0] + ax - s * gy, acc[1] + ay + s * gx
+    return dx, dy, p0x + ax - s * gy, p0y + ay + s * gx
 
 
 @njit
@@ -184,7 +188,7 @@ def polygon_overlap(vp, nvp, np_normals, np_offsets, vq, nvq, nq_normals, nq_off
     # would cancel badly for overlaps far smaller than the distance to (0, 0)
     ox = vp[0, 0]
     oy = vp[0, 1]
-    acc = np.zeros(9)
+    c = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
     # Chain(s) of P inside Q. The previous edge's state tells whether a segment
     # starting at a vertex continues a chain or starts one, so the last edge is
     # clipped once ahead of the loop.
@@ -201,15 +205,15 @@ def polygon_overlap(vp, nvp, np_normals, np_offsets, vq, nvq, nq_normals, nq_off
             sx += cx
             sy += cy
             if t0 > 0.0 or not prev_ends_at_vertex:
-                _add_crossing(p1x, p1y, True, acc)
+                c = _add_crossing(p1x, p1y, True, c)
             if t1 < 1.0:
-                _add_crossing(p2x, p2y, False, acc)
+                c = _add_crossing(p2x, p2y, False, c)
             prev_ends_at_vertex = t1 >= 1.0
             all_inside = all_inside and t0 <= 0.0 and t1 >= 1.0
         else:
             prev_ends_at_vertex = False
             all_inside = False
-    n_cross = int(acc[2])
+    n_cross = int(c[2])
     if all_inside:
         n_cross = 0
     # Chains of Q inside P: only their area and centroid terms are needed.
@@ -224,7 +228,7 @@ def polygon_overlap(vp, nvp, np_normals, np_offsets, vq, nvq, nq_normals, nq_off
     area = 0.5 * area2
     if area <= 0.0:
         return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0
-    dx, dy, mx, my = _line_of_action(acc)
+    dx, dy, mx, my = _line_of_action(c)
     return area, ox + sx / (3.0 * area2), oy + sy / (3.0 * area2), dx, dy, mx, my, n_cross
 
 

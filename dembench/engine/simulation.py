@@ -24,10 +24,10 @@ import sys
 from dataclasses import dataclass
 from typing import Callable
 
-import numba
 import numpy as np
 
 from .. import __version__
+from .._numba import runs_parallel
 from ..geometry import ShapeTable
 from . import kernels as K
 from .scene import (ContactDamping, ContactFriction, ContactLaw, Gravity, LineWall, LocalDamping,
@@ -102,8 +102,11 @@ class Simulation:
     domain : (xmin, ymin, xmax, ymax), optional
         A particle leaving it stops the run (checked at each list rebuild).
     parallel : bool, optional
-        Use the multi-threaded kernels; default when N >= 2000 and numba has
-        more than one thread. Both variants give bitwise identical results.
+        True: the multi-threaded kernels; False: the serial ones; None (default):
+        from ``kernels.ADAPTIVE_MIN_PARTICLES`` particles on and with more than
+        one numba thread, each step kernel runs whichever variant has been
+        faster lately (``dembench._numba.Fastest``), else the serial ones. All
+        give bitwise identical results.
     """
 
     TIME_STEP_CHECK_EVERY = 100
@@ -140,13 +143,9 @@ class Simulation:
         n = p.n
         shapes = p.shapes
         self.n = n
-        if parallel is None:
-            parallel = n >= 2000 and numba.get_num_threads() > 1
-        self.parallel = bool(parallel)
-        variant = "parallel" if self.parallel else "serial"
-        for name in ("kick_drift", "world_geometry", "pair_forces", "wall_forces", "gather_kick",
-                     "carry_history"):
-            setattr(self, "_" + name, getattr(getattr(K, name), variant))
+        self.parallel = parallel
+        for name, kernel in K.step_kernels(n, parallel).items():
+            setattr(self, "_" + name, kernel)
         self.max_vertices = int(shapes.n_vertices.max())
         self.local_vertices = np.ascontiguousarray(shapes.local_vertices[:, : self.max_vertices])
         self.shape_nv = shapes.n_vertices.astype(np.int64)
@@ -485,7 +484,7 @@ class Simulation:
             cell *= 2.0
         nx, ny = int(ext[0] / cell) + 1, int(ext[1] / cell) + 1
         pairs = K.verlet_pairs(self.pos, self.radius, self.skin, x0, y0, cell, nx, ny,
-                               self.parallel)
+                               runs_parallel(self._pair_forces))
         keys = pairs[:, 0] * n + pairs[:, 1]
         xi = np.zeros(len(pairs))
         self._carry_history(self._pair_keys, self._xi, keys, xi)
