@@ -68,8 +68,10 @@ def snapshot(sim) -> dict:
 
 
 def digest(snap: dict) -> str:
+    """SHA-256 of the snapshot; the wall velocities (the next step's, which an old
+    engine updated only between run() calls) are left to the final comparison."""
     h = hashlib.sha256()
-    for k in sorted(snap):
+    for k in sorted(set(snap) - {"wall_velocities"}):
         h.update(k.encode())
         h.update(snap[k].tobytes())
     return h.hexdigest()
