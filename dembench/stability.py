@@ -20,7 +20,8 @@ each case checks that
   minus the work done by walls and boundaries never rises above its initial
   value by more than a tolerance times a stated energy scale (dissipation only
   lowers it), and ``energy()["balance_error"]`` (the same plus the booked
-  losses) stays within the same tolerance, which also tests the bookkeeping;
+  losses) stays within the same tolerance of zero on both sides, which also
+  tests the bookkeeping (a negative error is a loss booked that did not happen);
 * the result does not depend on the thread count: a window of ``det_steps``
   steps is resumed from a checkpoint of the serial run and run again with the
   serial kernels (a control of the round trip) and with the parallel kernels
@@ -95,8 +96,8 @@ def overlap_fraction(sim) -> float:
 def state_vector(sim) -> np.ndarray:
     """Everything a bitwise comparison of two runs looks at."""
     e = sim.energy()
-    return np.concatenate([sim.pos.ravel(), sim.ang, sim.vel.ravel(), sim.spin, sim._xi,
-                           sim._wall_xi, sim.wall_point.ravel(),
+    return np.concatenate([sim.pos.ravel(), sim.ang, sim.vel.ravel(), sim.spin, sim.neighbours.history,
+                           sim.neighbours.wall_history, sim.wall_point.ravel(),
                            [e["kinetic"], e["elastic"], e["friction_loss"], e["viscous_loss"],
                             e["local_damping_loss"], e["wall_work"]]])
 
@@ -146,7 +147,7 @@ class Chatter:
     A sticking or sliding contact keeps the sign of its tangential elongation
     from one step to the next unless the sliding direction reverses, which is
     rare; an unstable tangential spring flips every step. Reads the engine's
-    per-pair history (``_xi``, valid between neighbour-list rebuilds).
+    per-pair history (``neighbours.history``, valid between neighbour-list rebuilds).
     """
 
     def __init__(self):
@@ -155,8 +156,8 @@ class Chatter:
         self.samples = 0
 
     def __call__(self, sim):
-        keys, xi = sim._pair_keys, sim._xi.copy()
-        touching = sim._pb["overlap"] > 0.0
+        keys, xi = sim.neighbours.keys, sim.neighbours.history.copy()
+        touching = sim.neighbours.contacts["overlap"] > 0.0
         if self.previous is not None and self.previous[0] is keys:
             old = self.previous[1]
             m = touching & (xi != 0.0) & (old != 0.0)
@@ -324,9 +325,13 @@ def run_case(case: Case) -> list:
     scale = float(case.energy_scale(sim))
     rows.append(upper(name, "energy gained: max (K + E_el + E_g - W_in) - initial, / scale",
                       gained["max"] / scale, case.energy_bound, case.energy_note))
-    created = mon.max_balance / scale if np.isfinite(mon.max_balance) else np.inf
-    rows.append(upper(name, "energy balance error: max balance_error / scale", created,
-                      case.energy_bound, f"min {mon.min_balance / scale:.2g}"))
+    # both signs: a positive error is energy created, a negative one losses booked
+    # that did not happen (over-counted friction or damping)
+    worst = max(mon.max_balance, -mon.min_balance)
+    worst = worst / scale if np.isfinite(worst) else np.inf
+    rows.append(upper(name, "energy balance error: max |balance_error| / scale", worst,
+                      case.energy_bound, f"min {mon.min_balance / scale:.2g}, "
+                                         f"max {mon.max_balance / scale:.2g}"))
     if case.extra is not None:
         rows.extend(case.extra(sim, mon))
     window_steps, window_error = det_steps, ""

@@ -84,7 +84,8 @@ def _flat_drop(e, safety_factor=0.2):
     touched = False
     for _ in range(200000):
         sim.run(1)
-        in_contact = sim._wb["overlap"].size and sim._wb["overlap"][0] > 0.0
+        in_contact = sim.neighbours.wall_contacts["overlap"].size and \
+            sim.neighbours.wall_contacts["overlap"][0] > 0.0
         touched = touched or in_contact
         if touched and not in_contact:
             break
@@ -200,7 +201,8 @@ def vertex_impact(quick=False):
     for _ in range(20000):
         sim.run(1)
         max_force = max(max_force, float(np.abs(sim.force).max()))
-        touched = touched or sim._wb["overlap"].size and sim._wb["overlap"][0] > 0
+        wall = sim.neighbours.wall_contacts["overlap"]
+        touched = touched or wall.size and wall[0] > 0
         if touched and sim.pos[0, 1] > rc + 2e-3 * SIZE:
             break
     e1 = sim.energy()["kinetic"]

@@ -42,6 +42,8 @@ from _config import (BiaxialConfig, ConfigError, check_ranges, check_time_step, 
                      register, to_config)
 
 from dembench import __version__  # noqa: E402
+from dembench import specimen as sp  # noqa: E402
+from dembench.engine import Simulation  # noqa: E402
 from dembench.io import (SeriesWriter, TrajectoryWriter, frames_through_step,  # noqa: E402
                          open_series, open_trajectory, read_frame, read_static,
                          write_json_atomic, write_text_atomic)
@@ -83,8 +85,6 @@ class LoadingFactory:
 
     def shapes(self, cfg: BiaxialConfig):
         """The shape table of the specimen, without simulating anything."""
-        _biaxial_test_class()   # fail before fabricating a specimen for a test that cannot run
-        sp = _specimen_module()
         if cfg.specimen.path:
             return sp.Specimen.load(specimen_path(cfg.specimen.path)).shapes
         s = cfg.specimen
@@ -93,7 +93,6 @@ class LoadingFactory:
                                        np.random.default_rng(s.seed))
 
     def specimen(self, cfg: BiaxialConfig, progress=None):
-        sp = _specimen_module()
         s, m = cfg.specimen, cfg.material
         if s.path:
             return sp.Specimen.load(specimen_path(s.path))
@@ -106,7 +105,8 @@ class LoadingFactory:
                             friction=m.friction)
 
     def build(self, cfg: BiaxialConfig, specimen, dt: float | None):
-        BiaxialTest = _biaxial_test_class()
+        from dembench.loading import BiaxialTest
+
         m, ld = cfg.material, cfg.loading
         test = BiaxialTest(specimen, sigma3=ld.sigma3, strain_rate=ld.axial_strain_rate,
                            friction=m.friction, platen_friction=m.platen_friction,
@@ -115,19 +115,13 @@ class LoadingFactory:
                            local_damping=ld.local_damping or None, lateral=ld.lateral,
                            density_scaling=ld.density_scaling, safety_factor=ld.safety_factor)
         if ld.time_step is not None:
-            test.sim.set_time_step(dt)
+            test.set_time_step(dt)
         return test
 
     def from_checkpoint(self, path, cfg: BiaxialConfig, specimen_path):
-        BiaxialTest = _biaxial_test_class()
-        if hasattr(BiaxialTest, "from_checkpoint"):
-            return BiaxialTest.from_checkpoint(path)
-        # Until BiaxialTest checkpoints itself: rebuild it from the same specimen and
-        # configuration (which fixes its reference height, area and angles) and put
-        # the checkpointed simulation in its place.
-        from dembench.engine import Simulation
-
-        test = self.build(cfg, _specimen_module().Specimen.load(specimen_path), None)
+        # the test is rebuilt from the same specimen and configuration (which fixes
+        # its reference height, area and angles); the simulation continues from the file
+        test = self.build(cfg, sp.Specimen.load(specimen_path), None)
         test.sim = Simulation.from_checkpoint(path)
         return test
 
@@ -141,33 +135,7 @@ def specimen_path(path) -> Path:
 
 
 def save_checkpoint(test, path):
-    """The test's own checkpoint if it has one, else its simulation's (see from_checkpoint)."""
-    if hasattr(test, "save_checkpoint"):
-        test.save_checkpoint(path)
-    else:
-        test.sim.save_checkpoint(path)
-
-
-def _specimen_module():
-    try:
-        from dembench import specimen
-    except ImportError as exc:
-        raise RuntimeError("dembench.specimen (pluviation, consolidation, trimming) is not "
-                           "available in this checkout") from exc
-    return specimen
-
-
-def _biaxial_test_class():
-    try:
-        from dembench.loading import BiaxialTest
-    except ImportError as exc:
-        raise RuntimeError(
-            "dembench.loading.BiaxialTest is not available in this checkout: the biaxial "
-            "protocol (platens + membrane) has not landed yet. experiments/biaxial.py is "
-            "written against its contract (frame(), static(), run(), sim, save_checkpoint(), "
-            "from_checkpoint()); the configuration ranges have been checked, nothing was "
-            "simulated.") from exc
-    return BiaxialTest
+    test.save_checkpoint(path)
 
 
 # --------------------------------------------------------------------------- the run

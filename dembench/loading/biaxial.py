@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..engine import (ContactDamping, ContactFriction, ContactLaw, LineWall, LocalDamping,
-                      MembranePressure, Scene, Simulation, WallServo, WallVelocity)
+                      MembranePressure, Ramp, Scene, Simulation, WallServo, WallVelocity)
 from ..specimen import Specimen, _check
 
 
@@ -32,7 +32,12 @@ class BiaxialTest:
     platen_friction : particle-platen friction (default tan 10 deg)
     normal_stiffness : k_n, Pa (default: the specimen's)
     stiffness_ratio : k_t / k_n
-    restitution : contact damping while shearing (None: no viscous damping)
+    restitution : contact damping while shearing (None: no viscous damping). 0.2, as
+        in the experiments' configuration (conf/material): a quasi-static test wants
+        the elastic waves of the platen start and of contact rearrangements damped
+        within a few contact periods (zeta = 0.46), which e = 0.5 (zeta = 0.22)
+        does not; the price, a critical step 0.64 x the undamped one (0.81 at
+        e = 0.5), is counted in the time step.
     local_damping : Cundall damping coefficient (None: none)
     lateral : "membrane" (flexible) or "walls" (rigid servo walls, a baseline)
     density_scaling : >= 1, scales inertia (reported with the inertial number)
@@ -48,7 +53,7 @@ class BiaxialTest:
                  inertial_number: float = 1e-3, friction: float = float(np.tan(np.radians(30))),
                  platen_friction: float = float(np.tan(np.radians(10))),
                  normal_stiffness: float | None = None, stiffness_ratio: float = 0.5,
-                 restitution: float | None = 0.5, local_damping: float | None = None,
+                 restitution: float | None = 0.2, local_damping: float | None = None,
                  lateral: str = "membrane", density_scaling: float = 1.0,
                  safety_factor: float = 0.35, parallel: bool | None = None,
                  ramp_strain: float = 2e-3):
@@ -82,9 +87,10 @@ class BiaxialTest:
         self.platen_speed = v
         walls = [LineWall((0.0, y0), (0.0, 1.0), platen_friction, "bottom"),
                  LineWall((0.0, y1), (0.0, -1.0), platen_friction, "top")]
+        # the platens start at rest; their ramp is set once the time step is known
         effects = [ContactFriction(friction, stiffness_ratio, wall_coefficient=platen_friction),
-                   # the platens start at rest; _set_platen_speed drives them (ramp)
-                   WallVelocity("bottom", (0.0, 0.0)), WallVelocity("top", (0.0, 0.0))]
+                   WallVelocity("bottom", (0.0, v), Ramp(0.0, 1.0, 0)),
+                   WallVelocity("top", (0.0, -v), Ramp(0.0, 1.0, 0))]
         if restitution is not None:
             effects.append(ContactDamping(restitution))
         if local_damping is not None:
@@ -101,8 +107,7 @@ class BiaxialTest:
         scene = Scene(specimen.particles(), ContactLaw(kn), walls, effects)
         self.sim = Simulation(scene, safety_factor=safety_factor, density_scaling=density_scaling,
                               parallel=parallel)
-        self.ramp_steps = int(np.ceil(2.0 * self.ramp_strain / (self.strain_rate * self.sim.dt)))
-        self._set_platen_speed()
+        self._set_ramp()
         self.solid_area = specimen.solid_area
         self.area0 = self.specimen_area()
         self.initial_angles = specimen.angles.copy()
@@ -122,7 +127,7 @@ class BiaxialTest:
     def outline(self) -> np.ndarray:
         """(M, 2) counter-clockwise outline of the specimen, m."""
         if self.lateral == "membrane":
-            return self.sim.membrane_outline()
+            return self.sim.effect(MembranePressure).outline(self.sim)
         p = self.sim.wall_point
         x0, x1, y0, y1 = p[3, 0], p[2, 0], p[0, 1], p[1, 1]
         return np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1]])
@@ -143,7 +148,8 @@ class BiaxialTest:
         width = self.specimen_area() / h
         f_axial = 0.5 * (sim.wall_force("bottom")[1] * -1.0 + sim.wall_force("top")[1])
         if self.lateral == "membrane":
-            f_lat = 0.5 * (sim.membrane_load[1] - sim.membrane_load[0])
+            load = sim.effect(MembranePressure).load
+            f_lat = 0.5 * (load[1] - load[0])
         else:
             f_lat = 0.5 * (sim.wall_force("right")[0] - sim.wall_force("left")[0])
         return f_axial / width, f_lat / h
@@ -168,7 +174,7 @@ class BiaxialTest:
         iw = c["contact_i"][wall]
         s += np.einsum("ci,cj->ij", c["contact_force"][wall], c["contact_point"][wall] - pos[iw])
         if self.lateral == "membrane":
-            pts, f, ids = sim.membrane_point_loads()
+            pts, f, ids = sim.effect(MembranePressure).point_loads(sim)
             s -= np.einsum("ci,cj->ij", f, pts - pos[ids])
         return s / self.specimen_area()
 
@@ -185,7 +191,7 @@ class BiaxialTest:
         wall = c["contact_j"] < 0
         s = np.einsum("ci,cj->ij", c["contact_force"][wall], c["contact_point"][wall])
         if self.lateral == "membrane":
-            pts, f, _ = sim.membrane_point_loads()
+            pts, f, _ = sim.effect(MembranePressure).point_loads(sim)
             s -= np.einsum("ci,cj->ij", f, pts)
         return 0.5 * (s + s.T) / self.specimen_area()
 
@@ -227,26 +233,29 @@ class BiaxialTest:
             n = target / delta + 0.5 * r
         return max(0, int(np.ceil(n)) - self.sim.step)
 
-    RAMP_CHUNK = 100
+    RAMP_BLOCK = 100
 
-    def _set_platen_speed(self):
-        # a function of the step count alone, so that resumed runs match unbroken ones;
-        # the speed of a chunk is the ramp's value at the chunk's middle
-        mid = self.sim.step - self.sim.step % self.RAMP_CHUNK + 0.5 * self.RAMP_CHUNK
-        f = 1.0 if self.ramp_steps == 0 else min(1.0, mid / self.ramp_steps)
-        v = f * self.platen_speed
-        self.sim.wall_velocity[0] = (0.0, v)
-        self.sim.wall_velocity[1] = (0.0, -v)
+    def _set_ramp(self):
+        self.ramp_steps = int(np.ceil(2.0 * self.ramp_strain / (self.strain_rate * self.sim.dt)))
+        for name in ("bottom", "top"):
+            self.sim.effect(WallVelocity, name).set_scale(self.ramp(), self.sim)
+
+    def set_time_step(self, dt: float):
+        """Use the time step ``dt`` (s); the platen ramp keeps its strain (``ramp_strain``)."""
+        if self.sim.step:
+            raise ValueError("BiaxialTest.set_time_step: only before the first step")
+        self.sim.set_time_step(dt)
+        self._set_ramp()
+
+    def save_checkpoint(self, path):
+        """The simulation's checkpoint (``dembench.io.checkpoint``); a test is rebuilt from
+        its specimen and configuration, and its simulation from this file."""
+        self.sim.save_checkpoint(path)
+
+    def ramp(self) -> Ramp:
+        """Platen speed / full speed: a ramp held constant over blocks of RAMP_BLOCK steps."""
+        return Ramp(0.0, 1.0, self.ramp_steps, self.RAMP_BLOCK)
 
     def run(self, n_steps: int, triggers=(), **kw):
         """Advance ``n_steps`` (see Simulation.run); the platens ramp up first."""
-        remaining = int(n_steps)
-        while remaining > 0:
-            self._set_platen_speed()
-            if self.sim.step < self.ramp_steps:
-                k = min(remaining, self.RAMP_CHUNK - self.sim.step % self.RAMP_CHUNK)
-            else:
-                k = remaining
-            self.sim.run(k, triggers=triggers, **kw)
-            remaining -= k
-        return self.sim
+        return self.sim.run(n_steps, triggers=triggers, **kw)

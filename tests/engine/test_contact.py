@@ -84,7 +84,7 @@ def test_kernel_force_is_minus_gradient_of_potential():
                 sg.Polygon(p).area, sg.Polygon(q).area):
             continue
         sim, cp, cq = _two(p, q)
-        c = sim._pair_c[0]
+        c = sim.neighbours.pair_c[0]
         grad, dth = overlap_area_gradient(p, q, cq)
         expected_force_on_q = -c * o["area"] * grad
         expected_torque_on_q = -c * o["area"] * dth

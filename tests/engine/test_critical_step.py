@@ -29,7 +29,7 @@ def _frictionless_copy(sim):
     """The same particles and walls (where the servo left them), no effects."""
     p = sim.scene.particles
     particles = Particles(p.shapes, p.shape_index, sim.pos, sim.ang, density=p.density)
-    walls = [LineWall(sim.wall_point[k], w.normal, name=w.name) for k, w in enumerate(sim.walls)]
+    walls = [w.moved_to(p) for w, p in zip(sim.walls.walls, sim.walls.point)]
     return Simulation(Scene(particles, ContactLaw(sim.kn), walls, []))
 
 
@@ -42,9 +42,8 @@ def _hessian_omega2(sim, eps=1e-9):
         q = q.reshape(n, 3)
         sim.pos[:] = q[:, :2]
         sim.ang[:] = q[:, 2]
-        sim._world_geometry(sim.pos, sim.ang, sim.local_vertices, sim.shape_nv, sim.shape,
-                            sim.wv, sim.wn, sim.wo)
-        sim._evaluate(0.0, initial=True)
+        sim.update_geometry()
+        sim.evaluate_forces()
         return np.column_stack([sim.force, sim.torque]).ravel()
 
     scale = np.tile([1.0, 1.0, 1.0 / st.SIZE], n) * st.SIZE * eps
@@ -64,7 +63,7 @@ def test_network_bound_covers_the_exact_highest_frequency(packing):
     sim = _frictionless_copy(packing)
     assert sim.coordination_number() > 2.5
     exact = _hessian_omega2(sim)
-    bound = float(sim._network_omega2().max())
+    bound = float(sim.network_omega2().max())
     assert exact <= bound <= 2.0 * exact        # 1.31 x measured
     assert sim.critical_dt <= 2.0 / np.sqrt(exact)
 

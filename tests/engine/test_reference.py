@@ -51,17 +51,19 @@ SIZE, KN, DENSITY = 0.01, 1e7, 2650.0
 
 def snapshot(sim) -> dict:
     """Every array the comparison looks at (read through the public API)."""
-    out = dict(positions=sim.pos, angles=sim.ang, velocities=sim.vel,
-               spins=sim.spin, forces=sim.force, torques=sim.torque,
-               time=np.array([sim.time]), step=np.array([sim.step]),
-               dt=np.array([sim.dt]),
-               tangential_history=sim._xi, wall_tangential_history=sim._wall_xi,
-               wall_points=sim.wall_point, wall_velocities=sim.wall_velocity,
-               wall_loads=sim.wall_load)
+    st = sim.state
+    out = dict(positions=st.positions, angles=st.angles, velocities=st.velocities,
+               spins=st.spins, forces=st.forces, torques=st.torques,
+               time=np.array([st.time]), step=np.array([st.step]), dt=np.array([sim.dt]),
+               tangential_history=sim.neighbours.history,
+               wall_tangential_history=sim.neighbours.wall_history,
+               wall_points=sim.walls.point, wall_velocities=sim.walls.velocity,
+               wall_loads=sim.walls.load)
     e = sim.energy()
     out["energy"] = np.array([e[k] for k in sorted(e)])
-    if getattr(sim, "_membrane", None) is not None:
-        out["membrane_loads"] = sim.membrane_load
+    membrane = sim.effect("MembranePressure")
+    if membrane is not None:
+        out["membrane_loads"] = membrane.load
     c = sim.contacts()
     out["contacts"] = np.concatenate([c[k].ravel().astype(np.float64) for k in sorted(c)])
     return {k: np.ascontiguousarray(v) for k, v in out.items()}
@@ -141,7 +143,7 @@ def servo_packing():
             if sim.step % 10 == 0:
                 sim.set_time_step(0.8 * sim.critical_time_step())
             if sim.step % 100 == 0:
-                q = sim.wall_point
+                q = sim.walls.point
                 sim.set_servo_target("top", p * (q[1, 0] - q[3, 0]))
                 sim.set_servo_target("right", p * (q[2, 1] - q[0, 1]))
 

@@ -111,7 +111,7 @@ def test_energy_balance_with_all_dissipation():
     sim.run(3000)
     e = sim.energy()
     lost = e["friction_loss"] + e["viscous_loss"] + e["local_damping_loss"]
-    assert lost > 0.1 * abs(sim._initial_energy)
+    assert lost > 0.1 * abs(sim.initial_energy)
     assert abs(e["balance_error"]) < 1e-3 * lost          # 7e-5 measured
 
 

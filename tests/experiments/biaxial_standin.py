@@ -58,7 +58,7 @@ class StandinBiaxialTest:
     # ------------------------------------------------------------------ contract
 
     def _area(self):
-        b = self.sim.membrane_outline()
+        b = self.sim.effect(MembranePressure).outline(self.sim)
         x, y = b[:, 0], b[:, 1]
         return 0.5 * abs(float(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y)))
 
@@ -79,7 +79,7 @@ class StandinBiaxialTest:
         out = dict(step=s.step, time=s.time, position=s.pos.copy(), angle=s.ang.copy(),
                    velocity=s.vel.copy(), spin=s.spin.copy())
         out.update(s.contacts())
-        b = s.membrane_outline()
+        b = s.effect(MembranePressure).outline(s)
         out["boundary"] = b
         area = self._area()
         height = s.wall_point[1, 1] - s.wall_point[0, 1]

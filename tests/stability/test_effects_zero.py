@@ -22,7 +22,7 @@ def make(effects, dt=None):
 
 def state(sim):
     e = sim.energy()
-    return np.concatenate([sim.pos.ravel(), sim.ang, sim.vel.ravel(), sim.spin, sim._xi,
+    return np.concatenate([sim.pos.ravel(), sim.ang, sim.vel.ravel(), sim.spin, sim.neighbours.history,
                            [e["kinetic"], e["elastic"], e["friction_loss"], e["viscous_loss"]]])
 
 
@@ -60,4 +60,4 @@ def test_friction_with_zero_coefficient_is_absent():
     a.run(1500)
     b.run(1500)
     assert np.array_equal(state(a), state(b))
-    assert b.energy()["friction_loss"] == 0.0 and not np.any(b._xi)
+    assert b.energy()["friction_loss"] == 0.0 and not np.any(b.neighbours.history)
