@@ -332,7 +332,14 @@ def array_inventory(sim):
         groups[group] = groups.get(group, 0) + int(b.nbytes)
 
     n = sim.n
-    for name, v in vars(sim).items():
+    parts = [vars(sim), vars(sim.state), vars(sim.bodies),
+             {"wall_" + k: v for k, v in vars(sim.walls).items()},
+             {k if k.startswith("wall") else "_" + k.replace("keys", "pair_keys")
+              .replace("history", "xi"): v for k, v in vars(sim.neighbours).items()}]
+    items = [(k, v) for d in parts for k, v in d.items()]
+    for name, v in items:
+        if name == "_contacts":
+            name = "_pb"
         if isinstance(v, np.ndarray):
             if name.startswith("_wall") or name.startswith("wall"):
                 group = "wall contacts and walls"
