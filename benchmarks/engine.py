@@ -225,10 +225,11 @@ def tiled(tile, k, path):
                WallServo("right", PRESSURE * H, speed / (PRESSURE * H), speed)]
     sim = Simulation(Scene(particles, ContactLaw(tile.kn), walls, effects))
     # pair keys i * n + j of each copy, in order (copies are numbered like their keys)
-    i0, j0 = tile._pairs[:, 0], tile._pairs[:, 1]
+    i0, j0 = tile.neighbours.pairs[:, 0], tile.neighbours.pairs[:, 1]
     keys = np.concatenate([(i0 + t * n0) * n + j0 + t * n0 for t in range(k * k)])
-    K.carry_history.serial(keys, np.tile(tile._xi, k * k), sim._pair_keys, sim._xi)
-    sim._evaluate(0.0, initial=True)
+    K.carry_history.serial(keys, np.tile(tile.neighbours.history, k * k), sim.neighbours.keys,
+                           sim.neighbours.history)
+    sim.evaluate_forces()
     log(f"packing N={n}: {k} x {k} copies of the N={n0} packing, relaxing ({RELAX})")
     steps, converged, progress = 0, False, _progress()
     while steps < RELAX["max_steps"]:
@@ -305,10 +306,11 @@ def make_sim(base, effects, mode="default"):
     sim = Simulation(Scene(particles, ContactLaw(base.kn), walls, list(effects)),
                      parallel=MODES[mode])
     if any(isinstance(e, ContactFriction) for e in effects):
-        K.carry_history.serial(base._pair_keys, base._xi, sim._pair_keys, sim._xi)
-        K.carry_history.serial(base._wall_keys, base._wall_xi, sim._wall_keys, sim._wall_xi)
-        sim._evaluate(0.0, initial=True)
-        sim._initial_energy = sim._mechanical_energy()
+        old, new = base.neighbours, sim.neighbours
+        K.carry_history.serial(old.keys, old.history, new.keys, new.history)
+        K.carry_history.serial(old.wall_keys, old.wall_history, new.wall_keys, new.wall_history)
+        sim.evaluate_forces()
+        sim.initial_energy = sim.mechanical_energy()
     return sim
 
 
@@ -501,7 +503,14 @@ def array_inventory(sim):
         groups[group] = groups.get(group, 0) + int(b.nbytes)
 
     n = sim.n
-    for name, v in vars(sim).items():
+    parts = [vars(sim), vars(sim.state), vars(sim.bodies),
+             {"wall_" + k: v for k, v in vars(sim.walls).items()},
+             {k if k.startswith("wall") else "_" + k.replace("keys", "pair_keys")
+              .replace("history", "xi"): v for k, v in vars(sim.neighbours).items()}]
+    items = [(k, v) for d in parts for k, v in d.items()]
+    for name, v in items:
+        if name == "_contacts":
+            name = "_pb"
         if isinstance(v, np.ndarray):
             if name.startswith("_wall") or name.startswith("wall"):
                 group = "wall contacts and walls"
@@ -544,7 +553,8 @@ def memory(base, effects):
     n = sim.n
     return sim, dict(n_particles=n, arrays_bytes_per_particle=sum(inv.values()) / n,
                      groups_bytes_per_particle={k: v / n for k, v in sorted(inv.items())},
-                     n_pairs=len(sim._pairs), pair_capacity=sim._pb.capacity,
+                     n_pairs=len(sim.neighbours.pairs),
+                     pair_capacity=sim.neighbours.contacts.capacity,
                      tracemalloc_bytes_per_particle=(c1 - c0) / n,
                      tracemalloc_peak_bytes_per_particle=(peak - c0) / n)
 
@@ -942,7 +952,7 @@ def main(argv=None):
         base, info = packing(n, cache)
         bases[n] = base
         packing_recs.append(dict(empty, kind="packing", n_particles=n,
-                                 n_pairs=int(len(base._pairs)), **info))
+                                 n_pairs=int(len(base.neighbours.pairs)), **info))
 
     step_recs = []
     pymunk_rates = {}

@@ -21,8 +21,7 @@ from .overlap import edge_planes, halfplane_overlap, polygon_overlap
 LINE_WALL = 0
 POLYGON_WALL = 1
 
-STEP_KERNELS = ("kick_drift", "world_geometry", "pair_forces", "wall_forces", "gather_kick",
-                "carry_history")
+STEP_KERNELS = ("kick_drift", "world_geometry", "pair_forces", "wall_forces", "gather_kick")
 """The ``dual`` kernels a simulation calls (bound as ``sim._<name>``)."""
 
 ADAPTIVE_MIN_PARTICLES = 1000

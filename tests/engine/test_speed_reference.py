@@ -44,8 +44,9 @@ def pile_state(parallel):
 def biaxial_state(parallel):
     from dembench.loading import BiaxialTest
     from dembench.specimen import Specimen
+    # restitution 0.5: BiaxialTest's default when the reference was made
     test = BiaxialTest(Specimen.load(ROOT / "data" / "specimen_1500_delta0.nc"),
-                       parallel=parallel)
+                       restitution=0.5, parallel=parallel)
     test.run(BIAXIAL_STEPS)
     return test.sim
 
@@ -54,11 +55,12 @@ def arrays(sim):
     e = sim.energy()
     out = dict(pos=sim.pos, ang=sim.ang, vel=sim.vel, spin=sim.spin, force=sim.force,
                torque=sim.torque, wall_point=sim.wall_point, wall_load=sim.wall_load,
-               xi=sim._xi, wall_xi=sim._wall_xi,
+               xi=sim.neighbours.history, wall_xi=sim.neighbours.wall_history,
                energy=np.array([e[k] for k in sorted(e)]),
                n_rebuilds=np.array(sim.n_rebuilds))
-    if getattr(sim, "membrane_load", None) is not None:
-        out["membrane_load"] = sim.membrane_load
+    membrane = sim.effect("MembranePressure")
+    if membrane is not None:
+        out["membrane_load"] = membrane.load
     return out
 
 
@@ -70,6 +72,8 @@ CASES = {"pile": pile_state, "biaxial": biaxial_state}
 def test_trajectory_is_bitwise_the_reference(case, parallel):
     ref = np.load(REFERENCE)
     got = arrays(CASES[case](parallel))
+    assert sorted(got) == sorted(k.split(".", 1)[1] for k in ref.files
+                                 if k.startswith(case + "."))
     for k, v in got.items():
         stored = ref[f"{case}.{k}"]
         assert stored.shape == np.shape(v), k
