@@ -887,6 +887,9 @@ def main(argv=None):
                     help="packing sizes (default 1500 4500 18000)")
     ap.add_argument("--biaxial-sizes", type=int, nargs="*", choices=sorted(BIAXIAL_TILES),
                     help="biaxial scene sizes (default 1500 6000 18000)")
+    ap.add_argument("--sets", nargs="+", metavar="LABEL",
+                    help="effect sets of the packings (default: contacts and friction, every "
+                         "set at the largest N; loaded: friction)")
     ap.add_argument("--no-loaded", action="store_true",
                     help="skip the cases with a spinning second process")
     ap.add_argument("--repeats", type=int, help="timed blocks per case (default 5, quick 3)")
@@ -989,7 +992,9 @@ def main(argv=None):
                 steps = max(20, int(budget / n))
                 sets = effect_sets((*box_extent(base), base.dt))
                 labels = ["friction"]
-                if load == "quiet":
+                if args.sets:
+                    labels = [x for x in args.sets if x in sets]
+                elif load == "quiet":
                     labels = list(sets) if n == big and not args.quick else ["contacts", "friction"]
                 for label in labels:
                     sims = case_sims(base, sets[label], threads,

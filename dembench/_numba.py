@@ -17,6 +17,12 @@ left beside the fresh one (while the function's line number, part of the file
 name, stays the same). Functions outside the package are not affected. An
 explicit ``NUMBA_CACHE_LOCATOR_CLASSES`` replaces numba's locator list and so
 also bypasses this one.
+
+How kernels run: ``dual`` compiles a kernel with ``prange`` loops as a parallel
+and a serial variant (bitwise the same results); ``OneThread`` runs the parallel
+variant on one thread and ``Fastest`` picks one thread or all by measured wall
+time (``kernels.step_kernels`` says which a simulation gets). Importing this
+module sets ``OMP_WAIT_POLICY=PASSIVE`` unless the variable is set.
 """
 
 import hashlib
