@@ -298,7 +298,7 @@ def make_sim(base, effects, mode="default"):
     """
     from dembench.engine import ContactLaw, LineWall, Particles, Scene, Simulation
     from dembench.engine import kernels as K
-    from dembench.engine.scene import ContactFriction
+    from dembench.engine import ContactFriction
     p0 = base.scene.particles
     particles = Particles(p0.shapes, base.shape, base.pos, base.ang, density=p0.density)
     walls = [LineWall(base.wall_point[k], base.wall_normal[k], name=base.wall_names[k])

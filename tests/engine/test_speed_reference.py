@@ -54,7 +54,7 @@ def biaxial_state(parallel):
 def arrays(sim):
     e = sim.energy()
     out = dict(pos=sim.pos, ang=sim.ang, vel=sim.vel, spin=sim.spin, force=sim.force,
-               torque=sim.torque, wall_point=sim.wall_point, wall_load=sim.wall_load,
+               torque=sim.torque, wall_point=sim.wall_point, wall_load=sim.walls.load,
                xi=sim.neighbours.history, wall_xi=sim.neighbours.wall_history,
                energy=np.array([e[k] for k in sorted(e)]),
                n_rebuilds=np.array(sim.n_rebuilds))
