@@ -1013,7 +1013,8 @@ def main(argv=None):
                 steps = max(20, int(budget / n))
                 res = time_blocks(tests, steps, repeats)
                 record(n, "BiaxialTest (membrane, platens)", describe(
-                    next(iter(tests.values())).sim.effects), "biaxial", load, tests, steps, res)
+                    next(iter(tests.values())).sim.scene.effects), "biaxial", load, tests, steps,
+                    res)
                 del tests
     if not args.no_pymunk:
         for n in sizes:
