@@ -68,6 +68,7 @@ class OutputConfig:
     figure: bool = True
     progress: Optional[bool] = None     # None: a bar only on a terminal
     rotation_range: float = 0.3         # rad, colour range of the rotations in run.rrd
+    analysis: bool = True               # local.nc, bands and masks after the run and on resume
 
 
 @dataclass

@@ -229,6 +229,7 @@ def run_experiment(cfg: BiaxialConfig, out_dir, factory=None, progress=None,
     if resume:
         status = json.loads(status_path.read_text())
         if status.get("done"):
+            _analyse(out, cfg, progress)   # idempotent: redone only if missing or outdated
             return status["summary"]
         test = factory.from_checkpoint(out / CHECKPOINT, cfg, out / "specimen.nc")
         step = int(test.sim.step)
@@ -306,9 +307,19 @@ def run_experiment(cfg: BiaxialConfig, out_dir, factory=None, progress=None,
                        time.perf_counter() - t_loop)
     if cfg.output.figure:
         _figure(out, cfg)
+    _analyse(out, cfg, progress)
     status.update(done=True, wall_time=wall_before + wall, summary=summary)
     write_json_atomic(status_path, status)
     return summary
+
+
+def _analyse(out, cfg, progress):
+    """The run analysis (dembench.measure.analysis): local.nc, figure and recording with bands."""
+    if cfg.output.analysis and cfg.output.trajectory:
+        from dembench.measure.analysis import analyse_run
+
+        analyse_run(out, progress=progress, figure=cfg.output.figure, recording=cfg.output.recording,
+                    record_every=cfg.output.record_every, rotation_range=cfg.output.rotation_range)
 
 
 def _emit(frame, static, reference, k, series, traj, rec):

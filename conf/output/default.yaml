@@ -6,3 +6,4 @@ recording: true
 figure: true
 progress: null         # null: a progress bar only on a terminal
 rotation_range: 0.3    # rad, colour range of particle rotations in run.rrd
+analysis: true       # run analysis (local.nc: bands, masks, band void ratio) after the run and on resume

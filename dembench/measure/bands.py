@@ -37,62 +37,63 @@ from .kinematics import rate_measures, slip_angle
 
 # --------------------------------------------------------------------------- views
 
-def painted_grid(reference_positions, positions, spacing: float, bounds=None,
-                 samples_per_cell: int = 4) -> xr.Dataset:
-    """A grid painted on the reference configuration, deformed with the particles.
+class PaintedGrid:
+    """A grid painted on the reference configuration, to be carried to any later one.
 
-    Every grid-line sample X is located in the Delaunay triangulation of the
-    reference centroids and moved by the barycentric interpolation of its
-    triangle's three particle displacements (the displacement field that is
-    affine on each reference triangle). Samples outside the triangulation are NaN.
+    Every grid-line sample X is located once in the Delaunay triangulation of
+    the reference centroids; :meth:`at` moves it by the barycentric
+    interpolation of its triangle's three particle displacements (the
+    displacement field that is affine on each reference triangle). Samples
+    outside the triangulation are NaN.
 
     Parameters
     ----------
     reference_positions : (N, 2) array, m
-    positions : (N, 2) array, m
     spacing : float, m, > 0
         Distance between grid lines.
     bounds : (xmin, ymin, xmax, ymax), m, optional
         Painted region; default the bounding box of the reference centroids.
     samples_per_cell : int, >= 1
         Samples per grid cell along each line, so deformed lines can bend.
-
-    Returns
-    -------
-    xarray.Dataset with ``h_reference``/``h_position`` (hline, hsample, xy) and
-    ``v_reference``/``v_position`` (vline, vsample, xy), m.
     """
-    X = as_points(reference_positions, "reference_positions")
-    x = as_points(positions, "positions", X.shape[0])
-    check_scalar(spacing, "spacing", 0.0, low_inclusive=False)
-    check_scalar(samples_per_cell, "samples_per_cell", 1, 1000, integer=True)
-    if bounds is None:
-        x0, y0 = X.min(axis=0)
-        x1, y1 = X.max(axis=0)
-    else:
-        b = np.asarray(bounds, dtype=np.float64)
-        if b.shape != (4,) or not np.all(np.isfinite(b)) or b[2] <= b[0] or b[3] <= b[1]:
-            raise MeasureError(f"bounds: expected finite (xmin, ymin, xmax, ymax) with max > min, got {bounds}")
-        x0, y0, x1, y1 = b
-    nx = int(np.floor((x1 - x0) / spacing)) + 1
-    ny = int(np.floor((y1 - y0) / spacing)) + 1
-    if nx * ny > 10_000_000:
-        raise MeasureError(f"spacing: {spacing} gives {nx}x{ny} grid lines; choose a larger spacing")
-    gx = x0 + spacing * np.arange(nx)
-    gy = y0 + spacing * np.arange(ny)
-    m = int(samples_per_cell)
-    sx = np.linspace(x0, x0 + spacing * (nx - 1), m * (nx - 1) + 1)
-    sy = np.linspace(y0, y0 + spacing * (ny - 1), m * (ny - 1) + 1)
-    h_ref = np.stack(np.broadcast_arrays(sx[None, :], gy[:, None]), axis=-1)
-    v_ref = np.stack(np.broadcast_arrays(gx[:, None], sy[None, :]), axis=-1)
-    tri = np.ascontiguousarray(Delaunay(X).simplices, dtype=np.int64)
-    cen = (X[tri[:, 0]] + X[tri[:, 1]] + X[tri[:, 2]]) / 3.0
-    tree = cKDTree(cen)
-    disp = x - X
 
-    def carry(ref):
+    def __init__(self, reference_positions, spacing: float, bounds=None, samples_per_cell: int = 4):
+        X = as_points(reference_positions, "reference_positions")
+        check_scalar(spacing, "spacing", 0.0, low_inclusive=False)
+        check_scalar(samples_per_cell, "samples_per_cell", 1, 1000, integer=True)
+        if bounds is None:
+            x0, y0 = X.min(axis=0)
+            x1, y1 = X.max(axis=0)
+        else:
+            b = np.asarray(bounds, dtype=np.float64)
+            if b.shape != (4,) or not np.all(np.isfinite(b)) or b[2] <= b[0] or b[3] <= b[1]:
+                raise MeasureError(f"bounds: expected finite (xmin, ymin, xmax, ymax) with max > min, got {bounds}")
+            x0, y0, x1, y1 = b
+        nx = int(np.floor((x1 - x0) / spacing)) + 1
+        ny = int(np.floor((y1 - y0) / spacing)) + 1
+        if nx * ny > 10_000_000:
+            raise MeasureError(f"spacing: {spacing} gives {nx}x{ny} grid lines; choose a larger spacing")
+        gx = x0 + spacing * np.arange(nx)
+        gy = y0 + spacing * np.arange(ny)
+        m = int(samples_per_cell)
+        sx = np.linspace(x0, x0 + spacing * (nx - 1), m * (nx - 1) + 1)
+        sy = np.linspace(y0, y0 + spacing * (ny - 1), m * (ny - 1) + 1)
+        self.spacing = spacing
+        self.h_reference = np.stack(np.broadcast_arrays(sx[None, :], gy[:, None]), axis=-1)
+        self.v_reference = np.stack(np.broadcast_arrays(gx[:, None], sy[None, :]), axis=-1)
+        self.reference = X
+        tri = np.ascontiguousarray(Delaunay(X).simplices, dtype=np.int64)
+        self._h = self._locate(self.h_reference, X, tri)
+        self._v = self._locate(self.v_reference, X, tri)
+
+    @staticmethod
+    def _locate(ref, X, tri):
+        """Corner particles (S, 3) and barycentric weights (S, 3) of each sample; -1 outside."""
+        cen = (X[tri[:, 0]] + X[tri[:, 1]] + X[tri[:, 2]]) / 3.0
+        tree = cKDTree(cen)
         pts = np.ascontiguousarray(ref.reshape(-1, 2))
-        out = np.full_like(pts, np.nan)
+        corners = np.full((pts.shape[0], 3), -1, dtype=np.int64)
+        weights = np.zeros((pts.shape[0], 3))
         # scipy's find_simplex walk is pathologically slow on lattice-like
         # point sets, so candidates come from the nearest triangle centroids
         todo = np.arange(pts.shape[0])
@@ -105,17 +106,53 @@ def painted_grid(reference_positions, positions, spacing: float, bounds=None,
             bary = np.zeros((todo.size, 3))
             _locate(pts[todo], X, tri, cand, found, bary)
             ok = found >= 0
-            hit = todo[ok]
-            corners = tri[found[ok]]
-            out[hit] = pts[hit] + np.einsum("kc,kcx->kx", bary[ok], disp[corners])
+            corners[todo[ok]] = tri[found[ok]]
+            weights[todo[ok]] = bary[ok]
             todo = todo[~ok]
-        return out.reshape(ref.shape)
+        return pts, corners, weights
 
+    def _carry(self, located, positions, shape):
+        pts, corners, weights = located
+        out = np.full_like(pts, np.nan)
+        ok = corners[:, 0] >= 0
+        disp = positions - self.reference
+        out[ok] = pts[ok] + np.einsum("kc,kcx->kx", weights[ok], disp[corners[ok]])
+        return out.reshape(shape)
+
+    def lines(self, positions):
+        """Deformed (horizontal, vertical) grid lines at ``positions``: (hline, hsample, 2) and
+        (vline, vsample, 2) arrays, m."""
+        x = as_points(positions, "positions", self.reference.shape[0])
+        return (self._carry(self._h, x, self.h_reference.shape),
+                self._carry(self._v, x, self.v_reference.shape))
+
+
+def painted_grid(reference_positions, positions, spacing: float, bounds=None,
+                 samples_per_cell: int = 4) -> xr.Dataset:
+    """A grid painted on the reference configuration, deformed with the particles.
+
+    See :class:`PaintedGrid` (which locates the samples once for many frames).
+
+    Parameters
+    ----------
+    reference_positions : (N, 2) array, m
+    positions : (N, 2) array, m
+    spacing : float, m, > 0
+    bounds : (xmin, ymin, xmax, ymax), m, optional
+    samples_per_cell : int, >= 1
+
+    Returns
+    -------
+    xarray.Dataset with ``h_reference``/``h_position`` (hline, hsample, xy) and
+    ``v_reference``/``v_position`` (vline, vsample, xy), m.
+    """
+    g = PaintedGrid(reference_positions, spacing, bounds, samples_per_cell)
+    h, v = g.lines(positions)
     return xr.Dataset({
-        "h_reference": da(h_ref, ("hline", "hsample", "xy"), "m", "horizontal grid lines, reference"),
-        "h_position": da(carry(h_ref), ("hline", "hsample", "xy"), "m", "horizontal grid lines, deformed"),
-        "v_reference": da(v_ref, ("vline", "vsample", "xy"), "m", "vertical grid lines, reference"),
-        "v_position": da(carry(v_ref), ("vline", "vsample", "xy"), "m", "vertical grid lines, deformed"),
+        "h_reference": da(g.h_reference, ("hline", "hsample", "xy"), "m", "horizontal grid lines, reference"),
+        "h_position": da(h, ("hline", "hsample", "xy"), "m", "horizontal grid lines, deformed"),
+        "v_reference": da(g.v_reference, ("vline", "vsample", "xy"), "m", "vertical grid lines, reference"),
+        "v_position": da(v, ("vline", "vsample", "xy"), "m", "vertical grid lines, deformed"),
     }, attrs={"spacing": spacing})
 
 
@@ -536,6 +573,8 @@ class BandDetector:
         width = np.zeros(nb)
         npart = np.zeros(nb, dtype=np.int64)
         votes = np.zeros(nb)
+        peak = np.zeros(nb)
+        background = np.zeros(nb)
         for kb, bd in enumerate(bands):
             t = bd["t"]
             s = dist_to(bd, q)
@@ -556,6 +595,7 @@ class BandDetector:
             width[kb] = bd["w"]
             npart[kb] = int(inband.sum())
             votes[kb] = bd["votes"]
+            peak[kb], background[kb] = bd.get("peak", np.nan), bd.get("background", np.nan)
         ds = xr.Dataset({
             "centre": da(out_c, ("band", "xy"), "m", "midpoint of the band centreline"),
             "start": da(out_a, ("band", "xy"), "m", "start of the band centreline"),
@@ -567,6 +607,9 @@ class BandDetector:
                          "length of the centreline"),
             "n_particles": da(npart, ("band",), "1", "above-threshold particles within the band"),
             "votes": da(votes, ("band",), "1", "Hough votes of the band"),
+            "peak": da(peak, ("band",), "1", "peak of the field's profile across the band (3-bin mean)"),
+            "background": da(background, ("band",), "1",
+                             "background of the profile (median of its outer part)"),
         }, coords={"band": np.arange(nb)},
             attrs={"threshold": thr, "bin_width": bw, "sigma3_direction": self.sigma3_direction})
         if self.theory is not None:

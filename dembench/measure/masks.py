@@ -274,3 +274,117 @@ def _snap_axis(tree, x, axis):
     if ids[0] == ids[1]:
         raise MeasureError("axis: both axis points snap to the same particle; the mask is too short")
     return np.array(ids, dtype=np.int64)
+
+
+def band_masks(bands, positions, outline, mean_diameter: float, labels=None,
+               width_fraction: float = 0.6, edge_margin: float = 1.5, vertex_spacing: float = 3.0,
+               min_length: float = 3.0, min_mask_particles: int = 30) -> list:
+    """Masks over the cores of detected bands, one per arm, away from crossings and edges.
+
+    The rule (docs/local-measures.md, "Masks of a run"): each band's centreline
+    is sampled every quarter diameter; a sample is usable when the mask's
+    cross-section there (``width_fraction`` of the band width, centred on the
+    line) lies inside the specimen outline shrunk by ``edge_margin`` diameters,
+    and does not reach into any other band (its full width). Each run of usable
+    samples at least ``min_length`` diameters long is one arm; the mask is
+    the rectangle over it, with a vertex particle every ``vertex_spacing``
+    diameters along both long sides (so it bends with the band) and its axis
+    particles at the ends of the arm's centreline. An X thus gives two arms
+    per band, one on each side of the crossing; a single band gives one.
+    Masks holding fewer than ``min_mask_particles`` particle centroids are dropped.
+
+    Parameters
+    ----------
+    bands : xarray.Dataset
+        :meth:`BandDetector.compute` result (``start``, ``end``, ``width``).
+    positions : (N, 2) array, m -- centroids at the frame the bands were detected on
+    outline : (M, 2) array, m -- the specimen outline at that frame
+    mean_diameter : float, m
+    labels : sequence of str, optional -- band names (default "A", "B", ...)
+    width_fraction : float in (0, 1]
+    edge_margin, vertex_spacing, min_length : float, mean diameters
+    min_mask_particles : int, >= 3
+
+    Returns
+    -------
+    list of (label, Mask); masks are named label + arm number ("A1", "A2", ...).
+    """
+    x = as_points(positions, "positions")
+    ol = as_points(outline, "outline")
+    d = check_scalar(mean_diameter, "mean_diameter", 0.0, low_inclusive=False)
+    check_scalar(width_fraction, "width_fraction", 0.0, 1.0, low_inclusive=False)
+    check_scalar(edge_margin, "edge_margin", 0.0)
+    check_scalar(vertex_spacing, "vertex_spacing", 0.5)
+    check_scalar(min_length, "min_length", 0.0)
+    check_scalar(min_mask_particles, "min_mask_particles", 3, integer=True)
+    nb = bands.sizes.get("band", 0)
+    if labels is None:
+        labels = [chr(ord("A") + k) for k in range(nb)]
+    if len(labels) != nb:
+        raise MeasureError(f"labels: expected {nb} band names, got {len(labels)}")
+    start = np.asarray(bands["start"].values, dtype=np.float64).reshape(nb, 2)
+    end = np.asarray(bands["end"].values, dtype=np.float64).reshape(nb, 2)
+    width = np.asarray(bands["width"].values, dtype=np.float64).reshape(nb)
+    region = shapely.Polygon(ol)
+    if not region.is_valid:
+        region = shapely.make_valid(region)
+    region = region.buffer(-edge_margin * d)
+    tree = cKDTree(x)
+    span = float(np.max(np.ptp(ol, axis=0)))
+    out = []
+    for b in range(nb):
+        if not np.isfinite(width[b]) or width[b] <= 0:
+            continue
+        t = end[b] - start[b]
+        t = t / np.hypot(*t)
+        nrm = np.array([-t[1], t[0]])
+        c0 = 0.5 * (start[b] + end[b])
+        hw = 0.5 * width_fraction * width[b]
+        u = np.arange(-span, span, 0.25 * d)
+        cen = c0 + u[:, None] * t
+        lo, hi = cen - hw * nrm, cen + hw * nrm
+        ok = np.ones(u.size, dtype=bool)
+        for p in (lo, cen, hi):
+            ok &= shapely.contains_xy(region, p[:, 0], p[:, 1])
+        for o in range(nb):
+            if o == b or not np.isfinite(width[o]):
+                continue
+            to = end[o] - start[o]
+            to = to / np.hypot(*to)
+            no = np.array([-to[1], to[0]])
+            s_lo = (lo - start[o]) @ no
+            s_hi = (hi - start[o]) @ no
+            crosses = np.sign(s_lo) != np.sign(s_hi)
+            near = np.minimum(np.abs(s_lo), np.abs(s_hi)) < 0.5 * width[o]
+            ok &= ~(crosses | near)
+        arm = 0
+        for r0, r1 in _runs(ok):
+            u0, u1 = u[r0], u[r1 - 1]
+            if u1 - u0 < min_length * d:
+                continue
+            n_side = max(2, int(np.ceil((u1 - u0) / (vertex_spacing * d))) + 1)
+            s = np.linspace(u0, u1, n_side)
+            lower = c0 + s[:, None] * t - hw * nrm
+            upper = c0 + s[::-1, None] * t + hw * nrm
+            _, ids = tree.query(np.vstack([lower, upper]))
+            ids = _dedupe_cycle(ids)
+            if len(set(ids)) != len(ids) or len(ids) < 3:
+                continue
+            name = f"{labels[b]}{arm + 1}"
+            try:
+                axis_ids = _snap_axis(tree, x, np.array([c0 + u0 * t, c0 + u1 * t]))
+                mask = Mask(np.array(ids), axis_ids, name)
+            except MeasureError:
+                continue
+            if not mask.is_simple(x) or mask.contains(x, x).sum() < min_mask_particles:
+                continue
+            out.append((str(labels[b]), mask))
+            arm += 1
+    return out
+
+
+def _runs(flags):
+    """(start, stop) index pairs of the runs of True in a boolean array."""
+    f = np.concatenate([[False], np.asarray(flags, dtype=bool), [False]])
+    edges = np.flatnonzero(np.diff(f.astype(np.int8)))
+    return list(zip(edges[::2], edges[1::2]))

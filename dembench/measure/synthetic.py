@@ -176,3 +176,109 @@ def x_band_displacement(points, centre, angle: float, width: float, slip: float)
         raise MeasureError(f"angle: {angle} must be in (0, pi/2) rad")
     return (band_displacement(points, centre, angle, width, slip)
             + band_displacement(points, centre, np.pi - angle, width, slip))
+
+
+def conjugate_x(points, centre, angle: float, width: float, slip: float):
+    """Displacement (P, 2) and rotation (P,) of an X of conjugate bands as in axial compression.
+
+    Band 1 runs at ``angle`` (rad, in (0, pi/2)), band 2 at ``pi - angle``, both
+    through ``centre`` and ``width`` wide; each slips by ``slip`` (m) in the
+    sense that shortens the specimen along y (band 1 with engineering shear
+    -slip / width in its own frame, band 2 with +slip / width), so particles in
+    the two bands turn in opposite senses (+-slip / (2 width)), as in a
+    biaxial test. In the crossing both act.
+    """
+    if not 0.0 < angle < np.pi / 2:
+        raise MeasureError(f"angle: {angle} must be in (0, pi/2) rad")
+    p = as_points(points, "points")
+    u = (band_displacement(p, centre, angle, width, -slip)
+         + band_displacement(p, centre, np.pi - angle, width, slip))
+    rot = (band_rotation(p, centre, angle, width, -slip)
+           + band_rotation(p, centre, np.pi - angle, width, slip))
+    return u, rot
+
+
+def rectangle_outline(lower, upper, spacing: float) -> np.ndarray:
+    """Counter-clockwise rectangle outline sampled every ``spacing`` (m), so it can be deformed."""
+    (x0, y0), (x1, y1) = np.asarray(lower, float), np.asarray(upper, float)
+    check_scalar(spacing, "spacing", 0.0, low_inclusive=False)
+    nx = max(1, int(np.ceil((x1 - x0) / spacing)))
+    ny = max(1, int(np.ceil((y1 - y0) / spacing)))
+    sx = np.linspace(x0, x1, nx + 1)[:-1]
+    sy = np.linspace(y0, y1, ny + 1)[:-1]
+    return np.vstack([np.column_stack([sx, np.full(nx, y0)]),
+                      np.column_stack([np.full(ny, x1), sy]),
+                      np.column_stack([x1 - (sx - x0), np.full(nx, y1)]),
+                      np.column_stack([np.full(ny, x0), y1 - (sy - y0)])])
+
+
+def particle_outline(shapes: Shapes, positions, angles, spacing: float) -> np.ndarray:
+    """The bounding rectangle of all particle vertices, sampled every ``spacing`` (m)."""
+    from dembench.geometry import world_vertices
+
+    v = world_vertices(shapes.local_vertices, shapes.n_vertices, shapes.shape_index,
+                       np.asarray(positions, float), np.asarray(angles, float))
+    nv = shapes.n_vertices[shapes.shape_index]
+    pts = np.concatenate([v[i, :nv[i]] for i in range(v.shape[0])])
+    return rectangle_outline(pts.min(axis=0), pts.max(axis=0), spacing)
+
+
+def thin_band(shapes: Shapes, positions, angles, centre, angle: float, width: float,
+              removal: float, seed: int = 0):
+    """Remove a fraction ``removal`` of the particles whose centroid lies in a band.
+
+    Gives a band whose void ratio is higher than the remainder's by
+    construction: with the lattice's void ratio e0 and no overlaps, the band's
+    is about (1 + e0) / (1 - removal) - 1.
+
+    Returns
+    -------
+    (Shapes, positions, angles, in_band (N,) bool) of the kept particles.
+    """
+    check_scalar(removal, "removal", 0.0, 1.0, high_inclusive=False)
+    x = as_points(positions, "positions")
+    rng = np.random.default_rng(seed)
+    inside = np.abs(band_profile(x, centre, angle, width)) < 0.5
+    drop = inside & (rng.random(x.shape[0]) < removal)
+    keep = ~drop
+    sh = Shapes(shapes.shape_index[keep], shapes.local_vertices, shapes.n_vertices, shapes.shape_area)
+    return sh, x[keep].copy(), np.asarray(angles, float)[keep].copy(), inside[keep]
+
+
+def write_run(path, shapes: Shapes, frames, axial_strain=None):
+    """Write synthetic frames as a run directory (``trajectory.nc`` and ``global.nc``).
+
+    ``frames``: :class:`Frame` objects with ``boundary``; ``axial_strain`` (F,)
+    goes into ``global.nc`` (default zeros). Returns the directory.
+    """
+    from pathlib import Path
+
+    from dembench.io import SeriesWriter, TrajectoryWriter
+
+    path = Path(path)
+    path.mkdir(parents=True, exist_ok=True)
+    frames = list(frames)
+    static = dict(shape_index=shapes.shape_index, local_vertices=shapes.local_vertices,
+                  n_vertices=shapes.n_vertices, shape_area=shapes.shape_area,
+                  initial_position=frames[0].positions, initial_angle=frames[0].angles)
+    fields = ["boundary"] + (["velocity"] if all(f.velocities is not None for f in frames) else []) \
+        + (["spin"] if all(f.spins is not None for f in frames) else []) \
+        + (["contacts"] if all(f.has_contacts for f in frames) else [])
+    eps = np.zeros(len(frames)) if axial_strain is None else np.asarray(axial_strain, float)
+    units = {"axial_strain": ("1", "axial strain (synthetic, prescribed)")}
+    with TrajectoryWriter.create(path / "trajectory.nc", static, fields=fields, overwrite=True) as tw, \
+            SeriesWriter.create(path / "global.nc", units, overwrite=True) as sw:
+        for k, f in enumerate(frames):
+            row = dict(step=k, time=f.time, position=f.positions, angle=f.angles, boundary=f.boundary)
+            if "velocity" in fields:
+                row["velocity"] = f.velocities
+            if "spin" in fields:
+                row["spin"] = f.spins
+            if "contacts" in fields:
+                m = f.contact_i.shape[0]
+                row.update(contact_i=f.contact_i, contact_j=f.contact_j,
+                           contact_point=f.contact_point, contact_force=f.contact_force,
+                           contact_normal=f.contact_normal, contact_overlap=np.zeros(m))
+            tw.append(row)
+            sw.append(dict(step=k, time=f.time, axial_strain=eps[k]))
+    return path

@@ -50,6 +50,7 @@ class Frame:
     contact_point: np.ndarray | None = None
     contact_force: np.ndarray | None = None
     contact_normal: np.ndarray | None = None
+    boundary: np.ndarray | None = None     # (M, 2) specimen outline, m
 
     @property
     def has_contacts(self) -> bool:
@@ -87,8 +88,23 @@ def contact_offsets(ds: xr.Dataset) -> np.ndarray | None:
     return off
 
 
-def frame_from_dataset(ds: xr.Dataset, k: int, offsets=None) -> Frame:
-    """Arrays of frame ``k`` (an integer position along ``frame``)."""
+def boundary_offsets(ds: xr.Dataset) -> np.ndarray | None:
+    """Start of each frame's outline vertices in the ragged ``boundary_vertex`` dimension, (F + 1,)."""
+    if "boundary_count" not in ds.variables:
+        return None
+    cnt = np.asarray(ds["boundary_count"].values, dtype=np.int64)
+    off = np.zeros(cnt.shape[0] + 1, dtype=np.int64)
+    np.cumsum(cnt, out=off[1:])
+    return off
+
+
+def frame_from_dataset(ds: xr.Dataset, k: int, offsets=None, boundary_offsets_=None) -> Frame:
+    """Arrays of frame ``k`` (an integer position along ``frame``).
+
+    ``offsets`` / ``boundary_offsets_``: the ragged offsets of the contacts and
+    the outline (:func:`contact_offsets`, :func:`boundary_offsets`), computed
+    when not given.
+    """
     nf = ds.sizes.get("frame", 0)
     if not -nf <= k < nf:
         raise MeasureError(f"frame: {k} is outside [0, {nf - 1}]")
@@ -104,20 +120,28 @@ def frame_from_dataset(ds: xr.Dataset, k: int, offsets=None) -> Frame:
     if offsets is not None and "contact_i" in ds.variables:
         kk = k % nf
         rows = slice(int(offsets[kk]), int(offsets[kk + 1]))
-        fr.contact_i = np.asarray(ds["contact_i"].values[rows], dtype=np.int64)
-        fr.contact_j = np.asarray(ds["contact_j"].values[rows], dtype=np.int64)
+        # index before .values: a lazily opened file then reads only this frame's rows
+        fr.contact_i = np.asarray(ds["contact_i"][rows].values, dtype=np.int64)
+        fr.contact_j = np.asarray(ds["contact_j"][rows].values, dtype=np.int64)
         for name in ("contact_point", "contact_force", "contact_normal"):
             if name in ds.variables:
-                setattr(fr, name, np.asarray(ds[name].values[rows], dtype=np.float64))
+                setattr(fr, name, np.asarray(ds[name][rows].values, dtype=np.float64))
+    if boundary_offsets_ is None:
+        boundary_offsets_ = boundary_offsets(ds)
+    if boundary_offsets_ is not None:
+        kk = k % nf
+        fr.boundary = np.asarray(ds["boundary"][int(boundary_offsets_[kk]):int(boundary_offsets_[kk + 1])]
+                                 .values, dtype=np.float64)
     return fr
 
 
 def iter_frames(ds: xr.Dataset, frames=None):
     """Yield :class:`Frame` objects for the given frame positions (default all)."""
     off = contact_offsets(ds)
+    boff = boundary_offsets(ds)
     idx = range(ds.sizes["frame"]) if frames is None else frames
     for k in idx:
-        yield frame_from_dataset(ds, int(k), off)
+        yield frame_from_dataset(ds, int(k), off, boff)
 
 
 def make_trajectory(shapes: Shapes, frames, attrs=None) -> xr.Dataset:
@@ -157,5 +181,11 @@ def make_trajectory(shapes: Shapes, frames, attrs=None) -> xr.Dataset:
             if all(getattr(f, name) is not None for f in frames):
                 data[name] = (("contact", "xy"), np.concatenate([getattr(f, name) for f in frames]),
                               {"units": unit})
+    if all(f.boundary is not None for f in frames):
+        data["boundary_count"] = (("frame",), np.array([len(f.boundary) for f in frames]),
+                                  {"units": "1", "long_name": "outline vertices per frame",
+                                   "sample_dimension": "boundary_vertex"})
+        data["boundary"] = (("boundary_vertex", "xy"), np.concatenate([f.boundary for f in frames]),
+                            {"units": "m", "long_name": "specimen outline"})
     return xr.Dataset({k: xr.Variable(*v) for k, v in data.items()},
                       coords={"xy": ["x", "y"]}, attrs=dict(attrs or {}))

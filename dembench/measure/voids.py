@@ -297,8 +297,72 @@ def _shapely_particles(verts, nvp):
     return out
 
 
+class ExactClipper:
+    """Solid area of one frame's particles inside any number of regions, by polygon clipping.
+
+    The particle polygons and, for ``overlaps="pairwise"``, the overlap
+    lenses of all touching pairs are built once; each :meth:`solid` call then
+    clips only the particles and lenses that cross the region's outline
+    (those wholly inside count with their tabulated or lens area). The
+    result is ``sum_p area(p & R) - sum_{p<q} area(p & q & R)``, exact unless
+    three particles share a point.
+
+    Parameters
+    ----------
+    verts : (N, V, 2) world vertices, m
+    nvp : (N,) vertex counts
+    areas : (N,) particle areas, m^2
+    overlaps : {"pairwise", "union", "ignore"}
+    """
+
+    def __init__(self, verts, nvp, areas, overlaps: str = "pairwise"):
+        self.overlaps = check_choice(overlaps, "overlaps", {"pairwise", "union", "ignore"})
+        self.geoms = _shapely_particles(verts, nvp)
+        self.areas = np.asarray(areas, dtype=np.float64)
+        self.vmin = verts.min(axis=1)
+        self.vmax = verts.max(axis=1)
+        if self.overlaps == "pairwise" and verts.shape[0]:
+            left, right = shapely.STRtree(self.geoms).query(self.geoms, predicate="intersects")
+            upper = left < right
+            self.lenses = shapely.intersection(self.geoms[left[upper]], self.geoms[right[upper]])
+            self.lens_area = shapely.area(self.lenses)
+            b = shapely.bounds(self.lenses)
+            self.lmin, self.lmax = b[:, :2], b[:, 2:]
+
+    @staticmethod
+    def _near(lo, hi, bounds):
+        x0, y0, x1, y1 = bounds
+        return np.flatnonzero((hi[:, 0] >= x0) & (lo[:, 0] <= x1) & (hi[:, 1] >= y0) & (lo[:, 1] <= y1))
+
+    def _clipped(self, geoms, known_area, region):
+        inside = shapely.contains_properly(region, geoms)
+        crossing = shapely.intersects(region, geoms) & ~inside
+        return float(known_area[inside].sum()) + \
+            float(shapely.area(shapely.intersection(geoms[crossing], region)).sum())
+
+    def solid(self, region) -> float:
+        """Solid area inside a shapely (Multi)Polygon ``region``, m^2."""
+        if region.is_empty:
+            return 0.0
+        shapely.prepare(region)
+        b = region.bounds
+        near = self._near(self.vmin, self.vmax, b)
+        if near.size == 0:
+            return 0.0
+        if self.overlaps == "union":
+            g = self.geoms[near]
+            touch = shapely.intersects(region, g)
+            return float(shapely.area(shapely.intersection(shapely.union_all(g[touch]), region)))
+        total = self._clipped(self.geoms[near], self.areas[near], region)
+        if self.overlaps == "pairwise" and self.lenses.size:
+            ln = self._near(self.lmin, self.lmax, b)
+            if ln.size:
+                total -= self._clipped(self.lenses[ln], self.lens_area[ln], region)
+        return total
+
+
 def exact_solid_area(verts, nvp, areas, region, overlaps: str = "pairwise") -> float:
-    """Solid area inside a shapely ``region``, m^2 (see module doc for ``overlaps``).
+    """Solid area inside a shapely ``region``, m^2 (see :class:`ExactClipper`).
 
     Parameters
     ----------
@@ -309,32 +373,10 @@ def exact_solid_area(verts, nvp, areas, region, overlaps: str = "pairwise") -> f
     overlaps : {"pairwise", "union", "ignore"}
     """
     check_choice(overlaps, "overlaps", {"pairwise", "union", "ignore"})
-    b = region.bounds
-    near = np.flatnonzero(_select_near(verts, b))
+    near = np.flatnonzero(_select_near(verts, region.bounds))
     if near.size == 0:
         return 0.0
-    geoms = _shapely_particles(verts[near], nvp[near])
-    shapely.prepare(region)
-    inside = shapely.contains_properly(region, geoms)
-    touch = shapely.intersects(region, geoms)
-    crossing = touch & ~inside
-    pieces = np.empty(near.size, dtype=object)
-    pieces[inside] = geoms[inside]
-    pieces[crossing] = shapely.intersection(geoms[crossing], region)
-    keep = inside | crossing
-    if overlaps == "union":
-        return float(shapely.area(shapely.union_all(pieces[keep])))
-    total = float(areas[near[inside]].sum()) + float(shapely.area(pieces[crossing]).sum())
-    if overlaps == "ignore":
-        return total
-    idx = np.flatnonzero(keep)
-    tree = shapely.STRtree(pieces[idx])
-    left, right = tree.query(pieces[idx], predicate="intersects")
-    upper = left < right
-    left, right = idx[left[upper]], idx[right[upper]]
-    if left.size:
-        total -= float(shapely.area(shapely.intersection(pieces[left], pieces[right])).sum())
-    return total
+    return ExactClipper(verts[near], nvp[near], np.asarray(areas)[near], overlaps).solid(region)
 
 
 def exact_void_ratio(positions, angles, shape_index, local_vertices, n_vertices, masks,

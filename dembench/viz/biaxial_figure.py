@@ -4,6 +4,13 @@ Left column: stress ratio sigma1 / sigma3 and volumetric strain (compression
 positive, as in the paper; dilation is negative) against axial strain, in %.
 Right: the last frame, particles coloured by their rotation since the start of
 shearing (the paper's Fig. 1b), with the specimen outline.
+
+With the run's local measures (``local``, from the run analysis) a middle
+column is added: the void ratios of the specimen, the band (the masks' union)
+and the remainder against axial strain, and the paper's Fig. 6, the band void
+ratio against the band's accumulated local shear strain; the right panel then
+shows the masks and the detected band lines on the deformed specimen (the
+paper's Fig. 9).
 """
 
 from __future__ import annotations
@@ -22,7 +29,7 @@ def _column(series, name):
 
 
 def biaxial_figure(series, frame: dict, static: dict, path, title: str | None = None,
-                   reference_angle=None, dpi: int = 130) -> Path:
+                   reference_angle=None, dpi: int = 130, local=None) -> Path:
     """Write the figure to ``path`` (PNG, through a temporary name).
 
     Parameters
@@ -32,6 +39,8 @@ def biaxial_figure(series, frame: dict, static: dict, path, title: str | None = 
     frame : frame dict of the state to draw (``position``, ``angle``, ``boundary``)
     static : static dict (``local_vertices``, ``n_vertices``, ``shape_index``,
         and ``initial_angle`` as the rotation reference unless ``reference_angle``)
+    local : the run's local Dataset (local.nc), optional: adds the local panels;
+        ``frame`` must then be its last frame
     """
     import matplotlib
 
@@ -43,11 +52,15 @@ def biaxial_figure(series, frame: dict, static: dict, path, title: str | None = 
     ratio = _column(series, "stress_ratio")
     ev = 100.0 * _column(series, "volumetric_strain")
 
-    fig = plt.figure(figsize=(11, 6.5))
-    gs = fig.add_gridspec(2, 2, width_ratios=[1.25, 1])
+    if local is None:
+        fig = plt.figure(figsize=(11, 6.5))
+        gs = fig.add_gridspec(2, 2, width_ratios=[1.25, 1])
+    else:
+        fig = plt.figure(figsize=(16, 7.5))
+        gs = fig.add_gridspec(2, 3, width_ratios=[1.1, 1.1, 1])
     a1 = fig.add_subplot(gs[0, 0])
     a2 = fig.add_subplot(gs[1, 0], sharex=a1)
-    a3 = fig.add_subplot(gs[:, 1])
+    a3 = fig.add_subplot(gs[:, -1])
     a1.plot(ea, ratio, color="C0", lw=1.3)
     a1.set_ylabel(r"stress ratio $\sigma_1/\sigma_3$")
     a1.grid(alpha=0.3)
@@ -75,6 +88,8 @@ def biaxial_figure(series, frame: dict, static: dict, path, title: str | None = 
     if frame.get("boundary") is not None:
         b = np.asarray(frame["boundary"], dtype=np.float64)
         a3.plot(np.r_[b[:, 0], b[:1, 0]], np.r_[b[:, 1], b[:1, 1]], color="k", lw=0.8)
+    if local is not None:
+        _local_panels(fig, gs, a3, series, local, ea)
     a3.set_xlabel("x (m)")
     a3.set_ylabel("y (m)")
     eps = ea[-1] if ea.size else float("nan")
@@ -82,8 +97,81 @@ def biaxial_figure(series, frame: dict, static: dict, path, title: str | None = 
     if title:
         fig.suptitle(title)
     fig.tight_layout()
+    return _save(fig, path, dpi)
+
+
+def _save(fig, path, dpi):
+    import matplotlib.pyplot as plt
+
     tmp = path.with_name(path.stem + ".tmp" + path.suffix)
     fig.savefig(tmp, dpi=dpi)
     plt.close(fig)
     tmp.replace(path)
     return path
+
+
+def _local_panels(fig, gs, a_spec, series, local, ea):
+    """Void ratios vs axial strain, the paper's Fig. 6, and masks / bands on the specimen (Fig. 9)."""
+    from matplotlib.patches import Polygon
+
+    b1 = fig.add_subplot(gs[0, 1])
+    b2 = fig.add_subplot(gs[1, 1])
+    eps = 100.0 * np.asarray(local["axial_strain"].values, dtype=np.float64)
+    e_glob = _column(series, "void_ratio") if "void_ratio" in series else np.asarray(local["e"].values)
+    b1.plot(ea if e_glob.size == ea.size else eps, e_glob, color="k", lw=1.3, label="specimen e")
+    if "e_s" in local:
+        b1.plot(eps, local["e_s"].values, color="C3", lw=1.3, label="band e_s (masks)")
+        b1.plot(eps, local["e_r"].values, color="C0", lw=1.0, label="remainder e_r")
+        for k, b in enumerate(local["band"].values):
+            if "band_void_ratio" in local:
+                b1.plot(eps, local["band_void_ratio"].sel(band=b).values, lw=0.7, ls=":",
+                        color=f"C{4 + k}", label=f"band {b}")
+        g = local["gamma_s"].values
+        b2.plot(g, local["e_s"].values, color="C3", lw=1.3, label="band union")
+        if "band_void_ratio" in local:
+            for k, b in enumerate(local["band"].values):
+                b2.plot(np.abs(local["band_gamma"].sel(band=b).values),
+                        local["band_void_ratio"].sel(band=b).values, lw=0.8, color=f"C{4 + k}",
+                        label=f"band {b}")
+        b2.plot(g, local["e"].values, color="k", lw=1.0, ls="--", label="specimen e")
+        b2.legend(frameon=False, fontsize=8)
+        masks = local["mask_vertices"].values[-1]
+        for j, p in enumerate(masks):
+            p = p[np.all(np.isfinite(p), axis=1)]
+            a_spec.add_patch(Polygon(p, closed=True, facecolor="gold", edgecolor="darkorange",
+                                     alpha=0.45, lw=1.0))
+            c = p.mean(axis=0)
+            a_spec.text(c[0], c[1], str(local["mask"].values[j]), fontsize=7, ha="center", va="center")
+    else:
+        b2.text(0.5, 0.5, "no mask: " + str(local.attrs.get("notes", "")), transform=b2.transAxes,
+                ha="center", va="center", wrap=True, fontsize=8)
+    if local.sizes.get("band", 0):
+        for k, b in enumerate(local["band"].values):
+            s, e = local["band_start"].values[-1, k], local["band_end"].values[-1, k]
+            if np.all(np.isfinite([s, e])):
+                a_spec.plot([s[0], e[0]], [s[1], e[1]], color="green", lw=1.0, ls="--")
+                a_spec.text(e[0], e[1], f"{b}: {local['band_inclination'].values[-1, k]:.0f} deg",
+                            color="green", fontsize=8)
+    b1.set_ylabel("void ratio")
+    b1.set_xlabel("axial strain (%)")
+    b1.grid(alpha=0.3)
+    b1.legend(frameon=False, fontsize=8)
+    b2.set_xlabel("accumulated local shear strain of the band")
+    b2.set_ylabel("void ratio (paper's Fig. 6)")
+    b2.grid(alpha=0.3)
+
+
+def run_figure(path, trajectory, series, local, title: str | None = None) -> Path:
+    """The figure of an analysed run from its open Datasets (trajectory, global series, local)."""
+    from dembench.io import read_frame, read_static
+
+    static = read_static(trajectory)
+    if series is not None:
+        rows = {k: np.asarray(series[k].values) for k in series.data_vars}
+    else:
+        rows = {}
+    eps = np.asarray(local["axial_strain"].values)
+    rows.setdefault("axial_strain", eps)
+    for k in ("stress_ratio", "volumetric_strain"):
+        rows.setdefault(k, np.full(eps.shape, np.nan))
+    return biaxial_figure(rows, read_frame(trajectory, -1), static, path, title=title, local=local)
