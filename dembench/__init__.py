@@ -5,3 +5,13 @@ in ``experiments/`` and ``conf/``.
 """
 
 __version__ = "0.1.0"
+
+
+def open_run(path):
+    """A run directory's global, local and trajectory data as one lazy xarray DataTree.
+
+    See :func:`dembench.measure.analysis.open_run`.
+    """
+    from .measure.analysis import open_run as _open_run
+
+    return _open_run(path)

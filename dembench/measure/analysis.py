@@ -49,6 +49,11 @@ from .voids import exact_solid_area, rasterize_counts
 LOCAL_FILE = "local.nc"
 STATUS_FILE = "analysis.json"
 FORMAT = 1     # bumped when local.nc changes meaning; part of the up-to-date key
+COORDINATE_NAMES = {"frame": "frame index (as in trajectory.nc and global.nc)",
+                    "band": "band name (A, B, ... by increasing direction at the mask frame)",
+                    "mask": "mask name (band name and arm number)",
+                    "mask_band": "band the mask belongs to", "xy": "cartesian component",
+                    "i": "tensor row", "j": "tensor column"}
 
 
 class RunAnalysis:
@@ -253,6 +258,9 @@ class RunAnalysis:
         ds["band_width_d"] = da(ds["band_width"].values / d, ("frame", "band"), "1",
                                 "detected band width in mean particle diameters")
         ds = _frame_coordinates(ds, trajectory, series)
+        for name, long_name in COORDINATE_NAMES.items():
+            if name in ds.variables:
+                ds[name].attrs.update(units="1", long_name=long_name)
         formed_eps = [float(ds.axial_strain.values[f]) if f >= 0 else np.nan for f in ds.formed_frame.values]
         ds["formed_axial_strain"] = da(np.array(formed_eps), ("band",), "1",
                                        "axial strain at which the band counts as formed")
@@ -513,16 +521,16 @@ def open_run(path) -> xr.DataTree:
         parts["trajectory"] = t.assign_coords(frame=np.arange(t.sizes["frame"]))
     eps = None
     if "global" in parts and "axial_strain" in parts["global"]:
-        eps = parts["global"]["axial_strain"].values
+        eps = parts["global"]["axial_strain"].variable
     elif "local" in parts:
-        eps = parts["local"]["axial_strain"].values
+        eps = parts["local"]["axial_strain"].variable
     for name, ds in parts.items():
-        if eps is not None and ds.sizes.get("frame") == len(eps):
-            if name == "global":
-                ds = ds.set_coords("axial_strain")
-            else:
-                ds = ds.assign_coords(axial_strain=("frame", eps))
-        parts[name] = ds
+        if eps is None or ds.sizes.get("frame") != eps.shape[0]:
+            continue
+        if "axial_strain" in ds.variables:
+            parts[name] = ds.set_coords("axial_strain")
+        else:
+            parts[name] = ds.assign_coords(axial_strain=eps)
     tree = xr.DataTree.from_dict(parts)
 
     def close():

@@ -14,6 +14,15 @@ Conventions
   outline (``axial_strain_outline``, always reported); volumetric
   strain, eq. (2), ``eps_v = (V0 - V) / V0`` with V the area enclosed by the
   specimen outline (``frame["boundary"]``); dilation is negative.
+* ``void_ratio``: the void ratio of the *specimen region*, the area inside the
+  outline ``frame["boundary"]``, ``e = (A - A_s) / A_s`` with A_s the particle
+  area clipped to the outline (overlaps of touching particles counted once,
+  :class:`dembench.measure.voids.ExactClipper`). It is the region ``local.nc``
+  clips its masks to and partitions in eq. (4) (docs/local-measures.md, "One
+  specimen region"), so global and local void ratios compare directly. The
+  membrane outline runs through the outermost vertex of each bin, so about
+  2 % of the particle area lies outside it; ``void_ratio_direct`` counts all of
+  it and is lower by 0.02-0.03 on the shipped specimen.
 * Void ratio from eq. (3), ``e = (1 + e0) (1 - eps_v) - 1``, exact (not a
   small-strain form) when the solid area is constant, since V = V_s (1 + e).
   ``e0`` is the direct void ratio of the reference frame unless given.
@@ -87,6 +96,10 @@ UNITS = {
     "sigma3_agreement_walls": ("1", "(sigma3_love_weber_walls - sigma3_boundary) / sigma3_boundary"),
     "sigma1_agreement_all": ("1", "(sigma1_love_weber_all - sigma1_boundary) / sigma1_boundary"),
     "sigma3_agreement_all": ("1", "(sigma3_love_weber_all - sigma3_boundary) / sigma3_boundary"),
+    "void_ratio": ("1", "void ratio of the specimen region (A - A_s) / A_s, A the area inside "
+                        "the outline, A_s the particle area clipped to it (overlaps once); "
+                        "the region local.nc uses"),
+    "solid_area_in_outline": ("m2", "particle area inside the outline (overlaps counted once)"),
     "void_ratio_eq3": ("1", "global void ratio (1 + e0)(1 - eps_v) - 1, paper eq. (3)"),
     "void_ratio_direct": ("1", "global void ratio (V - V_s) / V_s from the areas"),
     "void_ratio_difference": ("1", "void_ratio_direct - void_ratio_eq3"),
@@ -126,6 +139,25 @@ def solid_area(static, frame) -> float:
     if "contact_overlap" in frame and frame["contact_overlap"] is not None:
         total -= float(np.sum(frame["contact_overlap"]))
     return total
+
+
+def outline_solid_area(static, frame) -> float:
+    """Particle area inside the frame's outline, overlaps of touching particles counted once, m^2."""
+    import shapely
+
+    from ..geometry import world_vertices
+    from .voids import ExactClipper
+
+    si = np.asarray(static["shape_index"], dtype=np.int64)
+    nv = np.asarray(static["n_vertices"], dtype=np.int64)
+    verts = world_vertices(np.asarray(static["local_vertices"], dtype=np.float64), nv, si,
+                           np.asarray(frame["position"], dtype=np.float64),
+                           np.asarray(frame["angle"], dtype=np.float64))
+    region = shapely.Polygon(np.asarray(frame["boundary"], dtype=np.float64))
+    if not region.is_valid:
+        region = shapely.make_valid(region)
+    areas = np.asarray(static["shape_area"], dtype=np.float64)[si]
+    return ExactClipper(verts, nv[si], areas).solid(region)
 
 
 @dataclass
@@ -257,6 +289,8 @@ def global_measures(frame: dict, static: dict, reference: Reference) -> dict:
         for suffix in ("", "_walls", "_all"):
             out[f"sigma{k}_agreement{suffix}"] = _ratio(out[f"sigma{k}_love_weber{suffix}"] - sb, sb)
 
+    out["solid_area_in_outline"] = outline_solid_area(static, frame)
+    out["void_ratio"] = (area - out["solid_area_in_outline"]) / out["solid_area_in_outline"]
     vs = solid_area(static, frame)
     out["solid_area"] = vs
     out["void_ratio_direct"] = (area - vs) / vs

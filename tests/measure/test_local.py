@@ -2,6 +2,7 @@ import numpy as np
 import pytest
 
 from dembench.measure import (BandDetector, LocalMeasures, Mask, MeasureError, make_trajectory,
+                              points_in_polygon,
                               shear_strain_field)
 from dembench.measure import synthetic as sy
 from dembench.measure.trajectory import Frame
@@ -36,10 +37,10 @@ def test_accumulated_shear_strain_matches_prescribed(band_case, detected_mask, v
     res = {}
     for n in (21, 41):
         frames = band_frames(c, n)
-        lm = LocalMeasures([detected_mask], velocities=velocities, void_method=None)
+        lm = LocalMeasures([detected_mask], velocities=velocities, void_method=None, specimen=None)
         res[n] = lm.run_frames(c["shapes"], frames)
-    g21 = res[21].accumulated_shear_strain.values[:, 0]
-    g41 = res[41].accumulated_shear_strain.values[:, 0]
+    g21 = res[21].gamma.values[:, 0]
+    g41 = res[41].gamma.values[:, 0]
     want = expected_gamma(c, res[21].time.values)
     assert abs(g21[-1] / want[-1] - 1) < 0.02
     assert np.max(np.abs(g21[1:] - want[1:])) < 0.02 * want[-1]
@@ -48,7 +49,7 @@ def test_accumulated_shear_strain_matches_prescribed(band_case, detected_mask, v
     np.testing.assert_allclose(g41[::2], g21, atol=0.02 * want[-1])
     inv = res[41].accumulated_shear_invariant.values[-1, 0]
     assert abs(inv / want[-1] - 1) < 0.02
-    assert np.all(res[41].n_triangles.values > 20)
+    assert np.all(res[41].n_triangles.values[1:] > 20)   # finite differences: no rate at frame 0
 
 
 def test_local_measures_on_a_trajectory_dataset(band_case, detected_mask):
@@ -67,15 +68,16 @@ def test_local_measures_on_a_trajectory_dataset(band_case, detected_mask):
         fr.contact_force = 1.0 * fr.contact_normal * rng.uniform(0.5, 1.5, (len(b), 1))
     ds = make_trajectory(c["shapes"], frames)
     other = Mask.from_polygon(c["X"][[10, 60, 300]], frames[0].positions, name="corner")
-    lm = LocalMeasures([detected_mask, other], void_method="both", pixels_per_diameter=24)
+    lm = LocalMeasures([detected_mask, other], void_method="both", pixels_per_diameter=24,
+                       specimen=None)
     res = lm.run(ds)
     assert res.sizes["frame"] == 6 and list(res.mask.values) == ["band0", "corner"]
-    for name in ("L", "D", "W", "accumulated_shear_strain", "void_ratio_raster", "void_ratio_exact",
-                 "coordination", "contact_fabric", "orientation_fabric", "stress", "e", "alpha"):
-        assert "units" in res[name].attrs and "long_name" in res[name].attrs
+    for name in res.data_vars:
+        assert "units" in res[name].attrs and "long_name" in res[name].attrs, name
     assert res.L.dims == ("frame", "mask", "i", "j")
-    np.testing.assert_allclose(res.void_ratio_raster, res.void_ratio_exact, atol=0.02)
-    assert np.all(np.abs(res.identity_residual.values) < 1e-12)
+    # raster at 24 px/diameter against exact clipping: 1.1e-3 measured at most
+    # (docs/local-measures.md), 3x that allowed
+    np.testing.assert_allclose(res.void_ratio, res.void_ratio_exact, atol=3.5e-3)
     assert np.all(res.coordination.sel(mask="band0").values > 2)
     assert np.all(res.stress.sel(mask="band0", i="x", j="x").values > 0)
     # mean spin inside the band is the continuum spin -g/2 (positive rates here)
@@ -86,10 +88,10 @@ def test_local_measures_on_a_trajectory_dataset(band_case, detected_mask):
                                -0.5 * expected_gamma(c, res.time.values[-1]), rtol=0.05)
     # velocities from positions: interval rates are exact averages over each interval, so
     # the sum is exact even with 6 frames, where the trapezoidal rule on stored rates is not
-    res_fd = LocalMeasures([detected_mask], velocities="finite_difference", void_method=None).run(
-        ds.drop_vars("velocity"))
+    res_fd = LocalMeasures([detected_mask], velocities="finite_difference", void_method=None,
+                           specimen=None).run(ds.drop_vars("velocity"))
     want = expected_gamma(c, res.time.values[-1])
-    assert res_fd.accumulated_shear_strain.values[-1, 0] == pytest.approx(want, rel=0.01)
+    assert res_fd.gamma.values[-1, 0] == pytest.approx(want, rel=0.01)
 
 
 def test_rigid_motion_accumulates_no_strain(packing):
@@ -105,8 +107,9 @@ def test_rigid_motion_accumulates_no_strain(packing):
         frames.append(Frame(time=t, positions=x, angles=A + th, velocities=v))
     d = shapes.mean_diameter
     m = Mask.from_polygon(c + 8 * d * np.array([[-1, -1], [1, -1], [1, 1], [-1, 1]]), X)
-    res = LocalMeasures(m, void_method="raster", pixels_per_diameter=16).run_frames(shapes, frames)
-    assert np.max(np.abs(res.accumulated_shear_strain.values)) < 1e-12
+    res = LocalMeasures(m, void_method="raster", pixels_per_diameter=16, specimen=None).run_frames(
+        shapes, frames)
+    assert np.max(np.abs(res.gamma.values)) < 1e-12
     assert np.max(np.abs(res.D.values)) < 1e-12
     np.testing.assert_allclose(res.spin.values, 0.8, rtol=1e-12)
     np.testing.assert_allclose(res.rotation_mean.values[:, 0], 0.8 * res.time.values, atol=1e-12)
@@ -127,6 +130,12 @@ def test_local_measures_validate(detected_mask):
         LocalMeasures(detected_mask, triangles="voronoi")
     with pytest.raises(MeasureError, match="pixels_per_diameter"):
         LocalMeasures(detected_mask, pixels_per_diameter=0.5)
+    with pytest.raises(MeasureError, match="specimen.*hull"):
+        LocalMeasures(detected_mask, specimen="hull")
+    with pytest.raises(MeasureError, match="bands"):
+        LocalMeasures(detected_mask, bands=["A", "B"])
+    with pytest.raises(MeasureError, match="at most 6"):
+        LocalMeasures([Mask(detected_mask.particle_ids, detected_mask.axis_ids, f"m{k}") for k in range(7)])
 
 
 def test_ragged_contacts_round_trip_through_netcdf(tmp_path, packing):
@@ -171,16 +180,17 @@ def test_x_pattern_two_masks_end_to_end():
     # one mask per arm, on either side of the crossing, so that each sees one band only
     masks = [Mask.from_band(bands.isel(band=k), X, length_fraction=0.25, position=pos, name=f"b{k}{pos}")
              for k in range(2) for pos in (0.2, 0.8)]
-    res = LocalMeasures(masks, velocities="finite_difference", void_method="raster",
-                        pixels_per_diameter=20).run_frames(shapes, frames)
+    res = LocalMeasures(masks, bands=["A", "A", "B", "B"], velocities="finite_difference",
+                        void_method=None, specimen=None).run_frames(shapes, frames)
     # each arm, away from the crossing, shears by s = 1 in total (|sign| depends on the arm)
-    np.testing.assert_allclose(np.abs(res.accumulated_shear_strain.values[-1]), 1.0, rtol=0.02)
+    np.testing.assert_allclose(np.abs(res.gamma.values[-1]), 1.0, rtol=0.02)
+    np.testing.assert_allclose(np.abs(res.band_gamma.values[-1]), 1.0, rtol=0.02)
+    assert res.gamma_s.values[-1] == pytest.approx(1.0, rel=0.02)
     # the centre portion of an X band is the crossing, where both bands shear it
     centre = [Mask.from_band(bands.isel(band=k), X, length_fraction=0.2) for k in range(2)]
-    both = LocalMeasures(centre, velocities="finite_difference", void_method=None).run_frames(shapes, frames)
-    assert np.all(np.abs(np.abs(both.accumulated_shear_strain.values[-1]) - 1.0) > 0.1)
-    assert np.all(np.abs(res.identity_residual.values) < 1e-12)
-    assert np.all((res.alpha.values > 0) & (res.alpha.values < 0.5))
+    both = LocalMeasures(centre, velocities="finite_difference", void_method=None,
+                         specimen=None).run_frames(shapes, frames)
+    assert np.all(np.abs(np.abs(both.gamma.values[-1]) - 1.0) > 0.1)
 
 
 @pytest.mark.parametrize("triangles", ["sized", "fixed"])
@@ -193,6 +203,86 @@ def test_other_triangle_sets_are_exact_for_affine_flow(packing, triangles):
     frames = [Frame(time=t, positions=X, angles=A, velocities=X @ L0.T) for t in (0.0, 1.0)]
     tri = delaunay_triangles(X).triangles if triangles == "fixed" else "sized"
     m = Mask.from_polygon(X.mean(axis=0) + 6 * d * np.array([[-1, -1], [1, -1], [0, 1.5]]), X)
-    res = LocalMeasures(m, triangles=tri, triangle_size=2.0, void_method=None).run_frames(shapes, frames)
+    res = LocalMeasures(m, triangles=tri, triangle_size=2.0, void_method=None,
+                        specimen=None).run_frames(shapes, frames)
     np.testing.assert_allclose(res.L.values[:, 0], np.broadcast_to(L0, (2, 2, 2)), atol=1e-12)
     assert np.all(res.n_triangles.values > 10)
+
+
+def wavy_specimen(n=2500, seed=4, removal_every=3):
+    """A packing cut to a wavy (non-convex) outline, with a band that is looser by construction.
+
+    In a band of 9 d at 55 deg every ``removal_every``-th particle (in lattice order) is
+    removed, so its void ratio is well above the remainder's; particles with centroid
+    outside the outline are removed, those crossing it are clipped by the measures.
+    """
+    shapes, X, A = sy.pentagon_packing(n, seed=seed)
+    d = shapes.mean_diameter
+    lo, hi = X.min(axis=0) + d, X.max(axis=0) - d
+    y = np.linspace(lo[1], hi[1], 200)
+    wave = 1.5 * d * np.sin(2 * np.pi * (y - lo[1]) / (12 * d))
+    outline = np.vstack([np.column_stack([hi[0] - 1.5 * d + wave, y]),
+                         np.column_stack([lo[0] + 1.5 * d - wave, y])[::-1]])
+    centre, angle, width = 0.5 * (lo + hi), np.radians(55.0), 9.0 * d
+    in_band = np.abs(sy.band_profile(X, centre, angle, width)) < 0.5
+    keep = points_in_polygon(X, outline) & ~(in_band & (np.arange(len(X)) % removal_every == 0))
+    sh = sy.Shapes(shapes.shape_index[keep], shapes.local_vertices, shapes.n_vertices, shapes.shape_area)
+    return sh, X[keep], A[keep], in_band[keep], outline, d
+
+
+def shapely_void_ratios(shapes, x, a, outline, mask_polys):
+    """e of the specimen, of the masks' union and of the remainder, from shapely alone."""
+    import shapely
+    from dembench.geometry import world_vertices
+
+    v = world_vertices(shapes.local_vertices, shapes.n_vertices, shapes.shape_index, x, a)
+    nv = shapes.n_vertices[shapes.shape_index]
+    solid = shapely.union_all([shapely.Polygon(v[i, :nv[i]]) for i in range(len(x))])
+    S = shapely.Polygon(outline)
+    B = shapely.union_all([shapely.Polygon(p) for p in mask_polys]).intersection(S)
+    R = S.difference(B)
+
+    def e(region):
+        s = region.intersection(solid).area
+        return (region.area - s) / s
+
+    return e(S), e(B), e(R)
+
+
+def test_band_and_remainder_void_ratios_against_independent_references():
+    """e_s and e_r against shapely on the same particles, and against the band's construction.
+
+    A band/remainder split that is wrong (masks off the band, a specimen region other than
+    the stored outline, e.g. its convex hull or bounding box) fails: the band is ~0.5 looser
+    than the remainder and the outline's pockets hold ~5 % of the specimen area.
+    """
+    from dembench.measure.masks import band_masks
+    from dembench.measure.trajectory import Frame
+
+    sh, x, a, in_band, outline, d = wavy_specimen()
+    bands = BandDetector(max_bands=1).compute(x, np.where(in_band, 0.3, 0.0))
+    found = band_masks(bands, x, outline, d)
+    masks = [m for _, m in found]
+    assert len(masks) == 1 and masks[0].contains(x, x).sum() > 100
+    frames = [Frame(time=float(t), positions=x, angles=a, boundary=outline) for t in (0.0, 1.0)]
+    res = LocalMeasures(masks, bands=["A"], void_method="both", pixels_per_diameter=32,
+                        velocities="finite_difference").run_frames(sh, frames)
+    e_ref, es_ref, er_ref = shapely_void_ratios(sh, x, a, outline, [m.vertices(x) for m in masks])
+    # exact clipping (pairwise overlaps) against the union of all particles: round-off
+    for got, want in ((res.e_exact, e_ref), (res.e_s_exact, es_ref), (res.e_r_exact, er_ref)):
+        np.testing.assert_allclose(got.values, want, rtol=1e-9)
+    # raster at 32 px/diameter: ~5e-4 measured here, 3.5e-3 allowed (docs: <= 1.1e-3 at 25 px/d)
+    for got, want in ((res.e, e_ref), (res.e_s, es_ref), (res.e_r, er_ref)):
+        np.testing.assert_allclose(got.values, want, atol=3.5e-3)
+    # by construction: the mask's void ratio counted by centroids (area / particle area - 1)
+    inside = masks[0].contains(x, x)
+    e_count = masks[0].area(x) / sh.particle_area[inside].sum() - 1.0
+    assert abs(float(res.e_s[0]) - e_count) < 0.05   # 0.025 here: particles cut by the mask edge
+    assert float(res.e_s[0]) - float(res.e_r[0]) > 0.3
+    # the convex hull is not the specimen: it would add the pockets' void
+    import shapely
+    hull_area = shapely.Polygon(outline).convex_hull.area
+    assert hull_area / shapely.Polygon(outline).area - 1 > 0.03
+    # eq. (4) holds for these independently checked values
+    assert float(res.alpha[0] * res.e_s[0] + (1 - res.alpha[0]) * res.e_r[0]) == pytest.approx(
+        float(res.e[0]), abs=1e-12)
