@@ -2,6 +2,15 @@
 
 Usage: python benchmarks/measure.py [--particles 18000] [--repeats 7] [--json PATH]
        python benchmarks/measure.py --accuracy [--json PATH]
+       python benchmarks/measure.py --run-analysis [--particles 18000] [--frames 8] [--run DIR]
+
+``--run-analysis`` times the whole run analysis (``RunAnalysis.compute``: detection
+at every frame, masks, every local measure) per frame, on a synthetic X-banded
+specimen with an outline and contacts (target: 1 s per frame at 18000
+particles), with the optional parts switched off one by one; ``--run DIR``
+times it on a real run directory instead (the main job: 150 frames in 30 s).
+Wall and CPU times are both printed, with the load average: on a shared machine
+the CPU time is the one to compare.
 
 ``--accuracy`` instead tabulates the raster void ratio's error against exact
 clipping as a function of resolution (the table in docs/local-measures.md).
@@ -79,6 +88,78 @@ def accuracy(args):
     return rows
 
 
+def synthetic_run(n, n_frames, seed=0):
+    """An X-banded synthetic trajectory of n pentagons with outline and contacts (in memory)."""
+    from scipy.spatial import cKDTree
+
+    from dembench.measure.trajectory import Frame, make_trajectory
+
+    shapes, X, A = sy.pentagon_packing(n, diameter=1e-3, seed=seed)
+    d = shapes.mean_diameter
+    c, width = X.mean(axis=0), 8.0 * d
+    ol0 = sy.particle_outline(shapes, X, A, 0.5 * d)
+    pairs = cKDTree(X).query_pairs(1.25 * d, output_type="ndarray")
+    rng = np.random.default_rng(seed)
+    frames = []
+    for k, s in enumerate(np.linspace(0.0, 0.3, n_frames) * width):
+        u, rot = sy.conjugate_x(X, c, np.radians(55.0), width, s)
+        uo, _ = sy.conjugate_x(ol0, c, np.radians(55.0), width, s)
+        x = X + u
+        b = x[pairs[:, 1]] - x[pairs[:, 0]]
+        nrm = b / np.hypot(*b.T)[:, None]
+        frames.append(Frame(time=float(k), positions=x, angles=A + rot, boundary=ol0 + uo,
+                            contact_i=pairs[:, 0], contact_j=pairs[:, 1],
+                            contact_point=x[pairs[:, 0]] + 0.5 * b, contact_normal=nrm,
+                            contact_force=nrm * rng.uniform(0.5, 1.5, (len(b), 1)),
+                            contact_overlap=np.zeros(len(b))))
+    return make_trajectory(shapes, frames), None
+
+
+def run_analysis(args):
+    """Per-frame cost of the run analysis, whole and with optional parts off."""
+    from dembench.measure.analysis import RunAnalysis
+
+    if args.run:
+        from dembench.io import open_series, open_trajectory
+
+        traj = open_trajectory(os.path.join(args.run, "trajectory.nc"))
+        series = open_series(os.path.join(args.run, "global.nc"))
+        label = f"run {args.run}"
+    else:
+        t0 = time.perf_counter()
+        traj, series = synthetic_run(args.particles, args.frames)
+        label = f"synthetic X, {args.particles} particles (setup {time.perf_counter() - t0:.0f} s)"
+    nf, n = traj.sizes["frame"], traj.sizes["particle"]
+    warm = RunAnalysis(exact_every=1)
+    t0, c0 = time.perf_counter(), time.process_time()
+    warm.compute(traj.isel(frame=slice(0, 2)), None if series is None else series.isel(frame=slice(0, 2)))
+    first = (time.perf_counter() - t0, time.process_time() - c0)
+    cases = [("defaults (exact clipping every 10th frame, fabric on)", {}),
+             ("exact clipping every frame", dict(exact_every=1)),
+             ("no exact clipping", dict(exact_every=0)),
+             ("no exact clipping, no fabric", dict(exact_every=0, fabric=False))]
+    rows = []
+    print(f"run analysis: {label}, {nf} frames, numba threads {__import__('numba').get_num_threads()}, "
+          f"load {os.getloadavg()[0]:.1f}; first call (2 frames, loads or compiles kernels): "
+          f"wall {first[0]:.1f} s, CPU {first[1]:.1f} s")
+    print(f"{'case':<56} {'wall/frame':>10} {'CPU/frame':>10} {'detect CPU':>10} {'total wall':>10}")
+    for name, opts in cases:
+        t0, c0 = time.perf_counter(), time.process_time()
+        loc = RunAnalysis(**opts).compute(traj, series)
+        wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+        row = dict(case=name, frames=nf, particles=n, wall_s=wall, cpu_s=cpu,
+                   wall_per_frame_s=wall / nf, cpu_per_frame_s=cpu / nf,
+                   detection_cpu_s=float(loc.attrs["cpu_detection_s"]),
+                   measures_cpu_s=float(loc.attrs["cpu_measures_s"]), load=os.getloadavg()[0])
+        rows.append(row)
+        print(f"{name:<56} {wall / nf:9.3f}s {cpu / nf:9.3f}s {row['detection_cpu_s'] / nf:9.3f}s "
+              f"{wall:9.1f}s")
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump({"run_analysis": rows, "first_call_wall_cpu_s": first}, f, indent=2)
+    return rows
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--particles", type=int, default=18000)
@@ -86,9 +167,14 @@ def main(argv=None):
     ap.add_argument("--pixels-per-particle", type=float, default=1000.0)
     ap.add_argument("--json", type=str, default=None)
     ap.add_argument("--accuracy", action="store_true")
+    ap.add_argument("--run-analysis", action="store_true")
+    ap.add_argument("--frames", type=int, default=8)
+    ap.add_argument("--run", type=str, default=None)
     args = ap.parse_args(argv)
     if args.accuracy:
         return accuracy(args)
+    if args.run_analysis or args.run:
+        return run_analysis(args)
 
     t0 = time.perf_counter()
     shapes, x, ang = sy.pentagon_packing(args.particles, diameter=1e-3, seed=0)

@@ -34,6 +34,7 @@ from pathlib import Path
 
 import numpy as np
 import xarray as xr
+from scipy.spatial import cKDTree
 
 from dembench import __version__
 from dembench.geometry import world_vertices
@@ -46,6 +47,7 @@ from .trajectory import Shapes, boundary_offsets, contact_offsets, frame_from_da
 from .triangles import delaunay_triangles
 from .voids import exact_solid_area, rasterize_counts
 
+DETECTION_PARTICLES = 6000
 LOCAL_FILE = "local.nc"
 STATUS_FILE = "analysis.json"
 FORMAT = 1     # bumped when local.nc changes meaning; part of the up-to-date key
@@ -124,22 +126,32 @@ class RunAnalysis:
 
     # ------------------------------------------------------------------ steps
 
-    def detect(self, trajectory: xr.Dataset, progress=None) -> list:
-        """Band detection at every frame: a list of :meth:`BandDetector.compute` Datasets."""
-        n_frames = trajectory.sizes["frame"]
-        det = BandDetector(max_bands=self.max_bands)
-        x0 = np.asarray(trajectory["position"][0].values, dtype=np.float64)
-        a0 = np.asarray(trajectory["angle"][0].values, dtype=np.float64)
+    def detect(self, positions, angles, progress=None) -> list:
+        """Band detection at every frame: a list of dicts (:meth:`BandDetector.compute`'s variables).
+
+        ``positions`` (F, N, 2) m and ``angles`` (F, N) rad of all frames. The
+        Hough and profile bin is fixed for the run (1.5 x the median
+        nearest-neighbour distance at the first frame); above
+        ``DETECTION_PARTICLES`` particles every k-th one is used, which bounds
+        the cost without changing the lines (the votes and profiles are
+        means over thousands of particles either way).
+        """
+        x0, a0 = positions[0], angles[0]
+        stride = max(1, int(np.ceil(x0.shape[0] / DETECTION_PARTICLES)))
+        sub = slice(None, None, stride)
+        nn, _ = cKDTree(x0[sub]).query(x0[sub], k=2) if x0.shape[0] >= 2 else (np.ones((1, 2)), None)
+        det = BandDetector(max_bands=self.max_bands, bin_width=1.5 * float(np.median(nn[:, 1])))
         tri0 = delaunay_triangles(x0).triangles if self.field == "strain" else None
         out = []
-        for k in range(n_frames):
-            x = np.asarray(trajectory["position"][k].values, dtype=np.float64)
+        for k in range(positions.shape[0]):
+            x = positions[k]
             if self.field == "rotation":
-                values = np.abs(np.asarray(trajectory["angle"][k].values, dtype=np.float64) - a0)
+                values = np.abs(angles[k] - a0)
             else:
                 values = shear_strain_field(x0, x, tri0).shear_strain.values
+            x, values = np.ascontiguousarray(x[sub]), np.ascontiguousarray(values[sub])
             if x.shape[0] >= 10 and np.nanmax(values) > 0:
-                out.append(det.compute(x, values))
+                out.append(det._detect(x, values))
             else:
                 out.append(_no_bands())
             if progress is not None:
@@ -149,23 +161,23 @@ class RunAnalysis:
     def track(self, detections, mask_frame: int) -> xr.Dataset:
         """Per-frame geometry of the run's bands (those detected at ``mask_frame``)."""
         ref = detections[mask_frame]
-        order = np.argsort(ref["direction"].values, kind="stable")
-        ref = ref.isel(band=order)
-        nb, nf = ref.sizes["band"], len(detections)
+        order = np.argsort(ref["direction"], kind="stable")
+        ref = {k: (v[order] if isinstance(v, np.ndarray) else v) for k, v in ref.items()}
+        nb, nf = len(order), len(detections)
         labels = [chr(ord("A") + k) for k in range(nb)]
-        r_dir = ref["direction"].values
+        r_dir = ref["direction"]
         geo = {k: np.full((nf, nb), np.nan) for k in ("direction", "inclination", "width", "contrast")}
         pts = {k: np.full((nf, nb, 2), np.nan) for k in ("centre", "start", "end")}
         matched = np.zeros((nf, nb), dtype=bool)
         for f, d in enumerate(detections):
-            for b, j in _match(r_dir, d["direction"].values, self.match_tolerance):
+            for b, j in _match(r_dir, d["direction"], self.match_tolerance):
                 matched[f, b] = True
                 for k in ("direction", "inclination", "width"):
-                    geo[k][f, b] = float(d[k].values[j])
-                pk, bg = float(d["peak"].values[j]), float(d["background"].values[j])
+                    geo[k][f, b] = d[k][j]
+                pk, bg = d["peak"][j], d["background"][j]
                 geo["contrast"][f, b] = pk / bg if bg > 0 else (np.inf if pk > 0 else np.nan)
                 for k in pts:
-                    pts[k][f, b] = d[k].values[j]
+                    pts[k][f, b] = d[k][j]
         good = matched & (geo["contrast"] >= self.formed_contrast)
         formed_frame = np.full(nb, -1, dtype=np.int64)
         for b in range(nb):
@@ -190,7 +202,7 @@ class RunAnalysis:
         ds["band_formed"] = da(formed.astype(np.int8), fb, "1",
                                f"detected with contrast >= {self.formed_contrast} at this and every later frame")
         ds["formed_frame"] = da(formed_frame, ("band",), "1", "first frame of the formed band (-1: never)")
-        ds["field_threshold"] = da(np.array([float(d.attrs.get("threshold", np.nan)) for d in detections]),
+        ds["field_threshold"] = da(np.array([d["threshold"] for d in detections]),
                                    ("frame",), "rad" if self.field == "rotation" else "1",
                                    "Otsu threshold of the detection field")
         return ds, ref, labels
@@ -225,14 +237,15 @@ class RunAnalysis:
         d = shapes.mean_diameter
         timing = {}
         t0 = time.perf_counter(), time.process_time()
-        detections = self.detect(trajectory, progress)
+        detections = self.detect(np.asarray(trajectory["position"].values, dtype=np.float64),
+                                 np.asarray(trajectory["angle"].values, dtype=np.float64), progress)
         geometry, ref, labels = self.track(detections, kf)
         timing["detection"] = _since(t0)
         fr = frame_from_dataset(trajectory, kf)
         found, wf, count = self.masks(ref, labels, fr.positions, fr.boundary, d)
         notes = []
         if not found:
-            notes.append(f"no mask: {ref.sizes['band']} band(s) detected at frame {kf}, none "
+            notes.append(f"no mask: {len(labels)} band(s) detected at frame {kf}, none "
                          f"leaves room for a mask of {self.min_mask_particles} particles")
         elif count < self.min_particles:
             notes.append(f"the masks hold {count} particles at frame {kf}, fewer than "
@@ -280,13 +293,10 @@ def _since(t0):
     return time.perf_counter() - t0[0], time.process_time() - t0[1]
 
 
-def _no_bands() -> xr.Dataset:
-    z = np.zeros(0)
-    z2 = np.zeros((0, 2))
-    return xr.Dataset({
-        **{k: (("band", "xy"), z2) for k in ("centre", "start", "end")},
-        **{k: (("band",), z) for k in ("direction", "inclination", "width", "peak", "background")},
-    }, coords={"band": np.arange(0)}, attrs={"threshold": np.nan})
+def _no_bands() -> dict:
+    return dict(**{k: np.zeros((0, 2)) for k in ("centre", "start", "end")},
+                **{k: np.zeros(0) for k in ("direction", "inclination", "width", "peak", "background")},
+                threshold=np.nan)
 
 
 def _angle_difference(a, b):

@@ -483,6 +483,10 @@ class BandDetector:
         v = as_vector(values, "values", p.shape[0], allow_nan=True)
         if p.shape[0] < 10:
             raise MeasureError(f"points: at least 10 particles are needed, got {p.shape[0]}")
+        return self._dataset(self._detect(p, v))
+
+    def _detect(self, p, v) -> dict:
+        """The detection on validated arrays: a dict of numpy arrays (the Dataset's variables)."""
         finite = np.isfinite(v)
         thr = otsu_threshold(v[finite]) if self.threshold == "otsu" else float(self.threshold)
         sel = finite & (v > thr)
@@ -596,22 +600,29 @@ class BandDetector:
             npart[kb] = int(inband.sum())
             votes[kb] = bd["votes"]
             peak[kb], background[kb] = bd.get("peak", np.nan), bd.get("background", np.nan)
+        length = np.hypot(*(out_b - out_a).T) if nb else np.zeros(0)
+        return dict(centre=out_c, start=out_a, end=out_b, direction=direction, inclination=incl,
+                    width=width, length=length, n_particles=npart, votes=votes, peak=peak,
+                    background=background, threshold=thr, bin_width=bw)
+
+    def _dataset(self, r: dict) -> xr.Dataset:
         ds = xr.Dataset({
-            "centre": da(out_c, ("band", "xy"), "m", "midpoint of the band centreline"),
-            "start": da(out_a, ("band", "xy"), "m", "start of the band centreline"),
-            "end": da(out_b, ("band", "xy"), "m", "end of the band centreline"),
-            "direction": da(direction, ("band",), "degree", "centreline direction from the x axis"),
-            "inclination": da(incl, ("band",), "degree", "acute angle between band and sigma3 direction"),
-            "width": da(width, ("band",), "m", "band width (FWHM of the field across the band)"),
-            "length": da(np.hypot(*(out_b - out_a).T) if nb else np.zeros(0), ("band",), "m",
-                         "length of the centreline"),
-            "n_particles": da(npart, ("band",), "1", "above-threshold particles within the band"),
-            "votes": da(votes, ("band",), "1", "Hough votes of the band"),
-            "peak": da(peak, ("band",), "1", "peak of the field's profile across the band (3-bin mean)"),
-            "background": da(background, ("band",), "1",
+            "centre": da(r["centre"], ("band", "xy"), "m", "midpoint of the band centreline"),
+            "start": da(r["start"], ("band", "xy"), "m", "start of the band centreline"),
+            "end": da(r["end"], ("band", "xy"), "m", "end of the band centreline"),
+            "direction": da(r["direction"], ("band",), "degree", "centreline direction from the x axis"),
+            "inclination": da(r["inclination"], ("band",), "degree",
+                              "acute angle between band and sigma3 direction"),
+            "width": da(r["width"], ("band",), "m", "band width (FWHM of the field across the band)"),
+            "length": da(r["length"], ("band",), "m", "length of the centreline"),
+            "n_particles": da(r["n_particles"], ("band",), "1", "above-threshold particles within the band"),
+            "votes": da(r["votes"], ("band",), "1", "Hough votes of the band"),
+            "peak": da(r["peak"], ("band",), "1", "peak of the field's profile across the band (3-bin mean)"),
+            "background": da(r["background"], ("band",), "1",
                              "background of the profile (median of its outer part)"),
-        }, coords={"band": np.arange(nb)},
-            attrs={"threshold": thr, "bin_width": bw, "sigma3_direction": self.sigma3_direction})
+        }, coords={"band": np.arange(r["direction"].shape[0])},
+            attrs={"threshold": r["threshold"], "bin_width": r["bin_width"],
+                   "sigma3_direction": self.sigma3_direction})
         if self.theory is not None:
             for k in ("mohr_coulomb", "roscoe", "arthur"):
                 ds[k] = self.theory[k]

@@ -142,7 +142,11 @@ def solid_area(static, frame) -> float:
 
 
 def outline_solid_area(static, frame) -> float:
-    """Particle area inside the frame's outline, overlaps of touching particles counted once, m^2."""
+    """Particle area inside the frame's outline, overlaps of touching particles counted once, m^2.
+
+    The overlaps are the frame's ``contact_overlap`` (the engine's exact overlap
+    areas) when it has them, else found and intersected with shapely.
+    """
     import shapely
 
     from ..geometry import world_vertices
@@ -157,7 +161,12 @@ def outline_solid_area(static, frame) -> float:
     if not region.is_valid:
         region = shapely.make_valid(region)
     areas = np.asarray(static["shape_area"], dtype=np.float64)[si]
-    return ExactClipper(verts, nv[si], areas).solid(region)
+    pairs = None
+    if frame.get("contact_overlap") is not None:
+        cj = np.asarray(frame["contact_j"], dtype=np.int64)
+        pp = cj >= 0
+        pairs = (np.asarray(frame["contact_i"])[pp], cj[pp], np.asarray(frame["contact_overlap"])[pp])
+    return ExactClipper(verts, nv[si], areas, pairs=pairs).solid(region)
 
 
 @dataclass

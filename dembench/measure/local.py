@@ -199,7 +199,8 @@ class LocalMeasures:
             raise MeasureError("specimen: 'outline' needs the trajectory's 'boundary' (the specimen "
                                "outline); give a polygon, a Mask or None")
         n = trajectory.sizes["frame"] if frames is None else len(frames)
-        return self.run_frames(shapes, iter_frames(trajectory, frames), n_frames=n, progress=progress)
+        frames_it = iter_frames(trajectory, frames, velocities=self.velocities == "stored")
+        return self.run_frames(shapes, frames_it, n_frames=n, progress=progress)
 
     def run_frames(self, shapes: Shapes, frames, n_frames: int | None = None, progress=None) -> xr.Dataset:
         """Measure a sequence of :class:`Frame` objects (consumed lazily).
@@ -408,7 +409,7 @@ class _State:
         exact_now = lm.void_method in ("exact", "both") or (
             lm.exact_every > 0 and (k % lm.exact_every == 0 or last))
         if exact_now and lm.void_method is not None:
-            clip = ExactClipper(verts, self.nvp, self.areas, lm.overlaps)
+            clip = ExactClipper(verts, self.nvp, self.areas, lm.overlaps, pairs=fr.overlap_pairs())
             if disjoint:
                 ms = np.array([clip.solid(g) for g in geoms])
                 solid = np.array([ms[members].sum() for members in self.regions])

@@ -295,7 +295,7 @@ def band_masks(bands, positions, outline, mean_diameter: float, labels=None,
 
     Parameters
     ----------
-    bands : xarray.Dataset
+    bands : xarray.Dataset or mapping
         :meth:`BandDetector.compute` result (``start``, ``end``, ``width``).
     positions : (N, 2) array, m -- centroids at the frame the bands were detected on
     outline : (M, 2) array, m -- the specimen outline at that frame
@@ -317,14 +317,17 @@ def band_masks(bands, positions, outline, mean_diameter: float, labels=None,
     check_scalar(vertex_spacing, "vertex_spacing", 0.5)
     check_scalar(min_length, "min_length", 0.0)
     check_scalar(min_mask_particles, "min_mask_particles", 3, integer=True)
-    nb = bands.sizes.get("band", 0)
+    def get(name):
+        v = bands[name]
+        return np.asarray(getattr(v, "values", v), dtype=np.float64)
+
+    width = get("width").reshape(-1)
+    nb = width.shape[0]
+    start, end = get("start").reshape(nb, 2), get("end").reshape(nb, 2)
     if labels is None:
         labels = [chr(ord("A") + k) for k in range(nb)]
     if len(labels) != nb:
         raise MeasureError(f"labels: expected {nb} band names, got {len(labels)}")
-    start = np.asarray(bands["start"].values, dtype=np.float64).reshape(nb, 2)
-    end = np.asarray(bands["end"].values, dtype=np.float64).reshape(nb, 2)
-    width = np.asarray(bands["width"].values, dtype=np.float64).reshape(nb)
     region = shapely.Polygon(ol)
     if not region.is_valid:
         region = shapely.make_valid(region)

@@ -50,7 +50,15 @@ class Frame:
     contact_point: np.ndarray | None = None
     contact_force: np.ndarray | None = None
     contact_normal: np.ndarray | None = None
+    contact_overlap: np.ndarray | None = None   # (C,) overlap areas, m^2
     boundary: np.ndarray | None = None     # (M, 2) specimen outline, m
+
+    def overlap_pairs(self):
+        """(i, j, area) of the particle-particle contacts with their overlap areas, or None."""
+        if self.contact_overlap is None or self.contact_i is None:
+            return None
+        pp = self.contact_j >= 0
+        return self.contact_i[pp], self.contact_j[pp], self.contact_overlap[pp]
 
     @property
     def has_contacts(self) -> bool:
@@ -98,12 +106,13 @@ def boundary_offsets(ds: xr.Dataset) -> np.ndarray | None:
     return off
 
 
-def frame_from_dataset(ds: xr.Dataset, k: int, offsets=None, boundary_offsets_=None) -> Frame:
+def frame_from_dataset(ds: xr.Dataset, k: int, offsets=None, boundary_offsets_=None,
+                       velocities: bool = True) -> Frame:
     """Arrays of frame ``k`` (an integer position along ``frame``).
 
     ``offsets`` / ``boundary_offsets_``: the ragged offsets of the contacts and
     the outline (:func:`contact_offsets`, :func:`boundary_offsets`), computed
-    when not given.
+    when not given. ``velocities=False`` skips reading velocities and spins.
     """
     nf = ds.sizes.get("frame", 0)
     if not -nf <= k < nf:
@@ -114,7 +123,8 @@ def frame_from_dataset(ds: xr.Dataset, k: int, offsets=None, boundary_offsets_=N
         return np.asarray(sel[name].values, dtype=np.float64) if name in ds.variables else None
 
     fr = Frame(time=float(sel["time"].values), positions=get("position"), angles=get("angle"),
-               velocities=get("velocity"), spins=get("spin"))
+               velocities=get("velocity") if velocities else None,
+               spins=get("spin") if velocities else None)
     if offsets is None:
         offsets = contact_offsets(ds)
     if offsets is not None and "contact_i" in ds.variables:
@@ -123,7 +133,7 @@ def frame_from_dataset(ds: xr.Dataset, k: int, offsets=None, boundary_offsets_=N
         # index before .values: a lazily opened file then reads only this frame's rows
         fr.contact_i = np.asarray(ds["contact_i"][rows].values, dtype=np.int64)
         fr.contact_j = np.asarray(ds["contact_j"][rows].values, dtype=np.int64)
-        for name in ("contact_point", "contact_force", "contact_normal"):
+        for name in ("contact_point", "contact_force", "contact_normal", "contact_overlap"):
             if name in ds.variables:
                 setattr(fr, name, np.asarray(ds[name][rows].values, dtype=np.float64))
     if boundary_offsets_ is None:
@@ -135,13 +145,13 @@ def frame_from_dataset(ds: xr.Dataset, k: int, offsets=None, boundary_offsets_=N
     return fr
 
 
-def iter_frames(ds: xr.Dataset, frames=None):
+def iter_frames(ds: xr.Dataset, frames=None, velocities: bool = True):
     """Yield :class:`Frame` objects for the given frame positions (default all)."""
     off = contact_offsets(ds)
     boff = boundary_offsets(ds)
     idx = range(ds.sizes["frame"]) if frames is None else frames
     for k in idx:
-        yield frame_from_dataset(ds, int(k), off, boff)
+        yield frame_from_dataset(ds, int(k), off, boff, velocities)
 
 
 def make_trajectory(shapes: Shapes, frames, attrs=None) -> xr.Dataset:
@@ -181,6 +191,9 @@ def make_trajectory(shapes: Shapes, frames, attrs=None) -> xr.Dataset:
             if all(getattr(f, name) is not None for f in frames):
                 data[name] = (("contact", "xy"), np.concatenate([getattr(f, name) for f in frames]),
                               {"units": unit})
+        if all(f.contact_overlap is not None for f in frames):
+            data["contact_overlap"] = (("contact",), np.concatenate([f.contact_overlap for f in frames]),
+                                       {"units": "m^2"})
     if all(f.boundary is not None for f in frames):
         data["boundary_count"] = (("frame",), np.array([len(f.boundary) for f in frames]),
                                   {"units": "1", "long_name": "outline vertices per frame",

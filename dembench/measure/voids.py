@@ -300,12 +300,14 @@ def _shapely_particles(verts, nvp):
 class ExactClipper:
     """Solid area of one frame's particles inside any number of regions, by polygon clipping.
 
-    The particle polygons and, for ``overlaps="pairwise"``, the overlap
-    lenses of all touching pairs are built once; each :meth:`solid` call then
-    clips only the particles and lenses that cross the region's outline
-    (those wholly inside count with their tabulated or lens area). The
-    result is ``sum_p area(p & R) - sum_{p<q} area(p & q & R)``, exact unless
-    three particles share a point.
+    The particle polygons are built once; each :meth:`solid` call clips only
+    the particles that cross the region's outline (those wholly inside count
+    with their tabulated area). Overlaps of touching pairs are subtracted:
+    ``sum_p area(p & R) - sum_{p<q} area(p & q & R)``, exact unless three
+    particles share a point. A pair's overlap lens lies in both particles: it
+    counts with its area when either lies wholly inside R, not at all when
+    either misses R, and is clipped to R when both cross R's outline; lens
+    geometries are built only for such pairs.
 
     Parameters
     ----------
@@ -313,56 +315,85 @@ class ExactClipper:
     nvp : (N,) vertex counts
     areas : (N,) particle areas, m^2
     overlaps : {"pairwise", "union", "ignore"}
+    pairs : ((P,) int, (P,) int, (P,) float), optional
+        The touching particle pairs and their overlap areas (m^2), e.g. a
+        frame's particle-particle contacts and ``contact_overlap``; default:
+        found with an STRtree and intersected with shapely.
     """
 
-    def __init__(self, verts, nvp, areas, overlaps: str = "pairwise"):
+    def __init__(self, verts, nvp, areas, overlaps: str = "pairwise", pairs=None):
         self.overlaps = check_choice(overlaps, "overlaps", {"pairwise", "union", "ignore"})
         self.geoms = _shapely_particles(verts, nvp)
         self.areas = np.asarray(areas, dtype=np.float64)
         self.vmin = verts.min(axis=1)
         self.vmax = verts.max(axis=1)
-        if self.overlaps == "pairwise" and verts.shape[0]:
-            left, right = shapely.STRtree(self.geoms).query(self.geoms, predicate="intersects")
-            upper = left < right
-            self.lenses = shapely.intersection(self.geoms[left[upper]], self.geoms[right[upper]])
-            self.lens_area = shapely.area(self.lenses)
-            b = shapely.bounds(self.lenses)
-            self.lmin, self.lmax = b[:, :2], b[:, 2:]
+        self._lens = {}
+        if self.overlaps != "pairwise":
+            return
+        if pairs is None:
+            if verts.shape[0]:
+                left, right = shapely.STRtree(self.geoms).query(self.geoms, predicate="intersects")
+                upper = left < right
+                left, right = left[upper], right[upper]
+            else:
+                left = right = np.zeros(0, dtype=np.int64)
+            lenses = shapely.intersection(self.geoms[left], self.geoms[right])
+            self.pair_area = shapely.area(lenses)
+            self._lens = dict(zip(range(left.size), lenses))
+        else:
+            left, right, area = (np.asarray(p) for p in pairs)
+            left, right = left.astype(np.int64), right.astype(np.int64)
+            if not (left.shape == right.shape == area.shape) or left.ndim != 1:
+                raise MeasureError("pairs: expected three (P,) arrays (i, j, overlap area)")
+            self.pair_area = np.asarray(area, dtype=np.float64)
+        self.left, self.right = left, right
 
     @staticmethod
     def _near(lo, hi, bounds):
         x0, y0, x1, y1 = bounds
         return np.flatnonzero((hi[:, 0] >= x0) & (lo[:, 0] <= x1) & (hi[:, 1] >= y0) & (lo[:, 1] <= y1))
 
-    def _clipped(self, geoms, known_area, region):
-        inside = shapely.contains_properly(region, geoms)
-        crossing = shapely.intersects(region, geoms) & ~inside
-        return float(known_area[inside].sum()) + \
-            float(shapely.area(shapely.intersection(geoms[crossing], region)).sum())
+    def _lenses(self, idx):
+        missing = [k for k in idx if k not in self._lens]
+        if missing:
+            m = np.asarray(missing)
+            for k, g in zip(missing, shapely.intersection(self.geoms[self.left[m]], self.geoms[self.right[m]])):
+                self._lens[k] = g
+        return np.array([self._lens[k] for k in idx], dtype=object)
 
     def solid(self, region) -> float:
         """Solid area inside a shapely (Multi)Polygon ``region``, m^2."""
         if region.is_empty:
             return 0.0
         shapely.prepare(region)
-        b = region.bounds
-        near = self._near(self.vmin, self.vmax, b)
+        near = self._near(self.vmin, self.vmax, region.bounds)
         if near.size == 0:
             return 0.0
+        g = self.geoms[near]
+        touch = shapely.intersects(region, g)
         if self.overlaps == "union":
-            g = self.geoms[near]
-            touch = shapely.intersects(region, g)
             return float(shapely.area(shapely.intersection(shapely.union_all(g[touch]), region)))
-        total = self._clipped(self.geoms[near], self.areas[near], region)
-        if self.overlaps == "pairwise" and self.lenses.size:
-            ln = self._near(self.lmin, self.lmax, b)
-            if ln.size:
-                total -= self._clipped(self.lenses[ln], self.lens_area[ln], region)
+        inside = shapely.contains_properly(region, g)
+        crossing = touch & ~inside
+        total = float(self.areas[near[inside]].sum()) + \
+            float(shapely.area(shapely.intersection(g[crossing], region)).sum())
+        if self.overlaps == "pairwise" and self.left.size:
+            # 0: outside R, 1: crossing its outline, 2: wholly inside
+            status = np.zeros(self.areas.shape[0], dtype=np.int8)
+            status[near[crossing]] = 1
+            status[near[inside]] = 2
+            sl, sr = status[self.left], status[self.right]
+            # a lens lies in both particles: inside R if either is, outside if either is
+            total -= float(self.pair_area[(sl > 0) & (sr > 0) & ((sl == 2) | (sr == 2))].sum())
+            cut = np.flatnonzero((sl == 1) & (sr == 1) & (self.pair_area > 0))
+            if cut.size:
+                total -= float(shapely.area(shapely.intersection(self._lenses(cut), region)).sum())
         return total
 
 
 def exact_solid_area(verts, nvp, areas, region, overlaps: str = "pairwise") -> float:
-    """Solid area inside a shapely ``region``, m^2 (see :class:`ExactClipper`).
+    """Solid area inside a shapely ``region``, m^2 (see :class:`ExactClipper`; build that
+    once for several regions of the same frame).
 
     Parameters
     ----------
