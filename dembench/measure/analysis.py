@@ -7,15 +7,16 @@
 The steps (documented with their rules in docs/local-measures.md, "The run
 analysis"):
 
-1. **Detection** at every frame: :class:`BandDetector` on |particle rotation|
-   since the first frame (``field="rotation"``; ``"strain"`` uses the total
-   shear strain from the first frame instead), up to ``max_bands`` bands.
-2. **Tracking**: the bands found at ``mask_frame`` (the last frame by default)
-   are the run's bands, named A, B, ... by increasing direction; at every
-   other frame each detected band is matched to the nearest of them in
-   direction (within ``match_tolerance``). A band counts as *formed* from
-   the first frame after which it is matched at every frame with a profile
-   peak at least ``formed_contrast`` times the background.
+1. **Detection** at ``mask_frame`` (the last frame by default):
+   :class:`BandDetector` on |particle rotation| since the first frame
+   (``field="rotation"``; ``"strain"`` uses the total shear strain from the
+   first frame instead), up to ``max_bands`` bands: the run's bands, named
+   A, B, ... by increasing direction.
+2. **Tracking**: each band is followed from there through every frame,
+   backwards and forwards, its line at one frame seeding the detector's
+   refinement at the next (:meth:`RunAnalysis.detect`). A band counts as
+   *formed* from the first frame after which it is tracked at every frame
+   with a profile peak at least ``formed_contrast`` times the background.
 3. **Masks** (:func:`band_masks`) over the band cores at ``mask_frame``,
    attached to particles, so they are measured at every frame; widened (up to
    the full band width) until their union holds ``min_particles`` particles.
@@ -83,7 +84,7 @@ class RunAnalysis:
     formed_contrast : float, > 1
         Peak / background of the band's field profile from which it counts as formed.
     match_tolerance : float, degree
-        Largest direction difference for matching a band to a run band.
+        Largest turn of a tracked band from one frame to the next.
     pixels_per_diameter : float
         Raster resolution of the void ratios.
     exact_every : int, >= 0
@@ -99,7 +100,7 @@ class RunAnalysis:
     def __init__(self, field: str = "rotation", max_bands: int = 2, mask_frame: int = -1,
                  width_fraction: float = 0.6, min_particles: int = 150,
                  min_mask_particles: int = 30, edge_margin: float = 1.5,
-                 formed_contrast: float = 2.0, match_tolerance: float = 15.0,
+                 formed_contrast: float = 3.0, match_tolerance: float = 10.0,
                  pixels_per_diameter: float = 32.0, exact_every: int = 10, fabric: bool = True,
                  velocities: str = "finite_difference"):
         self.field = check_choice(field, "field", {"rotation", "strain"})
@@ -126,68 +127,96 @@ class RunAnalysis:
 
     # ------------------------------------------------------------------ steps
 
-    def detect(self, positions, angles, progress=None) -> list:
-        """Band detection at every frame: a list of dicts (:meth:`BandDetector.compute`'s variables).
+    def detect(self, positions, angles, mask_frame: int, progress=None):
+        """The run's bands, found at ``mask_frame`` and tracked through every frame.
 
-        ``positions`` (F, N, 2) m and ``angles`` (F, N) rad of all frames. The
-        Hough and profile bin is fixed for the run (1.5 x the median
-        nearest-neighbour distance at the first frame); above
+        ``positions`` (F, N, 2) m and ``angles`` (F, N) rad of all frames.
+        :class:`BandDetector` (Hough search) finds the bands at the mask
+        frame; they are named A, B, ... by increasing direction. From there
+        each band is followed frame by frame, backwards to the first frame and
+        forwards to the last: the refinement starts from the band's line at
+        the neighbouring frame instead of a Hough search. A track ends (the
+        band is not detected at that frame nor beyond) when the refined line
+        is lost (no profile) or turns by more than ``match_tolerance`` in one
+        frame. The Hough and profile bin is fixed for the run (1.5 x the
+        median nearest-neighbour distance at the first frame); above
         ``DETECTION_PARTICLES`` particles every k-th one is used, which bounds
         the cost without changing the lines (the votes and profiles are
         means over thousands of particles either way).
+
+        Returns
+        -------
+        (list of per-frame dicts of the tracked bands, NaN where not detected;
+        list of band names)
         """
+        nf = positions.shape[0]
         x0, a0 = positions[0], angles[0]
         stride = max(1, int(np.ceil(x0.shape[0] / DETECTION_PARTICLES)))
         sub = slice(None, None, stride)
         nn, _ = cKDTree(x0[sub]).query(x0[sub], k=2) if x0.shape[0] >= 2 else (np.ones((1, 2)), None)
         det = BandDetector(max_bands=self.max_bands, bin_width=1.5 * float(np.median(nn[:, 1])))
         tri0 = delaunay_triangles(x0).triangles if self.field == "strain" else None
-        out = []
-        for k in range(positions.shape[0]):
-            x = positions[k]
+
+        def field(k):
             if self.field == "rotation":
                 values = np.abs(angles[k] - a0)
             else:
-                values = shear_strain_field(x0, x, tri0).shear_strain.values
-            x, values = np.ascontiguousarray(x[sub]), np.ascontiguousarray(values[sub])
-            if x.shape[0] >= 10 and np.nanmax(values) > 0:
-                out.append(det._detect(x, values))
-            else:
-                out.append(_no_bands())
-            if progress is not None:
-                progress(1)
-        return out
+                values = shear_strain_field(x0, positions[k], tri0).shear_strain.values
+            x, values = np.ascontiguousarray(positions[k][sub]), np.ascontiguousarray(values[sub])
+            ok = x.shape[0] >= 10 and np.isfinite(values).any() and np.nanmax(values) > 0
+            return x, values, ok
 
-    def track(self, detections, mask_frame: int) -> xr.Dataset:
-        """Per-frame geometry of the run's bands (those detected at ``mask_frame``)."""
-        ref = detections[mask_frame]
+        x, v, ok = field(mask_frame)
+        ref = det._detect(x, v) if ok else _no_bands()
         order = np.argsort(ref["direction"], kind="stable")
-        ref = {k: (v[order] if isinstance(v, np.ndarray) else v) for k, v in ref.items()}
-        nb, nf = len(order), len(detections)
+        ref = {k: (val[order] if isinstance(val, np.ndarray) else val) for k, val in ref.items()}
+        nb = order.size
         labels = [chr(ord("A") + k) for k in range(nb)]
-        r_dir = ref["direction"]
-        geo = {k: np.full((nf, nb), np.nan) for k in ("direction", "inclination", "width", "contrast")}
-        pts = {k: np.full((nf, nb, 2), np.nan) for k in ("centre", "start", "end")}
-        matched = np.zeros((nf, nb), dtype=bool)
-        for f, d in enumerate(detections):
-            for b, j in _match(r_dir, d["direction"], self.match_tolerance):
-                matched[f, b] = True
-                for k in ("direction", "inclination", "width"):
-                    geo[k][f, b] = d[k][j]
-                pk, bg = d["peak"][j], d["background"][j]
-                geo["contrast"][f, b] = pk / bg if bg > 0 else (np.inf if pk > 0 else np.nan)
-                for k in pts:
-                    pts[k][f, b] = d[k][j]
-        good = matched & (geo["contrast"] >= self.formed_contrast)
+        out = [None] * nf
+        out[mask_frame] = ref
+        if progress is not None:
+            progress(1)
+        for frames in (range(mask_frame - 1, -1, -1), range(mask_frame + 1, nf)):
+            seed = ref
+            for k in frames:
+                x, v, ok = field(k)
+                res = _nan_bands(nb)
+                alive = np.isfinite(seed["direction"])
+                if ok and alive.any():
+                    got = det._detect(x, v, seeds={key: seed[key][alive] for key in
+                                                   ("centre", "direction", "width")})
+                    for j, b in enumerate(np.flatnonzero(alive)):
+                        lost = not (np.isfinite(got["width"][j]) and got["width"][j] > 0) or \
+                            _angle_difference(got["direction"][j], seed["direction"][b]) > self.match_tolerance
+                        if not lost:
+                            for key, val in got.items():
+                                if isinstance(val, np.ndarray):
+                                    res[key][b] = val[j]
+                res["threshold"] = float(np.nan if not ok else got["threshold"] if alive.any() else np.nan)
+                out[k] = seed = res
+                if progress is not None:
+                    progress(1)
+        return out, labels
+
+    def track(self, tracked, labels) -> xr.Dataset:
+        """Per-frame geometry of the tracked bands as a Dataset (frame, band)."""
+        nf, nb = len(tracked), len(labels)
+        geo = {k: np.array([t[k] for t in tracked]).reshape(nf, nb) for k in ("direction", "inclination", "width")}
+        pts = {k: np.array([t[k] for t in tracked]).reshape(nf, nb, 2) for k in ("centre", "start", "end")}
+        pk = np.array([t["peak"] for t in tracked]).reshape(nf, nb)
+        bg = np.array([t["background"] for t in tracked]).reshape(nf, nb)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            contrast = np.where(bg > 0, pk / bg, np.where(pk > 0, np.inf, np.nan))
+        detected = np.isfinite(geo["direction"])
+        good = detected & (contrast >= self.formed_contrast)
         formed_frame = np.full(nb, -1, dtype=np.int64)
+        formed = np.zeros((nf, nb), dtype=bool)
         for b in range(nb):
             bad = np.flatnonzero(~good[:, b])
             first = 0 if bad.size == 0 else bad[-1] + 1
-            formed_frame[b] = first if first < nf else -1
-        formed = np.zeros((nf, nb), dtype=bool)
-        for b in range(nb):
-            if formed_frame[b] >= 0:
-                formed[formed_frame[b]:, b] = True
+            if first < nf:
+                formed_frame[b] = first
+                formed[first:, b] = True
         fb = ("frame", "band")
         ds = xr.Dataset(coords={"frame": np.arange(nf), "band": labels})
         ds["band_direction_deg"] = da(geo["direction"], fb, "degree",
@@ -195,17 +224,18 @@ class RunAnalysis:
         ds["band_inclination"] = da(geo["inclination"], fb, "degree",
                                     "detected band inclination to the sigma3 (x) direction")
         ds["band_width"] = da(geo["width"], fb, "m", "detected band width (FWHM of the field)")
-        ds["band_contrast"] = da(geo["contrast"], fb, "1", "peak / background of the field across the band")
+        ds["band_contrast"] = da(contrast, fb, "1", "peak / background of the field across the band")
         for k, v in pts.items():
             ds[f"band_{k}"] = da(v, fb + ("xy",), "m", f"{k} of the detected band centreline")
-        ds["band_detected"] = da(matched.astype(np.int8), fb, "1", "the band was detected at the frame")
+        ds["band_detected"] = da(detected.astype(np.int8), fb, "1",
+                                 "the band is tracked at the frame (followed from the mask frame)")
         ds["band_formed"] = da(formed.astype(np.int8), fb, "1",
-                               f"detected with contrast >= {self.formed_contrast} at this and every later frame")
+                               f"tracked with contrast >= {self.formed_contrast} at this and every later frame")
         ds["formed_frame"] = da(formed_frame, ("band",), "1", "first frame of the formed band (-1: never)")
-        ds["field_threshold"] = da(np.array([d["threshold"] for d in detections]),
+        ds["field_threshold"] = da(np.array([t["threshold"] for t in tracked]),
                                    ("frame",), "rad" if self.field == "rotation" else "1",
                                    "Otsu threshold of the detection field")
-        return ds, ref, labels
+        return ds
 
     def masks(self, ref_bands, labels, positions, outline, d_mean):
         """Masks over the run's bands at the mask frame, widened to ``min_particles``."""
@@ -237,9 +267,10 @@ class RunAnalysis:
         d = shapes.mean_diameter
         timing = {}
         t0 = time.perf_counter(), time.process_time()
-        detections = self.detect(np.asarray(trajectory["position"].values, dtype=np.float64),
-                                 np.asarray(trajectory["angle"].values, dtype=np.float64), progress)
-        geometry, ref, labels = self.track(detections, kf)
+        tracked, labels = self.detect(np.asarray(trajectory["position"].values, dtype=np.float64),
+                                      np.asarray(trajectory["angle"].values, dtype=np.float64), kf, progress)
+        geometry = self.track(tracked, labels)
+        ref = tracked[kf]
         timing["detection"] = _since(t0)
         fr = frame_from_dataset(trajectory, kf)
         found, wf, count = self.masks(ref, labels, fr.positions, fr.boundary, d)
@@ -293,6 +324,13 @@ def _since(t0):
     return time.perf_counter() - t0[0], time.process_time() - t0[1]
 
 
+def _nan_bands(nb) -> dict:
+    return dict(**{k: np.full((nb, 2), np.nan) for k in ("centre", "start", "end")},
+                **{k: np.full(nb, np.nan) for k in ("direction", "inclination", "width", "length",
+                                                    "peak", "background", "votes", "n_particles")},
+                threshold=np.nan)
+
+
 def _no_bands() -> dict:
     return dict(**{k: np.zeros((0, 2)) for k in ("centre", "start", "end")},
                 **{k: np.zeros(0) for k in ("direction", "inclination", "width", "peak", "background")},
@@ -303,21 +341,6 @@ def _angle_difference(a, b):
     """Acute difference of directions in degrees (mod 180)."""
     d = np.abs(np.asarray(a) - np.asarray(b)) % 180.0
     return np.minimum(d, 180.0 - d)
-
-
-def _match(ref_dirs, dirs, tolerance):
-    """Greedy one-to-one matching of directions to the reference ones: (ref index, index) pairs."""
-    if len(ref_dirs) == 0 or len(dirs) == 0:
-        return []
-    diff = _angle_difference(np.asarray(ref_dirs)[:, None], np.asarray(dirs)[None, :])
-    pairs = []
-    while True:
-        b, j = np.unravel_index(int(np.argmin(diff)), diff.shape)
-        if not diff[b, j] <= tolerance:
-            return pairs
-        pairs.append((int(b), int(j)))
-        diff[b, :] = np.inf
-        diff[:, j] = np.inf
 
 
 def _mask_definitions(found) -> xr.Dataset:

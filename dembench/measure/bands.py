@@ -485,8 +485,13 @@ class BandDetector:
             raise MeasureError(f"points: at least 10 particles are needed, got {p.shape[0]}")
         return self._dataset(self._detect(p, v))
 
-    def _detect(self, p, v) -> dict:
-        """The detection on validated arrays: a dict of numpy arrays (the Dataset's variables)."""
+    def _detect(self, p, v, seeds=None) -> dict:
+        """The detection on validated arrays: a dict of numpy arrays (the Dataset's variables).
+
+        ``seeds``: a previous result (dict with ``centre``, ``direction``,
+        ``width``) whose lines replace the Hough search as the provisional
+        lines; the refinement then follows each band from there (tracking).
+        """
         finite = np.isfinite(v)
         thr = otsu_threshold(v[finite]) if self.threshold == "otsu" else float(self.threshold)
         sel = finite & (v > thr)
@@ -508,7 +513,12 @@ class BandDetector:
         remaining = sel.astype(np.float64)
         lines = []
         first_votes = None
-        for _ in range(self.max_bands):
+        if seeds is not None:
+            for c, dirn, w in zip(seeds["centre"], seeds["direction"], seeds["width"]):
+                ang = np.radians(dirn) + np.pi / 2    # Hough normal angle of the line
+                nrm = np.array([np.cos(ang), np.sin(ang)])
+                lines.append((ang, float((np.asarray(c) - centre) @ nrm), float(w), np.nan))
+        for _ in range(self.max_bands if seeds is None else 0):
             if remaining.sum() < 3:
                 break
             acc = np.zeros((n_ang, n_bins))
@@ -557,7 +567,7 @@ class BandDetector:
                 s = dist_to(bd, q)
                 core = sel & others & (np.abs(s) <= max(bd["w"], 2.0 * bw))
                 if core.sum() >= 3:
-                    if kb == 0 and it == 0 or core.sum() < 20:
+                    if (kb == 0 and it == 0 and seeds is None) or core.sum() < 20:
                         bd["c"], bd["t"] = _tls_line(q[core])
                     else:
                         bd["c"], bd["t"] = _centreline_fit(q[core], bd["c"], bd["t"], max(bd["w"], 2.0 * bw))

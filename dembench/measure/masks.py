@@ -24,9 +24,16 @@ from ._common import MeasureError, as_points, check_scalar
 def _points_in_polygon(p, poly, out):
     """Even-odd crossing test with the half-open rule (a point on a shared edge belongs to one side)."""
     k = poly.shape[0]
+    x0, y0, x1, y1 = poly[0, 0], poly[0, 1], poly[0, 0], poly[0, 1]
+    for e in range(1, k):
+        x0, x1 = min(x0, poly[e, 0]), max(x1, poly[e, 0])
+        y0, y1 = min(y0, poly[e, 1]), max(y1, poly[e, 1])
     for i in range(p.shape[0]):
         px, py = p[i, 0], p[i, 1]
         inside = False
+        if px < x0 or px > x1 or py < y0 or py > y1:
+            out[i] = False
+            continue
         for e in range(k):
             ax, ay = poly[e, 0], poly[e, 1]
             bx, by = poly[(e + 1) % k, 0], poly[(e + 1) % k, 1]
@@ -194,8 +201,8 @@ class Mask:
         ``points_per_side`` vertices along each long side, snapped to the
         nearest particles. For the two arms of an X the middle is the crossing,
         where both bands act; put one mask on each side of it
-        (e.g. ``position=0.25`` and ``0.75`` with ``length_fraction=0.3``) to
-        measure a single band.
+        (e.g. ``position=0.2`` and ``0.8`` with ``length_fraction=0.25``) to
+        measure a single band, or let :func:`band_masks` find the arms.
 
         Parameters
         ----------

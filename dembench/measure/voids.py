@@ -122,9 +122,13 @@ def _raster_counts(verts, nv, pymin, pymax, polys, poly_start, poly_bit,
             if pymax[p] < ystrip or pymin[p] > ytop:
                 continue
             _fill_convex(verts[p], nv[p], x0, ystrip, h, nx, rows, buf, np.uint8(1))
+        hist = np.zeros(256, dtype=np.int64)
         for j in range(rows):
+            row = buf[j]
             for i in range(nx):
-                counts[s, buf[j, i]] += 1
+                hist[row[i]] += 1
+        for b in range(counts.shape[1]):
+            counts[s, b] = hist[b]
 
 
 def _particle_vertices(shapes, positions, angles):
