@@ -11,7 +11,7 @@ docs/local-measures.md tabulates it, measured against exact clipping.
 Exact: the solid area inside the mask is ``sum_p area(p & mask)`` minus the
 pairwise overlaps ``area(p & q & mask)`` of touching particles
 (inclusion-exclusion to second order, exact unless three particles share a
-point, which DEM overlaps of a few per cent of a diameter never produce), or
+point; the few triple overlaps of a real packing change e by ~6e-8), or
 the area of the union (``overlaps="union"``, exact but slower). Particles wholly
 inside contribute their tabulated area; only those crossing the outline are
 clipped (shapely).

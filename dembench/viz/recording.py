@@ -153,7 +153,7 @@ class Recording:
             rec.set_time("axial_microstrain", sequence=int(round(1e6 * float(eps))))
         angle = np.asarray(frame["angle"], dtype=np.float64)
         rot = angle - (self._ref if self._ref is not None else angle)
-        strips = closed_strips(self._lv, self._nv, self._si, frame["position"], angle)
+        strips = padded(closed_strips(self._lv, self._nv, self._si, frame["position"], angle))
         rec.log("specimen/particles",
                 rr.LineStrips2D(strips, colors=rotation_colors(rot, self.rotation_range),
                                 radii=rr.Radius.ui_points(1.0)))
@@ -174,7 +174,7 @@ class Recording:
     def _log_views(self, views):
         rr, rec = self._rr, self._rec
         if views.get("grid") is not None:
-            rec.log("specimen/grid", rr.LineStrips2D(_finite_runs(views["grid"]), colors=[(90, 90, 90)],
+            rec.log("specimen/grid", rr.LineStrips2D(padded(_finite_runs(views["grid"])), colors=[(90, 90, 90)],
                                                     radii=rr.Radius.ui_points(0.6)))
         if views.get("max_shear") is not None:
             seg = np.asarray(views["max_shear"], dtype=np.float32)
@@ -213,6 +213,22 @@ class Recording:
         self.close()
 
 
+def padded(strips) -> np.ndarray:
+    """Polylines as one (S, K, 2) float32 array, shorter ones padded by repeating their last point.
+
+    rerun converts such an array in one piece instead of strip by strip (30x faster for
+    thousands of particles); the repeated points draw nothing.
+    """
+    if not len(strips):
+        return np.zeros((0, 2, 2), dtype=np.float32)
+    k = max(len(s) for s in strips)
+    out = np.empty((len(strips), k, 2), dtype=np.float32)
+    for i, s in enumerate(strips):
+        out[i, :len(s)] = s
+        out[i, len(s):] = s[-1]
+    return out
+
+
 def _finite_runs(lines) -> list:
     """Split polylines at NaN samples into their finite runs of at least 2 points (float32)."""
     out = []
@@ -246,7 +262,7 @@ def record_run(path, trajectory, series, local, every: int = 1, rotation_range: 
     """
     from pathlib import Path
 
-    from dembench.io import read_frame, read_static
+    from dembench.io import frame_boundary, ragged_offsets, read_static
     from dembench.measure.bands import PaintedGrid, max_shear_segments
     from dembench.measure.kinematics import _gradient_array
     from dembench.measure.triangles import delaunay_triangles
@@ -277,9 +293,12 @@ def record_run(path, trajectory, series, local, every: int = 1, rotation_range: 
     has_masks = "mask_vertices" in local
     with Recording(tmp, static, every=1, rotation_range=rotation_range,
                    recording_id=recording_id) as rec:
+        boff = ragged_offsets(trajectory, "boundary_count")
         for k in frames:
-            fr = read_frame(trajectory, k)
-            x = np.asarray(fr["position"], dtype=np.float64)
+            x = np.asarray(trajectory["position"][k].values, dtype=np.float64)
+            fr = {"step": int(trajectory["step"][k]), "time": float(trajectory["time"][k]), "position": x,
+                  "angle": np.asarray(trajectory["angle"][k].values, dtype=np.float64),
+                  "boundary": frame_boundary(trajectory, k, boff)}
             h, v = grid.lines(x)
             views = {"grid": list(h) + list(v)}
             if k > 0:

@@ -184,6 +184,12 @@ def test_x_gives_two_arm_masks_per_band_and_their_shear():
     assert all(not polys[i].intersects(polys[j]) for i in range(4) for j in range(i + 1, 4))
     assert not any(p.contains(shapely.Point(c)) for p in polys)
     assert np.all(loc.n_particles.values >= 30) and loc.n_particles_s.values[-1] >= 150
+    # the strain field tracks the same bands: within 1 deg at every formed frame (0.6 measured)
+    by_strain = RunAnalysis(field="strain", exact_every=0, fabric=False).compute(make_trajectory(shapes, frames))
+    formed = (loc.band_formed.values == 1) & (by_strain.band_formed.values == 1)
+    assert formed[-1].all()
+    np.testing.assert_array_less(angle_diff(by_strain.band_direction_deg.values[formed],
+                                            loc.band_direction_deg.values[formed]), 1.0)
 
 
 def test_a_run_without_bands_gets_the_specimen_void_ratio_only():
