@@ -299,6 +299,7 @@ class RunAnalysis:
             masks_def = xr.Dataset()
         timing["measures"] = _since(t0)
         ds = xr.merge([geometry, local, masks_def], compat="override", join="outer")
+        ds.attrs = dict(local.attrs)
         ds["band_width_d"] = da(ds["band_width"].values / d, ("frame", "band"), "1",
                                 "detected band width in mean particle diameters")
         ds = _frame_coordinates(ds, trajectory, series)
