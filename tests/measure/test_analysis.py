@@ -120,11 +120,9 @@ def test_recording_holds_every_view_for_every_kth_frame(sheared_band_run, tmp_pa
     for entity in ("particles", "boundary", "grid", "bands", "masks"):
         assert got[f"/specimen/{entity}"]["steps"] == steps, entity
     assert got["/specimen/max_shear"]["steps"] == steps[1:]     # a rate needs an interval
-    for s in ("stress_ratio", "axial_strain", "void_ratio/global", "void_ratio/band",
-              "shear_strain/band"):
-        if s == "stress_ratio":
-            continue     # a synthetic run has no stress
+    for s in ("axial_strain", "void_ratio/global", "void_ratio/band", "shear_strain/band"):
         assert got[f"/series/{s}"]["steps"] == steps, s
+    assert "/series/stress_ratio" not in got     # a synthetic run has no stress
 
 
 def test_rotation_and_strain_detection_agree_on_a_synthetic_x():
