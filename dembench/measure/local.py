@@ -446,7 +446,6 @@ class _State:
 
     def _raster(self, verts, polys, outline):
         """Solid and void pixels per region within the outline, and the eq. (4) pixel counts."""
-        lm = self.lm
         groups = ([[outline]] if outline is not None else []) + [[p] for p in polys]
         pts = np.vstack([outline] + polys) if outline is not None else np.vstack(polys)
         b = (*pts.min(axis=0), *pts.max(axis=0))
