@@ -19,7 +19,7 @@ should cost nothing. Two tables show it:
    cost is what naming an effect costs, and "absent" is the baseline.
 
 Method: a packing of ``--particles`` pentagons brought near jamming by affine
-pre-compression (``dembench.stability.precompress``, cached under ``--cache``),
+pre-compression (``dembench.validation.scenes.precompress``, cached under ``--cache``),
 walls fixed, small random velocities so that contacts change and the Verlet
 lists are rebuilt now and then. All scenes use the same time step (0.2 x the
 critical step with friction), start from the same state, warm up for
@@ -50,7 +50,7 @@ from dembench.engine import (ContactDamping, ContactFriction, ContactLaw, Gravit
                              LineWall, LocalDamping, MembranePressure, Particles, Scene,
                              Simulation)
 from dembench.packing import lattice_box  # noqa: E402
-from dembench.stability import precompress  # noqa: E402
+from dembench.validation.scenes import precompress  # noqa: E402
 
 SIZE = 1e-2
 KN = 1e8

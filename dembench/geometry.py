@@ -18,6 +18,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .checks import check_range
+
 MIN_VERTICES = 3
 MAX_VERTICES = 12
 
@@ -229,6 +231,50 @@ class ShapeTable:
     def polygon(self, k: int) -> np.ndarray:
         """Vertices (n, 2) of shape ``k`` in its body frame."""
         return self.local_vertices[k, : self.n_vertices[k]].copy()
+
+
+def pentagon_shape_table(n_shapes: int = 64, mean_size: float = 1e-3, size_range=(0.6, 1.4),
+                         aspect_ratio: float = 1.4, rng: np.random.Generator | None = None,
+                         irregularity: float = 0.08,
+                         size_spread: float | None = None) -> ShapeTable:
+    """A table of ``n_shapes`` random pentagons (``pentagon``): the one pentagon table builder.
+
+    The defaults are the specimens' (``dembench.specimen``); the lattices of
+    ``dembench.packing`` pass ``size_spread`` and ``irregularity=0``.
+
+    Parameters
+    ----------
+    n_shapes : int >= 1
+    mean_size : float, m
+        Mean equivalent diameter.
+    size_range : (low, high), 0 < low <= high
+        Equivalent diameters uniform in mean_size * [low, high).
+    aspect_ratio : float >= 1
+        Every shape is stretched along its body x axis (its long axis).
+    rng : numpy Generator, optional
+        Default ``default_rng(0)``. The sizes are drawn first, then each shape's
+        vertex perturbations (none when ``irregularity`` is 0).
+    irregularity : float in [0, 0.5)
+        See ``pentagon``: no two shapes are alike when it is > 0.
+    size_spread : float in [0, 1), optional
+        Replaces ``size_range``: diameters mean_size (1 + size_spread u), u uniform
+        in [-1, 1). The distribution of size_range = (1 - s, 1 + s), but the two
+        draws round differently, and the packings (and the reference trajectories
+        stored in tests/) have always used this one.
+    """
+    n_shapes = check_range("n_shapes", n_shapes, 1, integer=True)
+    check_range("mean_size", mean_size, 0.0, low_open=True)
+    check_range("aspect_ratio", aspect_ratio, 1.0)
+    rng = np.random.default_rng(0) if rng is None else rng
+    if size_spread is not None:
+        check_range("size_spread", size_spread, 0.0, 1.0, high_open=True)
+        sizes = mean_size * (1.0 + size_spread * rng.uniform(-1.0, 1.0, n_shapes))
+    else:
+        lo, hi = size_range
+        check_range("size_range[0]", lo, 0.0, low_open=True)
+        check_range("size_range[1]", hi, lo)
+        sizes = mean_size * rng.uniform(lo, hi, n_shapes)
+    return ShapeTable.from_polygons([pentagon(s, aspect_ratio, irregularity, rng) for s in sizes])
 
 
 def world_vertices(local_vertices: np.ndarray, n_vertices: np.ndarray, shape_index: np.ndarray,

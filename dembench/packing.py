@@ -9,19 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from .engine.scene import LineWall, Particles
-from .geometry import ShapeTable, pentagon
-
-
-def pentagon_shapes(n_shapes: int, mean_size: float, size_spread: float = 0.0,
-                    aspect_ratio: float = 1.0, rng: np.random.Generator | None = None) -> ShapeTable:
-    """A table of ``n_shapes`` pentagons with sizes uniform in mean*(1 +- size_spread)."""
-    if n_shapes < 1:
-        raise ValueError(f"n_shapes = {n_shapes}: must be >= 1")
-    if not 0.0 <= size_spread < 1.0:
-        raise ValueError(f"size_spread = {size_spread}: allowed range [0, 1)")
-    rng = np.random.default_rng(0) if rng is None else rng
-    sizes = mean_size * (1.0 + size_spread * rng.uniform(-1.0, 1.0, n_shapes))
-    return ShapeTable.from_polygons([pentagon(s, aspect_ratio) for s in sizes])
+from .geometry import ShapeTable, pentagon_shape_table
 
 
 def lattice_box(n_particles: int, size: float = 1e-2, spacing: float = 1.0, width: int | None = None,
@@ -48,7 +36,8 @@ def lattice_box(n_particles: int, size: float = 1e-2, spacing: float = 1.0, widt
     walls : list of LineWall named bottom, right, top, left
     """
     rng = np.random.default_rng(seed)
-    shapes = pentagon_shapes(n_shapes, size, size_spread, aspect_ratio, rng)
+    shapes = pentagon_shape_table(n_shapes, size, aspect_ratio=aspect_ratio, rng=rng,
+                                  irregularity=0.0, size_spread=size_spread)
     return shapes_in_box(shapes, n_particles, rng, spacing=spacing, width=width,
                          density=density, wall_gap=wall_gap, speed=speed)
 

@@ -23,7 +23,7 @@ import numpy as np
 from . import __version__
 from .engine import (ContactDamping, ContactFriction, ContactLaw, Gravity, LineWall, LocalDamping,
                      Particles, Scene, Simulation, WallServo)
-from .geometry import ShapeTable, pentagon
+from .geometry import ShapeTable, pentagon_shape_table
 
 WALL_NAMES = ("bottom", "right", "top", "left")
 
@@ -182,24 +182,6 @@ def _long_axis_angle(poly):
 
 
 # --------------------------------------------------------------------------- fabrication
-
-def pentagon_shape_table(n_shapes: int = 64, mean_size: float = 1e-3,
-                         size_range=(0.6, 1.4), aspect_ratio: float = 1.4,
-                         rng: np.random.Generator | None = None) -> ShapeTable:
-    """Pentagons of equivalent diameters uniform in mean_size * size_range.
-
-    Each shape is stretched to ``aspect_ratio`` along its body x axis (its long
-    axis) and randomly made slightly irregular, so that no two are alike.
-    """
-    lo, hi = size_range
-    if not 0.0 < lo <= hi:
-        raise ValueError(f"size_range = {size_range}: need 0 < low <= high")
-    if aspect_ratio < 1.0:
-        raise ValueError(f"aspect_ratio = {aspect_ratio}: must be >= 1")
-    rng = np.random.default_rng(0) if rng is None else rng
-    sizes = mean_size * rng.uniform(lo, hi, n_shapes)
-    return ShapeTable.from_polygons([pentagon(s, aspect_ratio, 0.08, rng) for s in sizes])
-
 
 def _check(name, value, low=None, high=None, low_open=False):
     value = float(value)

@@ -14,6 +14,7 @@ import numpy as np
 
 from ..engine import (ContactDamping, ContactFriction, ContactLaw, LineWall, LocalDamping,
                       MembranePressure, Ramp, Scene, Simulation, WallServo, WallVelocity)
+from ..geometry import signed_area
 from ..specimen import Specimen, _check
 
 
@@ -133,9 +134,8 @@ class BiaxialTest:
         return np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1]])
 
     def specimen_area(self) -> float:
-        o = self.outline()
-        x, y = o[:, 0], o[:, 1]
-        return 0.5 * float(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y))
+        """Area inside ``outline()``, m^2."""
+        return signed_area(self.outline())
 
     def boundary_stresses(self):
         """(sigma1, sigma3) from the boundary loads, Pa, compression positive.

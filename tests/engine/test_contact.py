@@ -7,7 +7,8 @@ from hypothesis import assume, given, settings, strategies as st
 from dembench.engine import ContactLaw, LineWall, Particles, Scene, Simulation, overlap
 from dembench.engine.overlap import overlap_area_gradient
 from dembench.geometry import ShapeTable, polygon_centroid, validate_polygon
-from dembench.verify import random_convex_polygon
+from dembench.validation.reference import (area_gradient_fd, moved_area, random_convex_polygon,
+                                           shapely_overlap)
 
 
 def convex_polygons():
@@ -22,16 +23,15 @@ def convex_polygons():
 def test_overlap_matches_shapely(p, q):
     """Relative error < 1e-9; slivers (overlap < 1e-4 of the smaller polygon) are
     ill-conditioned for any method and are held to rounding of the coordinates."""
-    ref = sg.Polygon(p).intersection(sg.Polygon(q))
+    area, c, smaller = shapely_overlap(p, q)
     o = overlap(p, q)
     scale2 = max(np.abs(p).max(), np.abs(q).max()) ** 2
-    if ref.area < 1e-4 * min(sg.Polygon(p).area, sg.Polygon(q).area):
-        assert abs(o["area"] - ref.area) <= 1e-13 * scale2
+    if area < 1e-4 * smaller:
+        assert abs(o["area"] - area) <= 1e-13 * scale2
         return
-    assert abs(o["area"] - ref.area) <= 1e-9 * ref.area
-    c = np.array(ref.centroid.coords[0])
+    assert abs(o["area"] - area) <= 1e-9 * area
     # both centroids carry rounding of the coordinates amplified by scale^2 / area
-    tol = 1e-9 * np.sqrt(ref.area) + 1e-13 * scale2 / np.sqrt(ref.area)
+    tol = 1e-9 * np.sqrt(area) + 1e-13 * scale2 / np.sqrt(area)
     assert np.hypot(*(o["centroid"] - c)) <= tol
 
 
@@ -46,16 +46,11 @@ def test_area_gradient_matches_finite_differences(p, q, angle):
            and o["area"] < 0.9 * min(sg.Polygon(p).area, sg.Polygon(q).area))
     grad, dth = overlap_area_gradient(p, q, c)
     h = 1e-6
-
-    def area(dx=0.0, dy=0.0, th=0.0):
-        rot = np.array([[np.cos(th), -np.sin(th)], [np.sin(th), np.cos(th)]])
-        return overlap(p, q0 @ rot.T + c + [dx, dy])["area"]
-
-    fd = np.array([(area(h) - area(-h)) / (2 * h), (area(0, h) - area(0, -h)) / (2 * h),
-                   (area(th=h) - area(th=-h)) / (2 * h)])
+    fd = area_gradient_fd(p, q0, c, h)
     exact = np.array([*grad, dth])
     # finite differences fail where a vertex crosses an edge within +-h
-    assume(abs(area(2 * h) - 2 * area(h) + area()) < 1e-6)
+    assume(abs(moved_area(p, q0, c, 2 * h) - 2 * moved_area(p, q0, c, h)
+               + moved_area(p, q0, c)) < 1e-6)
     assert np.max(np.abs(fd - exact)) <= 1e-6 * np.linalg.norm(exact)
 
 
@@ -133,16 +128,11 @@ def test_many_crossings_give_the_exact_derivatives():
         c = polygon_centroid(q)
         grad, dth = overlap_area_gradient(p, q, c)
         h = 1e-4 * np.sqrt(o["area"])
-
-        def area(dx=0.0, dy=0.0, th=0.0):
-            rot = np.array([[np.cos(th), -np.sin(th)], [np.sin(th), np.cos(th)]])
-            return overlap(p, (q - c) @ rot.T + c + [dx, dy])["area"]
-
-        fd = np.array([(area(h) - area(-h)) / (2 * h), (area(0, h) - area(0, -h)) / (2 * h)])
-        np.testing.assert_allclose(grad, fd, rtol=1e-6, atol=1e-6 * np.abs(fd).max())
         hr = h / np.hypot(*(o["point"] - c))  # moves the overlap by about h
-        assert dth == pytest.approx((area(th=hr) - area(th=-hr)) / (2 * hr), rel=1e-5,
-                                    abs=1e-6 * np.abs(fd).max() * np.sqrt(o["area"]))
+        fd = area_gradient_fd(p, q - c, c, h, hr)
+        np.testing.assert_allclose(grad, fd[:2], rtol=1e-6, atol=1e-6 * np.abs(fd[:2]).max())
+        assert dth == pytest.approx(fd[2], rel=1e-5,
+                                    abs=1e-6 * np.abs(fd[:2]).max() * np.sqrt(o["area"]))
 
 
 def test_cancelling_crossings_give_no_force_not_nan():

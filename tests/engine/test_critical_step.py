@@ -11,15 +11,17 @@ contact damping shortens the step by the leapfrog's factor.
 import numpy as np
 import pytest
 
-from dembench import stability as st
 from dembench.engine import (ContactDamping, ContactLaw, InstabilityError, LineWall, Particles, Scene,
                              Simulation, Trigger)
+from dembench.validation.observers import Chatter
+from dembench.validation.scenes import ServoPacking
+from dembench.validation.standard import KN, SIZE
 
 
 @pytest.fixture(scope="module")
 def packing():
     """A servo packing of 36 pentagons at k_n / sigma0 = 1e4, brought to rest."""
-    servo = st.ServoPacking(36, st.KN / 1e4, st.KN, check_every=200)
+    servo = ServoPacking(36, KN / 1e4, KN, check_every=200)
     sim, triggers = servo.make(False)
     sim.run(3000, triggers=triggers)
     return sim
@@ -46,7 +48,7 @@ def _hessian_omega2(sim, eps=1e-9):
         sim.evaluate_forces()
         return np.column_stack([sim.force, sim.torque]).ravel()
 
-    scale = np.tile([1.0, 1.0, 1.0 / st.SIZE], n) * st.SIZE * eps
+    scale = np.tile([1.0, 1.0, 1.0 / SIZE], n) * SIZE * eps
     h = np.empty((3 * n, 3 * n))
     for k in range(3 * n):
         dq = np.zeros(3 * n)
@@ -69,9 +71,9 @@ def test_network_bound_covers_the_exact_highest_frequency(packing):
 
 
 def test_no_tangential_chatter_at_0_9_critical():
-    servo = st.ServoPacking(36, st.KN / 1e4, st.KN, safety_factor=0.9, check_every=200)
+    servo = ServoPacking(36, KN / 1e4, KN, safety_factor=0.9, check_every=200)
     sim, triggers = servo.make(False)
-    chatter = st.Chatter()
+    chatter = Chatter()
     sim.run(4000, triggers=triggers + [Trigger(1, chatter)])
     assert chatter.fraction < 0.05             # 0.6 % measured; 48 % at the old bound
 
@@ -89,11 +91,11 @@ def test_a_step_made_too_long_stops_naming_the_particle(packing, tmp_path):
 
 def test_contact_damping_shortens_the_critical_step_by_the_leapfrog_factor():
     """Central differences with damping ratio zeta are stable up to 2 (sqrt(1 + z^2) - z)."""
-    servo = st.ServoPacking(36, st.KN / 1e4, st.KN, check_every=200)
+    servo = ServoPacking(36, KN / 1e4, KN, check_every=200)
     particles, walls = servo.scene()
-    plain = Simulation(Scene(particles, ContactLaw(st.KN), walls, []))
+    plain = Simulation(Scene(particles, ContactLaw(KN), walls, []))
     damping = ContactDamping(0.3)
-    damped = Simulation(Scene(particles, ContactLaw(st.KN), walls, [damping]))
+    damped = Simulation(Scene(particles, ContactLaw(KN), walls, [damping]))
     zeta = damping.damping_ratio
     assert damped.critical_dt == pytest.approx(
         plain.critical_dt * (np.sqrt(1.0 + zeta ** 2) - zeta), rel=1e-12)

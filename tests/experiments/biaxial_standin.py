@@ -15,7 +15,8 @@ import numpy as np
 
 from dembench.engine import (ContactFriction, ContactLaw, LineWall, LocalDamping,
                              MembranePressure, Scene, Simulation, WallVelocity)
-from dembench.packing import lattice_box, pentagon_shapes
+from dembench.geometry import pentagon_shape_table, signed_area
+from dembench.packing import lattice_box
 
 
 ASPECT, SPREAD = 1.3, 0.1
@@ -23,7 +24,8 @@ ASPECT, SPREAD = 1.3, 0.1
 
 def standin_shapes(size, seed):
     """The shape table ``build`` uses (lattice_box draws it first from default_rng(seed))."""
-    return pentagon_shapes(16, size, SPREAD, ASPECT, np.random.default_rng(seed))
+    return pentagon_shape_table(16, size, aspect_ratio=ASPECT, rng=np.random.default_rng(seed),
+                                irregularity=0.0, size_spread=SPREAD)
 
 
 class StandinBiaxialTest:
@@ -58,9 +60,7 @@ class StandinBiaxialTest:
     # ------------------------------------------------------------------ contract
 
     def _area(self):
-        b = self.sim.effect(MembranePressure).outline(self.sim)
-        x, y = b[:, 0], b[:, 1]
-        return 0.5 * abs(float(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y)))
+        return abs(signed_area(self.sim.effect(MembranePressure).outline(self.sim)))
 
     def run(self, n_steps, triggers=(), **kw):
         self.sim.run(n_steps, triggers=triggers, **kw)

@@ -11,6 +11,7 @@ import re
 import pytest
 
 from dembench import stability
+from dembench.validation.harness import upper
 
 
 KNOWN = []      # (case regex, measure regex, defect)
@@ -44,10 +45,10 @@ def test_case_full(case):
 
 def test_command_line_reports_and_exit_status(monkeypatch, capsys):
     def good(quick=False):
-        return [stability.upper("good case", "measure", 0.5, 1.0)]
+        return [upper("good case", "measure", 0.5, 1.0)]
 
     def bad(quick=False):
-        return [stability.upper("bad case", "measure", 2.0, 1.0, "a note")]
+        return [upper("bad case", "measure", 2.0, 1.0, "a note")]
 
     monkeypatch.setattr(stability, "CASES", [good])
     assert stability.main(["--quick"]) == 0
@@ -59,5 +60,5 @@ def test_command_line_reports_and_exit_status(monkeypatch, capsys):
 
 
 def test_non_finite_values_never_pass():
-    assert not stability.upper("c", "m", float("nan"), 1.0).passed
-    assert not stability.upper("c", "m", float("inf"), 1.0).passed
+    assert not upper("c", "m", float("nan"), 1.0).passed
+    assert not upper("c", "m", float("inf"), 1.0).passed

@@ -14,16 +14,17 @@ import textwrap
 import numpy as np
 import pytest
 
-from dembench import stability as st
 from dembench.engine import (ContactFriction, ContactLaw, Gravity, LineWall, Particles, Scene,
                              Simulation, WallServo)
 from dembench.geometry import ShapeTable, pentagon
+from dembench.validation.scenes import two_pentagons
+from dembench.validation.standard import KN
 
 
 def _frictional_impact(safety_factor):
     effects = [ContactFriction(0.5)]
-    p = st._two_pentagons(0.05, 0.5, 20.0, effects)
-    sim = Simulation(Scene(p, ContactLaw(st.KN), [], effects), safety_factor=safety_factor)
+    p = two_pentagons(0.05, 0.5, 20.0)
+    sim = Simulation(Scene(p, ContactLaw(KN), [], effects), safety_factor=safety_factor)
     k0 = sim.energy()["kinetic"]
     sim.run(int(400 / safety_factor))
     assert sim.contacts()["contact_i"].size == 0      # the impact is over
