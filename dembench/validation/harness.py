@@ -28,7 +28,7 @@ import numba
 import numpy as np
 
 
-def _g(x, fmt):
+def _finite(x, fmt):
     return "" if not np.isfinite(x) else format(x, fmt)
 
 
@@ -46,7 +46,7 @@ class Comparison:
     error: float
     tolerance: float
 
-    HEADER = (f"{'case':<78} {'computed':>13} {'analytic':>13} {'error':>10} {'tol':>8} pass")
+    HEADER = f"{'case':<78} {'computed':>13} {'analytic':>13} {'error':>10} {'tol':>8} pass"
     MARKDOWN = ("| case | computed | analytic | error | tolerance | pass |", "|---|---|---|---|---|---|")
     TIMING = 78          # indent of the line with the wall time of a case
 
@@ -84,12 +84,12 @@ class Bound:
 
     def line(self) -> str:
         return (f"{self.case:<62.62} {self.measure:<58.58} {self.value:>10.3g} "
-                f"{_g(self.bound, '.3g'):>9} {'yes' if self.passed else 'NO'}"
+                f"{_finite(self.bound, '.3g'):>9} {'yes' if self.passed else 'NO'}"
                 + (f"  [{self.note}]" if self.note else ""))
 
     def markdown(self) -> str:
-        return (f"| {_md(self.case)} | {_md(self.measure)} | {_g(self.value, '.3g')} | "
-                f"{_g(self.bound, '.3g')} | {'yes' if self.passed else '**NO**'} | "
+        return (f"| {_md(self.case)} | {_md(self.measure)} | {_finite(self.value, '.3g')} | "
+                f"{_finite(self.bound, '.3g')} | {'yes' if self.passed else '**NO**'} | "
                 f"{_md(self.note)} |")
 
     def failure(self) -> str:
@@ -110,8 +110,9 @@ def information(case, measure, value, note="") -> Bound:
 
 # --------------------------------------------------------------------------- running a suite
 
-def run_all(cases, row_type, quick=False, only=None, stream=sys.stdout) -> list:
+def run_all(cases, row_type, quick=False, only=None, stream=None) -> list:
     """Run ``cases`` (those whose name contains a word of ``only``), printing the table."""
+    stream = sys.stdout if stream is None else stream
     rows = []
     print(row_type.HEADER, file=stream)
     print("-" * len(row_type.HEADER), file=stream)
