@@ -65,7 +65,9 @@ def test_network_bound_covers_the_exact_highest_frequency(packing):
     assert sim.coordination_number() > 2.5
     exact = _hessian_omega2(sim)
     bound = float(sim._network_omega2().max())
-    assert exact <= bound <= 2.0 * exact        # 1.31 x measured
+    # a bound, and as tight as docs/contact-law.md says: measured 1.313 x exact, so a
+    # bound 3 % looser fails
+    assert exact <= bound <= 1.35 * exact
     assert sim.critical_dt <= 2.0 / np.sqrt(exact)
 
 
@@ -74,7 +76,7 @@ def test_no_tangential_chatter_at_0_9_critical():
     sim, triggers = servo.make(False)
     chatter = st.Chatter()
     sim.run(4000, triggers=triggers + [Trigger(1, chatter)])
-    assert chatter.fraction < 0.05             # 0.6 % measured; 48 % at the old bound
+    assert chatter.fraction < 0.03             # measured 1.0 %, margin 3x; 48 % at the old bound
 
 
 def test_a_step_made_too_long_stops_naming_the_particle(packing, tmp_path):

@@ -112,7 +112,7 @@ def test_energy_balance_with_all_dissipation():
     e = sim.energy()
     lost = e["friction_loss"] + e["viscous_loss"] + e["local_damping_loss"]
     assert lost > 0.1 * abs(sim._initial_energy)
-    assert abs(e["balance_error"]) < 1e-3 * lost          # 7e-5 measured
+    assert abs(e["balance_error"]) < 1.5e-4 * lost        # measured 5.1e-5, margin 3x
 
 
 def test_moving_and_servo_walls_do_work():
@@ -124,9 +124,9 @@ def test_moving_and_servo_walls_do_work():
     sim.run(4000)
     e = sim.energy()
     assert e["wall_work"] > 0
-    # 1.6e-4 measured; 1.5e-2 before the walls' share of friction and dashpot
-    # losses was booked against their velocity
-    assert abs(e["balance_error"]) < 1e-3 * e["wall_work"]
+    # measured 1.5e-4, margin 3x; 1.5e-2 before the walls' share of friction and
+    # dashpot losses was booked against their velocity
+    assert abs(e["balance_error"]) < 4.5e-4 * e["wall_work"]
     assert sim.wall_force("top")[1] > 0
 
 
@@ -136,9 +136,15 @@ def test_segment_wall_supports_a_particle_and_its_end_is_a_corner():
     floor = SegmentWall((-0.02, 0.0), (0.02, 0.0), thickness=0.01, name="floor")
     sim = Simulation(Scene(p, ContactLaw(1e7), [floor], [Gravity(), ContactDamping(0.3)]))
     sim.run(20000)
-    assert abs(sim.pos[0, 1] - 0.0045) < 5e-4      # resting on the segment
-    assert sim.pos[1, 1] < -0.05                   # beyond its end: falls past
-    assert sim.wall_force("floor")[1] == pytest.approx(-sim.mass[0] * 9.81, rel=1e-3)
+    # resting face down on the segment at the depth where c S |AB| = m g
+    shape, face = shapes.local_vertices[0, :5], float(shapes.max_edge[0])
+    depth = sim.mass[0] * 9.81 / (1e7 / shapes.equivalent_diameter[0] ** 2 * face) / face
+    # measured 2.9e-11 m and 7e-12, margins 3x
+    assert sim.pos[0, 1] == pytest.approx(-shape[:, 1].min() - depth, abs=1e-10)
+    assert sim.wall_force("floor")[1] == pytest.approx(-sim.mass[0] * 9.81, rel=3e-11)
+    # beyond its end nothing touches it: free fall, exact for the leapfrog up to
+    # round-off (measured 8e-14, margin 3x)
+    assert sim.pos[1, 1] == pytest.approx(0.006 - 0.5 * 9.81 * sim.time ** 2, rel=3e-13)
 
 
 # ------------------------------------------------------------------ neighbour search
@@ -248,8 +254,9 @@ def test_block_on_a_belt_loses_half_the_belt_work_to_friction():
     sim, mass = block_on_floor([WallVelocity("floor", (v, 0.0))])
     sim.run(int(2.0 * v / (MU * G) / sim.dt))     # slipping ends at v / (mu g)
     e = sim.energy()
-    assert e["friction_loss"] == pytest.approx(0.5 * mass * v ** 2, rel=1e-2)   # 0.2 %
-    assert abs(e["balance_error"]) < 1e-5 * mass * v ** 2                        # 3e-6
+    # measured 1.9e-3 and 3.0e-6, margins 3x
+    assert e["friction_loss"] == pytest.approx(0.5 * mass * v ** 2, rel=6e-3)
+    assert abs(e["balance_error"]) < 1e-5 * mass * v ** 2
 
 
 def test_sliding_block_stops_after_v2_over_2_mu_g_and_loses_its_kinetic_energy():
@@ -260,6 +267,7 @@ def test_sliding_block_stops_after_v2_over_2_mu_g_and_loses_its_kinetic_energy()
     sim.run(int(1.5 * v0 / (MU * G) / sim.dt), triggers=[
         Trigger(10, lambda s: losses.append(s.energy()["friction_loss"]))])
     k0 = 0.5 * mass * v0 ** 2
-    assert sim.pos[0, 0] == pytest.approx(v0 ** 2 / (2.0 * MU * G), rel=1e-2)   # 1e-4
-    assert sim.energy()["friction_loss"] == pytest.approx(k0, rel=1e-2)        # 4e-4
+    # measured 9.4e-5 and 4.0e-4, margins 3x
+    assert sim.pos[0, 0] == pytest.approx(v0 ** 2 / (2.0 * MU * G), rel=3e-4)
+    assert sim.energy()["friction_loss"] == pytest.approx(k0, rel=1.2e-3)
     assert np.all(np.diff(losses) > -1e-6 * k0)        # dissipation, up to O(dt^2) wiggles

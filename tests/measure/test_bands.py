@@ -18,30 +18,71 @@ def test_detects_single_band_from_strain_and_rotation(band_case):
     last = frames[-1]
     strain = shear_strain_field(c["X"], last.positions).shear_strain.values
     rotation = np.abs(particle_rotation(last.angles, frames[0].angles).values)
+    # measured (strain, rotation): direction 0.28, 0.05 deg (bound: the 0.4 deg of
+    # docs/local-measures.md); width 0.9 %, 0.4 % and centreline offset 0.05 d,
+    # 0.01 d (margins 3x)
     for field in (strain, rotation):
         res = BandDetector(max_bands=2).compute(last.positions, field)
         assert res.sizes["band"] == 1  # the second Hough peak is noise and is refused
-        assert angle_diff(float(res.direction[0]), 55.0) < 2.0
-        assert abs(float(res.width[0]) / c["width"] - 1.0) < 0.2
+        assert angle_diff(float(res.direction[0]), 55.0) < 0.4
+        assert abs(float(res.width[0]) / c["width"] - 1.0) < 0.03
         # the centreline passes through the prescribed centre
         t = np.array([np.cos(c["angle"]), np.sin(c["angle"])])
         off = (res.centre.values[0] - c["centre"]) @ np.array([-t[1], t[0]])
-        assert abs(off) < 0.5 * c["d"]
+        assert abs(off) < 0.15 * c["d"]
         assert res.inclination.attrs["units"] == "degree"
 
 
-def test_detects_x_pattern_on_reference_configuration():
-    shapes, X, _ = sy.pentagon_packing(3000, seed=5)
+@pytest.mark.parametrize("direction", [45.0, 90.0, 120.0])
+@pytest.mark.parametrize("gamma, noise, max_angle_error, max_width_error", [
+    (1.0, 0.0, 0.4, 0.05),      # measured 0.15 deg, 4.8 %; bounds: the docs' claim
+    (0.5, 0.05, 0.4, 0.06),     # measured 0.13 deg, 2.1 % (margins 3x)
+    (0.1, 0.03, 3.2, 0.22),     # measured 1.05 deg, 7.5 % (margins 3x)
+])
+def test_band_direction_and_width_at_the_documented_accuracy(band_case, direction, gamma, noise,
+                                                            max_angle_error, max_width_error):
+    """docs/local-measures.md: single bands at 45-120 deg, with and without position noise."""
+    c = band_case
+    angle = np.radians(direction)
+    frames = sy.shear_band_frames(c["X"], c["A"], c["centre"], angle, c["width"],
+                                  np.array([0.0, 1.0]), gamma * c["width"])
+    x = frames[-1].positions + np.random.default_rng(7).normal(scale=noise * c["d"],
+                                                               size=c["X"].shape)
+    fields = [shear_strain_field(c["X"], x).shear_strain.values]
+    if not noise:
+        fields.append(np.abs(particle_rotation(frames[-1].angles, frames[0].angles).values))
+    for field in fields:
+        res = BandDetector(max_bands=2).compute(x, field)
+        assert res.sizes["band"] == 1
+        assert angle_diff(float(res.direction[0]), direction) < max_angle_error
+        assert abs(float(res.width[0]) / c["width"] - 1.0) < max_width_error
+
+
+@pytest.fixture(scope="module")
+def x_packing():
+    return sy.pentagon_packing(3000, seed=5)
+
+
+@pytest.mark.parametrize("gamma, noise, max_angle_error, max_width_error", [
+    (1.2, 0.0, 0.26, 0.033),    # measured 0.086 deg, 1.1 % (margins 3x)
+    (0.5, 0.05, 0.4, 0.066),    # measured 0.13 deg, 2.2 %
+    (0.1, 0.03, 0.66, 0.21),    # measured 0.22 deg, 7.0 %
+])
+def test_detects_x_pattern_on_reference_configuration(x_packing, gamma, noise, max_angle_error,
+                                                      max_width_error):
+    shapes, X, _ = x_packing
     d = shapes.mean_diameter
     width = 7.0 * d
-    x = X + sy.x_band_displacement(X, X.mean(axis=0), np.radians(57.0), width, 1.2 * width)
+    x = X + sy.x_band_displacement(X, X.mean(axis=0), np.radians(57.0), width, gamma * width)
+    x += np.random.default_rng(7).normal(scale=noise * d, size=x.shape)
     strain = shear_strain_field(X, x).shear_strain.values
     res = BandDetector(max_bands=2, friction_angle=30.0, dilatancy_angle=12.0).compute(X, strain)
     assert res.sizes["band"] == 2
     got = sorted(res.direction.values)
-    assert angle_diff(got[0], 57.0) < 2.0 and angle_diff(got[1], 123.0) < 2.0
-    np.testing.assert_allclose(res.inclination.values, 57.0, atol=2.0)
-    assert np.all(np.abs(res.width.values / width - 1.0) < 0.2)
+    assert angle_diff(got[0], 57.0) < max_angle_error
+    assert angle_diff(got[1], 123.0) < max_angle_error
+    np.testing.assert_allclose(res.inclination.values, 57.0, atol=max_angle_error)
+    assert np.all(np.abs(res.width.values / width - 1.0) < max_width_error)
     assert float(res.mohr_coulomb) == 60.0 and float(res.roscoe) == 51.0
     assert float(res.arthur) == pytest.approx(45.0 + 42.0 / 4)
 

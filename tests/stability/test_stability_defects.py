@@ -36,7 +36,7 @@ def _frictional_impact(safety_factor):
 # tangential force's work exactly, like the viscous forces'.
 def test_frictional_impact_balances_and_its_friction_loss_converges():
     (e1, loss1), (e2, loss2) = _frictional_impact(0.2), _frictional_impact(0.1)
-    assert abs(e1) <= 1e-4 and abs(e2) <= 1e-4       # 9e-6 and 5e-6 measured
+    assert abs(e1) <= 3e-5 and abs(e2) <= 3e-5       # measured 9.3e-6 and 5.4e-6, margin 3x
     assert loss1 > 0.04                               # 4.5 % of the kinetic energy is lost
     assert loss1 == pytest.approx(loss2, rel=1e-2)    # 0.5 % apart
 
