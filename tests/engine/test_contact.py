@@ -40,10 +40,11 @@ def test_overlap_matches_shapely(p, q):
 def test_area_gradient_matches_finite_differences(p, q, angle):
     c = q.mean(axis=0)
     q0 = q - c
-    o = overlap(p, q)
-    # near-total overlaps have ill-defined crossings and are refused by the guard
-    assume(o["area"] > 1e-3 and o["n_cross"] > 0
-           and o["area"] < 0.9 * min(sg.Polygon(p).area, sg.Polygon(q).area))
+    # inputs chosen by shapely, not by the code under test: boundaries that cross, and
+    # no near-total overlap (its crossings are ill-defined and the guard refuses it)
+    sp, sq = sg.Polygon(p), sg.Polygon(q)
+    area = sp.intersection(sq).area
+    assume(1e-3 < area < 0.9 * min(sp.area, sq.area) and sp.boundary.intersects(sq.boundary))
     grad, dth = overlap_area_gradient(p, q, c)
     h = 1e-6
 

@@ -8,10 +8,8 @@ import pytest
 
 import biaxial
 from _config import BiaxialConfig
+import dembench.specimen as specimen_mod
 from dembench.io import open_series, open_trajectory, read_frame
-
-loading = pytest.importorskip("dembench.loading")
-specimen_mod = pytest.importorskip("dembench.specimen")
 
 
 @pytest.fixture(scope="module")

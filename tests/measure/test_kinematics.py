@@ -1,7 +1,8 @@
 import numpy as np
-from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
+from scipy.spatial import Delaunay
 
 from dembench.measure import (decompose, deformation_gradient, delaunay_triangles,
                               finite_difference_velocities, least_squares_gradient,
@@ -31,29 +32,54 @@ def thinned_cloud(seed, n):
     return np.array(keep)
 
 
+def clouds():
+    """Thinned clouds of at least 3 points spanning two dimensions (qhull refuses flat ones)."""
+    return st.builds(thinned_cloud, st.integers(0, 2**32 - 1), st.integers(4, 40)).filter(
+        lambda p: len(p) >= 3 and np.linalg.svd(p - p.mean(axis=0), compute_uv=False)[1] > 1e-3)
+
+
+def naive_quality_triangles(x, min_angle):
+    """Reference: scipy's Delaunay simplices whose smallest angle (numpy arccos) is >=
+    min_angle, as sets of particle ids; and those within 1e-6 deg of it (either way)."""
+    keep, edge = set(), set()
+    for tri in Delaunay(x).simplices:
+        p = x[tri]
+        angles = []
+        for k in range(3):
+            a, b = p[(k + 1) % 3] - p[k], p[(k + 2) % 3] - p[k]
+            cos = a @ b / (np.hypot(*a) * np.hypot(*b))
+            angles.append(np.degrees(np.arccos(np.clip(cos, -1.0, 1.0))))
+        if abs(min(angles) - min_angle) < 1e-6:
+            edge.add(frozenset(tri))
+        elif min(angles) > min_angle:
+            keep.add(frozenset(tri))
+    return keep, edge
+
+
 @settings(max_examples=80, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(seed=st.integers(0, 2**32 - 1), n=st.integers(4, 40),
-       L0=arrays(np.float64, (2, 2), elements=finite),
+@given(pts=clouds(),
+       L0=arrays(np.float64, (2, 2), elements=finite).filter(lambda a: np.linalg.norm(a) > 1e-3),
        c=arrays(np.float64, (2,), elements=finite),
        log_scale=st.floats(-4.0, 2.0), log_rate=st.floats(-3.0, 3.0),
        offset=arrays(np.float64, (2,), elements=st.floats(-2.0, 2.0)))
-def test_affine_field_is_recovered_exactly(seed, n, L0, c, log_scale, log_rate, offset):
-    """For v = L0 x + c every accepted triangle gives L0 to 1e-12 (relative, Frobenius)."""
-    assume(np.linalg.norm(L0) > 1e-3)
-    pts = thinned_cloud(seed, n)
-    assume(pts.shape[0] >= 3)
+def test_affine_field_is_recovered_exactly(pts, L0, c, log_scale, log_rate, offset):
+    """For v = L0 x + c every accepted triangle gives L0 to 1e-12 (relative, Frobenius).
+
+    The accepted triangles are those of the naive reference, counter-clockwise.
+    """
     scale, rate = 10.0 ** log_scale, 10.0 ** log_rate
     x = (pts + offset) * scale
     L0 = L0 * rate
     v = x @ L0.T + c * rate * scale
-    try:
-        ts = delaunay_triangles(x, min_angle=15.0)
-    except Exception:  # collinear clouds: qhull refuses them
-        assume(False)
-    assume(len(ts) > 0)
+    ts = delaunay_triangles(x, min_angle=15.0)
+    want, edge = naive_quality_triangles(x, 15.0)
+    got = {frozenset(t) for t in ts.triangles}
+    assert got - edge == want
+    e1, e2 = x[ts.triangles[:, 1]] - x[ts.triangles[:, 0]], x[ts.triangles[:, 2]] - x[ts.triangles[:, 0]]
+    assert np.all(e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0] > 0)
     L = velocity_gradient(x, v, ts.triangles).values
     err = np.linalg.norm(L - L0, axis=(1, 2)) / np.linalg.norm(L0)
-    assert err.max() <= 1e-12
+    assert err.max(initial=0.0) <= 1e-12
 
 
 def test_kernel_matches_naive_reference(packing):

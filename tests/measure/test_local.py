@@ -30,8 +30,12 @@ def detected_mask(band_case):
     return Mask.from_band(band, x, length_fraction=0.5, width_fraction=0.6)
 
 
-@pytest.mark.parametrize("velocities", ["stored", "finite_difference"])
-def test_accumulated_shear_strain_matches_prescribed(band_case, detected_mask, velocities):
+# measured (stored, finite_difference): error of the strain 2.0e-3, 6.4e-5; change on
+# halving the output interval 1.5e-3, 3.8e-12; invariant 4.7e-4, 4e-16 (margins ~3x)
+@pytest.mark.parametrize("velocities, tol, tol_halving", [
+    ("stored", 6e-3, 4.5e-3), ("finite_difference", 2e-4, 1e-11)])
+def test_accumulated_shear_strain_matches_prescribed(band_case, detected_mask, velocities, tol,
+                                                     tol_halving):
     c = band_case
     res = {}
     for n in (21, 41):
@@ -41,13 +45,12 @@ def test_accumulated_shear_strain_matches_prescribed(band_case, detected_mask, v
     g21 = res[21].accumulated_shear_strain.values[:, 0]
     g41 = res[41].accumulated_shear_strain.values[:, 0]
     want = expected_gamma(c, res[21].time.values)
-    assert abs(g21[-1] / want[-1] - 1) < 0.02
-    assert np.max(np.abs(g21[1:] - want[1:])) < 0.02 * want[-1]
-    # halving the output interval changes the result by less than 2 %
-    assert abs(g41[-1] / g21[-1] - 1) < 0.02
-    np.testing.assert_allclose(g41[::2], g21, atol=0.02 * want[-1])
+    assert abs(g21[-1] / want[-1] - 1) < tol
+    assert np.max(np.abs(g21[1:] - want[1:])) < tol * want[-1]
+    assert abs(g41[-1] / g21[-1] - 1) < tol_halving
+    np.testing.assert_allclose(g41[::2], g21, atol=tol_halving * want[-1])
     inv = res[41].accumulated_shear_invariant.values[-1, 0]
-    assert abs(inv / want[-1] - 1) < 0.02
+    assert abs(inv / want[-1] - 1) < tol / 4
     assert np.all(res[41].n_triangles.values > 20)
 
 
@@ -74,7 +77,12 @@ def test_local_measures_on_a_trajectory_dataset(band_case, detected_mask):
                  "coordination", "contact_fabric", "orientation_fabric", "stress", "e", "alpha"):
         assert "units" in res[name].attrs and "long_name" in res[name].attrs
     assert res.L.dims == ("frame", "mask", "i", "j")
-    np.testing.assert_allclose(res.void_ratio_raster, res.void_ratio_exact, atol=0.02)
+    # 24 px/d; measured 8.4e-4 on the band mask (docs/local-measures.md: <= 1.1e-3 on band
+    # masks of 200-700 particles at 25 px/d) and 2.7e-3 on the 82-particle corner mask
+    # (margins 3x)
+    err = np.abs(res.void_ratio_raster - res.void_ratio_exact)
+    assert float(err.sel(mask="band0").max()) < 2.5e-3
+    assert float(err.sel(mask="corner").max()) < 8e-3
     assert np.all(np.abs(res.identity_residual.values) < 1e-12)
     assert np.all(res.coordination.sel(mask="band0").values > 2)
     assert np.all(res.stress.sel(mask="band0", i="x", j="x").values > 0)
@@ -83,13 +91,13 @@ def test_local_measures_on_a_trajectory_dataset(band_case, detected_mask):
     np.testing.assert_allclose(res.spin.sel(mask="band0").values, -0.5 * rate / c["width"], rtol=1e-9)
     # particle rotation in the band follows -gamma/2
     np.testing.assert_allclose(res.rotation_mean.sel(mask="band0").values[-1],
-                               -0.5 * expected_gamma(c, res.time.values[-1]), rtol=0.05)
+                               -0.5 * expected_gamma(c, res.time.values[-1]), rtol=1e-12)  # 4e-16
     # velocities from positions: interval rates are exact averages over each interval, so
     # the sum is exact even with 6 frames, where the trapezoidal rule on stored rates is not
     res_fd = LocalMeasures([detected_mask], velocities="finite_difference", void_method=None).run(
         ds.drop_vars("velocity"))
     want = expected_gamma(c, res.time.values[-1])
-    assert res_fd.accumulated_shear_strain.values[-1, 0] == pytest.approx(want, rel=0.01)
+    assert res_fd.accumulated_shear_strain.values[-1, 0] == pytest.approx(want, rel=2e-4)  # 6.4e-5
 
 
 def test_rigid_motion_accumulates_no_strain(packing):
@@ -111,7 +119,7 @@ def test_rigid_motion_accumulates_no_strain(packing):
     np.testing.assert_allclose(res.spin.values, 0.8, rtol=1e-12)
     np.testing.assert_allclose(res.rotation_mean.values[:, 0], 0.8 * res.time.values, atol=1e-12)
     # the void ratio of a rigidly moving mask is constant up to rasterization noise
-    assert np.ptp(res.void_ratio.values) < 0.01
+    assert np.ptp(res.void_ratio.values) < 7e-3        # measured 2.3e-3, margin 3x
     turned = res.band_direction.values[:, 0] - res.band_direction.values[0, 0] - 0.8 * res.time.values
     np.testing.assert_allclose((turned + np.pi / 2) % np.pi - np.pi / 2, 0.0, atol=1e-9)
 
@@ -174,7 +182,8 @@ def test_x_pattern_two_masks_end_to_end():
     res = LocalMeasures(masks, velocities="finite_difference", void_method="raster",
                         pixels_per_diameter=20).run_frames(shapes, frames)
     # each arm, away from the crossing, shears by s = 1 in total (|sign| depends on the arm)
-    np.testing.assert_allclose(np.abs(res.accumulated_shear_strain.values[-1]), 1.0, rtol=0.02)
+    np.testing.assert_allclose(np.abs(res.accumulated_shear_strain.values[-1]), 1.0,
+                               rtol=9e-3)              # measured 2.8e-3, margin 3x
     # the centre portion of an X band is the crossing, where both bands shear it
     centre = [Mask.from_band(bands.isel(band=k), X, length_fraction=0.2) for k in range(2)]
     both = LocalMeasures(centre, velocities="finite_difference", void_method=None).run_frames(shapes, frames)

@@ -64,7 +64,7 @@ def test_raster_void_ratio_converges_to_analytic(squares):
         r = raster_void_ratio(*args(sq), [rect_poly(cut)], pixels_per_diameter=ppd, particle_diameter=1e-3)
         errs.append(abs(float(r.void_ratio[0]) - e_true))
         assert int(r.solid_pixels[0]) > 0
-    assert errs[-1] < 2e-3 * e_true
+    assert errs[-1] < 1e-4 * e_true             # measured 3.4e-5, margin 3x
     assert errs[-1] < errs[0]
 
 
@@ -79,9 +79,11 @@ def test_raster_agrees_with_exact_on_pentagons(packing):
     common = (x, a, shapes.shape_index, shapes.local_vertices, shapes.n_vertices, [poly])
     ex = exact_void_ratio(*common)
     ru = exact_void_ratio(*common, overlaps="union")
-    assert float(ex.void_ratio[0]) == pytest.approx(float(ru.void_ratio[0]), rel=1e-9)
+    # no three particles share a point: pairwise overlaps are exact (measured 1.8e-15)
+    assert float(ex.void_ratio[0]) == pytest.approx(float(ru.void_ratio[0]), rel=1e-13)
     rs = raster_void_ratio(*common, pixels_per_diameter=36.0)
-    assert abs(float(rs.void_ratio[0]) - float(ex.void_ratio[0])) < 5e-3
+    # measured 4.2e-4, margin 3x (docs/local-measures.md: at most 6.8e-4 at 36 px/d)
+    assert abs(float(rs.void_ratio[0]) - float(ex.void_ratio[0])) < 1.3e-3
     assert rs.attrs["pixels_per_particle"] == pytest.approx(np.pi / 4 * 36 ** 2)
 
 
@@ -98,7 +100,8 @@ def test_overlapping_particles_are_counted_once():
     assert float(s_half.solid_area[0]) == pytest.approx(1.1e-6, rel=1e-12)
     assert float(exact_void_ratio(*common, [box], overlaps="ignore").solid_area[0]) == pytest.approx(2e-6)
     r = raster_void_ratio(*common, [box], pixels_per_diameter=200, particle_diameter=1e-3)
-    assert float(r.solid_area[0]) == pytest.approx(1.8e-6, rel=5e-3)
+    # the square edges fall on pixel edges, so the count is exact (measured 2e-16)
+    assert float(r.solid_area[0]) == pytest.approx(1.8e-6, rel=1e-12)
 
 
 @pytest.mark.parametrize("method", ["raster", "exact"])
@@ -122,7 +125,7 @@ def test_eq4_identity_is_exact(packing, method):
     whole = fn(*common, [spec], **kw)
     assert float(whole.void_ratio[0]) == pytest.approx(e, rel=1e-9 if method == "exact" else 1e-12)
     # with a homogeneous packing the band's solid share is close to its volume share
-    assert float(part.alpha_volume) == pytest.approx(alpha, rel=0.05)
+    assert float(part.alpha_volume) == pytest.approx(alpha, rel=0.035)   # measured 1.2 %, margin 3x
 
 
 def test_void_errors(squares):
