@@ -2,7 +2,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import shapely
 
+from dembench.engine import ContactLaw, Scene, Simulation
+from dembench.geometry import world_vertices
 from dembench.loading import BiaxialTest
 from dembench.specimen import Specimen
 
@@ -15,22 +18,60 @@ def specimen():
     return Specimen.load(DATA / "specimen_1500_delta0.nc")
 
 
+def particle_polygons(specimen, positions, angles):
+    w = world_vertices(specimen.shapes.local_vertices, specimen.shapes.n_vertices,
+                       specimen.shape_index, positions, angles)
+    nv = specimen.shapes.n_vertices[specimen.shape_index]
+    return [shapely.Polygon(w[k, :nv[k]]) for k in range(specimen.n)]
+
+
 def test_shipped_specimen_state(specimen):
     assert specimen.n == 1500
     assert specimen.attrs["sigma0"] == 1e5 and specimen.attrs["converged"] == 1
-    for side in ("bottom", "right", "top", "left"):
-        assert specimen.attrs[f"stress_{side}"] == pytest.approx(1e5, rel=0.01)
-    assert 0.12 < specimen.void_ratio < 0.22
+    # the wall stresses again, by a fresh engine at the stored state: the walls are
+    # frictionless, so their forces follow from the positions alone
+    sim = Simulation(Scene(specimen.particles(), ContactLaw(specimen.attrs["normal_stiffness"]),
+                           specimen.walls(friction=0.0), []))
+    x0, y0, x1, y1 = specimen.box
+    for side, length in (("bottom", x1 - x0), ("right", y1 - y0), ("top", x1 - x0),
+                         ("left", y1 - y0)):
+        force = sim.wall_force(side) @ sim.wall_normal[sim.wall_index(side)]
+        assert specimen.attrs[f"stress_{side}"] == pytest.approx(abs(force) / length, rel=1e-12)
+        assert abs(force) / length == pytest.approx(1e5, rel=1.7e-3)   # 5.6e-4, margin 3x
+    # inside, the Love-Weber stress of the contacts (normal forces only: the friction
+    # history is not stored) is isotropic at sigma0: measured 8.3e-4 on the diagonal,
+    # 6.6e-3 off it, margins 3x
+    c = sim.contacts()
+    lever = np.where((c["contact_j"] >= 0)[:, None], sim.pos[c["contact_j"]] - sim.pos[c["contact_i"]],
+                     c["contact_point"] - sim.pos[c["contact_i"]])
+    lw = np.einsum("ci,cj->ij", c["contact_force"], lever) / ((x1 - x0) * (y1 - y0))
+    np.testing.assert_allclose(np.diag(lw), 1e5, rtol=2.5e-3)
+    assert np.abs(lw[[0, 1], [1, 0]]).max() < 0.02 * 1e5
+    # the void ratio stated in conf/specimen/shipped.yaml, 0.158, from shapely's areas of
+    # the box and the particles (measured 0.15788)
+    polygons = particle_polygons(specimen, specimen.positions, specimen.angles)
+    e = shapely.box(x0, y0, x1, y1).area / sum(p.area for p in polygons) - 1.0
+    assert e == pytest.approx(0.158, abs=5e-4)
+    assert specimen.void_ratio == pytest.approx(e, rel=1e-12)
+    # it counts the contact overlaps twice (Specimen.solid_area); without them e = 0.1599
+    union = shapely.union_all(polygons).area
+    assert shapely.box(x0, y0, x1, y1).area / union - 1.0 == pytest.approx(0.1599, abs=5e-4)
 
 
 def test_love_weber_matches_the_boundary_in_the_quasi_static_initial_state(specimen):
     """The consolidated specimen, now held by platens and the membrane."""
     bt = BiaxialTest(specimen, sigma3=1e5, inertial_number=1e-3)
     s1, s3 = bt.boundary_stresses()
-    lw = bt.love_weber_stress()
+    lw, boundary = bt.love_weber_stress(), bt.boundary_stress_tensor()
     assert s3 == pytest.approx(1e5, rel=1e-9)
+    # the membrane replaces the consolidation walls, so the particles are not quite in
+    # equilibrium: measured 1.03 % (xx), 0.29 % (yy), 4.1e-3 s3 off the diagonal, margins 3x
     assert lw[0, 0] == pytest.approx(s3, rel=0.03)
-    assert lw[1, 1] == pytest.approx(s1, rel=0.03)
+    assert lw[1, 1] == pytest.approx(s1, rel=0.01)
+    assert np.abs((lw - boundary)[[0, 1], [1, 0]]).max() < 0.013 * s3
+    # the boundary's virial against the plain force / length measures: 1.0e-3, 1.8e-4
+    assert boundary[0, 0] == pytest.approx(s3, rel=3e-3)
+    assert boundary[1, 1] == pytest.approx(s1, rel=6e-4)
 
 
 @pytest.mark.parametrize("lateral", ["membrane", "walls"])
@@ -40,27 +81,41 @@ def test_love_weber_equals_boundary_virial_plus_inertia_while_shearing(specimen,
     bt.run(800)
     sim = bt.sim
     lw = bt.love_weber_stress()
-    inertial = np.einsum("ci,cj->ij", sim.force, sim.pos) / bt.specimen_area()
-    expected = bt.boundary_stress_tensor() + 0.5 * (inertial + inertial.T)
-    np.testing.assert_allclose(np.diag(lw), np.diag(expected), rtol=1e-8)
+    area = shapely.Polygon(bt.outline()).area
+    inertial = np.einsum("ci,cj->ij", sim.force, sim.pos) / area
+    # the skew part of sigma_LW is the net torque on the particles: sum_p T_p / A
+    skew = 0.5 * sim.torque.sum() / area * np.array([[0.0, 1.0], [-1.0, 0.0]])
+    expected = bt.boundary_stress_tensor() + 0.5 * (inertial + inertial.T) + skew
+    # all four components; round-off only (measured 1.4e-15 of the largest)
+    np.testing.assert_allclose(lw, expected, rtol=0, atol=1e-14 * np.abs(lw).max())
+    assert np.abs(inertial).max() > 0.01 * np.abs(lw).max()      # 6.6 %: the test sees inertia
     f = bt.frame()
     assert f["axial_strain"] > 0 and f["boundary"].shape[1] == 2
-    assert f["specimen_area"] == pytest.approx(bt.specimen_area())
+    assert f["specimen_area"] == pytest.approx(shapely.Polygon(f["boundary"]).area, rel=1e-12)
 
 
 def test_rigid_side_walls_baseline(specimen):
     bt = BiaxialTest(specimen, sigma3=1e5, inertial_number=1e-3, lateral="walls")
     bt.run(2000)
-    assert bt.axial_strain > 0
-    assert np.isfinite(bt.boundary_stresses()).all()
+    # on the platens' linear ramp over 2e-3 strain: strain = (rate dt n)^2 / (4 * 2e-3)
+    ramp = (bt.strain_rate * bt.sim.dt * 2000) ** 2 / (4 * 2e-3)
+    assert bt.axial_strain == pytest.approx(ramp, rel=4.3e-4)   # 1.4e-4, margin 3x
+    s1, s3 = bt.boundary_stresses()
+    assert s3 == pytest.approx(1e5, rel=0.12)                  # servo lag: 3.9 %, margin 3x
+    assert s1 > s3
 
 
 def test_quasi_static_default_and_strain_target(specimen):
     bt = BiaxialTest(specimen)
-    assert bt.inertial_number == pytest.approx(1e-3)
     n = bt.steps_for_strain(0.001)
     bt.run(n)
-    assert bt.axial_strain == pytest.approx(0.001, rel=0.01)
+    assert bt.axial_strain == pytest.approx(0.001, rel=2.4e-3)   # 7.9e-4, margin 3x
+    # the default inertial number, 1e-3 at sigma3 = 100 kPa, from the platens' motion: on
+    # the linear ramp over 2e-3 strain, strain = (rate dt n)^2 / (4 * 2e-3)
+    rate = 2.0 * np.sqrt(2e-3 * bt.axial_strain) / (n * bt.sim.dt)
+    d = np.mean(np.sqrt(4.0 * specimen.shapes.area[specimen.shape_index] / np.pi))
+    rho = np.mean(specimen.density)
+    assert rate * d * np.sqrt(rho / 1e5) == pytest.approx(1e-3, rel=1.3e-4)   # 4.2e-5, margin 3x
 
 
 @pytest.mark.parametrize("kw, match", [

@@ -101,6 +101,20 @@ def test_otsu_separates_two_modes():
     assert np.mean(v[:5000] > thr) < 0.01 and np.mean(v[5000:] < thr) < 0.01
 
 
+def test_otsu_matches_a_naive_reference_on_overlapping_modes():
+    """Reference: Otsu on the sorted samples themselves (every split), no histogram."""
+    rng = np.random.default_rng(2)
+    v = np.concatenate([rng.normal(0.0, 1.0, 5000), rng.normal(3.0, 0.7, 2000)])
+    s = np.sort(v)
+    k = np.arange(1, s.size)
+    c = np.cumsum(s)
+    between = k * (s.size - k) * (c[:-1] / k - (c[-1] - c[:-1]) / (s.size - k)) ** 2
+    i = int(np.argmax(between))
+    ref = 0.5 * (s[i] + s[i + 1])
+    # the histogram quantises the cut: measured 0.17 of a bin (256 bins), margin 3x
+    assert abs(otsu_threshold(v) - ref) < 0.5 * np.ptp(v) / 256
+
+
 def test_painted_grid_follows_affine_deformation(packing):
     _, X, _ = packing
     F = np.array([[1.1, 0.4], [-0.05, 0.9]])

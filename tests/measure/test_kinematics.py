@@ -145,15 +145,14 @@ def test_least_squares_exact_for_affine_and_less_noisy(packing):
     L0 = np.array([[0.0, 1.0], [0.0, 0.0]])
     v = x @ L0.T
     ls = least_squares_gradient(x, v, radius=2.5 * d)
-    ok = np.all(np.isfinite(ls.L.values), axis=(1, 2))
-    assert ok.mean() > 0.95
-    assert np.max(np.abs(ls.L.values[ok] - L0)) < 1e-12
+    assert np.all(np.isfinite(ls.L.values))       # every particle has enough neighbours
+    assert np.max(np.abs(ls.L.values - L0)) < 1e-12
     rng = np.random.default_rng(1)
     vn = v + rng.normal(scale=0.05 * d, size=v.shape)
     tri = delaunay_triangles(x).triangles
     e_tri = np.std(velocity_gradient(x, vn, tri).values[:, 0, 1])
     e_ls = np.nanstd(least_squares_gradient(x, vn, radius=2.5 * d).L.values[:, 0, 1])
-    assert e_ls < 0.5 * e_tri
+    assert e_ls < 0.2 * e_tri                    # measured 0.16 (docs/local-measures.md)
 
 
 def test_finite_difference_velocities():

@@ -31,7 +31,8 @@ def test_mask_vertices_follow_their_particles(packing):
     x = X @ np.array([[1.2, 0.3], [0.0, 0.85]]).T + rng.normal(scale=0.1 * d, size=X.shape)
     np.testing.assert_array_equal(m.vertices(x), x[m.particle_ids])
     # the mask deforms with the specimen: area follows det F up to the jitter
-    assert m.area(x) / m.area(X) == pytest.approx(1.2 * 0.85, rel=0.05)
+    assert m.area(x) / m.area(X) == pytest.approx(1.2 * 0.85, rel=2.1e-3)   # 7e-4, margin 3x
+    assert m.area(X) == pytest.approx(shapely.Polygon(m.vertices(X)).area, rel=1e-12)
     inside = m.contains(x, x)
     assert inside.sum() == pytest.approx(m.contains(X, X).sum(), rel=0.1)
 
@@ -46,10 +47,14 @@ def test_mask_from_band_covers_the_centre_portion(band_case):
     t = np.array([np.cos(c["angle"]), np.sin(c["angle"])])
     v = m.vertices(x)
     s = (v - c["centre"]) @ np.array([-t[1], t[0]])
-    assert np.all(np.abs(s) < 0.5 * c["width"])  # within the band
+    # within the requested 0.6 of the band width, up to the snap to the nearest
+    # particle: measured 0.47 d beyond it, at most the covering radius of the jittered
+    # lattice (1.18 d / sqrt(3) + jitter = 0.75 d)
+    assert np.all(np.abs(s) < 0.3 * c["width"] + 0.75 * c["d"])
     u = (v - band.centre.values) @ t
-    assert np.ptp(u) == pytest.approx(0.5 * float(band.length), rel=0.1)
-    assert abs(np.degrees(m.direction(x)) - 55.0) < 2.0
+    # measured 2.5 % and 0.15 deg, margins 3x
+    assert np.ptp(u) == pytest.approx(0.5 * float(band.length), rel=0.075)
+    assert abs(np.degrees(m.direction(x)) - 55.0) < 0.45
     assert m.is_simple(x)
 
 
