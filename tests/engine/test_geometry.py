@@ -1,5 +1,6 @@
 import numpy as np
 import pytest
+import shapely.geometry as sg
 from hypothesis import given, settings, strategies as st
 
 from dembench.geometry import (GeometryError, ShapeTable, pentagon, polar_second_moment,
@@ -27,8 +28,9 @@ def test_regular_polygon_moment_matches_formula():
 
 def test_pentagon_size_and_aspect():
     p = pentagon(0.02, aspect_ratio=1.4)
-    assert np.sqrt(4 * signed_area(p) / np.pi) == pytest.approx(0.02)
-    np.testing.assert_allclose(polygon_centroid(p), 0.0, atol=1e-15)
+    ref = sg.Polygon(p)                     # areas and centroids by shapely, not by geometry.py
+    assert np.sqrt(4 * ref.area / np.pi) == pytest.approx(0.02, rel=1e-12)
+    np.testing.assert_allclose(ref.centroid.coords[0], 0.0, atol=1e-15)
     assert np.ptp(p[:, 0]) > np.ptp(p[:, 1])
 
 

@@ -1,6 +1,8 @@
 import numpy as np
 import pytest
 
+from dembench.engine import ContactLaw, Scene, Simulation
+from dembench.geometry import ShapeTable
 from dembench.specimen import (Specimen, consolidate, orientation_of, pentagon_shape_table,
                                pluviate, rotate, trim)
 
@@ -32,8 +34,24 @@ def test_fabric_direction_of_aligned_shapes():
     idx = np.arange(400) % 8
     angles = np.radians(37.0) + np.radians(5.0) * np.random.default_rng(1).standard_normal(400)
     angle, a = orientation_of(shapes, idx, angles)
+    # the irregular pentagons' long axes scatter by ~2 deg about their body x axes:
+    # measured 0.32 deg, margin 3x
     assert angle == pytest.approx(37.0, abs=1.0)
-    assert a > 0.8
+    # a Gaussian scatter s of the axes gives (f1 - f2) / (f1 + f2) = exp(-2 s^2):
+    # measured 9.2e-4 from it, margin 3x
+    assert a == pytest.approx(np.exp(-2.0 * np.radians(5.0) ** 2), abs=2.8e-3)
+
+
+def test_fabric_of_rectangles_matches_a_naive_reference():
+    """Rectangles' long axes are their body x axes: the fabric is that of the angles."""
+    rects = ShapeTable.from_polygons([np.array([[-h, -1], [h, -1], [h, 1], [-h, 1]]) * 0.5e-3
+                                      for h in (1.5, 2.0, 3.0)])
+    angles = 0.4 + 0.3 * np.random.default_rng(2).uniform(0.0, np.pi, 300)
+    n = np.column_stack([np.cos(angles), np.sin(angles)])
+    w, v = np.linalg.eigh(n.T @ n / len(n))
+    angle, a = orientation_of(rects, np.arange(300) % 3, angles)
+    assert angle == pytest.approx(np.degrees(np.arctan2(v[1, 1], v[0, 1])) % 180.0, abs=1e-9)
+    assert a == pytest.approx((w[1] - w[0]) / (w[1] + w[0]), abs=1e-12)
 
 
 def test_trim_keeps_count_and_aspect(deposit):
@@ -49,8 +67,16 @@ def test_trim_keeps_count_and_aspect(deposit):
 def test_consolidation_reaches_sigma0_and_save_load_round_trip(deposit, tmp_path):
     sp = consolidate(trim(deposit, 60, 2.2), 1e5, 0.1, tolerance=0.01)
     assert sp.attrs["converged"] == 1
-    for side in ("bottom", "right", "top", "left"):
-        assert sp.attrs[f"stress_{side}"] == pytest.approx(1e5, rel=0.01)
+    # the stresses again, by a fresh engine at the final state (frictionless walls: their
+    # forces follow from the positions alone), within the requested tolerance (2.4e-4 seen)
+    sim = Simulation(Scene(sp.particles(), ContactLaw(sp.attrs["normal_stiffness"]),
+                           sp.walls(friction=0.0), []))
+    x0, y0, x1, y1 = sp.box
+    for side, length in (("bottom", x1 - x0), ("right", y1 - y0), ("top", x1 - x0),
+                         ("left", y1 - y0)):
+        stress = abs(sim.wall_force(side) @ sim.wall_normal[sim.wall_index(side)]) / length
+        assert sp.attrs[f"stress_{side}"] == pytest.approx(stress, rel=1e-12)
+        assert stress == pytest.approx(1e5, rel=0.01)
     sp.save(tmp_path / "s.nc")
     back = Specimen.load(tmp_path / "s.nc")
     np.testing.assert_array_equal(back.positions, sp.positions)
