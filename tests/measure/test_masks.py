@@ -24,12 +24,13 @@ def test_mask_vertices_follow_their_particles(packing):
     c = X.mean(axis=0)
     square = c + 6 * d * np.array([[-1, -1], [1, -1], [1, 1], [-1, 1]])
     m = Mask.from_polygon(square, X, name="sq")
-    # snapped to the nearest particles
-    np.testing.assert_allclose(m.vertices(X), X[np.argmin(np.hypot(*(X[None] - square[:, None]).transpose(2, 0, 1)), axis=1)])
+    # snapped to the nearest particles, and attached to them
+    nearest = np.argmin(np.hypot(*(X[None] - square[:, None]).transpose(2, 0, 1)), axis=1)
+    np.testing.assert_array_equal(m.vertices(X), X[nearest])
     assert np.max(np.hypot(*(m.vertices(X) - square).T)) < 0.8 * d
     rng = np.random.default_rng(0)
     x = X @ np.array([[1.2, 0.3], [0.0, 0.85]]).T + rng.normal(scale=0.1 * d, size=X.shape)
-    np.testing.assert_array_equal(m.vertices(x), x[m.particle_ids])
+    np.testing.assert_array_equal(m.vertices(x), x[nearest])
     # the mask deforms with the specimen: area follows det F up to the jitter
     assert m.area(x) / m.area(X) == pytest.approx(1.2 * 0.85, rel=2.1e-3)   # 7e-4, margin 3x
     assert m.area(X) == pytest.approx(shapely.Polygon(m.vertices(X)).area, rel=1e-12)
