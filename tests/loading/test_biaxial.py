@@ -86,9 +86,9 @@ def test_love_weber_equals_boundary_virial_plus_inertia_while_shearing(specimen,
     # the skew part of sigma_LW is the net torque on the particles: sum_p T_p / A
     skew = 0.5 * sim.torque.sum() / area * np.array([[0.0, 1.0], [-1.0, 0.0]])
     expected = bt.boundary_stress_tensor() + 0.5 * (inertial + inertial.T) + skew
-    # all four components; round-off only (measured 1.4e-15 of the largest)
+    # all four components; round-off only (measured 2e-15 of the largest)
     np.testing.assert_allclose(lw, expected, rtol=0, atol=1e-14 * np.abs(lw).max())
-    assert np.abs(inertial).max() > 0.01 * np.abs(lw).max()      # 6.6 %: the test sees inertia
+    assert np.abs(inertial).max() > 0.01 * np.abs(lw).max()      # 6-10 %: the test sees inertia
     f = bt.frame()
     assert f["axial_strain"] > 0 and f["boundary"].shape[1] == 2
     assert f["specimen_area"] == pytest.approx(shapely.Polygon(f["boundary"]).area, rel=1e-12)
@@ -99,9 +99,9 @@ def test_rigid_side_walls_baseline(specimen):
     bt.run(2000)
     # on the platens' linear ramp over 2e-3 strain: strain = (rate dt n)^2 / (4 * 2e-3)
     ramp = (bt.strain_rate * bt.sim.dt * 2000) ** 2 / (4 * 2e-3)
-    assert bt.axial_strain == pytest.approx(ramp, rel=4.3e-4)   # 1.4e-4, margin 3x
+    assert bt.axial_strain == pytest.approx(ramp, rel=3.2e-4)   # 1.04e-4, margin 3x
     s1, s3 = bt.boundary_stresses()
-    assert s3 == pytest.approx(1e5, rel=0.12)                  # servo lag: 3.9 %, margin 3x
+    assert s3 == pytest.approx(1e5, rel=0.085)                 # servo lag: 2.8 %, margin 3x
     assert s1 > s3
 
 
@@ -109,13 +109,15 @@ def test_quasi_static_default_and_strain_target(specimen):
     bt = BiaxialTest(specimen)
     n = bt.steps_for_strain(0.001)
     bt.run(n)
-    assert bt.axial_strain == pytest.approx(0.001, rel=2.4e-3)   # 7.9e-4, margin 3x
+    # measured 1.3e-4; bound: the strain of one step there, 5.5e-4 of the target
+    assert bt.axial_strain == pytest.approx(0.001, rel=6e-4)
     # the default inertial number, 1e-3 at sigma3 = 100 kPa, from the platens' motion: on
-    # the linear ramp over 2e-3 strain, strain = (rate dt n)^2 / (4 * 2e-3)
+    # the linear ramp over 2e-3 strain, strain = (rate dt n)^2 / (4 * 2e-3); measured
+    # 2.1e-5, margin 6x (the ramp's step count is rounded up: up to 1e-4)
     rate = 2.0 * np.sqrt(2e-3 * bt.axial_strain) / (n * bt.sim.dt)
     d = np.mean(np.sqrt(4.0 * specimen.shapes.area[specimen.shape_index] / np.pi))
     rho = np.mean(specimen.density)
-    assert rate * d * np.sqrt(rho / 1e5) == pytest.approx(1e-3, rel=1.3e-4)   # 4.2e-5, margin 3x
+    assert rate * d * np.sqrt(rho / 1e5) == pytest.approx(1e-3, rel=1.3e-4)
 
 
 @pytest.mark.parametrize("kw, match", [

@@ -98,9 +98,10 @@ def test_bad_pluviation_parameters(kw, match):
 
 @pytest.mark.slow
 @pytest.mark.parametrize("delta", [0.0, 30.0, 90.0])
-def test_pluviated_bedding_reports_delta_within_3_degrees(delta):
+def test_pluviated_bedding_reports_delta_within_1_degree(delta):
     """A 1000-particle deposit, turned to delta: its long-axis fabric points at delta."""
     deposit = pluviate(1000, seed=3, settle_tolerance=1e-3)
     angle, anisotropy = rotate(deposit, delta).orientation_fabric()
-    assert abs((angle - delta + 90.0) % 180.0 - 90.0) < 3.0
+    # measured 0.31 deg (NOTES.md: 0.4 deg at N = 1000), margin 3x; anisotropy 0.27
+    assert abs((angle - delta + 90.0) % 180.0 - 90.0) < 1.0
     assert anisotropy > 0.2
