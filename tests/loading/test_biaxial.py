@@ -18,9 +18,9 @@ def specimen():
     return Specimen.load(DATA / "specimen_1500_delta0.nc")
 
 
-def particle_polygons(specimen, positions, angles):
+def particle_polygons(specimen):
     w = world_vertices(specimen.shapes.local_vertices, specimen.shapes.n_vertices,
-                       specimen.shape_index, positions, angles)
+                       specimen.shape_index, specimen.positions, specimen.angles)
     nv = specimen.shapes.n_vertices[specimen.shape_index]
     return [shapely.Polygon(w[k, :nv[k]]) for k in range(specimen.n)]
 
@@ -49,7 +49,7 @@ def test_shipped_specimen_state(specimen):
     assert np.abs(lw[[0, 1], [1, 0]]).max() < 0.02 * 1e5
     # the void ratio stated in conf/specimen/shipped.yaml, 0.158, from shapely's areas of
     # the box and the particles (measured 0.15788)
-    polygons = particle_polygons(specimen, specimen.positions, specimen.angles)
+    polygons = particle_polygons(specimen)
     e = shapely.box(x0, y0, x1, y1).area / sum(p.area for p in polygons) - 1.0
     assert e == pytest.approx(0.158, abs=5e-4)
     assert specimen.void_ratio == pytest.approx(e, rel=1e-12)
