@@ -57,7 +57,8 @@ class NeighbourList:
     walls : Walls
     normal_stiffness : k_n, Pa (gives each pair's coefficient c = k_n / L^2)
     skin : Verlet skin, m
-    parallel : use the multi-threaded neighbour scan and history carry
+    parallel : use the multi-threaded neighbour scan and history carry (an attribute
+        that may change between rebuilds)
 
     Attributes
     ----------
@@ -79,7 +80,6 @@ class NeighbourList:
         self.skin = float(skin)
         self.parallel = bool(parallel)
         n = bodies.n
-        self._carry = K.carry_history.parallel if parallel else K.carry_history.serial
         self.pairs = _no_pairs()
         self.keys = np.zeros(0, dtype=np.int64)
         self.history = np.zeros(0)
@@ -110,7 +110,8 @@ class NeighbourList:
         pairs = K.verlet_pairs(positions, radius, skin, x0, y0, cell, nx, ny, self.parallel)
         keys = pairs[:, 0] * n + pairs[:, 1]
         xi = np.zeros(len(pairs))
-        self._carry(self.keys, self.history, keys, xi)
+        carry = K.carry_history.parallel if self.parallel else K.carry_history.serial
+        carry(self.keys, self.history, keys, xi)
         self.pairs, self.keys, self.history = pairs, keys, xi
         self._index_pairs()
 
@@ -123,7 +124,7 @@ class NeighbourList:
             wp, ws = _no_pairs(), np.zeros(n + 1, dtype=np.int64)
         wkeys = wp[:, 0] * max(nw, 1) + wp[:, 1]
         wxi = np.zeros(len(wp))
-        self._carry(self.wall_keys, self.wall_history, wkeys, wxi)
+        carry(self.wall_keys, self.wall_history, wkeys, wxi)
         self.wall_pairs, self.wall_keys, self.wall_history, self.wall_start = wp, wkeys, wxi, ws
         self.wall_contacts.resize(len(wp))
         self.reference_positions = positions.copy()
