@@ -18,6 +18,7 @@ resolved configuration, figures) go to a temporary name and are renamed.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 from pathlib import Path
@@ -88,6 +89,22 @@ def write_text_atomic(path, text: str) -> Path:
 def write_json_atomic(path, obj) -> Path:
     return write_text_atomic(path, json.dumps(obj, indent=1, sort_keys=True,
                                               default=_json_default) + "\n")
+
+
+@contextlib.contextmanager
+def write_fault(path, k: int):
+    """Turn a netCDF/HDF5 failure while writing frame ``k`` into a RunFileError naming the file."""
+    from .runfolder import RunFileError, is_disk_full
+
+    try:
+        yield
+    except (RuntimeError, OSError) as exc:
+        cause = "the disk is full" if is_disk_full(exc) else f"{type(exc).__name__}: {exc}"
+        raise RunFileError(path, f"writing frame {k} failed ({cause}); an HDF5 file whose write "
+                                 f"fails half way is usually unreadable afterwards",
+                           "Free space if the disk is full; frames before the run's last "
+                           "checkpoint are recomputed by resuming, or by running anew with "
+                           "overwrite=true if the file cannot be read") from exc
 
 
 def check_frame_index(n_frames: int, n_valid: int, name: str = "n_frames") -> int:

@@ -14,6 +14,7 @@ import numpy as np
 import xarray as xr
 
 from ._netcdf import VALID_BOUNDARY, VALID_CONTACTS, VALID_FRAMES
+from .runfolder import RunFileError
 
 CONTACT_KEYS = ("contact_i", "contact_j", "contact_point", "contact_normal", "contact_force",
                 "contact_overlap")
@@ -25,8 +26,19 @@ def _open(path) -> xr.Dataset:
     path = os.fspath(path)
     if not os.path.exists(path):
         raise FileNotFoundError(f"{path}: no such file")
-    return xr.open_dataset(path, engine="netcdf4", decode_timedelta=False, decode_times=False,
-                           mask_and_scale=False)
+    try:
+        return xr.open_dataset(path, engine="netcdf4", decode_timedelta=False,
+                               decode_times=False, mask_and_scale=False)
+    except (OSError, RuntimeError, ValueError) as exc:
+        raise unreadable(path, exc) from None
+
+
+def unreadable(path, exc) -> RunFileError:
+    """The fault of a netCDF file that cannot be opened."""
+    return RunFileError(path, f"cannot be read ({type(exc).__name__}: {exc}): it is damaged or "
+                              f"truncated (a write that failed half way, a copy cut short)",
+                        "Restore it from a copy; a run's files are recomputed by running it "
+                        "anew (overwrite=true)")
 
 
 def open_trajectory(path) -> xr.Dataset:
@@ -108,7 +120,14 @@ def frames_through_step(path, step: int) -> int:
 
     This is the frame count to keep when resuming from a checkpoint taken at ``step``.
     """
-    with netCDF4.Dataset(os.fspath(path), "r") as ds:
-        n = int(ds.getncattr(VALID_FRAMES))
-        steps = np.asarray(ds["step"][:n], dtype=np.int64)
-    return int(np.searchsorted(steps, int(step), side="right"))
+    return int(np.searchsorted(frame_steps(path), int(step), side="right"))
+
+
+def frame_steps(path) -> np.ndarray:
+    """Steps (F,) int64 of the complete frames of a trajectory or series file."""
+    try:
+        with netCDF4.Dataset(os.fspath(path), "r") as ds:
+            n = int(ds.getncattr(VALID_FRAMES))
+            return np.asarray(ds["step"][:n], dtype=np.int64)
+    except (OSError, RuntimeError, KeyError, AttributeError) as exc:
+        raise unreadable(path, exc) from None

@@ -16,7 +16,9 @@ from pathlib import Path
 import netCDF4
 import numpy as np
 
-from ._netcdf import OpenFile, VALID_FRAMES, check_frame_index, global_attributes
+from ._netcdf import OpenFile, VALID_FRAMES, check_frame_index, global_attributes, write_fault
+from .readers import unreadable
+from .runfolder import check_room
 
 _FIXED = {"step": ("1", "time step number"), "time": ("s", "simulated time")}
 
@@ -49,6 +51,7 @@ class SeriesWriter(OpenFile):
             if not (isinstance(spec, (tuple, list)) and len(spec) == 2):
                 raise ValueError(f"units[{name!r}]: expected (units, long_name), got {spec!r}")
             table[name] = (str(spec[0]), str(spec[1]))
+        check_room(path, 1 << 20, "the file's header")
         ds = netCDF4.Dataset(path, "w", format="NETCDF4")
         try:
             global_attributes(ds, "dembench global measures", config, attrs)
@@ -72,7 +75,10 @@ class SeriesWriter(OpenFile):
         path = Path(path)
         if not path.exists():
             raise FileNotFoundError(f"{path}: no series to continue")
-        ds = netCDF4.Dataset(path, "r+")
+        try:
+            ds = netCDF4.Dataset(path, "r+")
+        except (OSError, RuntimeError) as exc:
+            raise unreadable(path, exc) from None
         try:
             n_frames = check_frame_index(n_frames, int(ds.getncattr(VALID_FRAMES)))
             ds.setncattr(VALID_FRAMES, n_frames)
@@ -93,13 +99,17 @@ class SeriesWriter(OpenFile):
         if "step" not in row:
             raise KeyError("row['step']: missing")
         k = self.n_frames
+        values = {}
         for name in self.names:
             v = row.get(name, math.nan)
-            if name == "step":
-                self._ds[name][k] = int(v)
-            else:
-                self._ds[name][k] = float(np.asarray(v).item()) if v is not None else math.nan
-        self._ds.setncattr(VALID_FRAMES, k + 1)
-        self._ds.sync()
+            values[name] = int(v) if name == "step" else \
+                (float(np.asarray(v).item()) if v is not None else math.nan)
+        # a row may start a new chunk (1024 rows) of every variable
+        check_room(self.path, 8 * 1024 * len(self.names), f"row {k}")
+        with write_fault(self.path, k):
+            for name, v in values.items():
+                self._ds[name][k] = v
+            self._ds.setncattr(VALID_FRAMES, k + 1)
+            self._ds.sync()
         self.n_frames = k + 1
         return k

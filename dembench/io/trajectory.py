@@ -34,7 +34,9 @@ import netCDF4
 import numpy as np
 
 from ._netcdf import (OpenFile, VALID_BOUNDARY, VALID_CONTACTS, VALID_FRAMES,
-                      check_frame_index, global_attributes)
+                      check_frame_index, global_attributes, write_fault)
+from .readers import unreadable
+from .runfolder import check_room
 
 # name: (dims, dtype, units, long_name)
 STATIC_VARIABLES = {
@@ -75,6 +77,7 @@ BOUNDARY_VARIABLES = {
 FIELDS = ("velocity", "spin", "contacts", "boundary")
 
 _CHUNK_ROWS = 1 << 14
+_RAGGED_CHUNK_BYTES = _CHUNK_ROWS * (8 + 8 + 16 + 16 + 16 + 8 + 16)
 
 
 class TrajectoryWriter(OpenFile):
@@ -125,6 +128,7 @@ class TrajectoryWriter(OpenFile):
         arrays = _check_static(static)
         n = arrays["shape_index"].shape[0]
         s, v = arrays["local_vertices"].shape[:2]
+        check_room(path, sum(a.nbytes for a in arrays.values()) + (1 << 20), "the file's header")
         ds = netCDF4.Dataset(path, "w", format="NETCDF4")
         try:
             global_attributes(ds, "dembench trajectory", config, attrs)
@@ -177,7 +181,10 @@ class TrajectoryWriter(OpenFile):
         path = Path(path)
         if not path.exists():
             raise FileNotFoundError(f"{path}: no trajectory to continue")
-        ds = netCDF4.Dataset(path, "r+")
+        try:
+            ds = netCDF4.Dataset(path, "r+")
+        except (OSError, RuntimeError) as exc:
+            raise unreadable(path, exc) from None
         try:
             valid = int(ds.getncattr(VALID_FRAMES))
             n_frames = check_frame_index(n_frames, valid)
@@ -207,7 +214,7 @@ class TrajectoryWriter(OpenFile):
         for name, shape in (("velocity", (n, 2)), ("spin", (n,))):
             if name in self.fields:
                 data[name] = _array(frame, name, shape)
-        c1, b1 = self._c0, self._b0
+        cols, b = {}, None
         if "contacts" in self.fields:
             ci = _array(frame, "contact_i", None, np.int64)
             m = ci.shape[0]
@@ -215,27 +222,36 @@ class TrajectoryWriter(OpenFile):
             for name, (dims, *_rest) in CONTACT_VARIABLES.items():
                 if name not in cols:
                     cols[name] = _array(frame, name, (m,) + ((2,) if len(dims) == 2 else ()))
-            if m:
-                for name, a in cols.items():
-                    ds[name][self._c0:self._c0 + m] = a
-            c1 = self._c0 + m
         if "boundary" in self.fields:
             b = _array(frame, "boundary", None)
             if b.ndim != 2 or b.shape[1] != 2 or b.shape[0] < 3:
                 raise ValueError(f"frame['boundary']: expected a polygon (M >= 3, 2), got {b.shape}")
-            ds["boundary"][self._b0:self._b0 + b.shape[0]] = b
-            b1 = self._b0 + b.shape[0]
-        for name, a in data.items():
-            ds[name][k] = a
-        if "contacts" in self.fields:
-            ds["contact_count"][k] = c1 - self._c0
-        if "boundary" in self.fields:
-            ds["boundary_count"][k] = b1 - self._b0
-        # The markers go last: a crash before them leaves the previous frames valid.
-        ds.setncattr(VALID_FRAMES, k + 1)
-        ds.setncattr(VALID_CONTACTS, c1)
-        ds.setncattr(VALID_BOUNDARY, b1)
-        ds.sync()
+        # Every write below may allocate a new chunk of each ragged variable.
+        nbytes = sum(np.asarray(a).nbytes for a in (*data.values(), *cols.values())) \
+            + _RAGGED_CHUNK_BYTES
+        check_room(self.path, nbytes + (0 if b is None else b.nbytes), f"frame {k}")
+        with write_fault(self.path, k):
+            c1, b1 = self._c0, self._b0
+            if cols:
+                m = cols["contact_i"].shape[0]
+                if m:
+                    for name, a in cols.items():
+                        ds[name][self._c0:self._c0 + m] = a
+                c1 = self._c0 + m
+            if b is not None:
+                ds["boundary"][self._b0:self._b0 + b.shape[0]] = b
+                b1 = self._b0 + b.shape[0]
+            for name, a in data.items():
+                ds[name][k] = a
+            if "contacts" in self.fields:
+                ds["contact_count"][k] = c1 - self._c0
+            if "boundary" in self.fields:
+                ds["boundary_count"][k] = b1 - self._b0
+            # The markers go last: a crash before them leaves the previous frames valid.
+            ds.setncattr(VALID_FRAMES, k + 1)
+            ds.setncattr(VALID_CONTACTS, c1)
+            ds.setncattr(VALID_BOUNDARY, b1)
+            ds.sync()
         self.n_frames, self._c0, self._b0 = k + 1, c1, b1
         return k
 
