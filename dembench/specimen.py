@@ -338,7 +338,7 @@ def trim(specimen: Specimen, n_particles: int, height_to_width: float = 2.2,
     lo = c - np.array([a, height_to_width * a])
     hi = c + np.array([a, height_to_width * a])
     attrs = dict(specimen.attrs, stage="trimmed", trimmed_from=int(specimen.n),
-                 trim_half_width=float(half_w))
+                 trim_half_width=float(half_w), height_to_width=float(height_to_width))
     return Specimen(specimen.shapes, specimen.shape_index[keep], specimen.positions[keep].copy(),
                     specimen.angles[keep].copy(), specimen.density[keep],
                     np.array([lo[0], lo[1], hi[0], hi[1]]), attrs)

@@ -2,9 +2,56 @@
 
 The dataclasses are the schema: a key that is not declared, or a value of the
 wrong type, fails when Hydra composes the configuration, with the key's name.
-:func:`validate` then checks the physical ranges (and the time step and the
-inertial number, which need the particle shapes) before anything is simulated,
-naming the parameter and its allowed range.
+:func:`check_ranges` then checks the physical ranges (and :func:`check_time_step`
+the time step, which needs the particle shapes) before anything is simulated,
+naming the parameter and its allowed range; every violation is listed at once.
+
+Allowed ranges (a value outside can only be a mistake, or a run that never ends):
+
+=================================  ==========================  ====================================
+key                                range                       why the bound
+=================================  ==========================  ====================================
+specimen.n_particles               [10, 1e6]                   ~1 kB of memory per particle
+specimen.height_to_width           [0.25, 10]                  a biaxial specimen, not a wall
+specimen.delta                     [0, 180] deg                bedding angles are mod 180
+specimen.spread                    [0, 90] deg
+specimen.mean_size                 [1e-6, 1] m
+specimen.size_range                0 < low <= high <= 10 low
+specimen.aspect_ratio              [1, 5]
+specimen.consolidation_friction    [0, 10]
+specimen.seed                      [0, 2**63)                  numpy's generators
+material.density                   [10, 1e5] kg/m^3            osmium is 2.3e4
+material.normal_stiffness          [1e3, 1e13] Pa, and >= 1e3 sigma3 (overlaps at sigma3 then stay
+                                   below ~1 % of a particle's area, docs/contact-law.md)
+material.friction, platen_friction [0, 10]                     10 is sliding-free already
+material.stiffness_ratio           (0, 1]
+material.restitution               (0, 1]
+loading.sigma3                     (0, 1e9] Pa                 grains crush far below 1 GPa
+loading.axial_strain_rate          (0, ...] 1/s with the inertial number <= 0.1
+loading.final_axial_strain         (0, 0.5]
+loading.time_step                  (0, critical step]
+loading.safety_factor              (0, 1]
+loading.density_scaling            [1, 1e6]
+loading.local_damping              [0, 1)
+output.n_frames                    [1, 1e5], and at least 10 steps per frame
+max_predicted_days                 > 0, or null for no bound   see below
+=================================  ==========================  ====================================
+
+Before it starts, a run states its predicted number of steps and time, and is
+refused when the time exceeds ``max_predicted_days`` (default 7) unless that
+bound is raised or set to null.
+
+A specimen file and the configuration cannot disagree. With ``specimen.path``
+set, the file fixes every other ``specimen.*`` key: leave them null (the
+default) and the run fills them in from the file and records them in
+config.yaml and the .nc attributes; a value that differs from the file's is
+refused, naming both; a key the file does not record stays null (unknown) and
+cannot be set. ``material.normal_stiffness`` must be the stiffness the
+specimen was consolidated with (its contacts are in equilibrium at sigma0 with
+it); ``material.density`` applies to the loaded specimen (gravity is off and
+the consolidated state is static, so the packing does not depend on it; the
+time step and the inertial number do). With ``specimen.path`` null, null keys
+take the fabrication defaults of :data:`FABRICATION_DEFAULTS`.
 """
 
 from __future__ import annotations
@@ -14,6 +61,17 @@ from dataclasses import dataclass, field
 from typing import List, Optional
 
 MAX_INERTIAL_NUMBER = 0.1
+#: particle-steps per second assumed for the predicted run time: the shipped 1500-pentagon
+#: specimen ran its main job at 0.96 M on one core of the 2-core Xeon (BENCHMARKS.md)
+PREDICTED_PARTICLE_STEPS_PER_SECOND = 1.0e6
+#: fixed cost of a step (numba dispatch, membrane, triggers), s; measured on 200 particles
+PREDICTED_SECONDS_PER_STEP = 2.0e-5
+#: fewest steps a stored frame may span (the last frame ends at the final strain exactly)
+MIN_STEPS_PER_FRAME = 10
+
+FABRICATION_DEFAULTS = dict(n_particles=400, height_to_width=2.2, delta=0.0, spread=10.0,
+                            mean_size=1e-3, size_range=[0.6, 1.4], aspect_ratio=1.4,
+                            consolidation_friction=0.1, seed=0)
 
 
 class ConfigError(ValueError):
@@ -22,17 +80,20 @@ class ConfigError(ValueError):
 
 @dataclass
 class SpecimenConfig:
-    """How the specimen is made (dembench.specimen.fabricate) or where it is loaded from."""
+    """How the specimen is made (dembench.specimen.fabricate) or where it is loaded from.
 
-    n_particles: int = 400
-    height_to_width: float = 2.2
-    delta: float = 0.0                  # bedding-plane angle, degrees
-    spread: float = 10.0                # std of the long-axis angles at deposition, degrees
-    mean_size: float = 1e-3             # mean equivalent diameter, m
-    size_range: List[float] = field(default_factory=lambda: [0.6, 1.4])  # x mean_size
-    aspect_ratio: float = 1.4           # particle elongation
-    consolidation_friction: float = 0.1  # lowered friction during consolidation (sets e0)
-    seed: int = 0
+    null: from the specimen file when ``path`` is set, else FABRICATION_DEFAULTS.
+    """
+
+    n_particles: Optional[int] = None
+    height_to_width: Optional[float] = None
+    delta: Optional[float] = None                 # bedding-plane angle, degrees
+    spread: Optional[float] = None                # std of the long-axis angles at deposition, deg
+    mean_size: Optional[float] = None             # mean equivalent diameter, m
+    size_range: Optional[List[float]] = None      # x mean_size
+    aspect_ratio: Optional[float] = None          # particle elongation
+    consolidation_friction: Optional[float] = None  # lowered friction while consolidating (sets e0)
+    seed: Optional[int] = None
     path: Optional[str] = None          # a saved Specimen (.nc) instead of fabricating one
 
 
@@ -77,6 +138,8 @@ class BiaxialConfig:
     loading: LoadingConfig = field(default_factory=LoadingConfig)
     output: OutputConfig = field(default_factory=OutputConfig)
     resume: Optional[str] = None        # run directory of a killed run to continue
+    overwrite: bool = False             # replace a started or finished run in the run directory
+    max_predicted_days: Optional[float] = 7.0   # refuse longer predicted runs; null: no bound
     name: str = "biaxial"
 
 
@@ -140,50 +203,133 @@ def _range(errors, name, value, low=None, high=None, low_open=False, high_open=F
 
 
 def check_ranges(cfg: BiaxialConfig):
-    """Physical ranges that need no particle shapes; raises ConfigError listing every violation."""
+    """Physical ranges that need no particle shapes; raises ConfigError listing every violation.
+
+    The specimen keys are checked where they are known (see :func:`resolve_specimen`).
+    """
     e = []
     s, m, ld, o = cfg.specimen, cfg.material, cfg.loading, cfg.output
-    _range(e, "specimen.n_particles", s.n_particles, 10)
-    _range(e, "specimen.height_to_width", s.height_to_width, 0.0, low_open=True)
-    _range(e, "specimen.delta", s.delta, 0.0, 180.0)
-    _range(e, "specimen.spread", s.spread, 0.0, 90.0)
-    _range(e, "specimen.mean_size", s.mean_size, 0.0, low_open=True)
-    if len(s.size_range) != 2 or not 0.0 < s.size_range[0] <= s.size_range[1]:
+    for name, low, high in (("n_particles", 10, 1e6), ("height_to_width", 0.25, 10.0),
+                            ("delta", 0.0, 180.0), ("spread", 0.0, 90.0),
+                            ("mean_size", 1e-6, 1.0), ("aspect_ratio", 1.0, 5.0),
+                            ("consolidation_friction", 0.0, 10.0), ("seed", 0, 2.0 ** 63 - 1)):
+        if getattr(s, name) is not None:
+            _range(e, f"specimen.{name}", getattr(s, name), low, high)
+    if s.size_range is not None and not (len(s.size_range) == 2 and 0.0 < s.size_range[0]
+                                         <= s.size_range[1] <= 10.0 * s.size_range[0]):
         e.append(f"specimen.size_range = {list(s.size_range)!r}: need two factors "
-                 f"0 < low <= high")
-    _range(e, "specimen.aspect_ratio", s.aspect_ratio, 1.0)
-    _range(e, "specimen.consolidation_friction", s.consolidation_friction, 0.0)
-    _range(e, "material.density", m.density, 0.0, low_open=True)
-    _range(e, "material.normal_stiffness", m.normal_stiffness, 0.0, low_open=True)
-    _range(e, "material.friction", m.friction, 0.0)
-    _range(e, "material.platen_friction", m.platen_friction, 0.0)
+                 f"0 < low <= high <= 10 low")
+    _range(e, "material.density", m.density, 10.0, 1e5)
+    _range(e, "material.normal_stiffness", m.normal_stiffness, 1e3, 1e13)
+    _range(e, "material.friction", m.friction, 0.0, 10.0)
+    _range(e, "material.platen_friction", m.platen_friction, 0.0, 10.0)
     _range(e, "material.stiffness_ratio", m.stiffness_ratio, 0.0, 1.0, low_open=True)
     _range(e, "material.restitution", m.restitution, 0.0, 1.0, low_open=True)
-    _range(e, "loading.sigma3", ld.sigma3, 0.0, low_open=True)
+    _range(e, "loading.sigma3", ld.sigma3, 0.0, 1e9, low_open=True)
     _range(e, "loading.axial_strain_rate", ld.axial_strain_rate, 0.0, low_open=True)
     _range(e, "loading.final_axial_strain", ld.final_axial_strain, 0.0, 0.5, low_open=True)
     if ld.time_step is not None:
         _range(e, "loading.time_step", ld.time_step, 0.0, low_open=True)
     _range(e, "loading.safety_factor", ld.safety_factor, 0.0, 1.0, low_open=True)
-    _range(e, "loading.density_scaling", ld.density_scaling, 1.0)
+    _range(e, "loading.density_scaling", ld.density_scaling, 1.0, 1e6)
     _range(e, "loading.local_damping", ld.local_damping, 0.0, 1.0, high_open=True)
     if ld.lateral not in ("membrane", "walls"):
         e.append(f"loading.lateral = {ld.lateral!r}: allowed values 'membrane', 'walls'")
-    _range(e, "output.n_frames", o.n_frames, 1)
+    _range(e, "output.n_frames", o.n_frames, 1, 1e5)
     _range(e, "output.record_every", o.record_every, 1)
     _range(e, "output.checkpoint_every", o.checkpoint_every, 1)
     _range(e, "output.rotation_range", o.rotation_range, 0.0, low_open=True)
+    if cfg.max_predicted_days is not None:
+        _range(e, "max_predicted_days", cfg.max_predicted_days, 0.0, low_open=True)
     if not e:
+        ratio = m.normal_stiffness / ld.sigma3
+        if ratio < 1e3:
+            e.append(f"material.normal_stiffness / loading.sigma3 = {m.normal_stiffness!r} / "
+                     f"{ld.sigma3!r} = {ratio:.3g}: allowed range [1000, inf) (softer contacts "
+                     f"overlap by more than ~1 % of a particle's area at sigma3)")
+    if not e and s.mean_size is not None:
         i = inertial_number(cfg)
         if not i <= MAX_INERTIAL_NUMBER:
             top = MAX_INERTIAL_NUMBER / (s.mean_size * math.sqrt(
                 m.density * ld.density_scaling / ld.sigma3))
             e.append(f"loading.axial_strain_rate = {ld.axial_strain_rate!r} 1/s gives the "
-                     f"inertial number I = {i:.3g} (with mean_size, density x density_scaling "
-                     f"and sigma3); allowed range (0, {top:.4g}] 1/s for I <= "
-                     f"{MAX_INERTIAL_NUMBER}")
+                     f"inertial number I = {i:.3g} (with specimen.mean_size, material.density "
+                     f"x loading.density_scaling and loading.sigma3); allowed range "
+                     f"(0, {top:.4g}] 1/s for I <= {MAX_INERTIAL_NUMBER}")
     if e:
         raise ConfigError("invalid configuration:\n  " + "\n  ".join(e))
+
+
+def resolve_specimen(cfg: BiaxialConfig, file_values: dict | None, path=None):
+    """Fill the null ``specimen.*`` keys in place; refuse keys that disagree with the file.
+
+    ``file_values`` are the values the specimen file fixes (None for fabrication):
+    ``{key: value or None (not recorded)}`` for every specimen key but ``path``,
+    plus ``"normal_stiffness"`` (its consolidation stiffness, or None).
+    """
+    s = cfg.specimen
+    if file_values is None:
+        for key, default in FABRICATION_DEFAULTS.items():
+            if getattr(s, key) is None:
+                setattr(s, key, list(default) if isinstance(default, list) else default)
+        return cfg
+    e = []
+    for key in FABRICATION_DEFAULTS:
+        given, fixed = getattr(s, key), file_values.get(key)
+        if given is None:
+            setattr(s, key, fixed)
+        elif fixed is None:
+            e.append(f"specimen.{key} = {given!r}: the specimen file {path} does not record "
+                     f"it, so it cannot be checked; leave it null")
+        elif not _same(given, fixed):
+            e.append(f"specimen.{key} = {given!r}, but the specimen file {path} has {fixed!r}: "
+                     f"the file fixes it; leave specimen.{key} null (the file's value is "
+                     f"recorded), or set specimen.path=null to fabricate a specimen with it")
+    kn = file_values.get("normal_stiffness")
+    if kn is not None and not _same(cfg.material.normal_stiffness, kn):
+        e.append(f"material.normal_stiffness = {cfg.material.normal_stiffness!r}, but the "
+                 f"specimen file {path} was consolidated with {kn!r}: its contacts are in "
+                 f"equilibrium at sigma0 only with that stiffness; use it, or set "
+                 f"specimen.path=null to fabricate a specimen with this one")
+    if e:
+        raise ConfigError("invalid configuration:\n  " + "\n  ".join(e))
+    return cfg
+
+
+def _same(a, b) -> bool:
+    if isinstance(a, (list, tuple)) or isinstance(b, (list, tuple)):
+        return len(a) == len(b) and all(_same(x, y) for x, y in zip(a, b))
+    return math.isclose(float(a), float(b), rel_tol=1e-9, abs_tol=0.0)
+
+
+def predicted_seconds(n_particles: int, n_steps: int) -> float:
+    """Predicted wall time (s) of ``n_steps`` steps of ``n_particles`` (see the constants)."""
+    return n_steps * (PREDICTED_SECONDS_PER_STEP
+                      + n_particles / PREDICTED_PARTICLE_STEPS_PER_SECOND)
+
+
+def check_predicted_time(cfg: BiaxialConfig, n_particles: int, n_steps: int) -> str:
+    """The prediction as a sentence; ConfigError if it exceeds ``max_predicted_days``."""
+    t = predicted_seconds(n_particles, n_steps)
+    text = (f"{n_steps} steps of {n_particles} particles, predicted {_duration(t)} at "
+            f"{PREDICTED_PARTICLE_STEPS_PER_SECOND / 1e6:g} M particle-steps/s")
+    if cfg.max_predicted_days is not None and t > 86400.0 * cfg.max_predicted_days:
+        raise ConfigError(f"invalid configuration:\n  the run would take {text}, beyond "
+                          f"max_predicted_days = {cfg.max_predicted_days!r}; check "
+                          f"material.normal_stiffness, loading.axial_strain_rate, "
+                          f"loading.time_step and specimen.n_particles, or raise "
+                          f"max_predicted_days (null: no bound)")
+    return text
+
+
+def _duration(t: float) -> str:
+    if t < 120:
+        return f"{t:.0f} s"
+    if t < 7200:
+        return f"{t / 60:.0f} min"
+    if t < 3 * 86400:
+        return f"{t / 3600:.1f} h"
+    return f"{t / 86400:.3g} days"
 
 
 def inertial_number(cfg: BiaxialConfig) -> float:
@@ -203,3 +349,40 @@ def check_time_step(cfg: BiaxialConfig, critical_dt: float) -> float:
                           f"range (0, {critical_dt:.6g}] (the critical time step of these "
                           f"particles, stiffness and density scaling)")
     return float(dt)
+
+
+# --------------------------------------------------------------------------- sweeps
+
+class ValidateSweep:
+    """Hydra callback: check every member of a command-line sweep before the first one runs.
+
+    The basic sweeper runs the members one after the other, so a bad value would
+    surface only when its turn comes, after hours of the others. This callback
+    composes each member's configuration (``on_multirun_start``) and runs the
+    experiment's checks (ranges, specimen file, time step, predicted time) on it;
+    one failing member stops the sweep before anything runs, listing all of them.
+    Sweeps defined in ``hydra.sweeper.params`` are not expanded here.
+    """
+
+    def __init__(self, validate=None):
+        self._validate = validate
+
+    def on_multirun_start(self, config, **kwargs):
+        from hydra import compose
+        from hydra._internal.core_plugins.basic_sweeper import BasicSweeper
+        from hydra.core.override_parser.overrides_parser import OverridesParser
+
+        validate = self._validate
+        if validate is None:
+            from biaxial import validate
+        parsed = OverridesParser.create().parse_overrides(list(config.hydra.overrides.task))
+        members = [job for batch in BasicSweeper.split_arguments(parsed, None) for job in batch]
+        bad = []
+        for k, job in enumerate(members):
+            try:
+                validate(to_config(compose(config.hydra.job.config_name, overrides=list(job))))
+            except ConfigError as exc:
+                bad.append(f"member {k} ({' '.join(job)}): {exc}")
+        if bad:
+            raise ConfigError(f"{len(bad)} of the {len(members)} sweep members are invalid; "
+                              f"none was run:\n" + "\n".join(bad))

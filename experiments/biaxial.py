@@ -2,53 +2,78 @@
 
     python experiments/biaxial.py                                   # conf/biaxial.yaml
     python experiments/biaxial.py specimen=paper_c loading.sigma3=100e3
-    python experiments/biaxial.py specimen.n_particles=4500 loading.axial_strain_rate=0.5
-    python experiments/biaxial.py resume=outputs/biaxial/2026-12-13_04-00-00   # continue a killed run
+    python experiments/biaxial.py specimen.path=null specimen.n_particles=4500
+    python experiments/biaxial.py resume=outputs/biaxial/2026-12-13_04-00-00_4711   # continue it
+    python experiments/biaxial.py hydra.run.dir=runs/a overwrite=true   # replace the run in runs/a
 
-The run directory (Hydra's, or the one given by ``resume``) receives:
+The run folder (Hydra's, or the one given by ``resume``) receives:
 
-    config.yaml      the full resolved configuration (also in every .nc file's attributes)
+    config.yaml      the full resolved configuration, as simulated (also in every .nc file)
     specimen.nc      the specimen the test started from (dembench.specimen.Specimen)
     trajectory.nc    per-frame particle states, contacts and outline (dembench.io)
     global.nc        per-frame global measures with units (dembench.measure.global_measures)
-    checkpoint.npz   the latest checkpoint (every output.checkpoint_every frames)
+    checkpoint.npz   the latest checkpoint (every output.checkpoint_every frames), and
+    checkpoint.prev.npz  the one before it (dembench.io.checkpoint)
     run.rrd          rerun recording (every output.record_every-th frame)
     biaxial.png      stress ratio and volumetric strain vs axial strain, deformed specimen
     status.json      progress: last checkpointed frame and step, wall time, done or not
+    biaxial.log      the log of every session of the run
+    .hydra/          Hydra's record of the command that started the run (never rewritten)
 
-Everything physical is checked before anything is simulated. The loop is
-frame by frame: advance ``frame_every`` steps, measure, append to the files
-(synced each frame), checkpoint every so many frames. ``resume=<run dir>``
-restarts from the checkpoint, keeps the frames up to it (later ones are
-overwritten) and replays them into a new run.rrd, so that the finished run is
-the same as an unbroken one.
+A run folder belongs to one run (docs/runs.md):
+
+* an exclusive lock (``dembench.io.RunLock``) is taken before any file in it is
+  opened; a second process is refused, naming the holder, and touches nothing;
+* a folder that holds a started or finished run is not reused unless
+  ``overwrite=true`` (which deletes that run's files);
+* ``resume=<run dir>`` continues from the newest complete checkpoint, after
+  checking that config.yaml is still the configuration the run started with
+  (its digest is stored in the checkpoints and the files); frames after the
+  checkpoint are recomputed, so the finished run is bitwise the one an unbroken
+  run gives; .hydra/ keeps the record of the original command.
+
+Everything is checked before anything is simulated or written: the configuration
+ranges, the specimen file against the configuration, the time step, and the
+predicted run time (printed, and refused beyond ``max_predicted_days``). The loop
+is frame by frame: advance ``frame_every`` steps, measure, append to the files
+(synced each frame); the last frame advances exactly to the final axial strain.
 """
 
 from __future__ import annotations
 
+import copy
 import json
 import logging
 import math
 import os
 import sys
 import time
+import uuid
 from pathlib import Path
 
 import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
-from _config import (BiaxialConfig, ConfigError, check_ranges, check_time_step,  # noqa: E402
-                     register, to_config)
+from _config import (MIN_STEPS_PER_FRAME, BiaxialConfig, ConfigError,  # noqa: E402
+                     check_predicted_time, check_ranges, check_time_step, register,
+                     resolve_specimen, to_config)
 
 from dembench import __version__  # noqa: E402
-from dembench.io import (SeriesWriter, TrajectoryWriter, frames_through_step,  # noqa: E402
-                         open_series, open_trajectory, read_frame, read_static,
-                         write_json_atomic, write_text_atomic)
+from dembench.io import (RunFileError, RunLock, SeriesWriter, TrajectoryWriter,  # noqa: E402
+                         config_differences, config_digest, frame_steps, open_series,
+                         open_trajectory, read_frame, read_static, sizes, write_json_atomic,
+                         write_text_atomic)
+from dembench.io.checkpoint import CHECKPOINT, NAMES as CHECKPOINTS, checkpoints, \
+    write_checkpoint  # noqa: E402
 from dembench.measure.global_measures import UNITS, Reference, global_measures  # noqa: E402
 
-CHECKPOINT = "checkpoint.npz"
 log = logging.getLogger("biaxial")
+
+#: what marks a folder as holding a started (or finished) run
+STARTED = ("status.json", "config.yaml", "specimen.nc", "global.nc", "trajectory.nc") + CHECKPOINTS
+#: the files of a run, deleted by overwrite=true (nothing else in the folder is touched)
+RUN_FILES = STARTED + ("reference.json", "run.rrd", "biaxial.png", "biaxial.log", "local.nc")
 
 
 # --------------------------------------------------------------------------- the library side
@@ -73,65 +98,6 @@ def critical_time_step(shapes, material, loading) -> float:
     return Simulation(scene, density_scaling=loading.density_scaling).critical_dt
 
 
-class LoadingFactory:
-    """Builds the test from ``dembench.specimen`` and ``dembench.loading.BiaxialTest``.
-
-    The protocol the experiment needs (the stand-in in tests/experiments has it too):
-    ``shapes(cfg)`` without simulating, ``specimen(cfg, progress)``,
-    ``build(cfg, specimen, dt)`` and ``from_checkpoint(path, cfg, specimen_path)``.
-    """
-
-    def shapes(self, cfg: BiaxialConfig):
-        """The shape table of the specimen, without simulating anything."""
-        _biaxial_test_class()   # fail before fabricating a specimen for a test that cannot run
-        sp = _specimen_module()
-        if cfg.specimen.path:
-            return sp.Specimen.load(specimen_path(cfg.specimen.path)).shapes
-        s = cfg.specimen
-        # fabricate -> pluviate draws its shape table first from default_rng(seed)
-        return sp.pentagon_shape_table(64, s.mean_size, tuple(s.size_range), s.aspect_ratio,
-                                       np.random.default_rng(s.seed))
-
-    def specimen(self, cfg: BiaxialConfig, progress=None):
-        sp = _specimen_module()
-        s, m = cfg.specimen, cfg.material
-        if s.path:
-            return sp.Specimen.load(specimen_path(s.path))
-        return sp.fabricate(s.n_particles, delta=s.delta, height_to_width=s.height_to_width,
-                            sigma0=cfg.loading.sigma3,
-                            consolidation_friction=s.consolidation_friction, seed=s.seed,
-                            progress=progress, spread=s.spread, mean_size=s.mean_size,
-                            size_range=tuple(s.size_range), aspect_ratio=s.aspect_ratio,
-                            density=m.density, normal_stiffness=m.normal_stiffness,
-                            friction=m.friction)
-
-    def build(self, cfg: BiaxialConfig, specimen, dt: float | None):
-        BiaxialTest = _biaxial_test_class()
-        m, ld = cfg.material, cfg.loading
-        test = BiaxialTest(specimen, sigma3=ld.sigma3, strain_rate=ld.axial_strain_rate,
-                           friction=m.friction, platen_friction=m.platen_friction,
-                           normal_stiffness=m.normal_stiffness,
-                           stiffness_ratio=m.stiffness_ratio, restitution=m.restitution,
-                           local_damping=ld.local_damping or None, lateral=ld.lateral,
-                           density_scaling=ld.density_scaling, safety_factor=ld.safety_factor)
-        if ld.time_step is not None:
-            test.sim.set_time_step(dt)
-        return test
-
-    def from_checkpoint(self, path, cfg: BiaxialConfig, specimen_path):
-        BiaxialTest = _biaxial_test_class()
-        if hasattr(BiaxialTest, "from_checkpoint"):
-            return BiaxialTest.from_checkpoint(path)
-        # Until BiaxialTest checkpoints itself: rebuild it from the same specimen and
-        # configuration (which fixes its reference height, area and angles) and put
-        # the checkpointed simulation in its place.
-        from dembench.engine import Simulation
-
-        test = self.build(cfg, _specimen_module().Specimen.load(specimen_path), None)
-        test.sim = Simulation.from_checkpoint(path)
-        return test
-
-
 def specimen_path(path) -> Path:
     """A specimen file: as given if it exists, else relative to the repository root."""
     p = Path(path)
@@ -140,37 +106,105 @@ def specimen_path(path) -> Path:
     return Path(__file__).resolve().parents[1] / p
 
 
-def save_checkpoint(test, path):
-    """The test's own checkpoint if it has one, else its simulation's (see from_checkpoint)."""
-    if hasattr(test, "save_checkpoint"):
-        test.save_checkpoint(path)
-    else:
+def specimen_file_values(sp) -> dict:
+    """The ``specimen.*`` values a specimen file fixes (None: the file does not record it)."""
+    a = sp.attrs
+    size = [float(a["size_min"]), float(a["size_max"])] \
+        if "size_min" in a and "size_max" in a else None
+    out = dict(n_particles=sp.n, height_to_width=a.get("height_to_width"),
+               delta=a.get("delta"), spread=a.get("spread"),
+               mean_size=a.get("mean_size", sp.mean_size), size_range=size,
+               aspect_ratio=a.get("aspect_ratio"),
+               consolidation_friction=a.get("consolidation_friction"), seed=a.get("seed"),
+               normal_stiffness=a.get("normal_stiffness"))
+    return {k: (v.item() if hasattr(v, "item") else v) for k, v in out.items()}
+
+
+class LoadingFactory:
+    """Builds the test from ``dembench.specimen`` and ``dembench.loading.BiaxialTest``.
+
+    Tests replace a method to inject faults or to check that nothing is simulated.
+    """
+
+    def load(self, cfg: BiaxialConfig):
+        """The specimen file of ``cfg.specimen.path`` (None: fabricate); ConfigError if unusable."""
+        if not cfg.specimen.path:
+            return None
+        from dembench.specimen import Specimen
+
+        p = specimen_path(cfg.specimen.path)
+        try:
+            return Specimen.load(p)
+        except Exception as exc:   # any failure to read it is the parameter's fault
+            why = "no such file" if not p.exists() else f"{type(exc).__name__}: {exc}"
+            raise ConfigError(f"invalid configuration:\n  specimen.path = "
+                              f"{cfg.specimen.path!r} ({p}): cannot be loaded ({why}); give a "
+                              f"file written by dembench.specimen.Specimen.save (e.g. "
+                              f"data/specimen_1500_delta0.nc; relative paths are taken from "
+                              f"the working directory, else from the repository root), or "
+                              f"null to fabricate one") from None
+
+    def shapes(self, cfg: BiaxialConfig, loaded):
+        """The shape table of the specimen, without simulating anything."""
+        if loaded is not None:
+            return loaded.shapes
+        from dembench.specimen import pentagon_shape_table
+
+        s = cfg.specimen
+        # fabricate -> pluviate draws its shape table first from default_rng(seed)
+        return pentagon_shape_table(64, s.mean_size, tuple(s.size_range), s.aspect_ratio,
+                                    np.random.default_rng(s.seed))
+
+    def specimen(self, cfg: BiaxialConfig, loaded, progress=None):
+        """The specimen the test starts from: the loaded one with ``material.density``, or a new one."""
+        m = cfg.material
+        if loaded is not None:
+            loaded.density = np.full(loaded.n, float(m.density))
+            return loaded
+        from dembench.specimen import fabricate
+
+        s = cfg.specimen
+        return fabricate(s.n_particles, delta=s.delta, height_to_width=s.height_to_width,
+                         sigma0=cfg.loading.sigma3,
+                         consolidation_friction=s.consolidation_friction, seed=s.seed,
+                         progress=progress, spread=s.spread, mean_size=s.mean_size,
+                         size_range=tuple(s.size_range), aspect_ratio=s.aspect_ratio,
+                         density=m.density, normal_stiffness=m.normal_stiffness,
+                         friction=m.friction)
+
+    def build(self, cfg: BiaxialConfig, specimen, dt: float | None):
+        """The test on ``specimen``; ``dt`` replaces the default step (``loading.time_step``)."""
+        from dembench.loading import BiaxialTest
+
+        m, ld = cfg.material, cfg.loading
+        test = BiaxialTest(specimen, sigma3=ld.sigma3, strain_rate=ld.axial_strain_rate,
+                           friction=m.friction, platen_friction=m.platen_friction,
+                           normal_stiffness=m.normal_stiffness,
+                           stiffness_ratio=m.stiffness_ratio, restitution=m.restitution,
+                           local_damping=ld.local_damping or None, lateral=ld.lateral,
+                           density_scaling=ld.density_scaling, safety_factor=ld.safety_factor)
+        if dt is not None:
+            test.set_time_step(dt)
+        return test
+
+    def from_checkpoint(self, path, cfg: BiaxialConfig, specimen_file, dt: float | None):
+        """The test rebuilt from the run's specimen and configuration, its simulation from ``path``.
+
+        The specimen and the configuration fix the test's reference height, area,
+        angles and platen ramp; the checkpoint holds everything that evolves.
+        """
+        from dembench.engine import Simulation
+        from dembench.specimen import Specimen
+
+        test = self.build(cfg, Specimen.load(specimen_file), dt)
+        test.sim = Simulation.from_checkpoint(path)
+        return test
+
+    def save_checkpoint(self, test, path):
         test.sim.save_checkpoint(path)
 
 
-def _specimen_module():
-    try:
-        from dembench import specimen
-    except ImportError as exc:
-        raise RuntimeError("dembench.specimen (pluviation, consolidation, trimming) is not "
-                           "available in this checkout") from exc
-    return specimen
-
-
-def _biaxial_test_class():
-    try:
-        from dembench.loading import BiaxialTest
-    except ImportError as exc:
-        raise RuntimeError(
-            "dembench.loading.BiaxialTest is not available in this checkout: the biaxial "
-            "protocol (platens + membrane) has not landed yet. experiments/biaxial.py is "
-            "written against its contract (frame(), static(), run(), sim, save_checkpoint(), "
-            "from_checkpoint()); the configuration ranges have been checked, nothing was "
-            "simulated.") from exc
-    return BiaxialTest
-
-
-# --------------------------------------------------------------------------- the run
+# --------------------------------------------------------------------------- configuration
 
 def config_yaml(cfg: BiaxialConfig) -> str:
     from omegaconf import OmegaConf
@@ -186,165 +220,418 @@ def load_config(path) -> BiaxialConfig:
     return OmegaConf.to_object(OmegaConf.merge(OmegaConf.structured(BiaxialConfig), stored))
 
 
-def validate(cfg: BiaxialConfig, factory) -> float:
-    """All checks that come before simulating; returns the time step to use."""
+def validate(cfg: BiaxialConfig, factory=None, loaded=None) -> float:
+    """Every check that comes before simulating (``cfg.specimen`` is resolved in place).
+
+    Returns the time step to use. ``loaded`` is the specimen file if already loaded.
+    """
+    factory = LoadingFactory() if factory is None else factory
+    if loaded is None:
+        loaded = factory.load(cfg)
+    resolve_specimen(cfg, None if loaded is None else specimen_file_values(loaded),
+                     cfg.specimen.path)
     check_ranges(cfg)
-    shapes = factory.shapes(cfg)
-    return check_time_step(cfg, critical_time_step(shapes, cfg.material, cfg.loading))
+    dt = check_time_step(cfg, critical_time_step(factory.shapes(cfg, loaded), cfg.material,
+                                                 cfg.loading))
+    # a first estimate, before a specimen is fabricated: the specimen's contact network
+    # shortens the step (by ~2 for the shipped one), so this bound errs on the kind side
+    check_predicted_time(cfg, cfg.specimen.n_particles,
+                         math.ceil(cfg.loading.final_axial_strain
+                                   / (cfg.loading.axial_strain_rate * dt)))
+    return dt
 
 
-def _schedule(cfg: BiaxialConfig, dt: float):
-    """(steps per frame, number of frames) so that n_frames frames span the final strain."""
-    total = cfg.loading.final_axial_strain / (cfg.loading.axial_strain_rate * dt)
-    frame_every = max(1, int(round(total / cfg.output.n_frames)))
-    return frame_every, cfg.output.n_frames
+def _differences(stored_text: str, text: str) -> str:
+    import yaml
 
+    diff = config_differences(yaml.safe_load(stored_text), yaml.safe_load(text))
+    return ", ".join(f"{k}: {a!r} -> {b!r}" for k, a, b in diff)
+
+
+# --------------------------------------------------------------------------- the run
 
 class _Kill(Exception):
     """Raised by the test hook ``kill_after_frames`` to stand in for a killed process."""
 
 
 def run_experiment(cfg: BiaxialConfig, out_dir, factory=None, progress=None,
-                   kill_after_frames: int | None = None) -> dict:
-    """Run (or, with ``cfg.resume``, continue) the experiment in ``out_dir``; returns the summary."""
-    factory = LoadingFactory() if factory is None else factory
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    resume = cfg.resume is not None
-    if resume:
-        out = Path(cfg.resume)
-        if not (out / "status.json").exists() or not (out / CHECKPOINT).exists():
-            raise FileNotFoundError(f"resume={out}: no status.json and {CHECKPOINT} there; the "
-                                    f"run stopped before its first checkpoint (or this is not "
-                                    f"a biaxial run directory): start it anew")
-        cfg = load_config(out / "config.yaml")
-        cfg.resume = None
-    dt = validate(cfg, factory)
-    progress = cfg.output.progress if progress is None else progress
-    text = config_yaml(cfg)
-    attrs = {"experiment": cfg.name}
-    status_path = out / "status.json"
-    t_start = time.perf_counter()
+                   kill_after_frames: int | None = None, hydra_record: dict | None = None) -> dict:
+    """Run (or, with ``cfg.resume``, continue) the experiment in ``out_dir``; returns the summary.
 
-    if resume:
-        status = json.loads(status_path.read_text())
-        if status.get("done"):
-            return status["summary"]
-        test = factory.from_checkpoint(out / CHECKPOINT, cfg, out / "specimen.nc")
-        step = int(test.sim.step)
-        static = test.static()
-        n_keep = frames_through_step(out / "global.nc", step)
-        frame_every, n_frames = status["frame_every"], status["n_frames"]
-        step0 = status["step0"]
-        if n_keep < 1 or step != step0 + (n_keep - 1) * frame_every:
-            raise RuntimeError(f"{out}: checkpoint at step {step} does not match the stored "
-                               f"frames (frame 0 at step {step0}, every {frame_every} steps, "
-                               f"{n_keep} frames up to it)")
-        ref_d = json.loads((out / "reference.json").read_text())
-        reference = Reference(ref_d["area"], ref_d["height"], ref_d["void_ratio"],
-                              np.asarray(static["initial_angle"], dtype=np.float64))
-        series = SeriesWriter.reopen(out / "global.nc", n_keep)
-        traj = TrajectoryWriter.reopen(out / "trajectory.nc", n_keep) \
-            if cfg.output.trajectory else None
-        rec = _recording(cfg, out, static, replay=n_keep)
-        wall_before = float(status.get("wall_time", 0.0))
-        k0 = n_keep
-    else:
-        write_text_atomic(out / "config.yaml", text)
-        specimen = factory.specimen(cfg, progress)
-        if hasattr(specimen, "save") and not (out / "specimen.nc").exists():
-            specimen.save(out / "specimen.nc")
-        test = factory.build(cfg, specimen, dt if cfg.loading.time_step is not None else None)
+    ``hydra_record`` ({file name: YAML text}) is written to ``.hydra/`` of a new
+    run, after the folder is locked. Faults raise ConfigError (a configuration
+    value), RunFileError (a file: which, what happened, what to do) or
+    RunFolderBusy (another process holds the folder).
+    """
+    factory = LoadingFactory() if factory is None else factory
+    cfg = copy.deepcopy(cfg)      # it is resolved (specimen keys filled in) in place
+    out = Path(cfg.resume if cfg.resume is not None else out_dir)
+    if cfg.resume is not None and not out.is_dir():
+        raise RunFileError(out, "is not a directory", "Give resume= the folder of the run to "
+                                                      "continue")
+    with RunLock(out) as lock, _log_file(out):
+        if lock.stale:
+            log.warning("%s: the previous holder of this folder (%s) ended without releasing it "
+                        "(it was killed or crashed)", out, _holder_text(lock.stale))
+        run = _Run(out, factory, progress, kill_after_frames)
+        if cfg.resume is not None:
+            return run.resume()
+        return run.start(cfg, hydra_record)
+
+
+def _holder_text(h):
+    from dembench.io.runfolder import describe_holder
+
+    return describe_holder(h)
+
+
+class _log_file:
+    """The run folder's biaxial.log receives the log while the run holds the folder."""
+
+    def __init__(self, out):
+        self.out = Path(out)
+        self.handler = None
+
+    def __enter__(self):
+        self.handler = logging.FileHandler(self.out / "biaxial.log", mode="a", delay=True)
+        self.handler.setFormatter(logging.Formatter("[%(asctime)s][%(levelname)s] %(message)s"))
+        log.addHandler(self.handler)
+        if log.getEffectiveLevel() > logging.INFO:
+            log.setLevel(logging.INFO)
+        return self
+
+    def __exit__(self, *exc):
+        log.removeHandler(self.handler)
+        self.handler.close()
+
+
+class _Run:
+    def __init__(self, out: Path, factory, progress, kill_after_frames):
+        self.out, self.factory = out, factory
+        self.progress_arg, self.kill_after_frames = progress, kill_after_frames
+
+    # ------------------------------------------------------------------ a new run
+
+    def start(self, cfg: BiaxialConfig, hydra_record) -> dict:
+        out = self.out
+        self._refuse_started(cfg.overwrite)
+        loaded = self.factory.load(cfg)
+        dt = validate(cfg, self.factory, loaded)
+        self.cfg = cfg
+        self.progress = cfg.output.progress if self.progress_arg is None else self.progress_arg
+        specimen = self.factory.specimen(cfg, loaded, self.progress)
+        test = self.factory.build(cfg, specimen, dt if cfg.loading.time_step is not None else None)
+        frame_every, n_frames, total = _schedule(cfg, test)
+        prediction = check_predicted_time(cfg, specimen.n, total)
+        log.info("%s: %s", out, prediction)
+
+        # nothing was written before this point
+        if cfg.overwrite:
+            self._delete_run_files()
+        if hydra_record:
+            (out / ".hydra").mkdir(exist_ok=True)
+            for name, text in hydra_record.items():
+                write_text_atomic(out / ".hydra" / name, text)
+        self.text = config_yaml(cfg)
+        self.digest = config_digest(self.text)
+        self.run_id = uuid.uuid4().hex
+        write_text_atomic(out / "config.yaml", self.text)
+        specimen.save(out / "specimen.nc")
         static = test.static()
         frame = test.frame()
         reference = Reference.from_frame(frame, static)
         write_json_atomic(out / "reference.json", reference.to_dict())
-        frame_every, n_frames = _schedule(cfg, float(test.sim.dt))
         step0 = int(frame["step"])
-        series = SeriesWriter.create(out / "global.nc", UNITS, config=text, attrs=attrs,
-                                     overwrite=True)
-        traj = TrajectoryWriter.create(out / "trajectory.nc", static, config=text, attrs=attrs,
-                                       overwrite=True) if cfg.output.trajectory else None
-        rec = _recording(cfg, out, static)
-        _emit(frame, static, reference, 0, series, traj, rec)
-        status = dict(frame_every=frame_every, n_frames=n_frames, step0=step0,
-                      n_particles=int(static["shape_index"].shape[0]), dt=float(test.sim.dt),
-                      version=__version__, done=False)
-        _checkpoint(test, out, status, 0, step0, 0.0)
-        wall_before = 0.0
-        k0 = 1
+        attrs = self._attrs()
+        self.series = SeriesWriter.create(out / "global.nc", UNITS, config=self.text, attrs=attrs)
+        self.traj = TrajectoryWriter.create(out / "trajectory.nc", static, config=self.text,
+                                            attrs=attrs) if cfg.output.trajectory else None
+        self.rec = self._recording(static)
+        self.status = dict(run_id=self.run_id, config_sha256=self.digest,
+                           frame_every=frame_every, n_frames=n_frames, step0=step0,
+                           n_particles=int(specimen.n), dt=float(test.sim.dt),
+                           predicted_steps=int(total), version=__version__, done=False)
+        self.test, self.static, self.reference = test, static, reference
+        self.wall_before = 0.0
+        self.t_start = time.perf_counter()
+        self._emit(frame, 0)
+        self._checkpoint(0, step0)
+        return self._loop(1)
 
-    n = int(static["shape_index"].shape[0])
-    t_loop = time.perf_counter()
-    total_steps = n_frames * frame_every
-    steps_this_session = 0
-    bar = _bar(progress, total_steps, (k0 - 1) * frame_every)
-    try:
-        for k in range(k0, n_frames + 1):
-            test.run(frame_every, progress=False)
-            steps_this_session += frame_every
-            frame = test.frame()
-            m = _emit(frame, static, reference, k, series, traj, rec)
-            if k % cfg.output.checkpoint_every == 0 or k == n_frames:
-                _checkpoint(test, out, status, k, int(frame["step"]),
-                            wall_before + time.perf_counter() - t_start)
-            if bar is not None:
-                bar.update(frame_every)
-                bar.set_postfix(ratio=f"{m['stress_ratio']:.3f}",
-                                eps_a=f"{m['axial_strain']:.4f}", refresh=False)
-            if kill_after_frames is not None and k - k0 + 1 >= kill_after_frames:
-                raise _Kill(f"killed after frame {k}")
-    finally:
-        if bar is not None:
-            bar.close()
-        for w in (series, traj, rec):
-            if w is not None:
-                w.close()
+    def _refuse_started(self, overwrite: bool):
+        found = [n for n in STARTED if (self.out / n).exists()]
+        if not found or overwrite:
+            return
+        state = "a started run"
+        try:
+            st = json.loads((self.out / "status.json").read_text())
+            state = ("a finished run" if st.get("done") else
+                     f"a started run (checkpoint at frame {st.get('checkpoint_frame')} of "
+                     f"{st.get('n_frames')})")
+        except (OSError, ValueError):
+            pass
+        raise RunFileError(self.out, f"holds {state} ({', '.join(found)}); nothing in it was "
+                                     f"touched",
+                           f"Continue it with resume={self.out}, give this run another folder "
+                           f"(hydra.run.dir=...), or replace it with overwrite=true")
 
-    wall = time.perf_counter() - t_start
-    summary = _summary(out, n, wall, wall_before + wall, steps_this_session,
-                       time.perf_counter() - t_loop)
-    if cfg.output.figure:
-        _figure(out, cfg)
-    status.update(done=True, wall_time=wall_before + wall, summary=summary)
-    write_json_atomic(status_path, status)
-    return summary
+    def _delete_run_files(self):
+        for name in RUN_FILES:
+            if name != "biaxial.log":
+                (self.out / name).unlink(missing_ok=True)
+        for p in self.out.glob("*.tmp"):
+            p.unlink()
 
+    # ------------------------------------------------------------------ resume
 
-def _emit(frame, static, reference, k, series, traj, rec):
-    m = global_measures(frame, static, reference)
-    series.append(dict(m, step=frame["step"], time=frame["time"]))
-    if traj is not None:
-        traj.append(frame)
-    if rec is not None:
-        rec.log(k, frame, m)
-    return m
+    def resume(self) -> dict:
+        out = self.out
+        cfg_path = out / "config.yaml"
+        try:
+            cfg = load_config(cfg_path)
+        except FileNotFoundError:
+            raise RunFileError(cfg_path, "does not exist: this is not the folder of a biaxial "
+                                         "run, or the run stopped before it started",
+                               "Check the path given to resume=, or start the run anew") \
+                from None
+        except Exception as exc:
+            raise RunFileError(cfg_path, f"cannot be read as the run's configuration "
+                                         f"({type(exc).__name__}: {exc})",
+                               "Restore it: the configuration the run started with is the "
+                               "'config' attribute of global.nc and trajectory.nc") from None
+        self.cfg = cfg
+        self.text = config_yaml(cfg)
+        self.digest = config_digest(self.text)
+        self.progress = cfg.output.progress if self.progress_arg is None else self.progress_arg
 
+        found = checkpoints(out)
+        usable = [c for c in found if c[2] is None]
+        if not usable:
+            n = self._frames_on_disk()
+            if not found:
+                what = ("holds no checkpoint: the run stopped before its first one" if n <= 1
+                        else f"holds no checkpoint although {n} frames are on disk (the "
+                             f"checkpoint files were deleted or moved)")
+                raise RunFileError(out, what, "Put the checkpoint files back, or start the run "
+                                              "anew: the same command with overwrite=true")
+            raise RunFileError(found[0][0], "; ".join(f"{p.name} {why}" for p, _, why in found)
+                               + f"; no usable checkpoint is left ({n} frames on disk)",
+                               "Start the run anew: the same command with overwrite=true")
+        newest = usable[0][1]
+        if newest.get("config_sha256") != self.digest:
+            raise ConfigError(f"resume={out}: config.yaml is not the configuration this run "
+                              f"started with (changed: "
+                              f"{_differences(newest['config'], self.text)}); a resumed run "
+                              f"continues with the configuration of its checkpoint. Restore "
+                              f"config.yaml (the original is the 'config' attribute of "
+                              f"global.nc), or start a new run with the new values")
+        status = self._read_status()
+        if status is not None and status.get("done") \
+                and status.get("config_sha256") == self.digest:
+            log.info("%s: the run is finished; nothing to do", out)
+            return status["summary"]
 
-def _checkpoint(test, out, status, k, step, wall):
-    save_checkpoint(test, out / CHECKPOINT)
-    status.update(checkpoint_frame=k, checkpoint_step=step, wall_time=wall)
-    write_json_atomic(out / "status.json", status)
+        steps = self._stored_steps()
+        chosen = None
+        for path, rec, _ in usable:
+            k = int(rec["frame"])
+            if k < len(steps) and int(steps[k]) == int(rec["step"]):
+                chosen = (path, rec)
+                break
+            log.warning("%s: at frame %d (step %d) does not match the frames stored (%d complete, "
+                        "frame %d at step %s); not used", path, k, rec["step"], len(steps), k,
+                        steps[k] if k < len(steps) else "-")
+        if chosen is None:
+            raise RunFileError(out, "no checkpoint matches the frames stored in global.nc and "
+                                    "trajectory.nc", "Start the run anew with overwrite=true")
+        path, rec = chosen
+        for p, _, why in found:
+            if why is not None:
+                log.warning("%s %s; resuming from %s (frame %d)", p, why, path.name, rec["frame"])
+        if path.name != CHECKPOINT or (usable[0][0] != path):
+            log.warning("%s: resuming from %s at frame %d; the frames after it are recomputed",
+                        out, path.name, rec["frame"])
+        self.status = status if status is not None else {}
+        self.status.update({k: rec[k] for k in ("run_id", "config_sha256", "frame_every",
+                                                "n_frames", "step0", "n_particles", "dt",
+                                                "predicted_steps")})
+        self.status.update(done=False, version=__version__)
+        self.run_id = rec["run_id"]
+        dt = rec["dt"] if cfg.loading.time_step is not None else None
+        try:
+            test = self.factory.from_checkpoint(path, cfg, out / "specimen.nc", dt)
+        except Exception as exc:
+            raise RunFileError(path, f"cannot be loaded ({type(exc).__name__}: {exc})",
+                               "Start the run anew with overwrite=true") from exc
+        self.test = test
+        self.static = test.static()
+        ref_d = json.loads((out / "reference.json").read_text())
+        self.reference = Reference(ref_d["area"], ref_d["height"], ref_d["void_ratio"],
+                                   np.asarray(self.static["initial_angle"], dtype=np.float64))
+        n_keep = int(rec["frame"]) + 1
+        self.series = SeriesWriter.reopen(out / "global.nc", n_keep)
+        self.traj = TrajectoryWriter.reopen(out / "trajectory.nc", n_keep) \
+            if cfg.output.trajectory else None
+        self.rec = self._recording(self.static, replay=n_keep)
+        self.wall_before = float(rec.get("wall_time", 0.0))
+        self.t_start = time.perf_counter()
+        log.info("%s: resumed at frame %d (step %d) from %s", out, rec["frame"], rec["step"],
+                 path.name)
+        return self._loop(n_keep)
 
-
-def _recording(cfg, out, static, replay: int = 0):
-    if not cfg.output.recording:
+    def _read_status(self):
+        p = self.out / "status.json"
+        try:
+            return json.loads(p.read_text())
+        except FileNotFoundError:
+            log.warning("%s: missing; rebuilt from the checkpoint", p)
+        except (OSError, ValueError) as exc:
+            log.warning("%s: unreadable (%s: %s); rebuilt from the checkpoint", p,
+                        type(exc).__name__, exc)
         return None
-    from dembench.viz.recording import Recording
 
-    rec = Recording(out / "run.rrd", static, every=cfg.output.record_every,
-                    rotation_range=cfg.output.rotation_range, recording_id=out.resolve().name)
-    if replay:
-        # A resumed run writes the recording anew: the stored frames first.
-        with open_series(out / "global.nc") as gs:
-            rows = {name: gs[name].values[:replay] for name in gs.data_vars}
-        if not cfg.output.trajectory:
-            raise RuntimeError("output.recording on resume needs output.trajectory (the "
-                               "stored frames are replayed from trajectory.nc)")
-        with open_trajectory(out / "trajectory.nc") as ds:
-            for k in range(0, replay, cfg.output.record_every):
-                rec.log(k, read_frame(ds, k), {name: v[k] for name, v in rows.items()})
-    return rec
+    def _stored_steps(self) -> np.ndarray:
+        steps = frame_steps(self.out / "global.nc")
+        if self.cfg.output.trajectory:
+            n = min(len(steps), sizes(self.out / "trajectory.nc")["frame"]) \
+                if (self.out / "trajectory.nc").exists() else 0
+            steps = steps[:n]
+        return steps
+
+    def _frames_on_disk(self) -> int:
+        try:
+            return len(self._stored_steps())
+        except (RunFileError, OSError):
+            return 0
+
+    # ------------------------------------------------------------------ the loop
+
+    def _attrs(self):
+        return {"experiment": self.cfg.name, "config_sha256": self.digest,
+                "run_id": self.run_id}
+
+    def _loop(self, k0: int) -> dict:
+        cfg, test, out = self.cfg, self.test, self.out
+        frame_every, n_frames = self.status["frame_every"], self.status["n_frames"]
+        n = int(self.static["shape_index"].shape[0])
+        increment = cfg.loading.axial_strain_rate * float(test.sim.dt)
+        t_loop = time.perf_counter()
+        step_start = int(test.sim.step)
+        bar = _bar(self.progress, self.status["predicted_steps"], step_start)
+        k = k0
+        try:
+            for k in range(k0, n_frames + 1):
+                before = int(test.sim.step)
+                if k < n_frames:
+                    test.run(frame_every, progress=False)
+                else:
+                    _run_to_strain(test, cfg.loading.final_axial_strain, increment)
+                frame = test.frame()
+                m = self._emit(frame, k)
+                if k % cfg.output.checkpoint_every == 0 or k == n_frames:
+                    self._checkpoint(k, int(frame["step"]))
+                if bar is not None:
+                    bar.update(int(test.sim.step) - before)
+                    bar.set_postfix(ratio=f"{m['stress_ratio']:.3f}",
+                                    eps_a=f"{m['axial_strain']:.4f}", refresh=False)
+                if self.kill_after_frames is not None and k - k0 + 1 >= self.kill_after_frames:
+                    raise _Kill(f"killed after frame {k}")
+        except RunFileError as exc:
+            ck = self.status.get("checkpoint_frame")
+            raise RunFileError(exc.path, exc.what,
+                               f"The run stopped at frame {k}; the frames before it and the "
+                               f"checkpoint at frame {ck} are on disk. {exc.todo} with "
+                               f"resume={out}") from exc
+        finally:
+            if bar is not None:
+                bar.close()
+            for w in (self.series, self.traj, self.rec):
+                if w is not None:
+                    w.close()
+
+        wall = time.perf_counter() - self.t_start
+        steps = int(test.sim.step) - step_start
+        summary = _summary(out, n, wall, self.wall_before + wall, steps,
+                           time.perf_counter() - t_loop)
+        if cfg.output.figure:
+            _figure(out, cfg)
+        self.status.update(done=True, wall_time=self.wall_before + wall, summary=summary)
+        write_json_atomic(out / "status.json", self.status)
+        return summary
+
+    def _emit(self, frame, k):
+        m = global_measures(frame, self.static, self.reference)
+        self.series.append(dict(m, step=frame["step"], time=frame["time"]))
+        if self.traj is not None:
+            self.traj.append(frame)
+        if self.rec is not None:
+            self.rec.log(k, frame, m)
+        return m
+
+    def _checkpoint(self, k, step):
+        wall = self.wall_before + time.perf_counter() - self.t_start
+        meta = {key: self.status[key] for key in ("run_id", "config_sha256", "frame_every",
+                                                  "n_frames", "step0", "n_particles", "dt",
+                                                  "predicted_steps")}
+        meta.update(frame=k, step=step, wall_time=wall, config=self.text, version=__version__)
+        write_checkpoint(lambda p: self.factory.save_checkpoint(self.test, p), self.out, meta)
+        self.status.update(checkpoint_frame=k, checkpoint_step=step, wall_time=wall)
+        write_json_atomic(self.out / "status.json", self.status)
+
+    def _recording(self, static, replay: int = 0):
+        cfg, out = self.cfg, self.out
+        if not cfg.output.recording:
+            return None
+        from dembench.viz.recording import Recording
+
+        if replay and not cfg.output.trajectory:
+            raise ConfigError("output.recording on resume needs output.trajectory (the stored "
+                              "frames are replayed from trajectory.nc)")
+        rec = Recording(out / "run.rrd", static, every=cfg.output.record_every,
+                        rotation_range=cfg.output.rotation_range, recording_id=self.run_id)
+        if replay:
+            # A resumed run writes the recording anew: the stored frames first.
+            with open_series(out / "global.nc") as gs:
+                rows = {name: gs[name].values[:replay] for name in gs.data_vars}
+            with open_trajectory(out / "trajectory.nc") as ds:
+                for k in range(0, replay, cfg.output.record_every):
+                    rec.log(k, read_frame(ds, k), {name: v[k] for name, v in rows.items()})
+        return rec
+
+
+def _schedule(cfg: BiaxialConfig, test):
+    """(steps per frame, number of frames, predicted steps to the final strain).
+
+    All frames but the last span ``frame_every`` steps; the last one runs to the
+    final strain exactly (:func:`_run_to_strain`), whatever the ramp did.
+    """
+    final = cfg.loading.final_axial_strain
+    if hasattr(test, "steps_for_strain"):
+        total = int(test.steps_for_strain(final))
+    else:
+        total = math.ceil(final / (cfg.loading.axial_strain_rate * float(test.sim.dt)))
+    n_frames = cfg.output.n_frames
+    frame_every = total // n_frames
+    if frame_every < MIN_STEPS_PER_FRAME:
+        raise ConfigError(f"invalid configuration:\n  output.n_frames = {n_frames}: allowed "
+                          f"range [1, {max(1, total // MIN_STEPS_PER_FRAME)}] for this run "
+                          f"({total} steps predicted to loading.final_axial_strain; a frame "
+                          f"spans at least {MIN_STEPS_PER_FRAME} steps)")
+    return frame_every, n_frames, total
+
+
+def _run_to_strain(test, target: float, increment: float):
+    """Advance until the platen gap gives ``target``: target <= strain < target + increment.
+
+    ``increment`` is the strain of one step at full platen speed; while the
+    platens still ramp up a step gives less, so the count is re-taken until the
+    target is reached.
+    """
+    while True:
+        n = math.ceil((target - test.axial_strain) / increment - 1e-9)
+        if n <= 0:
+            return
+        test.run(n, progress=False)
 
 
 def _bar(progress, total, initial):
@@ -395,11 +682,12 @@ def _figure(out, cfg):
 
     if not cfg.output.trajectory:
         return
+    delta = "unknown" if cfg.specimen.delta is None else f"{cfg.specimen.delta:g} deg"
     with open_series(out / "global.nc") as gs, open_trajectory(out / "trajectory.nc") as ds:
         series = {k: gs[k].values for k in ("axial_strain", "stress_ratio", "volumetric_strain")}
         biaxial_figure(series, read_frame(ds, -1), read_static(ds), out / "biaxial.png",
                        title=f"biaxial test, sigma3 = {cfg.loading.sigma3 / 1e3:g} kPa, "
-                             f"delta = {cfg.specimen.delta:g} deg")
+                             f"delta = {delta}")
 
 
 # --------------------------------------------------------------------------- Hydra entry point
@@ -408,27 +696,42 @@ def _run_dir(resume, default):
     return resume if resume not in (None, "None", "null", "") else default
 
 
+def _register_resolvers():
+    from omegaconf import OmegaConf
+
+    if not OmegaConf.has_resolver("dembench_run_dir"):
+        OmegaConf.register_new_resolver("dembench_run_dir", _run_dir)
+    if not OmegaConf.has_resolver("dembench_pid"):
+        # the launching process: run folders started in the same second stay apart
+        OmegaConf.register_new_resolver("dembench_pid", lambda: str(os.getpid()), use_cache=True)
+
+
 def main():
     import hydra
     from hydra.core.hydra_config import HydraConfig
     from omegaconf import OmegaConf
 
     register()
-    if not OmegaConf.has_resolver("dembench_run_dir"):
-        OmegaConf.register_new_resolver("dembench_run_dir", _run_dir)
+    _register_resolvers()
 
     @hydra.main(version_base="1.3", config_path="../conf", config_name="biaxial")
     def _main(dcfg) -> None:
+        hc = HydraConfig.get()
         cfg: BiaxialConfig = to_config(dcfg)
         if cfg.resume is not None:
-            extra = [o for o in HydraConfig.get().overrides.task
+            extra = [o for o in hc.overrides.task
                      if not o.startswith(("resume=", "output.progress="))]
             if extra:
                 raise ConfigError(f"resume={cfg.resume}: the run continues with its stored "
                                   f"config.yaml; other overrides are not allowed ({extra})")
-        out = Path(HydraConfig.get().runtime.output_dir)
+        out = Path(hc.runtime.output_dir)
+        # Hydra's own record (hydra.output_subdir is null, so that Hydra writes nothing
+        # before the folder is locked): written by run_experiment for a new run only
+        record = {"config.yaml": OmegaConf.to_yaml(dcfg),
+                  "overrides.yaml": OmegaConf.to_yaml(list(hc.overrides.task)),
+                  "hydra.yaml": OmegaConf.to_yaml(OmegaConf.create({"hydra": hc}))}
         # on resume the stored config is used; only output.progress may be given anew
-        summary = run_experiment(cfg, out, progress=cfg.output.progress)
+        summary = run_experiment(cfg, out, progress=cfg.output.progress, hydra_record=record)
         log.info(summary_line(summary, cfg.resume or out))   # console and the run's log file
 
     _main()

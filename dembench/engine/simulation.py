@@ -673,6 +673,8 @@ class Simulation:
             (atomically: a crash leaves the previous one intact) and at the end
         progress : tqdm bar; None shows it only on a terminal and for long runs
         """
+        if isinstance(n_steps, bool) or int(n_steps) != n_steps:
+            raise ValueError(f"n_steps = {n_steps!r}: must be a whole number of steps")
         n_steps = int(n_steps)
         if n_steps < 0:
             raise ValueError(f"n_steps = {n_steps}: must be >= 0")

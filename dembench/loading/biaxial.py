@@ -101,7 +101,7 @@ class BiaxialTest:
         scene = Scene(specimen.particles(), ContactLaw(kn), walls, effects)
         self.sim = Simulation(scene, safety_factor=safety_factor, density_scaling=density_scaling,
                               parallel=parallel)
-        self.ramp_steps = int(np.ceil(2.0 * self.ramp_strain / (self.strain_rate * self.sim.dt)))
+        self.ramp_steps = self._ramp_steps()
         self._set_platen_speed()
         self.solid_area = specimen.solid_area
         self.area0 = self.specimen_area()
@@ -226,6 +226,15 @@ class BiaxialTest:
         else:
             n = target / delta + 0.5 * r
         return max(0, int(np.ceil(n)) - self.sim.step)
+
+    def set_time_step(self, dt: float):
+        """Change the time step (``Simulation.set_time_step``); the ramp keeps its strain."""
+        self.sim.set_time_step(dt)
+        self.ramp_steps = self._ramp_steps()
+        self._set_platen_speed()
+
+    def _ramp_steps(self) -> int:
+        return int(np.ceil(2.0 * self.ramp_strain / (self.strain_rate * self.sim.dt)))
 
     RAMP_CHUNK = 100
 

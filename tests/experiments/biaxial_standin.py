@@ -1,29 +1,23 @@
-"""A stand-in with the interface of ``dembench.loading.BiaxialTest``, built on a plain Simulation.
+"""Frames with the layout of ``dembench.loading.BiaxialTest.frame()``, from a plain Simulation.
 
-Used by the io, measure and experiment tests so they do not depend on the real
-loading protocol: a small lattice of pentagons between two line platens, the top
-one moving down at a constant speed, with the engine's MembranePressure as the
-lateral boundary. ``frame()`` / ``static()`` return the dicts of the contract.
+The io tests use it for frames to write and read back (what they test is the
+file layout, not the loading): a small lattice of pentagons between two line
+platens, the top one moving down at a constant speed, with the engine's
+MembranePressure as the lateral boundary. ``frame()`` / ``static()`` return the
+dicts of the contract. It has no checkpoint path of its own: the experiment
+tests run the real BiaxialTest (tests/experiments/conftest.py).
 """
 
 from __future__ import annotations
-
-import json
-import os
 
 import numpy as np
 
 from dembench.engine import (ContactFriction, ContactLaw, LineWall, LocalDamping,
                              MembranePressure, Scene, Simulation, WallVelocity)
-from dembench.packing import lattice_box, pentagon_shapes
+from dembench.packing import lattice_box
 
 
 ASPECT, SPREAD = 1.3, 0.1
-
-
-def standin_shapes(size, seed):
-    """The shape table ``build`` uses (lattice_box draws it first from default_rng(seed))."""
-    return pentagon_shapes(16, size, SPREAD, ASPECT, np.random.default_rng(seed))
 
 
 class StandinBiaxialTest:
@@ -94,47 +88,3 @@ class StandinBiaxialTest:
         out["inertial_number"] = self.strain_rate * d * np.sqrt(rho / self.sigma3)
         out["energy"] = s.energy()
         return out
-
-    def save_checkpoint(self, path):
-        path = os.fspath(path)
-        self.sim.save_checkpoint(path)
-        meta = dict(sigma3=self.sigma3, strain_rate=self.strain_rate, height0=self.height0,
-                    area0=self.area0, initial_position=self.initial_position.tolist(),
-                    initial_angle=self.initial_angle.tolist())
-        with open(path + ".json.tmp", "w") as fh:
-            json.dump(meta, fh)
-        os.replace(path + ".json.tmp", path + ".json")
-
-    @classmethod
-    def from_checkpoint(cls, path):
-        path = os.fspath(path)
-        sim = Simulation.from_checkpoint(path)
-        with open(path + ".json") as fh:
-            meta = json.load(fh)
-        return cls(sim, meta["sigma3"], meta["strain_rate"], meta["height0"], meta["area0"],
-                   meta["initial_position"], meta["initial_angle"])
-
-
-class StandinFactory:
-    """The experiment's factory protocol (shapes, specimen, build, from_checkpoint) for the stand-in."""
-
-    def shapes(self, cfg):
-        return standin_shapes(cfg.specimen.mean_size, cfg.specimen.seed)
-
-    def specimen(self, cfg, progress=None):
-        return None
-
-    def build(self, cfg, specimen, dt):
-        m, ld = cfg.material, cfg.loading
-        if dt is None:
-            import biaxial
-
-            dt = ld.safety_factor * biaxial.critical_time_step(self.shapes(cfg), m, ld)
-        return StandinBiaxialTest.build(cfg.specimen.n_particles, ld.sigma3, ld.axial_strain_rate,
-                                        size=cfg.specimen.mean_size,
-                                        normal_stiffness=m.normal_stiffness, friction=m.friction,
-                                        seed=cfg.specimen.seed, density=m.density, dt=dt,
-                                        density_scaling=ld.density_scaling)
-
-    def from_checkpoint(self, path, cfg=None, specimen_path=None):
-        return StandinBiaxialTest.from_checkpoint(path)
