@@ -60,6 +60,8 @@ import math
 from dataclasses import dataclass, field
 from typing import List, Optional
 
+from hydra.experimental.callback import Callback
+
 MAX_INERTIAL_NUMBER = 0.1
 #: particle-steps per second assumed for the predicted run time: the shipped 1500-pentagon
 #: specimen ran its main job at 0.96 M on one core of the 2-core Xeon (BENCHMARKS.md)
@@ -353,7 +355,7 @@ def check_time_step(cfg: BiaxialConfig, critical_dt: float) -> float:
 
 # --------------------------------------------------------------------------- sweeps
 
-class ValidateSweep:
+class ValidateSweep(Callback):
     """Hydra callback: check every member of a command-line sweep before the first one runs.
 
     The basic sweeper runs the members one after the other, so a bad value would

@@ -226,11 +226,12 @@ def validate(cfg: BiaxialConfig, factory=None, loaded=None) -> float:
     Returns the time step to use. ``loaded`` is the specimen file if already loaded.
     """
     factory = LoadingFactory() if factory is None else factory
+    check_ranges(cfg)           # the keys given, before the specimen file is read
     if loaded is None:
         loaded = factory.load(cfg)
     resolve_specimen(cfg, None if loaded is None else specimen_file_values(loaded),
                      cfg.specimen.path)
-    check_ranges(cfg)
+    check_ranges(cfg)           # and with the file's values
     dt = check_time_step(cfg, critical_time_step(factory.shapes(cfg, loaded), cfg.material,
                                                  cfg.loading))
     # a first estimate, before a specimen is fabricated: the specimen's contact network
@@ -315,6 +316,7 @@ class _Run:
     def start(self, cfg: BiaxialConfig, hydra_record) -> dict:
         out = self.out
         self._refuse_started(cfg.overwrite)
+        check_ranges(cfg)
         loaded = self.factory.load(cfg)
         dt = validate(cfg, self.factory, loaded)
         self.cfg = cfg

@@ -35,8 +35,12 @@ Conventions
   neither variant equals the boundary stress exactly. When the frame carries the
   loading's ``love_weber_stress`` (2, 2) -- the average stress of *all* forces on
   the particles, membrane loads included, equal to the boundary stress in static
-  equilibrium -- it is reported as ``*_love_weber_all`` with its agreement; the
-  residual then measures inertia.
+  equilibrium -- it is reported as ``*_love_weber_all`` with its agreement. The
+  boundary scalars are not the boundary's average stress: platen friction
+  carries lateral load and a bulging membrane axial load. When the frame also
+  carries ``boundary_stress`` (the virial of the boundary loads) it is reported
+  as ``*_boundary_virial``, and ``inertia_residual`` (the largest component of
+  their difference over the mean stress) measures the particles' inertia alone.
   Agreement is reported as ``(love_weber - boundary) / boundary``.
 * Fabric: normalised tensors and anisotropy ``a = 2 (f1 - f2)`` with the major
   direction, from :mod:`dembench.measure.fabric` (particle-particle contacts
@@ -81,6 +85,12 @@ UNITS = {
     "sigma1_love_weber_all": ("Pa", "axial average stress of all forces on the particles "
                                     "(contacts, platens, membrane), from the loading"),
     "sigma3_love_weber_all": ("Pa", "lateral average stress of all forces on the particles"),
+    "sigma1_boundary_virial": ("Pa", "axial (yy) average stress of the boundary loads alone "
+                                     "(platens and membrane, (1/A) sum x (x) f), from the loading"),
+    "sigma3_boundary_virial": ("Pa", "lateral (xx) average stress of the boundary loads alone"),
+    "inertia_residual": ("1", "largest |sigma_all - sigma_boundary_virial| component over the "
+                              "mean boundary stress: the particles' inertia (0 in static "
+                              "equilibrium)"),
     "sigma1_agreement": ("1", "(sigma1_love_weber - sigma1_boundary) / sigma1_boundary"),
     "sigma3_agreement": ("1", "(sigma3_love_weber - sigma3_boundary) / sigma3_boundary"),
     "sigma1_agreement_walls": ("1", "(sigma1_love_weber_walls - sigma1_boundary) / sigma1_boundary"),
@@ -253,6 +263,13 @@ def global_measures(frame: dict, static: dict, reference: Reference) -> dict:
             raise MeasureError(f"frame['love_weber_stress']: expected shape (2, 2), got {sa.shape}")
         out["sigma1_love_weber_all"] = float(sa[1, 1])
         out["sigma3_love_weber_all"] = float(sa[0, 0])
+        if frame.get("boundary_stress") is not None:
+            # the two differ by (1/A) sum_p F_p (x) x_p alone (net forces: inertia)
+            sv = np.asarray(frame["boundary_stress"], dtype=np.float64).reshape(2, 2)
+            out["sigma1_boundary_virial"] = float(sv[1, 1])
+            out["sigma3_boundary_virial"] = float(sv[0, 0])
+            out["inertia_residual"] = _ratio(float(np.max(np.abs(0.5 * (sa + sa.T) - sv))),
+                                             0.5 * float(np.trace(sv)))
     for k, sb in (("1", s1), ("3", s3)):
         for suffix in ("", "_walls", "_all"):
             out[f"sigma{k}_agreement{suffix}"] = _ratio(out[f"sigma{k}_love_weber{suffix}"] - sb, sb)

@@ -71,9 +71,15 @@ def assert_same_checkpoint(a, b):
     with np.load(a) as x, np.load(b) as y:
         assert sorted(x.files) == sorted(y.files)
         for key in y.files:
-            if key == "run_meta":
-                continue
-            np.testing.assert_array_equal(x[key], y[key], err_msg=key)
+            if key not in ("meta", "run_meta"):
+                np.testing.assert_array_equal(x[key], y[key], err_msg=key)
+        ma, mb = (json.loads(str(z["meta"])) for z in (x, y))
+        for m in (ma, mb):
+            # the walls' construction points: a resumed simulation is constructed where the
+            # walls were at the checkpoint (their current position is the array wall_point)
+            for w in m["walls"]:
+                del w["point"]
+        assert ma == mb
         ra, rb = (json.loads(str(z["run_meta"])) for z in (x, y))
         for r in (ra, rb):
             del r["wall_time"], r["run_id"]

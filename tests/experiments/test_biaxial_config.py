@@ -12,11 +12,22 @@ from omegaconf import OmegaConf
 
 import biaxial
 from _config import BiaxialConfig, ConfigError, register, to_config
-from biaxial_standin import StandinFactory
+from conftest import small_cfg
 
 ROOT = Path(__file__).resolve().parents[2]
 CONF = str(ROOT / "conf")
 register()
+biaxial._register_resolvers()
+
+
+class NoSimulation(biaxial.LoadingFactory):
+    """Fails the test if anything is fabricated or built."""
+
+    def specimen(self, cfg, loaded, progress=None):
+        raise AssertionError("simulated before validating")
+
+    def build(self, cfg, specimen, dt):
+        raise AssertionError("simulated before validating")
 
 
 def _compose(overrides=()):
@@ -65,31 +76,24 @@ def test_wrong_key_or_type_fails_at_composition_naming_it(override, key):
     ("loading.time_step", 1.0, "loading.time_step"),                   # above the critical step
 ])
 def test_out_of_range_values_fail_before_simulating(tmp_path, path, value, name):
-    cfg = BiaxialConfig()
+    cfg = BiaxialConfig()           # fabrication: every specimen key is checked
     group, key = path.split(".")
     setattr(getattr(cfg, group), key, value)
-
-    class NoSimulation(StandinFactory):
-        def specimen(self, cfg, progress=None):
-            raise AssertionError("simulated before validating")
-
-        build = specimen
-
     with pytest.raises(ConfigError) as info:
         biaxial.run_experiment(cfg, tmp_path / "run", factory=NoSimulation())
     msg = str(info.value)
     assert name in msg and "allowed range" in msg
     if key == "axial_strain_rate":
         assert "inertial number" in msg
-    assert not (tmp_path / "run" / "global.nc").exists()
+    assert [p.name for p in (tmp_path / "run").iterdir()] == [".lock"]
 
 
 def test_all_violations_are_listed_at_once():
-    cfg = BiaxialConfig()
+    cfg = small_cfg()
     cfg.material.density = -1.0
     cfg.material.friction = -1.0
     with pytest.raises(ConfigError) as info:
-        biaxial.validate(cfg, StandinFactory())
+        biaxial.validate(cfg)
     assert "material.density" in str(info.value) and "material.friction" in str(info.value)
 
 
@@ -105,7 +109,7 @@ def test_command_line_reports_the_key_and_the_range(tmp_path):
                                env=env, timeout=120)
     out = bad_value.stderr + bad_value.stdout
     assert bad_value.returncode != 0
-    assert "material.normal_stiffness = -1.0: allowed range (0, inf)" in out
+    assert "material.normal_stiffness = -1.0: allowed range [1000, 1e+13]" in out
 
 
 def test_resume_runs_in_the_given_run_directory(tmp_path):

@@ -1,4 +1,9 @@
-"""A run killed with SIGKILL (files left open mid-run) resumes to the unbroken result."""
+"""A real biaxial run killed with SIGKILL (files open mid-frame) resumes to the unbroken result.
+
+The specimen is consolidated (its particles touch from the first step), so what
+the checkpoint must carry is all there: contacts and their tangential springs
+(friction history), platen forces and positions, the membrane chain.
+"""
 
 import json
 import os
@@ -9,12 +14,11 @@ import textwrap
 import time
 from pathlib import Path
 
-import numpy as np
 import pytest
 
 import biaxial
 from _config import BiaxialConfig
-from biaxial_standin import StandinFactory
+from conftest import assert_same_checkpoint, assert_same_run, small_cfg
 from dembench.io import open_series, open_trajectory, read_frame
 
 HERE = Path(__file__).resolve().parent
@@ -23,15 +27,14 @@ SCRIPT = textwrap.dedent("""
     import sys, time
     sys.path[:0] = [{here!r}, {experiments!r}]
     import biaxial
-    from biaxial_standin import StandinFactory, StandinBiaxialTest
-    from test_biaxial_run import _cfg
+    from test_biaxial_kill import _cfg
 
-    class Slow(StandinFactory):
+    class Slow(biaxial.LoadingFactory):
         def build(self, cfg, specimen, dt):
             test = super().build(cfg, specimen, dt)
             run = test.run
             def slow(n, triggers=(), **kw):
-                time.sleep(0.25)
+                time.sleep(0.3)
                 return run(n, triggers, **kw)
             test.run = slow
             return test
@@ -40,42 +43,58 @@ SCRIPT = textwrap.dedent("""
 """)
 
 
-@pytest.mark.skipif(not hasattr(signal, "SIGKILL"), reason="needs SIGKILL")
-def test_sigkill_mid_run_then_resume(tmp_path):
-    from test_biaxial_run import _cfg
+def _cfg():
+    return small_cfg(final_axial_strain=0.004, n_frames=8, checkpoint_every=2)
 
-    out = tmp_path / "killed"
+
+def start_killable(out):
     code = SCRIPT.format(here=str(HERE), experiments=str(HERE.parents[1] / "experiments"),
                          out=str(out))
-    proc = subprocess.Popen([sys.executable, "-c", code])
-    status = out / "status.json"
-    deadline = time.time() + 90
+    return subprocess.Popen([sys.executable, "-c", code])
+
+
+def wait_for_checkpoint(proc, out, frame, timeout=180):
+    """Wait until the run in ``out`` has checkpointed ``frame`` (or later)."""
+    status = Path(out) / "status.json"
+    deadline = time.time() + timeout
+    while time.time() < deadline:
+        if status.exists():
+            try:
+                if json.loads(status.read_text()).get("checkpoint_frame", 0) >= frame:
+                    return
+            except json.JSONDecodeError:
+                pass
+        if proc.poll() is not None:
+            pytest.fail(f"the run ended (code {proc.returncode}) before frame {frame}")
+        time.sleep(0.02)
+    pytest.fail(f"no checkpoint of frame {frame} within {timeout} s")
+
+
+@pytest.mark.skipif(not hasattr(signal, "SIGKILL"), reason="needs SIGKILL")
+def test_sigkill_mid_run_then_resume_equals_unbroken(tmp_path, caplog):
+    out = tmp_path / "killed"
+    proc = start_killable(out)
     try:
-        while time.time() < deadline:
-            if status.exists():
-                try:
-                    if json.loads(status.read_text()).get("checkpoint_frame", 0) >= 2:
-                        break
-                except json.JSONDecodeError:
-                    pass
-            if proc.poll() is not None:
-                pytest.fail(f"the run ended (code {proc.returncode}) before it could be killed")
-            time.sleep(0.02)
-        time.sleep(0.3)   # let it write a frame or so beyond the checkpoint
+        wait_for_checkpoint(proc, out, 2)
+        time.sleep(0.45)   # let it write a frame or so beyond the checkpoint
         os.kill(proc.pid, signal.SIGKILL)
     finally:
-        proc.wait(timeout=30)
-    assert not json.loads(status.read_text()).get("done")
-    summary = biaxial.run_experiment(BiaxialConfig(resume=str(out)), tmp_path / "unused",
-                                     factory=StandinFactory())
+        proc.wait(timeout=60)
+    status = json.loads((out / "status.json").read_text())
+    assert not status.get("done") and status["checkpoint_frame"] < 8
+    with open_trajectory(out / "trajectory.nc") as ds:
+        # the specimen is loaded: contacts between particles and with the platens
+        f = read_frame(ds, status["checkpoint_frame"])
+        assert (f["contact_j"] >= 0).sum() > 300 and (f["contact_j"] < 0).sum() > 10
+    with caplog.at_level("WARNING", logger="biaxial"):
+        summary = biaxial.run_experiment(BiaxialConfig(resume=str(out)), tmp_path / "unused")
+    assert "ended without releasing it" in caplog.text      # the killed holder's stale record
     ref = tmp_path / "ref"
-    ref_summary = biaxial.run_experiment(_cfg(), ref, factory=StandinFactory())
+    ref_summary = biaxial.run_experiment(_cfg(), ref)
     assert summary["peak_stress_ratio"] == ref_summary["peak_stress_ratio"]
-    with open_series(out / "global.nc") as a, open_series(ref / "global.nc") as b:
-        for name in b.data_vars:
-            np.testing.assert_array_equal(a[name].values, b[name].values, err_msg=name)
-    with open_trajectory(out / "trajectory.nc") as a, open_trajectory(ref / "trajectory.nc") as b:
-        assert a.sizes == b.sizes
-        fa, fb = read_frame(a, -1), read_frame(b, -1)
-        for key in fb:
-            np.testing.assert_array_equal(fa[key], fb[key], err_msg=key)
+    assert_same_run(out, ref)
+    assert_same_checkpoint(out / "checkpoint.npz", ref / "checkpoint.npz")
+    with open_series(ref / "global.nc") as gs:
+        # friction, platen forces and membrane were at work in what was compared
+        assert gs["sigma1_boundary"].values[-1] > 1.2 * gs["sigma3_boundary"].values[-1]
+        assert gs["n_wall_contacts"].values.min() > 10

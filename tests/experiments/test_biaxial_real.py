@@ -1,62 +1,77 @@
-"""experiments/biaxial.py on the real dembench.loading.BiaxialTest: outputs, kill and resume.
+"""The physics of a real biaxial run, read from run_experiment's own output (global.nc).
 
-The specimen is a small lattice saved as a Specimen file (no pluviation, to stay fast).
+200 consolidated pentagons (tests/data/specimen_200.nc), sigma3 = 100 kPa, sheared to
+3 % axial strain at 2 /s (inertial number 3.3e-3), about 12 000 steps. The bounds are
+those stated in docs/runs.md ("What a run's measures are accurate to"); the numbers
+measured on this run at the commit that wrote the test are in the comments.
 """
 
 import numpy as np
 import pytest
 
 import biaxial
-from _config import BiaxialConfig
-from dembench.io import open_series, open_trajectory, read_frame
+from conftest import small_cfg
+from dembench.io import open_series
 
-loading = pytest.importorskip("dembench.loading")
-specimen_mod = pytest.importorskip("dembench.specimen")
+SIGMA3 = 1e5
 
 
 @pytest.fixture(scope="module")
-def specimen_file(tmp_path_factory):
-    from dembench.packing import lattice_box
-
-    particles, walls = lattice_box(24, 1e-3, spacing=1.0, width=4, seed=2, aspect_ratio=1.4,
-                                   size_spread=0.2)
-    box = np.array([walls[3].point[0], walls[0].point[1], walls[1].point[0], walls[2].point[1]])
-    sp = specimen_mod.Specimen(particles.shapes, particles.shape_index, particles.positions,
-                               particles.angles, particles.density, box,
-                               {"normal_stiffness": 1e8})
-    path = tmp_path_factory.mktemp("specimen") / "specimen.nc"
-    sp.save(path)
-    return path
+def run(tmp_path_factory):
+    cfg = small_cfg(final_axial_strain=0.03, n_frames=15, checkpoint_every=5)
+    cfg.loading.axial_strain_rate = 2.0
+    out = tmp_path_factory.mktemp("real")
+    summary = biaxial.run_experiment(cfg, out)
+    with open_series(out / "global.nc") as gs:
+        series = {k: gs[k].values for k in gs.data_vars}
+    return cfg, summary, series
 
 
-def _cfg(path):
-    cfg = BiaxialConfig()
-    cfg.specimen.path = str(path)
-    cfg.material.normal_stiffness = 1e8
-    cfg.loading.axial_strain_rate = 20.0
-    cfg.loading.final_axial_strain = 0.004
-    cfg.output.n_frames = 5
-    cfg.output.checkpoint_every = 2
-    cfg.output.progress = False
-    return cfg
+def test_stress_ratio_rises_from_isotropic_to_a_peak_then_softens(run):
+    _, summary, s = run
+    ratio, ea = s["stress_ratio"], s["axial_strain"]
+    k = int(np.argmax(ratio))
+    assert abs(ratio[0] - 1.0) < 0.15                 # consolidated isotropically (1.07)
+    assert ratio[k] > 2.5                             # dense: peak 4.06
+    assert 0.005 < ea[k] < 0.025                      # at 1.5 %
+    assert np.all(np.diff(ratio[:k + 1]) > 0)         # a rise, frame by frame, to the peak
+    assert ratio[k + 1:].min() < 0.95 * ratio[k]      # then softening (to 3.1)
+    assert summary["peak_stress_ratio"] == ratio[k]
+    # dense sand: contraction first, then dilation past the initial volume
+    ev = s["volumetric_strain"]
+    assert ev[:k].max() > 0.002 and ev[-1] < ev[:k].max() - 0.005
 
 
-def test_real_biaxial_killed_and_resumed_equals_unbroken(specimen_file, tmp_path):
-    ref = tmp_path / "unbroken"
-    s_ref = biaxial.run_experiment(_cfg(specimen_file), ref)
-    for name in ("trajectory.nc", "global.nc", "run.rrd", "biaxial.png", "checkpoint.npz",
-                 "specimen.nc", "config.yaml"):
-        assert (ref / name).exists(), name
-    out = tmp_path / "killed"
-    with pytest.raises(biaxial._Kill):
-        biaxial.run_experiment(_cfg(specimen_file), out, kill_after_frames=3)
-    s = biaxial.run_experiment(BiaxialConfig(resume=str(out)), tmp_path / "unused")
-    assert s["peak_stress_ratio"] == s_ref["peak_stress_ratio"]
-    with open_series(out / "global.nc") as a, open_series(ref / "global.nc") as b:
-        assert a.sizes["frame"] == 6
-        for name in b.data_vars:
-            np.testing.assert_array_equal(a[name].values, b[name].values, err_msg=name)
-    with open_trajectory(out / "trajectory.nc") as a, open_trajectory(ref / "trajectory.nc") as b:
-        fa, fb = read_frame(a, -1), read_frame(b, -1)
-        for key in fb:
-            np.testing.assert_array_equal(fa[key], fb[key], err_msg=key)
+def test_membrane_holds_sigma3(run):
+    """The membrane's lateral resultant is sigma3 times the height at every frame (to rounding);
+    the particles' own lateral stress differs from it by the platens' end restraint only,
+    |sigma3_virial - sigma3| <= platen_friction * sigma1 * W / H, plus inertia."""
+    cfg, _, s = run
+    np.testing.assert_allclose(s["sigma3_boundary"], SIGMA3, rtol=1e-9)
+    restraint = cfg.material.platen_friction * s["sigma1_boundary"] \
+        * s["specimen_width"] / s["specimen_height"]
+    excess = np.abs(s["sigma3_boundary_virial"] - SIGMA3)
+    assert np.all(excess <= restraint + 0.15 * SIGMA3)           # measured: up to 0.18 x sigma3
+    assert abs(np.mean(s["sigma3_love_weber_all"][1:]) / SIGMA3 - 1.0) < 0.15  # measured 0.07
+
+
+def test_love_weber_matches_the_boundary_stress_within_the_inertia_bound(run):
+    """Love-Weber of all forces on the particles minus the boundary's virial is their inertia:
+    it scatters frame to frame (4-5 % rms at I = 3.3e-3) and averages out over the run."""
+    _, _, s = run
+    for k in ("1", "3"):
+        lw, virial = s[f"sigma{k}_love_weber_all"][1:], s[f"sigma{k}_boundary_virial"][1:]
+        rel = (lw - virial) / virial
+        assert abs(np.mean(rel)) < 0.02, k            # measured 0.005 and -0.003
+        assert np.sqrt(np.mean(rel ** 2)) < 0.12, k   # measured 0.04 and 0.05
+    assert np.all(s["inertia_residual"] < 0.3)        # measured at most 0.11
+
+
+def test_energy_balance(run):
+    """Stored + dissipated = work done by the platens and the membrane, to the integrator's error."""
+    _, _, s = run
+    err = s["energy_balance_relative"]
+    assert np.all(np.isfinite(err))
+    assert np.max(np.abs(err)) < 5e-4                 # measured 1.4e-4
+    # and the bookkeeping is not trivially zero: the platens did work that was stored
+    assert s["boundary_work"][-1] > 0.5 * s["elastic_energy"][-1] > 0
