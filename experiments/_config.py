@@ -362,7 +362,8 @@ class ValidateSweep(Callback):
     surface only when its turn comes, after hours of the others. This callback
     composes each member's configuration (``on_multirun_start``) and runs the
     experiment's checks (ranges, specimen file, time step, predicted time) on it;
-    one failing member stops the sweep before anything runs, listing all of them.
+    one failing member stops the sweep (exit status 1) before anything runs,
+    listing all of them.
     Sweeps defined in ``hydra.sweeper.params`` are not expanded here.
     """
 
@@ -378,13 +379,16 @@ class ValidateSweep(Callback):
         if validate is None:
             from biaxial import validate
         parsed = OverridesParser.create().parse_overrides(list(config.hydra.overrides.task))
+        swept = {o.get_key_element() for o in parsed if o.is_sweep_override()}
         members = [job for batch in BasicSweeper.split_arguments(parsed, None) for job in batch]
         bad = []
         for k, job in enumerate(members):
             try:
                 validate(to_config(compose(config.hydra.job.config_name, overrides=list(job))))
             except ConfigError as exc:
-                bad.append(f"member {k} ({' '.join(job)}): {exc}")
+                label = " ".join(o for o in job if o.split("=", 1)[0] in swept)
+                bad.append(f"member {k} ({label}): {exc}")
         if bad:
-            raise ConfigError(f"{len(bad)} of the {len(members)} sweep members are invalid; "
-                              f"none was run:\n" + "\n".join(bad))
+            # Hydra turns a callback's exceptions into warnings and goes on: exit instead
+            raise SystemExit(f"{len(bad)} of the {len(members)} sweep members are invalid; "
+                             f"none was run:\n" + "\n".join(bad))

@@ -337,28 +337,43 @@ class _Run:
         self.text = config_yaml(cfg)
         self.digest = config_digest(self.text)
         self.run_id = uuid.uuid4().hex
-        write_text_atomic(out / "config.yaml", self.text)
-        specimen.save(out / "specimen.nc")
-        static = test.static()
-        frame = test.frame()
-        reference = Reference.from_frame(frame, static)
-        write_json_atomic(out / "reference.json", reference.to_dict())
-        step0 = int(frame["step"])
-        attrs = self._attrs()
-        self.series = SeriesWriter.create(out / "global.nc", UNITS, config=self.text, attrs=attrs)
-        self.traj = TrajectoryWriter.create(out / "trajectory.nc", static, config=self.text,
-                                            attrs=attrs) if cfg.output.trajectory else None
-        self.rec = self._recording(static)
+        self.series = self.traj = self.rec = None
+        self.test, self.static = test, test.static()
         self.status = dict(run_id=self.run_id, config_sha256=self.digest,
-                           frame_every=frame_every, n_frames=n_frames, step0=step0,
+                           frame_every=frame_every, n_frames=n_frames,
                            n_particles=int(specimen.n), dt=float(test.sim.dt),
                            predicted_steps=int(total), version=__version__, done=False)
-        self.test, self.static, self.reference = test, static, reference
         self.wall_before = 0.0
         self.t_start = time.perf_counter()
-        self._emit(frame, 0)
-        self._checkpoint(0, step0)
+        try:
+            self._first_frame(specimen)
+        except (RunFileError, OSError) as exc:
+            for w in (self.series, self.traj, self.rec):
+                if w is not None:
+                    w.close()
+            path, what, todo = (exc.path, exc.what, exc.todo + ", then") \
+                if isinstance(exc, RunFileError) else \
+                (exc.filename or out, f"writing failed ({exc})", "Free space, then")
+            raise RunFileError(path, what, f"The run stopped before its first checkpoint. "
+                                           f"{todo} start it again with overwrite=true") from exc
         return self._loop(1)
+
+    def _first_frame(self, specimen):
+        out, cfg = self.out, self.cfg
+        write_text_atomic(out / "config.yaml", self.text)
+        specimen.save(out / "specimen.nc")
+        frame = self.test.frame()
+        self.reference = Reference.from_frame(frame, self.static)
+        write_json_atomic(out / "reference.json", self.reference.to_dict())
+        self.status["step0"] = int(frame["step"])
+        attrs = self._attrs()
+        self.series = SeriesWriter.create(out / "global.nc", UNITS, config=self.text, attrs=attrs)
+        if cfg.output.trajectory:
+            self.traj = TrajectoryWriter.create(out / "trajectory.nc", self.static,
+                                                config=self.text, attrs=attrs)
+        self.rec = self._recording(self.static)
+        self._emit(frame, 0)
+        self._checkpoint(0, int(frame["step"]))
 
     def _refuse_started(self, overwrite: bool):
         found = [n for n in STARTED if (self.out / n).exists()]
@@ -542,8 +557,9 @@ class _Run:
             ck = self.status.get("checkpoint_frame")
             raise RunFileError(exc.path, exc.what,
                                f"The run stopped at frame {k}; the frames before it and the "
-                               f"checkpoint at frame {ck} are on disk. {exc.todo} with "
-                               f"resume={out}") from exc
+                               f"checkpoint at frame {ck} are on disk. {exc.todo}, then resume "
+                               f"with resume={out} (if a file cannot be read then, run anew "
+                               f"with overwrite=true)") from exc
         finally:
             if bar is not None:
                 bar.close()

@@ -102,9 +102,7 @@ def write_fault(path, k: int):
         cause = "the disk is full" if is_disk_full(exc) else f"{type(exc).__name__}: {exc}"
         raise RunFileError(path, f"writing frame {k} failed ({cause}); an HDF5 file whose write "
                                  f"fails half way is usually unreadable afterwards",
-                           "Free space if the disk is full; frames before the run's last "
-                           "checkpoint are recomputed by resuming, or by running anew with "
-                           "overwrite=true if the file cannot be read") from exc
+                           "Free space if the disk is full") from exc
 
 
 def check_frame_index(n_frames: int, n_valid: int, name: str = "n_frames") -> int:

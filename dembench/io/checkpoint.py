@@ -83,8 +83,8 @@ def write_checkpoint(save, folder, meta: dict) -> Path:
         for p in (new, new.with_name(new.name + ".tmp")):
             p.unlink(missing_ok=True)
         raise RunFileError(new, f"writing the checkpoint failed ({exc}); the previous "
-                                f"checkpoints are untouched", "Free space on that disk, then "
-                                                              "resume") from exc
+                                f"checkpoints are untouched", "Free space on that disk") \
+            from exc
     read_meta(new)
     if cur.exists():
         os.replace(cur, folder / PREVIOUS)

@@ -163,13 +163,13 @@ def check_room(path, nbytes: int, what: str, margin: int = DISK_MARGIN):
         raise DiskFullError(path, f"{what} ({need / 1e6:.2f} MB with reserve) would take the file "
                                   f"past the file-size limit of {limit / 1e6:.2f} MB (ulimit -f); "
                                   f"nothing was written, the file is intact",
-                            "Raise the limit, then resume")
+                            "Raise the limit")
     free = shutil.disk_usage(path.parent).free
     if free < need + margin:
         raise DiskFullError(path, f"no room for {what}: {free / 1e6:.1f} MB free on its disk, "
                                   f"{(need + margin) / 1e6:.1f} MB needed (with reserve); "
                                   f"nothing was written, the file is intact",
-                            "Free space on that disk, then resume")
+                            "Free space on that disk")
 
 
 def is_disk_full(exc: BaseException) -> bool:

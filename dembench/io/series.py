@@ -105,7 +105,7 @@ class SeriesWriter(OpenFile):
             values[name] = int(v) if name == "step" else \
                 (float(np.asarray(v).item()) if v is not None else math.nan)
         # a row may start a new chunk (1024 rows) of every variable
-        check_room(self.path, 8 * 1024 * len(self.names), f"row {k}")
+        check_room(self.path, 8 * 1024 * len(self.names), f"frame {k}")
         with write_fault(self.path, k):
             for name, v in values.items():
                 self._ds[name][k] = v
