@@ -21,8 +21,8 @@ specimen.aspect_ratio              [1, 5]
 specimen.consolidation_friction    [0, 10]
 specimen.seed                      [0, 2**63)                  numpy's generators
 material.density                   [10, 1e5] kg/m^3            osmium is 2.3e4
-material.normal_stiffness          [1e3, 1e13] Pa, and >= 1e3 sigma3 (overlaps at sigma3 then stay
-                                   below ~1 % of a particle's area, docs/contact-law.md)
+material.normal_stiffness          [1e3, 1e13] Pa, and >= 1e3 sigma3 (the mean overlap at sigma3 is
+                                   then ~0.7 % of a particle's area: 7e-4 at 1e4, docs/contact-law.md)
 material.friction, platen_friction [0, 10]                     10 is sliding-free already
 material.stiffness_ratio           (0, 1]
 material.restitution               (0, 1]
@@ -51,7 +51,7 @@ specimen was consolidated with (its contacts are in equilibrium at sigma0 with
 it); ``material.density`` applies to the loaded specimen (gravity is off and
 the consolidated state is static, so the packing does not depend on it; the
 time step and the inertial number do). With ``specimen.path`` null, null keys
-take the fabrication defaults of :data:`FABRICATION_DEFAULTS`.
+take :data:`FABRICATION_DEFAULTS`, the parameters of the shipped specimen.
 """
 
 from __future__ import annotations
@@ -66,14 +66,17 @@ MAX_INERTIAL_NUMBER = 0.1
 #: particle-steps per second assumed for the predicted run time: the shipped 1500-pentagon
 #: specimen ran its main job at 0.96 M on one core of the 2-core Xeon (BENCHMARKS.md)
 PREDICTED_PARTICLE_STEPS_PER_SECOND = 1.0e6
-#: fixed cost of a step (numba dispatch, membrane, triggers), s; measured on 200 particles
-PREDICTED_SECONDS_PER_STEP = 2.0e-5
+#: fixed cost of a step (membrane chain in Python, dispatch), s: 200 particles take ~0.3 ms
+#: a step on that machine (1.1 ms of CPU under a load of 8, scaled by the main job's ratio)
+PREDICTED_SECONDS_PER_STEP = 2.0e-4
 #: fewest steps a stored frame may span (the last frame ends at the final strain exactly)
 MIN_STEPS_PER_FRAME = 10
 
-FABRICATION_DEFAULTS = dict(n_particles=400, height_to_width=2.2, delta=0.0, spread=10.0,
+#: what null ``specimen.*`` keys are when fabricating: the parameters the shipped specimen
+#: (data/specimen_1500_delta0.nc) was made with, so ``specimen.path=null`` alone makes it anew
+FABRICATION_DEFAULTS = dict(n_particles=1500, height_to_width=2.2, delta=0.0, spread=10.0,
                             mean_size=1e-3, size_range=[0.6, 1.4], aspect_ratio=1.4,
-                            consolidation_friction=0.1, seed=0)
+                            consolidation_friction=0.03, seed=0)
 
 
 class ConfigError(ValueError):
@@ -248,7 +251,7 @@ def check_ranges(cfg: BiaxialConfig):
         if ratio < 1e3:
             e.append(f"material.normal_stiffness / loading.sigma3 = {m.normal_stiffness!r} / "
                      f"{ld.sigma3!r} = {ratio:.3g}: allowed range [1000, inf) (softer contacts "
-                     f"overlap by more than ~1 % of a particle's area at sigma3)")
+                     f"overlap by more than ~0.7 % of a particle's area on average at sigma3)")
     if not e and s.mean_size is not None:
         i = inertial_number(cfg)
         if not i <= MAX_INERTIAL_NUMBER:

@@ -66,6 +66,7 @@ from dembench.io import (RunFileError, RunLock, SeriesWriter, TrajectoryWriter, 
                          write_text_atomic)
 from dembench.io.checkpoint import CHECKPOINT, NAMES as CHECKPOINTS, checkpoints, \
     write_checkpoint  # noqa: E402
+from dembench.io.runfolder import describe_holder  # noqa: E402
 from dembench.measure.global_measures import UNITS, Reference, global_measures  # noqa: E402
 
 log = logging.getLogger("biaxial")
@@ -273,17 +274,11 @@ def run_experiment(cfg: BiaxialConfig, out_dir, factory=None, progress=None,
     with RunLock(out) as lock, _log_file(out):
         if lock.stale:
             log.warning("%s: the previous holder of this folder (%s) ended without releasing it "
-                        "(it was killed or crashed)", out, _holder_text(lock.stale))
+                        "(it was killed or crashed)", out, describe_holder(lock.stale))
         run = _Run(out, factory, progress, kill_after_frames)
         if cfg.resume is not None:
             return run.resume()
         return run.start(cfg, hydra_record)
-
-
-def _holder_text(h):
-    from dembench.io.runfolder import describe_holder
-
-    return describe_holder(h)
 
 
 class _log_file:

@@ -192,12 +192,19 @@ def _flatten(node, prefix=""):
     return {prefix[:-1]: node}
 
 
+class _Absent:
+    def __repr__(self):
+        return "(absent)"
+
+
+ABSENT = _Absent()
+
+
 def config_differences(a: dict, b: dict) -> list[tuple[str, object, object]]:
-    """(key, value in a, value in b) for every dotted key whose values differ."""
+    """(key, value in a, value in b) for every dotted key whose values differ (ABSENT: no key)."""
     fa, fb = _flatten(a), _flatten(b)
-    missing = object()
-    return [(k, fa.get(k, missing), fb.get(k, missing)) for k in sorted(set(fa) | set(fb))
-            if fa.get(k, missing) != fb.get(k, missing)]
+    return [(k, fa.get(k, ABSENT), fb.get(k, ABSENT)) for k in sorted(set(fa) | set(fb))
+            if fa.get(k, ABSENT) != fb.get(k, ABSENT)]
 
 
 def fsync_dir(folder):
