@@ -32,14 +32,14 @@ def test_stress_ratio_rises_from_isotropic_to_a_peak_then_softens(run):
     ratio, ea = s["stress_ratio"], s["axial_strain"]
     k = int(np.argmax(ratio))
     assert abs(ratio[0] - 1.0) < 0.15                 # consolidated isotropically (1.07)
-    assert ratio[k] > 2.5                             # dense: peak 4.06
-    assert 0.005 < ea[k] < 0.025                      # at 1.5 %
+    assert ratio[k] > 2.5                             # dense: peak 4.11
+    assert 0.005 < ea[k] < 0.025                      # at 1.51 %
     assert np.all(np.diff(ratio[:k + 1]) > 0)         # a rise, frame by frame, to the peak
-    assert ratio[k + 1:].min() < 0.95 * ratio[k]      # then softening (to 3.1)
+    assert ratio[k + 1:].min() < 0.95 * ratio[k]      # then softening (to 3.11)
     assert summary["peak_stress_ratio"] == ratio[k]
-    # dense sand: contraction first, then dilation past the initial volume
+    # dense sand: contraction first (1.7 %), then dilation past the initial volume (-0.65 %)
     ev = s["volumetric_strain"]
-    assert ev[:k].max() > 0.002 and ev[-1] < ev[:k].max() - 0.005
+    assert ev[:k].max() > 0.005 and ev[-1] < 0.0
 
 
 def test_membrane_holds_sigma3(run):
@@ -51,20 +51,22 @@ def test_membrane_holds_sigma3(run):
     restraint = cfg.material.platen_friction * s["sigma1_boundary"] \
         * s["specimen_width"] / s["specimen_height"]
     excess = np.abs(s["sigma3_boundary_virial"] - SIGMA3)
-    assert np.all(excess <= restraint + 0.15 * SIGMA3)           # measured: up to 0.18 x sigma3
-    assert abs(np.mean(s["sigma3_love_weber_all"][1:]) / SIGMA3 - 1.0) < 0.15  # measured 0.07
+    # measured: at most 0.61 of the restraint bound (0.19 sigma3); inertia allowance 0.05 sigma3
+    assert np.all(excess <= restraint + 0.05 * SIGMA3)
+    assert abs(np.mean(s["sigma3_love_weber_all"][1:]) / SIGMA3 - 1.0) < 0.15  # measured 0.068
 
 
 def test_love_weber_matches_the_boundary_stress_within_the_inertia_bound(run):
     """Love-Weber of all forces on the particles minus the boundary's virial is their inertia:
-    it scatters frame to frame (4-5 % rms at I = 3.3e-3) and averages out over the run."""
+    it scatters frame to frame (4.5 % rms at I = 3.3e-3) and averages out over the run.
+    Bounds: about 3 x the measured values."""
     _, _, s = run
     for k in ("1", "3"):
         lw, virial = s[f"sigma{k}_love_weber_all"][1:], s[f"sigma{k}_boundary_virial"][1:]
         rel = (lw - virial) / virial
-        assert abs(np.mean(rel)) < 0.02, k            # measured 0.005 and -0.003
-        assert np.sqrt(np.mean(rel ** 2)) < 0.12, k   # measured 0.04 and 0.05
-    assert np.all(s["inertia_residual"] < 0.3)        # measured at most 0.11
+        assert abs(np.mean(rel)) < 0.03, k            # measured -0.011 and -0.002
+        assert np.sqrt(np.mean(rel ** 2)) < 0.13, k   # measured 0.045 and 0.044
+    assert np.all(s["inertia_residual"] < 0.4)        # measured at most 0.13
 
 
 def test_energy_balance(run):
@@ -72,6 +74,6 @@ def test_energy_balance(run):
     _, _, s = run
     err = s["energy_balance_relative"]
     assert np.all(np.isfinite(err))
-    assert np.max(np.abs(err)) < 5e-4                 # measured 1.4e-4
+    assert np.max(np.abs(err)) < 4e-4                 # measured 1.36e-4
     # and the bookkeeping is not trivially zero: the platens did work that was stored
     assert s["boundary_work"][-1] > 0.5 * s["elastic_energy"][-1] > 0

@@ -52,7 +52,12 @@ def test_random_kill_leaves_synced_frames_intact(tmp_path, attempt):
     path = tmp_path / "t.nc"
     code = WRITER.format(here=os.path.dirname(os.path.abspath(__file__)))
     proc = subprocess.Popen([sys.executable, "-c", code, str(path)])
-    time.sleep(2.5 + 1.5 * random.random())
+    deadline = time.time() + 120            # the writer's imports are slow on a loaded machine
+    while time.time() < deadline and proc.poll() is None:
+        if path.exists() and path.stat().st_size > 2 << 20:    # a few frames in
+            break
+        time.sleep(0.05)
+    time.sleep(1.5 * random.random())
     proc.kill()
     proc.wait()
     n = sizes(path)["frame"]
