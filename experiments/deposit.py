@@ -66,14 +66,15 @@ def figure(sim: Simulation, records, path: Path):
     from dembench.viz.figures import draw_particles, draw_walls
 
     fig, (a, b) = plt.subplots(1, 2, figsize=(12, 5.5), gridspec_kw=dict(width_ratios=[1.1, 1]))
-    wv = world_vertices(sim.local_vertices, sim.shape_nv, sim.shape, sim.pos, sim.ang)
-    rot = np.degrees(sim.ang - sim.scene.particles.angles)
+    bodies, pos, ang = sim.bodies, sim.state.positions, sim.state.angles
+    wv = world_vertices(bodies.local_vertices, bodies.shape_nv, bodies.shape, pos, ang)
+    rot = np.degrees(ang - sim.scene.particles.angles)
     lim = max(1.0, float(np.percentile(np.abs(rot), 95)))
-    draw_particles(a, wv, sim.shape_nv[sim.shape], rot, vmin=-lim, vmax=lim,
+    draw_particles(a, wv, bodies.shape_nv[bodies.shape], rot, vmin=-lim, vmax=lim,
                    label="rotation since pouring (deg)")
-    lo, hi = sim.pos.min(axis=0), sim.pos.max(axis=0)
+    lo, hi = pos.min(axis=0), pos.max(axis=0)
     m = 0.05 * float(np.max(hi - lo))
-    draw_walls(a, sim.wall_point, sim.wall_normal, (lo[0] - m, lo[1] - m, hi[0] + m, hi[1] + m))
+    draw_walls(a, sim.walls.point, sim.walls.normal, (lo[0] - m, lo[1] - m, hi[0] + m, hi[1] + m))
     a.set_title(f"{sim.n} pentagons after {sim.time:.2f} s")
     a.set_xlabel("x (m)")
     a.set_ylabel("y (m)")
@@ -114,7 +115,7 @@ def main(cfg) -> None:
         w.writerows(records)
     figure(sim, records, out / "deposit.png")
     e = sim.energy()
-    weight = float(sim.mass.sum()) * 9.81
+    weight = float(sim.bodies.mass.sum()) * 9.81
     print(f"deposit: {sim.n} particles, {n_steps} steps of {sim.dt:.3g} s in {wall:.1f} s "
           f"({sim.n * n_steps / wall / 1e6:.2f} M particle-steps/s); kinetic/elastic "
           f"{e['kinetic'] / max(e['elastic'], 1e-300):.2e}; floor/weight "
