@@ -1,89 +1,15 @@
-"""Shared set-up of the experiment tests: the real BiaxialTest on a small real specimen.
+"""Set-up of the experiment tests: experiments/ importable, the 200-pentagon specimen (small_runs)."""
 
-``tests/data/specimen_200.nc`` is a 200-pentagon specimen made by the library
-(``python tests/data/make_specimen_200.py``: pluviated, trimmed to H/W 2.2 and
-consolidated to 100 kPa, so its particles touch); every experiment test runs on
-it, through the same code path as the README's main job.
-"""
-
-import json
 import os
 import sys
-from pathlib import Path
 
-import numpy as np
 import pytest
 
 HERE = os.path.dirname(__file__)
-ROOT = Path(HERE).resolve().parents[1]
 sys.path.insert(0, HERE)
-sys.path.insert(0, str(ROOT / "experiments"))
+sys.path.insert(0, os.path.join(HERE, "..", "..", "experiments"))
 
-SPECIMEN_200 = ROOT / "tests" / "data" / "specimen_200.nc"
-
-
-def small_cfg(final_axial_strain=0.002, n_frames=4, checkpoint_every=2, **kw):
-    """A short run of the real experiment on the 200-pentagon specimen (a few seconds)."""
-    from _config import BiaxialConfig
-
-    cfg = BiaxialConfig()
-    cfg.specimen.path = str(SPECIMEN_200)
-    cfg.loading.axial_strain_rate = 5.0          # inertial number 8e-3
-    cfg.loading.final_axial_strain = final_axial_strain
-    cfg.output.n_frames = n_frames
-    cfg.output.checkpoint_every = checkpoint_every
-    cfg.output.progress = False
-    cfg.output.figure = False
-    cfg.output.recording = False
-    for key, value in kw.items():
-        group, name = key.split("__") if "__" in key else (None, key)
-        setattr(getattr(cfg, group) if group else cfg, name, value)
-    return cfg
-
-
-def files_state(folder) -> dict:
-    """{relative path: bytes} of every file in ``folder`` (to show that nothing changed)."""
-    folder = Path(folder)
-    return {str(p.relative_to(folder)): p.read_bytes() for p in sorted(folder.rglob("*"))
-            if p.is_file()}
-
-
-def assert_same_run(a, b, frames=True):
-    """Two run folders hold bitwise the same frames and measures (not the wall times)."""
-    from dembench.io import open_series, open_trajectory, read_frame
-
-    with open_series(Path(a) / "global.nc") as x, open_series(Path(b) / "global.nc") as y:
-        assert x.sizes == y.sizes
-        for name in y.data_vars:
-            np.testing.assert_array_equal(x[name].values, y[name].values, err_msg=name)
-    if frames:
-        with open_trajectory(Path(a) / "trajectory.nc") as x, \
-                open_trajectory(Path(b) / "trajectory.nc") as y:
-            assert x.sizes == y.sizes
-            for k in range(y.sizes["frame"]):
-                fx, fy = read_frame(x, k), read_frame(y, k)
-                for key in fy:
-                    np.testing.assert_array_equal(fx[key], fy[key], err_msg=f"frame {k} {key}")
-
-
-def assert_same_checkpoint(a, b):
-    """The final simulation states (contacts, tangential springs, platens...) are bitwise equal."""
-    with np.load(a) as x, np.load(b) as y:
-        assert sorted(x.files) == sorted(y.files)
-        for key in y.files:
-            if key not in ("meta", "run_meta"):
-                np.testing.assert_array_equal(x[key], y[key], err_msg=key)
-        ma, mb = (json.loads(str(z["meta"])) for z in (x, y))
-        for m in (ma, mb):
-            # the walls' construction points: a resumed simulation is constructed where the
-            # walls were at the checkpoint (their current position is the array wall_point)
-            for w in m["walls"]:
-                del w["point"]
-        assert ma == mb
-        ra, rb = (json.loads(str(z["run_meta"])) for z in (x, y))
-        for r in (ra, rb):
-            del r["wall_time"], r["run_id"]
-        assert ra == rb
+from small_runs import SPECIMEN_200  # noqa: E402
 
 
 @pytest.fixture(scope="session")

@@ -12,7 +12,7 @@ from omegaconf import OmegaConf
 
 import biaxial
 from _config import BiaxialConfig, ConfigError, register, to_config
-from conftest import small_cfg
+from small_runs import small_cfg
 
 ROOT = Path(__file__).resolve().parents[2]
 CONF = str(ROOT / "conf")

@@ -18,7 +18,7 @@ import pytest
 
 import biaxial
 from _config import BiaxialConfig
-from conftest import assert_same_checkpoint, assert_same_run, small_cfg
+from small_runs import assert_same_checkpoint, assert_same_run, small_cfg
 from dembench.io import open_series, open_trajectory, read_frame
 
 HERE = Path(__file__).resolve().parent

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 import biaxial
-from conftest import small_cfg
+from small_runs import small_cfg
 from dembench.io import open_series
 
 SIGMA3 = 1e5

@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 
 import biaxial
-from conftest import ROOT
+from small_runs import ROOT
 from dembench.io import open_series
 
 PY = sys.executable

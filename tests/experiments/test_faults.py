@@ -20,7 +20,7 @@ import pytest
 
 import biaxial
 from _config import BiaxialConfig, ConfigError
-from conftest import ROOT, SPECIMEN_200, assert_same_run, files_state, small_cfg
+from small_runs import ROOT, SPECIMEN_200, assert_same_run, files_state, small_cfg
 from dembench.io import RunFileError, RunFolderBusy, open_series, open_trajectory, read_frame
 
 HERE = Path(__file__).resolve().parent
@@ -144,7 +144,7 @@ SLOW = textwrap.dedent("""
     import sys, time
     sys.path[:0] = [{here!r}, {experiments!r}]
     import biaxial
-    from conftest import small_cfg
+    from small_runs import small_cfg
 
     class Slow(biaxial.LoadingFactory):
         def build(self, cfg, specimen, dt):
@@ -409,7 +409,7 @@ LIMITED = textwrap.dedent("""
     signal.signal(signal.SIGXFSZ, signal.SIG_IGN)     # a write past the limit fails (EFBIG)
     resource.setrlimit(resource.RLIMIT_FSIZE, ({limit}, resource.RLIM_INFINITY))
     import biaxial
-    from conftest import small_cfg
+    from small_runs import small_cfg
     biaxial.run_experiment(small_cfg(), {out!r})
 """)
 
