@@ -460,7 +460,7 @@ class _Run:
         for p, _, why in found:
             if why is not None:
                 log.warning("%s %s; resuming from %s (frame %d)", p, why, path.name, rec["frame"])
-        if path.name != CHECKPOINT or (usable[0][0] != path):
+        if path.name != CHECKPOINT:
             log.warning("%s: resuming from %s at frame %d; the frames after it are recomputed",
                         out, path.name, rec["frame"])
         self.status = status if status is not None else {}
@@ -477,7 +477,12 @@ class _Run:
                                "Start the run anew with overwrite=true") from exc
         self.test = test
         self.static = test.static()
-        ref_d = json.loads((out / "reference.json").read_text())
+        try:
+            ref_d = json.loads((out / "reference.json").read_text())
+        except (OSError, ValueError) as exc:
+            raise RunFileError(out / "reference.json", f"cannot be read ({type(exc).__name__}: "
+                                                       f"{exc})",
+                               "Restore it, or start the run anew with overwrite=true") from None
         self.reference = Reference(ref_d["area"], ref_d["height"], ref_d["void_ratio"],
                                    np.asarray(self.static["initial_angle"], dtype=np.float64))
         n_keep = int(rec["frame"]) + 1

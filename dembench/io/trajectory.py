@@ -344,7 +344,10 @@ def _array(frame, key, shape, dtype=np.float64):
 
 def sizes(path) -> dict:
     """Valid frame / contact / outline row counts of a trajectory file (cheap)."""
-    with netCDF4.Dataset(os.fspath(path), "r") as ds:
-        return {"frame": int(ds.getncattr(VALID_FRAMES)),
-                "contact": int(ds.getncattr(VALID_CONTACTS)),
-                "boundary_vertex": int(ds.getncattr(VALID_BOUNDARY))}
+    try:
+        with netCDF4.Dataset(os.fspath(path), "r") as ds:
+            return {"frame": int(ds.getncattr(VALID_FRAMES)),
+                    "contact": int(ds.getncattr(VALID_CONTACTS)),
+                    "boundary_vertex": int(ds.getncattr(VALID_BOUNDARY))}
+    except (OSError, RuntimeError, AttributeError) as exc:
+        raise unreadable(path, exc) from None
