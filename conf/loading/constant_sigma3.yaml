@@ -1,4 +1,7 @@
 # Axial compression by the platens at a constant strain rate, sigma3 by the membrane.
+# Allowed ranges (experiments/_config.py): sigma3 (0, 1e9] Pa; axial_strain_rate > 0 with the
+# inertial number <= 0.1; final_axial_strain (0, 0.5] (reached within one step's increment);
+# time_step (0, critical]; safety_factor (0, 1]; density_scaling [1, 1e6]; local_damping [0, 1).
 sigma3: 100.0e3            # Pa
 axial_strain_rate: 0.5     # 1/s; with density_scaling 100 the inertial number is 8e-4
 final_axial_strain: 0.15

@@ -1,3 +1,4 @@
+# n_frames [1, 1e5] and at least 10 steps per frame; record_every, checkpoint_every >= 1.
 n_frames: 150          # frames over the test, plus the initial one
 record_every: 1        # every k-th frame into run.rrd
 checkpoint_every: 10   # frames between checkpoints
