@@ -74,7 +74,8 @@ log = logging.getLogger("biaxial")
 #: what marks a folder as holding a started (or finished) run
 STARTED = ("status.json", "config.yaml", "specimen.nc", "global.nc", "trajectory.nc") + CHECKPOINTS
 #: the files of a run, deleted by overwrite=true (nothing else in the folder is touched)
-RUN_FILES = STARTED + ("reference.json", "run.rrd", "biaxial.png", "biaxial.log", "local.nc")
+RUN_FILES = STARTED + ("reference.json", "run.rrd", "biaxial.png", "biaxial.log", "local.nc",
+                       "analysis.json")
 
 
 # --------------------------------------------------------------------------- the library side
@@ -440,7 +441,8 @@ class _Run:
         status = self._read_status()
         if status is not None and status.get("done") \
                 and status.get("config_sha256") == self.digest:
-            log.info("%s: the run is finished; nothing to do", out)
+            log.info("%s: the run is finished; nothing to simulate", out)
+            _analyse(out, cfg, self.progress)   # idempotent: redone only if missing or outdated
             return status["summary"]
 
         steps = self._stored_steps()
@@ -573,6 +575,7 @@ class _Run:
                            time.perf_counter() - t_loop)
         if cfg.output.figure:
             _figure(out, cfg)
+        _analyse(out, cfg, self.progress)
         self.status.update(done=True, wall_time=self.wall_before + wall, summary=summary)
         write_json_atomic(out / "status.json", self.status)
         return summary
@@ -650,6 +653,15 @@ def _run_to_strain(test, target: float, increment: float):
         if n <= 0:
             return
         test.run(n, progress=False)
+
+
+def _analyse(out, cfg, progress):
+    """The run analysis (dembench.measure.analysis): local.nc, figure and recording with bands."""
+    if cfg.output.analysis and cfg.output.trajectory:
+        from dembench.measure.analysis import analyse_run
+
+        analyse_run(out, progress=progress, figure=cfg.output.figure, recording=cfg.output.recording,
+                    record_every=cfg.output.record_every, rotation_range=cfg.output.rotation_range)
 
 
 def _bar(progress, total, initial):

@@ -28,6 +28,7 @@ def small_cfg(final_axial_strain=0.002, n_frames=4, checkpoint_every=2, **kw):
     cfg.output.progress = False
     cfg.output.figure = False
     cfg.output.recording = False
+    cfg.output.analysis = False                  # tests/measure/test_analysis_hook.py runs it
     for key, value in kw.items():
         group, name = key.split("__") if "__" in key else (None, key)
         setattr(getattr(cfg, group) if group else cfg, name, value)

@@ -47,8 +47,9 @@ def test_readme_main_job_path(tmp_path):
     out = _only_run_folder(tmp_path)
     assert out.parent.name == "biaxial"
     assert re.fullmatch(r"\d{4}-\d\d-\d\d_\d\d-\d\d-\d\d_\d+", out.name), out.name   # date_pid
-    for name in ("trajectory.nc", "global.nc", "run.rrd", "biaxial.png", "config.yaml",
-                 "checkpoint.npz", "specimen.nc", ".hydra/config.yaml", "biaxial.log"):
+    for name in ("trajectory.nc", "global.nc", "local.nc", "run.rrd", "biaxial.png",
+                 "config.yaml", "checkpoint.npz", "specimen.nc", ".hydra/config.yaml",
+                 "biaxial.log"):
         assert (out / name).exists(), name
     cfg = biaxial.load_config(out / "config.yaml")
     assert cfg.specimen.path == "data/specimen_1500_delta0.nc"       # relative, as given
