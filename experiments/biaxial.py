@@ -339,8 +339,8 @@ class _Run:
                            frame_every=frame_every, n_frames=n_frames,
                            n_particles=int(specimen.n), dt=float(test.sim.dt),
                            predicted_steps=int(total), version=__version__, done=False)
-        self.wall_before = 0.0
-        self.t_start = time.perf_counter()
+        self.wall_before = self.cpu_before = 0.0
+        self.t_start, self.cpu_start = time.perf_counter(), time.process_time()
         try:
             self._first_frame(specimen)
         except (RunFileError, OSError) as exc:
@@ -493,7 +493,8 @@ class _Run:
             if cfg.output.trajectory else None
         self.rec = self._recording(self.static, replay=n_keep)
         self.wall_before = float(rec.get("wall_time", 0.0))
-        self.t_start = time.perf_counter()
+        self.cpu_before = float(rec.get("cpu_time", 0.0))
+        self.t_start, self.cpu_start = time.perf_counter(), time.process_time()
         log.info("%s: resumed at frame %d (step %d) from %s", out, rec["frame"], rec["step"],
                  path.name)
         return self._loop(n_keep)
@@ -570,13 +571,16 @@ class _Run:
                     w.close()
 
         wall = time.perf_counter() - self.t_start
+        cpu = time.process_time() - self.cpu_start
         steps = int(test.sim.step) - step_start
         summary = _summary(out, n, wall, self.wall_before + wall, steps,
                            time.perf_counter() - t_loop)
+        summary.update(cpu_time=cpu, cpu_time_total=self.cpu_before + cpu)
         if cfg.output.figure:
             _figure(out, cfg)
         _analyse(out, cfg, self.progress)
-        self.status.update(done=True, wall_time=self.wall_before + wall, summary=summary)
+        self.status.update(done=True, wall_time=self.wall_before + wall,
+                           cpu_time=self.cpu_before + cpu, summary=summary)
         write_json_atomic(out / "status.json", self.status)
         return summary
 
@@ -591,12 +595,15 @@ class _Run:
 
     def _checkpoint(self, k, step):
         wall = self.wall_before + time.perf_counter() - self.t_start
+        cpu = self.cpu_before + time.process_time() - self.cpu_start
         meta = {key: self.status[key] for key in ("run_id", "config_sha256", "frame_every",
                                                   "n_frames", "step0", "n_particles", "dt",
                                                   "predicted_steps")}
-        meta.update(frame=k, step=step, wall_time=wall, config=self.text, version=__version__)
+        meta.update(frame=k, step=step, wall_time=wall, cpu_time=cpu, config=self.text,
+                    version=__version__)
         write_checkpoint(lambda p: self.factory.save_checkpoint(self.test, p), self.out, meta)
-        self.status.update(checkpoint_frame=k, checkpoint_step=step, wall_time=wall)
+        self.status.update(checkpoint_frame=k, checkpoint_step=step, wall_time=wall,
+                           cpu_time=cpu)
         write_json_atomic(self.out / "status.json", self.status)
 
     def _recording(self, static, replay: int = 0):
@@ -702,7 +709,8 @@ def summary_line(s: dict, out) -> str:
             f"steady {s['steady_stress_ratio']:.3f}, final eps_v "
             f"{100 * s['final_volumetric_strain']:+.2f} % (compression +) at eps_a "
             f"{100 * s['final_axial_strain']:.2f} %, e {s['initial_void_ratio']:.3f} -> "
-            f"{s['final_void_ratio']:.3f}; wall {s['wall_time']:.1f} s, of which shearing "
+            f"{s['final_void_ratio']:.3f}; wall {s['wall_time']:.1f} s (CPU "
+            f"{s.get('cpu_time', math.nan):.1f} s), of which shearing "
             f"{s['shear_wall_time']:.1f} s ({s['particle_steps_per_second'] / 1e6:.3f} M "
             f"particle-steps/s); outputs in {out}")
 
