@@ -1,0 +1,4 @@
+# @package _global_
+# k_n / sigma3 = 3e3
+material:
+  normal_stiffness: 3.0e8

@@ -1,0 +1,4 @@
+# @package _global_
+# Cundall local damping 0.1 beside the contact damping
+loading:
+  local_damping: 0.1

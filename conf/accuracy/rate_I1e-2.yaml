@@ -1,0 +1,4 @@
+# @package _global_
+# inertial number 1e-2 by the strain rate
+loading:
+  axial_strain_rate: 6.25

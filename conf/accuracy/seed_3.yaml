@@ -1,0 +1,5 @@
+# @package _global_
+# independent specimen (fabricate(1500, seed=3)), default settings: noise floor
+specimen:
+  path: data/specimen_1500_seed3.nc
+  seed: 3

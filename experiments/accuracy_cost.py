@@ -1,0 +1,417 @@
+"""What accuracy costs in time: run the settings study and report it (docs/accuracy_cost.md).
+
+    python experiments/accuracy_cost.py run   [--study DIR] [--jobs 2] [--only a,b] [--quick]
+    python experiments/accuracy_cost.py report [--study DIR] [--out docs/accuracy_cost.md]
+
+``run`` is a Hydra multirun of ``experiments/biaxial.py`` over the settings in
+``conf/accuracy/`` (one file per setting: the overrides of the main job's
+configuration it names), two jobs at a time with the joblib launcher; every
+job is an ordinary biaxial run directory (global.nc, local.nc, status.json), so
+a killed study resumes member by member (``run`` skips finished members and
+resumes started ones). ``report`` reads every member, measures what users
+report (:data:`QUANTITIES`), compares each setting with the reference setting
+and the spread of independent specimens (the noise floor), and writes the
+table, the Pareto plots and a JSON beside the data.
+
+A setting is *as good as the reference* on a quantity when its difference from
+the reference run is within ``NOISE_FACTOR`` sample standard deviations of that
+quantity over independent specimens at the default settings (the seeds).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+SETTINGS_DIR = ROOT / "conf" / "accuracy"
+DEFAULT_STUDY = ROOT / "outputs" / "accuracy_cost"
+NOISE_FACTOR = 2.0
+"""Differences within this many seed-to-seed standard deviations are noise."""
+
+STEADY_FROM = 0.10
+"""Axial strain from which the global steady state is averaged (the tests end at 0.15)."""
+
+NOISE_SETTINGS = ("default", "seed_1", "seed_2", "seed_3")
+"""Independent specimens at the default settings: their spread is the noise floor."""
+
+QUANTITIES = {
+    # name: (label, units, how the error is expressed)
+    "peak_stress_ratio": ("peak stress ratio", "1", "absolute"),
+    "peak_axial_strain": ("axial strain at the peak", "1", "absolute"),
+    "steady_stress_ratio": ("steady stress ratio", "1", "absolute"),
+    "steady_void_ratio": ("steady global void ratio", "1", "absolute"),
+    "steady_volumetric_strain": ("steady volumetric strain", "1", "absolute"),
+    "band_void_ratio": ("band void ratio at the plateau", "1", "absolute"),
+    "band_inclination": ("band inclination from sigma3", "deg", "absolute"),
+    "band_width": ("band width", "mean diameters", "absolute"),
+    "energy_balance": ("max |energy balance error| / work", "1", "value"),
+}
+
+
+def setting_names() -> list[str]:
+    """Names of the settings in conf/accuracy/ (file stems), sorted."""
+    return sorted(p.stem for p in SETTINGS_DIR.glob("*.yaml"))
+
+
+def setting_description(name: str) -> str:
+    """The one-line description that heads a setting's file (its second line)."""
+    lines = (SETTINGS_DIR / f"{name}.yaml").read_text().splitlines()
+    return lines[1].lstrip("# ").strip() if len(lines) > 1 else name
+
+
+# --------------------------------------------------------------------------- running the study
+
+def member_dir(study: Path, name: str) -> Path:
+    """Run directory of setting ``name`` in the study (Hydra's override_dirname of the job)."""
+    return study / f"+accuracy={name}"
+
+
+def member_state(run_dir: Path) -> str:
+    """'done', 'started' (a checkpoint to resume from) or 'new'."""
+    status = run_dir / "status.json"
+    if not status.exists():
+        return "new"
+    try:
+        return "done" if json.loads(status.read_text()).get("done") else "started"
+    except (OSError, json.JSONDecodeError):
+        return "started"
+
+
+def _multirun(args: list[str], jobs: int, study: Path, env: dict) -> int:
+    cmd = [sys.executable, str(ROOT / "experiments" / "biaxial.py"), "-m", *args,
+           f"hydra.sweep.dir={study}", "hydra.sweep.subdir=${hydra.job.override_dirname}",
+           "output.progress=false"]
+    if jobs > 1:
+        cmd += ["hydra/launcher=joblib", f"hydra.launcher.n_jobs={jobs}"]
+    print("accuracy_cost:", " ".join(cmd), flush=True)
+    return subprocess.call(cmd, cwd=ROOT, env=env)
+
+
+def run_study(study: Path, names: list[str], jobs: int = 2, extra: list[str] = ()) -> int:
+    """Run the settings ``names`` that are not finished yet; started ones are resumed."""
+    unknown = sorted(set(names) - set(setting_names()))
+    if unknown:
+        raise SystemExit(f"--only: no such setting(s) {unknown}; settings are {setting_names()}")
+    study.mkdir(parents=True, exist_ok=True)
+    # Each job is serial (N < the parallel threshold) and jobs share the cores.
+    env = dict(os.environ, NUMBA_NUM_THREADS=os.environ.get("NUMBA_NUM_THREADS", "1"))
+    state = {n: member_state(member_dir(study, n)) for n in names}
+    status = 0
+    started = [n for n in names if state[n] == "started"]
+    new = [n for n in names if state[n] == "new"]
+    if started:
+        # resumed one by one (a resumed run takes no other override), `jobs` at a time
+        running = []
+        for n in started:
+            cmd = [sys.executable, str(ROOT / "experiments" / "biaxial.py"),
+                   f"resume={member_dir(study, n)}", "output.progress=false"]
+            print("accuracy_cost:", " ".join(cmd), flush=True)
+            running.append(subprocess.Popen(cmd, cwd=ROOT, env=env))
+            while len(running) >= jobs:
+                status |= running.pop(0).wait()
+        for p in running:
+            status |= p.wait()
+    if new:
+        status |= _multirun(["+accuracy=" + ",".join(new), *extra], jobs, study, env)
+    for n in names:
+        print(f"accuracy_cost: {n:>20s}: {member_state(member_dir(study, n))}")
+    return status
+
+
+# --------------------------------------------------------------------------- measuring a member
+
+def global_quantities(run_dir: Path, steady_from: float = STEADY_FROM) -> dict:
+    """Peak, steady-state and energy quantities of one run from its global.nc.
+
+    The peak is the largest frame value of the boundary stress ratio; the steady
+    values are means over the frames with axial strain >= ``steady_from``.
+    """
+    from dembench.io import open_series
+
+    with open_series(run_dir / "global.nc") as gs:
+        ea = gs["axial_strain"].values
+        ratio = gs["stress_ratio"].values
+        ev = gs["volumetric_strain"].values
+        e = gs["void_ratio" if "void_ratio" in gs else "void_ratio_direct"].values
+        balance = gs["energy_balance_relative"].values
+    k = int(np.nanargmax(ratio))
+    steady = ea >= steady_from
+    if not steady.any():
+        raise ValueError(f"{run_dir}: no frame reaches axial strain {steady_from} (last "
+                         f"{ea[-1]:.4f}); the steady state is averaged from there")
+    return dict(peak_stress_ratio=float(ratio[k]), peak_axial_strain=float(ea[k]),
+                steady_stress_ratio=float(np.mean(ratio[steady])),
+                steady_void_ratio=float(np.mean(e[steady])),
+                steady_volumetric_strain=float(np.mean(ev[steady])),
+                energy_balance=float(np.nanmax(np.abs(balance))),
+                final_axial_strain=float(ea[-1]))
+
+
+def overlap_quantities(run_dir: Path) -> dict:
+    """Particle-particle overlaps of the last frame / area of the smaller particle: mean, max."""
+    from dembench.io import open_trajectory, read_frame, read_static
+
+    with open_trajectory(run_dir / "trajectory.nc") as ds:
+        static = read_static(ds)
+        f = read_frame(ds, -1)
+    area = np.asarray(static["shape_area"])[np.asarray(static["shape_index"])]
+    j = np.asarray(f["contact_j"])
+    pair = j >= 0
+    i = np.asarray(f["contact_i"])[pair]
+    rel = np.asarray(f["contact_overlap"])[pair] / np.minimum(area[i], area[j[pair]])
+    return dict(overlap_mean=float(rel.mean()) if rel.size else 0.0,
+                overlap_max=float(rel.max()) if rel.size else 0.0)
+
+
+def cost_quantities(run_dir: Path) -> dict:
+    """Wall time, CPU time, steps and particle-steps of one run (status.json)."""
+    status = json.loads((run_dir / "status.json").read_text())
+    summary = status.get("summary", {})
+    n = int(status["n_particles"])
+    steps = int(status["frame_every"]) * int(status["n_frames"])
+    return dict(wall_time=float(summary.get("wall_time_total", status.get("wall_time"))),
+                cpu_time=float(summary.get("cpu_time_total", math.nan)),
+                steps=steps, particle_steps=n * steps, n_particles=n, dt=float(status["dt"]))
+
+
+def band_quantities(run_dir: Path, steady_from: float = STEADY_FROM) -> dict:
+    """Band void ratio, inclination and width in the steady state, from the run's local.nc.
+
+    Means over the frames with axial strain >= ``steady_from``: the void ratio of
+    the union of the masks (eq. (4)'s e_s), and the inclination (from sigma3,
+    folded into [0, 90] deg) and width (mean diameters) averaged over the
+    bands tracked at each frame.
+    """
+    import xarray as xr
+
+    with xr.open_dataset(run_dir / "local.nc") as ds:
+        steady = ds["axial_strain"].values >= steady_from
+        e_s = ds["e_s"].values[steady]
+        tracked = ds["band_detected"].values[steady].astype(bool)
+        inclination = np.abs(ds["band_inclination"].values[steady])
+        width = ds["band_width_d"].values[steady]
+    inclination = np.where(inclination > 90.0, 180.0 - inclination, inclination)
+    if not tracked.any():
+        return dict(band_void_ratio=float(np.nanmean(e_s)) if e_s.size else math.nan,
+                    band_inclination=math.nan, band_width=math.nan)
+    return dict(band_void_ratio=float(np.nanmean(e_s)),
+                band_inclination=float(np.nanmean(inclination[tracked])),
+                band_width=float(np.nanmean(width[tracked])))
+
+
+def measure_member(run_dir: Path) -> dict:
+    """Every quantity of one finished member (band quantities when local.nc exists)."""
+    q = dict(global_quantities(run_dir), **overlap_quantities(run_dir), **cost_quantities(run_dir))
+    if (run_dir / "local.nc").exists():
+        q.update(band_quantities(run_dir))
+    return q
+
+
+# --------------------------------------------------------------------------- the report
+
+def noise_floor(rows: dict) -> dict:
+    """Sample standard deviation (ddof 1) of each quantity over the independent specimens."""
+    have = [rows[n] for n in NOISE_SETTINGS if n in rows]
+    if len(have) < 3:
+        raise ValueError(f"noise floor: needs at least 3 of {NOISE_SETTINGS} finished, "
+                         f"have {[n for n in NOISE_SETTINGS if n in rows]}")
+    return {k: float(np.std([r[k] for r in have], ddof=1)) for k in QUANTITIES
+            if all(k in r and np.isfinite(r[k]) for r in have)}
+
+
+def judge(rows: dict, reference: str = "reference") -> dict:
+    """Per setting and quantity: difference from the reference, and whether it is noise."""
+    if reference not in rows:
+        raise ValueError(f"the reference setting {reference!r} has not finished")
+    noise = noise_floor(rows)
+    ref = rows[reference]
+    out = {}
+    for name, r in rows.items():
+        verdict = {}
+        for k in noise:
+            if k not in r or k not in ref:
+                continue
+            if QUANTITIES[k][2] == "value":     # judged by its own size, not by a difference
+                diff = r[k]
+            else:
+                diff = r[k] - ref[k]
+            verdict[k] = dict(difference=float(diff),
+                              in_noise=bool(abs(diff) <= NOISE_FACTOR * noise[k])
+                              if QUANTITIES[k][2] != "value" else bool(abs(diff) <= 1e-2))
+        out[name] = verdict
+    return dict(noise=noise, verdicts=out)
+
+
+def _fmt(x, k=None) -> str:
+    if x is None or (isinstance(x, float) and not math.isfinite(x)):
+        return "-"
+    if k in ("wall_time", "cpu_time"):
+        return f"{x:.0f}"
+    return f"{x:.4g}"
+
+
+def markdown_table(rows: dict, judged: dict, reference: str = "reference") -> str:
+    """The study's table: cost, then every quantity with its difference from the reference."""
+    qs = [k for k in QUANTITIES if k in judged["noise"]]
+    head = (["setting", "what", "wall s", "CPU s", "particle-steps", "speed-up", "overlap mean"]
+            + [QUANTITIES[k][0] for k in qs] + ["all in noise"])
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    base = rows.get("default", {}).get("wall_time")
+    for name in sorted(rows, key=lambda n: rows[n]["wall_time"]):
+        r, v = rows[name], judged["verdicts"].get(name, {})
+        cells = [name, setting_description(name), _fmt(r["wall_time"], "wall_time"),
+                 _fmt(r.get("cpu_time"), "cpu_time"), f"{r['particle_steps']:.3g}",
+                 _fmt(base / r["wall_time"]) if base else "-", _fmt(r.get("overlap_mean"))]
+        for k in qs:
+            if k not in v:
+                cells.append("-")
+                continue
+            mark = "" if v[k]["in_noise"] else " **x**"
+            cells.append(f"{_fmt(r[k])} ({v[k]['difference']:+.3g}){mark}")
+        cells.append("yes" if v and all(x["in_noise"] for x in v.values()) else "no")
+        lines.append("| " + " | ".join(cells) + " |")
+    noise = ["| quantity | noise (1 sd over specimens) | judged in noise when |difference| <= |",
+             "|---|---|---|"]
+    for k in qs:
+        bound = (f"{NOISE_FACTOR:g} sd = {NOISE_FACTOR * judged['noise'][k]:.3g}"
+                 if QUANTITIES[k][2] != "value" else "value <= 0.01")
+        noise.append(f"| {QUANTITIES[k][0]} ({QUANTITIES[k][1]}) | {judged['noise'][k]:.3g} | "
+                     f"{bound} |")
+    return "\n".join(lines) + "\n\n" + "\n".join(noise) + "\n"
+
+
+def pareto_front(points) -> list[int]:
+    """Indices of the points (cost, error) that no other point beats in both, by cost."""
+    order = sorted(range(len(points)), key=lambda i: (points[i][0], points[i][1]))
+    front, best = [], math.inf
+    for i in order:
+        if points[i][1] < best:
+            front.append(i)
+            best = points[i][1]
+    return front
+
+
+def pareto_plots(rows: dict, judged: dict, out: Path) -> list[Path]:
+    """One plot per quantity: |difference from the reference| against wall time."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    files = []
+    names = [n for n in rows if n != "reference"]
+    for k in judged["noise"]:
+        pts = [(rows[n]["wall_time"], abs(judged["verdicts"][n][k]["difference"]))
+               for n in names if k in judged["verdicts"][n]]
+        if not pts:
+            continue
+        labelled = [n for n in names if k in judged["verdicts"][n]]
+        fig, ax = plt.subplots(figsize=(6, 4))
+        xs, ys = zip(*pts)
+        ax.scatter(xs, ys, s=14, color="tab:blue")
+        for n, x, y in zip(labelled, xs, ys):
+            ax.annotate(n, (x, y), fontsize=6, xytext=(2, 2), textcoords="offset points")
+        front = pareto_front(pts)
+        ax.plot([xs[i] for i in front], [ys[i] for i in front], color="tab:green", lw=1,
+                label="Pareto front")
+        if QUANTITIES[k][2] != "value":
+            ax.axhspan(0, NOISE_FACTOR * judged["noise"][k], color="0.85",
+                       label=f"noise ({NOISE_FACTOR:g} sd over specimens)")
+        ax.set_xscale("log")
+        ax.set_xlabel("wall time of the run, s")
+        ax.set_ylabel(f"|difference from reference| ({QUANTITIES[k][1]})"
+                      if QUANTITIES[k][2] != "value" else QUANTITIES[k][1])
+        ax.set_title(QUANTITIES[k][0], fontsize=10)
+        ax.legend(fontsize=7)
+        fig.tight_layout()
+        path = out / f"accuracy_{k}.png"
+        fig.savefig(path, dpi=120)
+        plt.close(fig)
+        files.append(path)
+    return files
+
+
+RESULTS_BEGIN, RESULTS_END = "<!-- results:begin -->", "<!-- results:end -->"
+
+
+def write_report(study: Path, doc: Path | None, steady_from: float = STEADY_FROM) -> dict:
+    """Measure every finished member, judge them, write study/report.json, plots and ``doc``.
+
+    ``doc`` keeps its hand-written text; what lies between the results markers is
+    replaced (the markers are appended when missing).
+    """
+    rows = {}
+    for name in setting_names():
+        d = member_dir(study, name)
+        if member_state(d) == "done":
+            rows[name] = measure_member(d) if steady_from == STEADY_FROM else dict(
+                global_quantities(d, steady_from), **overlap_quantities(d), **cost_quantities(d),
+                **(band_quantities(d) if (d / "local.nc").exists() else {}))
+    judged = judge(rows)
+    report = dict(study=str(study), steady_from=steady_from, noise_factor=NOISE_FACTOR,
+                  rows=rows, **judged, written=time.strftime("%Y-%m-%d %H:%M:%S"))
+    (study / "report.json").write_text(json.dumps(report, indent=1))
+    figdir = (doc.parent / "figures") if doc is not None else study
+    figdir.mkdir(parents=True, exist_ok=True)
+    plots = pareto_plots(rows, judged, figdir)
+    if doc is not None:
+        body = markdown_table(rows, judged) + "\n" + "\n".join(
+            f"![{p.stem}]({os.path.relpath(p, doc.parent)})" for p in plots) + "\n"
+        text = doc.read_text() if doc.exists() else ""
+        block = f"{RESULTS_BEGIN}\n{body}{RESULTS_END}"
+        if RESULTS_BEGIN in text and RESULTS_END in text:
+            a, rest = text.split(RESULTS_BEGIN, 1)
+            text = a + block + rest.split(RESULTS_END, 1)[1]
+        else:
+            text += "\n" + block + "\n"
+        tmp = doc.with_suffix(".tmp")
+        tmp.write_text(text)
+        os.replace(tmp, doc)
+    return report
+
+
+# --------------------------------------------------------------------------- command line
+
+QUICK_OVERRIDES = ["specimen=small", "specimen.path=null", "specimen.n_particles=120",
+                   "loading.final_axial_strain=0.01", "output.n_frames=6",
+                   "output.checkpoint_every=3", "output.recording=false", "output.figure=false"]
+QUICK_SETTINGS = ["reference", "default", "safety_0.5", "seed_1", "seed_2"]
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("command", choices=["run", "report", "all"])
+    ap.add_argument("--study", type=Path, default=None, help="study directory")
+    ap.add_argument("--jobs", type=int, default=2, help="runs at a time (default 2)")
+    ap.add_argument("--only", default=None, help="comma-separated settings (default: all)")
+    ap.add_argument("--out", type=Path, default=None,
+                    help="Markdown document to write the results into (default "
+                         "docs/accuracy_cost.md; none with --quick)")
+    ap.add_argument("--quick", action="store_true",
+                    help="a tiny specimen to 1 %% strain: checks the pipeline, not the physics")
+    a = ap.parse_args(argv)
+    if a.jobs < 1:
+        ap.error(f"--jobs = {a.jobs}: must be >= 1")
+    study = a.study or (DEFAULT_STUDY.with_name("accuracy_cost_quick") if a.quick
+                        else DEFAULT_STUDY)
+    names = a.only.split(",") if a.only else (QUICK_SETTINGS if a.quick else setting_names())
+    status = 0
+    if a.command in ("run", "all"):
+        status = run_study(study, names, a.jobs, QUICK_OVERRIDES if a.quick else [])
+    if a.command in ("report", "all"):
+        doc = a.out if a.out is not None else (None if a.quick
+                                               else ROOT / "docs" / "accuracy_cost.md")
+        write_report(study, doc, steady_from=0.005 if a.quick else STEADY_FROM)
+    return status
+
+
+if __name__ == "__main__":
+    sys.exit(main())
