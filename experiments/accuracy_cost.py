@@ -34,6 +34,8 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 SETTINGS_DIR = ROOT / "conf" / "accuracy"
 DEFAULT_STUDY = ROOT / "outputs" / "accuracy_cost"
+MEASURES_DIR = ROOT / "data" / "accuracy_cost"
+"""One JSON per finished member of the full study: the report needs no run directory."""
 NOISE_FACTOR = 2.0
 """Differences within this many seed-to-seed standard deviations are noise."""
 
@@ -208,14 +210,6 @@ def band_quantities(run_dir: Path, steady_from: float = STEADY_FROM) -> dict:
                 band_width=float(np.nanmean(width[tracked])))
 
 
-def measure_member(run_dir: Path) -> dict:
-    """Every quantity of one finished member (band quantities when local.nc exists)."""
-    q = dict(global_quantities(run_dir), **overlap_quantities(run_dir), **cost_quantities(run_dir))
-    if (run_dir / "local.nc").exists():
-        q.update(band_quantities(run_dir))
-    return q
-
-
 # --------------------------------------------------------------------------- the report
 
 def noise_floor(rows: dict) -> dict:
@@ -342,19 +336,32 @@ def pareto_plots(rows: dict, judged: dict, out: Path) -> list[Path]:
 RESULTS_BEGIN, RESULTS_END = "<!-- results:begin -->", "<!-- results:end -->"
 
 
-def write_report(study: Path, doc: Path | None, steady_from: float = STEADY_FROM) -> dict:
+def write_report(study: Path, doc: Path | None, steady_from: float = STEADY_FROM,
+                 store: Path | None = None) -> dict:
     """Measure every finished member, judge them, write study/report.json, plots and ``doc``.
 
     ``doc`` keeps its hand-written text; what lies between the results markers is
-    replaced (the markers are appended when missing).
+    replaced (the markers are appended when missing). With ``store``, each
+    finished member's measures are kept there as JSON, and members whose run
+    directory is gone are taken from it.
     """
     rows = {}
     for name in setting_names():
         d = member_dir(study, name)
+        stored = None if store is None else store / f"{name}.json"
         if member_state(d) == "done":
-            rows[name] = measure_member(d) if steady_from == STEADY_FROM else dict(
-                global_quantities(d, steady_from), **overlap_quantities(d), **cost_quantities(d),
-                **(band_quantities(d) if (d / "local.nc").exists() else {}))
+            rows[name] = dict(global_quantities(d, steady_from), **overlap_quantities(d),
+                              **cost_quantities(d),
+                              **(band_quantities(d, steady_from) if (d / "local.nc").exists()
+                                 else {}))
+            if stored is not None:
+                store.mkdir(parents=True, exist_ok=True)
+                tmp = stored.with_suffix(".tmp")
+                tmp.write_text(json.dumps(dict(rows[name], setting=name), indent=1))
+                os.replace(tmp, stored)
+        elif stored is not None and stored.exists():
+            rows[name] = {k: v for k, v in json.loads(stored.read_text()).items()
+                          if k != "setting"}
     judged = judge(rows)
     report = dict(study=str(study), steady_from=steady_from, noise_factor=NOISE_FACTOR,
                   rows=rows, **judged, written=time.strftime("%Y-%m-%d %H:%M:%S"))
@@ -409,7 +416,8 @@ def main(argv=None):
     if a.command in ("report", "all"):
         doc = a.out if a.out is not None else (None if a.quick
                                                else ROOT / "docs" / "accuracy_cost.md")
-        write_report(study, doc, steady_from=0.005 if a.quick else STEADY_FROM)
+        write_report(study, doc, steady_from=0.005 if a.quick else STEADY_FROM,
+                     store=None if a.quick else MEASURES_DIR)
     return status
 
 

@@ -1,7 +1,7 @@
 # @package _global_
-# the converged reference: k_n/sigma3 = 3e4, I = 2e-4, safety 0.25
+# the converged reference: k_n/sigma3 = 3e4, I = 4e-4, safety 0.25 (4.8 x the default's steps)
 material:
   normal_stiffness: 3.0e9
 loading:
-  axial_strain_rate: 0.125
+  axial_strain_rate: 0.25
   safety_factor: 0.25

@@ -2,4 +2,3 @@
 # independent specimen (fabricate(1500, seed=1)), default settings: noise floor
 specimen:
   path: data/specimen_1500_seed1.nc
-  seed: 1

@@ -2,4 +2,3 @@
 # independent specimen (fabricate(1500, seed=2)), default settings: noise floor
 specimen:
   path: data/specimen_1500_seed2.nc
-  seed: 2

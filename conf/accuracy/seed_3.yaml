@@ -2,4 +2,3 @@
 # independent specimen (fabricate(1500, seed=3)), default settings: noise floor
 specimen:
   path: data/specimen_1500_seed3.nc
-  seed: 3

@@ -1,4 +1,0 @@
-# @package _global_
-# inertial number 2e-4 by the strain rate
-loading:
-  axial_strain_rate: 0.125
