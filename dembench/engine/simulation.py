@@ -26,9 +26,9 @@ from __future__ import annotations
 import os
 import sys
 
-import numba
 import numpy as np
 
+from .._numba import runs_parallel
 from ..checks import check_range
 from . import kernels as K
 from .bodies import Bodies
@@ -70,8 +70,12 @@ class Simulation:
     domain : (xmin, ymin, xmax, ymax), optional
         A particle leaving it stops the run (checked at each list rebuild).
     parallel : bool, optional
-        Use the multi-threaded kernels; default when N >= 2000 and numba has
-        more than one thread. Both variants give bitwise identical results.
+        True: the multi-threaded kernels; False: one thread; None (default):
+        from ``kernels.ADAPTIVE_MIN_PARTICLES`` particles on and with more than
+        one numba thread, each step kernel runs on one thread or on all,
+        whichever has been faster lately (``dembench._numba.Fastest``), else
+        on one thread (``kernels.step_kernels``). All give bitwise identical
+        results.
 
     Attributes
     ----------
@@ -105,13 +109,9 @@ class Simulation:
 
         n = p.n
         self.n = n
-        if parallel is None:
-            parallel = n >= 2000 and numba.get_num_threads() > 1
-        self.parallel = bool(parallel)
-        variant = "parallel" if self.parallel else "serial"
-        for name in ("kick_drift", "world_geometry", "pair_forces", "wall_forces",
-                     "gather_kick"):
-            setattr(self, "_" + name, getattr(getattr(K, name), variant))
+        self.parallel = parallel
+        for name, kernel in K.step_kernels(n, parallel).items():
+            setattr(self, "_" + name, kernel)
         self.state = State.of(p)
         self.bodies = Bodies(p, self.density_scaling)
         self.viscous_loss = np.zeros(n)
@@ -132,7 +132,7 @@ class Simulation:
         if not self.skin > 0.0:
             raise ValueError(f"skin = {skin!r} m: must be > 0")
         self.neighbours = NeighbourList(self.bodies, self.walls, self.kn, self.skin,
-                                        self.parallel)
+                                        runs_parallel(self._pair_forces))
         self._stiffness = np.zeros((n, 6))
         self.update_geometry()
         self._rebuild()
@@ -291,6 +291,8 @@ class Simulation:
                 raise InstabilityError(
                     f"step {self.state.step}: particles {out[:10].tolist()} left the domain "
                     f"{self.domain.tolist()}")
+        # the scan and the history carry follow the pair kernel's current choice
+        self.neighbours.parallel = runs_parallel(self._pair_forces)
         self.neighbours.rebuild(pos)
 
     def advance(self):
