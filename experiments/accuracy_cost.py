@@ -73,8 +73,8 @@ def setting_description(name: str) -> str:
 # --------------------------------------------------------------------------- running the study
 
 def member_dir(study: Path, name: str) -> Path:
-    """Run directory of setting ``name`` in the study (Hydra's override_dirname of the job)."""
-    return study / f"+accuracy={name}"
+    """Run directory of setting ``name`` in the study (the multirun's subdir is the setting)."""
+    return study / name
 
 
 def member_state(run_dir: Path) -> str:
@@ -90,16 +90,20 @@ def member_state(run_dir: Path) -> str:
 
 def _multirun(args: list[str], jobs: int, study: Path, env: dict) -> int:
     cmd = [sys.executable, str(ROOT / "experiments" / "biaxial.py"), "-m", *args,
-           f"hydra.sweep.dir={study}", "hydra.sweep.subdir=${hydra.job.override_dirname}",
-           "output.progress=false"]
+           f"hydra.sweep.dir={study}", "hydra.sweep.subdir=${hydra:runtime.choices.accuracy}"]
     if jobs > 1:
         cmd += ["hydra/launcher=joblib", f"hydra.launcher.n_jobs={jobs}"]
     print("accuracy_cost:", " ".join(cmd), flush=True)
     return subprocess.call(cmd, cwd=ROOT, env=env)
 
 
-def run_study(study: Path, names: list[str], jobs: int = 2, extra: list[str] = ()) -> int:
-    """Run the settings ``names`` that are not finished yet; started ones are resumed."""
+def run_study(study: Path, names: list[str], jobs: int = 2, extra: list[str] = (),
+              per_member: dict | None = None) -> int:
+    """Run the settings ``names`` that are not finished yet; started ones are resumed.
+
+    ``extra`` overrides go to every new member, ``per_member[name]`` to that one after them.
+    """
+    per_member = per_member or {}
     unknown = sorted(set(names) - set(setting_names()))
     if unknown:
         raise SystemExit(f"--only: no such setting(s) {unknown}; settings are {setting_names()}")
@@ -115,15 +119,19 @@ def run_study(study: Path, names: list[str], jobs: int = 2, extra: list[str] = (
         running = []
         for n in started:
             cmd = [sys.executable, str(ROOT / "experiments" / "biaxial.py"),
-                   f"resume={member_dir(study, n)}", "output.progress=false"]
+                   f"resume={member_dir(study, n)}"]
             print("accuracy_cost:", " ".join(cmd), flush=True)
             running.append(subprocess.Popen(cmd, cwd=ROOT, env=env))
             while len(running) >= jobs:
                 status |= running.pop(0).wait()
         for p in running:
             status |= p.wait()
-    if new:
-        status |= _multirun(["+accuracy=" + ",".join(new), *extra], jobs, study, env)
+    # Members with the same extra overrides share one multirun.
+    groups: dict[tuple, list[str]] = {}
+    for n in new:
+        groups.setdefault(tuple(extra) + tuple(per_member.get(n, ())), []).append(n)
+    for overrides, members in groups.items():
+        status |= _multirun(["+accuracy=" + ",".join(members), *overrides], jobs, study, env)
     for n in names:
         print(f"accuracy_cost: {n:>20s}: {member_state(member_dir(study, n))}")
     return status
@@ -387,10 +395,14 @@ def write_report(study: Path, doc: Path | None, steady_from: float = STEADY_FROM
 
 # --------------------------------------------------------------------------- command line
 
-QUICK_OVERRIDES = ["specimen=small", "specimen.path=null", "specimen.n_particles=120",
-                   "loading.final_axial_strain=0.01", "output.n_frames=6",
+QUICK_OVERRIDES = ["specimen.path=tests/data/specimen_200.nc",
+                   "loading.final_axial_strain=0.006", "output.n_frames=6",
                    "output.checkpoint_every=3", "output.recording=false", "output.figure=false"]
 QUICK_SETTINGS = ["reference", "default", "safety_0.5", "seed_1", "seed_2"]
+QUICK_SPECIMENS = {f"seed_{k}": [f"specimen.path=tests/data/specimen_200_seed{k}.nc"]
+                   for k in (1, 2)}
+"""The quick study's independent specimens (fabricate(200, seed=k), made by
+tests/data/make_specimen_200.py)."""
 
 
 def main(argv=None):
@@ -412,7 +424,8 @@ def main(argv=None):
     names = a.only.split(",") if a.only else (QUICK_SETTINGS if a.quick else setting_names())
     status = 0
     if a.command in ("run", "all"):
-        status = run_study(study, names, a.jobs, QUICK_OVERRIDES if a.quick else [])
+        status = run_study(study, names, a.jobs, QUICK_OVERRIDES if a.quick else [],
+                           QUICK_SPECIMENS if a.quick else None)
     if a.command in ("report", "all"):
         doc = a.out if a.out is not None else (None if a.quick
                                                else ROOT / "docs" / "accuracy_cost.md")

@@ -176,7 +176,8 @@ def reference():
         return {k: z[k] for k in z.files}
 
 
-@pytest.mark.parametrize("name", list(SCENES))
+@pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.heavy)
+                                  if n == "biaxial_membrane" else n for n in SCENES])
 def test_trajectory_is_bitwise_the_reference(name, reference):
     digests, final = replay(name)
     expected = [str(d) for d in reference[f"{name}/digests"]]

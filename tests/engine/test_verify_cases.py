@@ -4,7 +4,12 @@ import pytest
 from dembench import verify
 
 
-@pytest.mark.parametrize("case", verify.CASES, ids=lambda c: c.__name__)
+HEAVY = {"energy_drift"}      # ~40 s on this machine: run by CI with -m heavy
+
+
+@pytest.mark.parametrize("case", [pytest.param(c, marks=pytest.mark.heavy)
+                                  if c.__name__ in HEAVY else c for c in verify.CASES],
+                         ids=lambda c: c.__name__)
 def test_case_quick(case):
     rows = case(quick=True)
     assert rows

@@ -39,6 +39,7 @@ def _only_run_folder(base):
     return folders[0]
 
 
+@pytest.mark.heavy
 def test_readme_main_job_path(tmp_path):
     """The main job, to 0.1 % instead of 15 %: shipped specimen, relative path, default folder."""
     proc = _run([str(ROOT / "experiments" / "biaxial.py"), "loading.final_axial_strain=0.001",
@@ -86,6 +87,7 @@ def test_readme_fabricate_path(tmp_path):
     assert "biaxial: 40 particles" in proc.stdout
 
 
+@pytest.mark.heavy
 def test_deposit_experiment(tmp_path):
     """Pentagons poured into a box settle onto the floor, which then carries their weight."""
     proc = _run([str(ROOT / "experiments" / "deposit.py"), "n_particles=40", "columns=8",
@@ -112,7 +114,7 @@ def test_deposit_experiment(tmp_path):
 def test_verify_exit_status_is_one_on_a_failure(tmp_path):
     code = ("import sys\nfrom dembench import verify\n"
             "def broken(quick=False):\n"
-            "    return [verify.Row('a case that fails', 1.0, 0.0, 1.0, 1e-3)]\n"
+            "    return [verify.Comparison('a case that fails', 1.0, 0.0, 1.0, 1e-3)]\n"
             "verify.CASES[:] = [verify.free_fall, broken]\n"
             "sys.exit(verify.main(['--quick']))\n")
     proc = subprocess.run([PY, "-c", code], capture_output=True, text=True, timeout=300)

@@ -25,6 +25,7 @@ def particle_polygons(specimen):
     return [shapely.Polygon(w[k, :nv[k]]) for k in range(specimen.n)]
 
 
+@pytest.mark.heavy
 def test_shipped_specimen_state(specimen):
     assert specimen.n == 1500
     assert specimen.attrs["sigma0"] == 1e5 and specimen.attrs["converged"] == 1
@@ -105,6 +106,7 @@ def test_rigid_side_walls_baseline(specimen):
     assert s1 > s3
 
 
+@pytest.mark.heavy
 def test_quasi_static_default_and_strain_target(specimen):
     bt = BiaxialTest(specimen)
     n = bt.steps_for_strain(0.001)

@@ -12,6 +12,7 @@ def deposit():
     return pluviate(120, seed=4, settle_tolerance=1e-2)
 
 
+@pytest.mark.heavy
 def test_pluviation_deposits_everything_inside_the_container(deposit):
     x0, y0, x1, y1 = deposit.box
     assert deposit.n == 120
@@ -20,6 +21,7 @@ def test_pluviation_deposits_everything_inside_the_container(deposit):
     assert 0.1 < deposit.void_ratio < 0.6
 
 
+@pytest.mark.heavy
 def test_rotation_turns_the_bedding_by_delta(deposit):
     base, a0 = deposit.orientation_fabric()
     for delta in (15.0, 60.0, 90.0, 170.0, 200.0):
@@ -54,6 +56,7 @@ def test_fabric_of_rectangles_matches_a_naive_reference():
     assert a == pytest.approx((w[1] - w[0]) / (w[1] + w[0]), abs=1e-12)
 
 
+@pytest.mark.heavy
 def test_trim_keeps_count_and_aspect(deposit):
     cut = trim(deposit, 50, 2.2)
     assert cut.n == 50
@@ -64,6 +67,7 @@ def test_trim_keeps_count_and_aspect(deposit):
         trim(deposit, 500)
 
 
+@pytest.mark.heavy
 def test_consolidation_reaches_sigma0_and_save_load_round_trip(deposit, tmp_path):
     sp = consolidate(trim(deposit, 60, 2.2), 1e5, 0.1, tolerance=0.01)
     assert sp.attrs["converged"] == 1

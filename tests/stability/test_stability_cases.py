@@ -32,7 +32,12 @@ def check(rows):
         for r in unexpected)
 
 
-@pytest.mark.parametrize("case", stability.CASES, ids=lambda c: c.__name__)
+HEAVY = {"stiffness_ratio"}   # ~40 s on this machine: run by CI with -m heavy
+
+
+@pytest.mark.parametrize("case", [pytest.param(c, marks=pytest.mark.heavy)
+                                  if c.__name__ in HEAVY else c for c in stability.CASES],
+                         ids=lambda c: c.__name__)
 def test_case_quick(case):
     check(case(quick=True))
 
