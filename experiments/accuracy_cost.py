@@ -70,6 +70,51 @@ def setting_description(name: str) -> str:
     return lines[1].lstrip("# ").strip() if len(lines) > 1 else name
 
 
+# --------------------------------------------------------------------------- the specimens
+
+SHIPPED = "data/specimen_1500_delta0.nc"
+SPECIMENS = {
+    **{f"data/specimen_1500_seed{k}.nc": ("fabricate", dict(n_particles=1500, seed=k))
+       for k in (1, 2, 3)},
+    **{f"data/specimen_1500_delta0_kn{kn:.0e}.nc".replace("e+0", "e").replace("e+", "e"):
+       ("reconsolidate", dict(normal_stiffness=kn)) for kn in (1e8, 3e8, 3e9, 1e10)},
+}
+"""The study's specimens beyond the shipped one, and how each is made: independent
+deposits (``fabricate(1500, seed=k)`` with the shipped specimen's protocol) for the
+noise floor, and the shipped specimen consolidated again to sigma0 with another
+contact stiffness (a run must start in equilibrium with its own stiffness)."""
+
+
+def make_specimens(paths=None, progress=None) -> list[str]:
+    """Make the study's specimen files that do not exist yet; returns the paths made.
+
+    Each is written under a temporary name and renamed, so a killed run leaves
+    no half-written file (run again to make the rest).
+    """
+    from dembench.specimen import Specimen, consolidate, fabricate
+
+    made = []
+    for path, (how, kw) in SPECIMENS.items():
+        if paths is not None and path not in paths or (ROOT / path).exists():
+            continue
+        t0, c0 = time.perf_counter(), time.process_time()
+        if how == "fabricate":
+            specimen = fabricate(kw["n_particles"], seed=kw["seed"], progress=progress)
+        else:
+            shipped = Specimen.load(ROOT / SHIPPED)
+            specimen = consolidate(shipped, shipped.attrs["sigma0"],
+                                   shipped.attrs["consolidation_friction"],
+                                   normal_stiffness=kw["normal_stiffness"], progress=progress)
+            specimen.attrs["reconsolidated_from"] = SHIPPED
+        specimen.attrs.update(fabrication_wall_time_s=time.perf_counter() - t0,
+                              fabrication_cpu_time_s=time.process_time() - c0)
+        specimen.save(ROOT / path)
+        print(f"accuracy_cost: {path}: {specimen.n} particles, e = {specimen.void_ratio:.4f}, "
+              f"{time.process_time() - c0:.0f} CPU s", flush=True)
+        made.append(path)
+    return made
+
+
 # --------------------------------------------------------------------------- running the study
 
 def member_dir(study: Path, name: str) -> Path:
@@ -407,7 +452,7 @@ tests/data/make_specimen_200.py)."""
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("command", choices=["run", "report", "all"])
+    ap.add_argument("command", choices=["specimens", "run", "report", "all"])
     ap.add_argument("--study", type=Path, default=None, help="study directory")
     ap.add_argument("--jobs", type=int, default=2, help="runs at a time (default 2)")
     ap.add_argument("--only", default=None, help="comma-separated settings (default: all)")
@@ -423,6 +468,8 @@ def main(argv=None):
                         else DEFAULT_STUDY)
     names = a.only.split(",") if a.only else (QUICK_SETTINGS if a.quick else setting_names())
     status = 0
+    if a.command in ("specimens", "all") and not a.quick:
+        make_specimens()
     if a.command in ("run", "all"):
         status = run_study(study, names, a.jobs, QUICK_OVERRIDES if a.quick else [],
                            QUICK_SPECIMENS if a.quick else None)

@@ -5,3 +5,5 @@ material:
 loading:
   axial_strain_rate: 0.25
   safety_factor: 0.25
+specimen:
+  path: data/specimen_1500_delta0_kn3e9.nc   # the shipped specimen consolidated again at this stiffness
