@@ -276,10 +276,18 @@ def noise_floor(rows: dict) -> dict:
 
 
 def judge(rows: dict, reference: str = "reference") -> dict:
-    """Per setting and quantity: difference from the reference, and whether it is noise."""
-    if reference not in rows:
-        raise ValueError(f"the reference setting {reference!r} has not finished")
-    noise = noise_floor(rows)
+    """Per setting and quantity: difference from the reference, and whether it is noise.
+
+    Until the reference and three independent specimens have finished there is
+    nothing to judge against: ``missing`` says what is lacking, ``verdicts`` is empty.
+    """
+    missing = [] if reference in rows else [f"the reference setting {reference!r}"]
+    try:
+        noise = noise_floor(rows)
+    except ValueError as exc:
+        missing.append(str(exc))
+    if missing:
+        return dict(noise={}, verdicts={}, missing="; ".join(missing))
     ref = rows[reference]
     out = {}
     for name, r in rows.items():
@@ -295,7 +303,7 @@ def judge(rows: dict, reference: str = "reference") -> dict:
                               in_noise=bool(abs(diff) <= NOISE_FACTOR * noise[k])
                               if QUANTITIES[k][2] != "value" else bool(abs(diff) <= 1e-2))
         out[name] = verdict
-    return dict(noise=noise, verdicts=out)
+    return dict(noise=noise, verdicts=out, missing=None)
 
 
 def _fmt(x, k=None) -> str:
@@ -308,27 +316,30 @@ def _fmt(x, k=None) -> str:
 
 def markdown_table(rows: dict, judged: dict, reference: str = "reference") -> str:
     """The study's table: cost, then every quantity with its difference from the reference."""
-    qs = [k for k in QUANTITIES if k in judged["noise"]]
-    head = (["setting", "what", "wall s", "CPU s", "particle-steps", "speed-up", "overlap mean"]
+    qs = [k for k in QUANTITIES if any(k in r for r in rows.values())]
+    head = (["setting", "what", "wall s", "CPU s", "particle-steps", "CPU speed-up vs default", "overlap mean"]
             + [QUANTITIES[k][0] for k in qs] + ["all in noise"])
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
-    base = rows.get("default", {}).get("wall_time")
-    for name in sorted(rows, key=lambda n: rows[n]["wall_time"]):
+    base = rows.get("default", {}).get("cpu_time")
+    for name in sorted(rows, key=lambda n: rows[n]["cpu_time"]):
         r, v = rows[name], judged["verdicts"].get(name, {})
         cells = [name, setting_description(name), _fmt(r["wall_time"], "wall_time"),
                  _fmt(r.get("cpu_time"), "cpu_time"), f"{r['particle_steps']:.3g}",
-                 _fmt(base / r["wall_time"]) if base else "-", _fmt(r.get("overlap_mean"))]
+                 _fmt(base / r["cpu_time"]) if base else "-", _fmt(r.get("overlap_mean"))]
         for k in qs:
             if k not in v:
-                cells.append("-")
+                cells.append(_fmt(r.get(k)))
                 continue
             mark = "" if v[k]["in_noise"] else " **x**"
             cells.append(f"{_fmt(r[k])} ({v[k]['difference']:+.3g}){mark}")
-        cells.append("yes" if v and all(x["in_noise"] for x in v.values()) else "no")
+        cells.append("-" if not v else "yes" if all(x["in_noise"] for x in v.values()) else "no")
         lines.append("| " + " | ".join(cells) + " |")
+    if judged["missing"]:
+        return ("\n".join(lines) + f"\n\nNot judged yet (values only): missing "
+                f"{judged['missing']}.\n")
     noise = ["| quantity | noise (1 sd over specimens) | judged in noise when |difference| <= |",
              "|---|---|---|"]
-    for k in qs:
+    for k in judged["noise"]:
         bound = (f"{NOISE_FACTOR:g} sd = {NOISE_FACTOR * judged['noise'][k]:.3g}"
                  if QUANTITIES[k][2] != "value" else "value <= 0.01")
         noise.append(f"| {QUANTITIES[k][0]} ({QUANTITIES[k][1]}) | {judged['noise'][k]:.3g} | "
@@ -348,7 +359,11 @@ def pareto_front(points) -> list[int]:
 
 
 def pareto_plots(rows: dict, judged: dict, out: Path) -> list[Path]:
-    """One plot per quantity: |difference from the reference| against wall time."""
+    """One plot per quantity: |difference from the reference| against CPU time.
+
+    The cost axis is the run's CPU time: each member is a serial job, and its wall
+    time depends on what else holds the cores (the table gives both).
+    """
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -356,7 +371,7 @@ def pareto_plots(rows: dict, judged: dict, out: Path) -> list[Path]:
     files = []
     names = [n for n in rows if n != "reference"]
     for k in judged["noise"]:
-        pts = [(rows[n]["wall_time"], abs(judged["verdicts"][n][k]["difference"]))
+        pts = [(rows[n]["cpu_time"], abs(judged["verdicts"][n][k]["difference"]))
                for n in names if k in judged["verdicts"][n]]
         if not pts:
             continue
@@ -373,7 +388,7 @@ def pareto_plots(rows: dict, judged: dict, out: Path) -> list[Path]:
             ax.axhspan(0, NOISE_FACTOR * judged["noise"][k], color="0.85",
                        label=f"noise ({NOISE_FACTOR:g} sd over specimens)")
         ax.set_xscale("log")
-        ax.set_xlabel("wall time of the run, s")
+        ax.set_xlabel("CPU time of the run, s")
         ax.set_ylabel(f"|difference from reference| ({QUANTITIES[k][1]})"
                       if QUANTITIES[k][2] != "value" else QUANTITIES[k][1])
         ax.set_title(QUANTITIES[k][0], fontsize=10)
