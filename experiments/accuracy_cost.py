@@ -171,10 +171,12 @@ def run_study(study: Path, names: list[str], jobs: int = 2, extra: list[str] = (
                 status |= running.pop(0).wait()
         for p in running:
             status |= p.wait()
-    # Members with the same extra overrides share one multirun.
+    # Members with the same extra overrides share one multirun; a member's own override
+    # of a key replaces the common one.
     groups: dict[tuple, list[str]] = {}
     for n in new:
-        groups.setdefault(tuple(extra) + tuple(per_member.get(n, ())), []).append(n)
+        overrides = {o.split("=", 1)[0]: o for o in (*extra, *per_member.get(n, ()))}
+        groups.setdefault(tuple(overrides.values()), []).append(n)
     for overrides, members in groups.items():
         status |= _multirun(["+accuracy=" + ",".join(members), *overrides], jobs, study, env)
     for n in names:
@@ -250,7 +252,7 @@ def band_quantities(run_dir: Path, steady_from: float = STEADY_FROM) -> dict:
 
     with xr.open_dataset(run_dir / "local.nc") as ds:
         steady = ds["axial_strain"].values >= steady_from
-        e_s = ds["e_s"].values[steady]
+        e_s = ds["e_s"].values[steady] if "e_s" in ds else np.array([])  # no mask: no e_s
         tracked = ds["band_detected"].values[steady].astype(bool)
         inclination = np.abs(ds["band_inclination"].values[steady])
         width = ds["band_width_d"].values[steady]
@@ -459,10 +461,12 @@ QUICK_OVERRIDES = ["specimen.path=tests/data/specimen_200.nc",
                    "loading.final_axial_strain=0.006", "output.n_frames=6",
                    "output.checkpoint_every=3", "output.recording=false", "output.figure=false"]
 QUICK_SETTINGS = ["reference", "default", "safety_0.5", "seed_1", "seed_2"]
-QUICK_SPECIMENS = {f"seed_{k}": [f"specimen.path=tests/data/specimen_200_seed{k}.nc"]
-                   for k in (1, 2)}
-"""The quick study's independent specimens (fabricate(200, seed=k), made by
-tests/data/make_specimen_200.py)."""
+QUICK_MEMBERS = {**{f"seed_{k}": [f"specimen.path=tests/data/specimen_200_seed{k}.nc"]
+                    for k in (1, 2)},
+                 "reference": ["material.normal_stiffness=1e9"]}
+"""The quick study's own overrides: independent specimens (fabricate(200, seed=k), made by
+tests/data/make_specimen_200.py), and a reference at the test specimens' stiffness
+(it keeps the smaller inertial number and time step)."""
 
 
 def main(argv=None):
@@ -487,7 +491,7 @@ def main(argv=None):
         make_specimens()
     if a.command in ("run", "all"):
         status = run_study(study, names, a.jobs, QUICK_OVERRIDES if a.quick else [],
-                           QUICK_SPECIMENS if a.quick else None)
+                           QUICK_MEMBERS if a.quick else None)
     if a.command in ("report", "all"):
         doc = a.out if a.out is not None else (None if a.quick
                                                else ROOT / "docs" / "accuracy_cost.md")

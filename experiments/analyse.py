@@ -15,11 +15,13 @@ run and on resume unless ``output.analysis=false``.
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 from pathlib import Path
 
 
 def main(argv=None) -> int:
+    from dembench.io.runfolder import RunFolderBusy, RunLock
     from dembench.measure.analysis import RunAnalysis, analyse_run
 
     defaults = RunAnalysis().options()
@@ -42,11 +44,23 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     out_cfg = _run_output_config(args.run_dir)
     options = {k: getattr(args, k) for k in defaults}
-    status = analyse_run(args.run_dir, force=args.force, progress=args.progress,
-                         figure=args.figure, recording=args.recording,
-                         record_every=args.record_every or out_cfg.get("record_every", 1),
-                         rotation_range=args.rotation_range or out_cfg.get("rotation_range", 0.3),
-                         **options)
+    # The run's own process rewrites run.rrd and biaxial.png while it runs: analyse a
+    # folder only while holding it, and only a finished run.
+    try:
+        with RunLock(args.run_dir):
+            if not _finished(args.run_dir):
+                print(f"{args.run_dir}: the run has not finished (status.json: done is not "
+                      f"true); resume it with experiments/biaxial.py resume={args.run_dir}, "
+                      f"which analyses it at the end", file=sys.stderr)
+                return 2
+            status = analyse_run(args.run_dir, force=args.force, progress=args.progress,
+                                 figure=args.figure, recording=args.recording,
+                                 record_every=args.record_every or out_cfg.get("record_every", 1),
+                                 rotation_range=args.rotation_range
+                                 or out_cfg.get("rotation_range", 0.3), **options)
+    except RunFolderBusy as exc:
+        print(f"{args.run_dir}: {exc}", file=sys.stderr)
+        return 2
     t = status["timings_wall_cpu_s"]
     what = "up to date, nothing redone" if status.get("skipped") else "analysed"
     print(f"{args.run_dir}: {what}; {status['n_frames']} frames, outputs {status['outputs']}, "
@@ -54,6 +68,13 @@ def main(argv=None) -> int:
           f"({', '.join(f'{k} {v[0]:.1f} s' for k, v in t.items() if k != 'total')})"
           + (f"; notes: {status['notes']}" if status["notes"] else ""))
     return 0
+
+
+def _finished(run_dir: Path) -> bool:
+    try:
+        return bool(json.loads((run_dir / "status.json").read_text()).get("done"))
+    except (OSError, ValueError):
+        return False
 
 
 def _run_output_config(run_dir: Path) -> dict:

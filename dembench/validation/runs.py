@@ -127,6 +127,19 @@ def compare_threads(path, steps, triggers, reference, reference_error="", thread
     return diffs, note
 
 
+
+def balance_row(name: str, monitor, scale: float, bound: float):
+    """The row bounding the energy balance error of a run on both signs.
+
+    A positive error is energy created; a negative one is losses booked that did
+    not happen (over-counted friction or damping). Both count against ``bound``.
+    """
+    worst = max(monitor.max_balance, -monitor.min_balance)
+    worst = worst / scale if np.isfinite(worst) else np.inf
+    return upper(name, "energy balance error: max |balance_error| / scale", worst, bound,
+                 f"min {monitor.min_balance / scale:.2g}, max {monitor.max_balance / scale:.2g}")
+
+
 def run_case(case: Case) -> list:
     """Run ``case`` serially, judge it, and repeat its window with the parallel kernels."""
     rows = []
@@ -185,13 +198,7 @@ def run_case(case: Case) -> list:
     scale = float(case.energy_scale(sim))
     rows.append(upper(name, "energy gained: max (K + E_el + E_g - W_in) - initial, / scale",
                       gained["max"] / scale, case.energy_bound, case.energy_note))
-    # both signs: a positive error is energy created, a negative one losses booked
-    # that did not happen (over-counted friction or damping)
-    worst = max(mon.max_balance, -mon.min_balance)
-    worst = worst / scale if np.isfinite(worst) else np.inf
-    rows.append(upper(name, "energy balance error: max |balance_error| / scale", worst,
-                      case.energy_bound, f"min {mon.min_balance / scale:.2g}, "
-                                         f"max {mon.max_balance / scale:.2g}"))
+    rows.append(balance_row(name, mon, scale, case.energy_bound))
     if case.extra is not None:
         rows.extend(case.extra(sim, mon))
     window_steps, window_error = det_steps, ""

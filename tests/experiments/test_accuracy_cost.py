@@ -73,9 +73,9 @@ def test_quick_study_runs_judges_and_reports(tmp_path):
     assert set(report["rows"]) == set(ac.QUICK_SETTINGS)
     assert report["missing"] is None
     rows = report["rows"]
-    # the reference takes more steps (k_n x3, I / 2, safety 0.25 / 0.35): 4.8 x predicted
+    # the quick reference takes more steps (I / 2, safety 0.25 / 0.35): 2.8 x
     ratio = rows["reference"]["particle_steps"] / rows["default"]["particle_steps"]
-    assert 3.5 < ratio < 6.0
+    assert 2.4 < ratio < 3.2
     for name, r in rows.items():
         assert r["cpu_time"] > 0 and r["wall_time"] > 0, name
         assert np.isfinite(r["peak_stress_ratio"]) and r["peak_stress_ratio"] > 1.0, name

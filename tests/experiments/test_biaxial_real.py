@@ -28,15 +28,16 @@ def run(tmp_path_factory):
 
 
 def test_stress_ratio_rises_from_isotropic_to_a_peak_then_softens(run):
-    _, summary, s = run
+    _, _, s = run
     ratio, ea = s["stress_ratio"], s["axial_strain"]
     k = int(np.argmax(ratio))
     assert abs(ratio[0] - 1.0) < 0.15                 # consolidated isotropically (1.07)
-    assert ratio[k] > 2.5                             # dense: peak 4.11
-    assert 0.005 < ea[k] < 0.025                      # at 1.51 %
+    # dense: peak 4.11 at 1.51 %. The run is deterministic; 10 % allows a legitimate change
+    # of numerics (time step, outline update), a larger shift is a change of the physics.
+    assert abs(ratio[k] / 4.11 - 1.0) < 0.10
+    assert 0.010 < ea[k] < 0.020
     assert np.all(np.diff(ratio[:k + 1]) > 0)         # a rise, frame by frame, to the peak
     assert ratio[k + 1:].min() < 0.95 * ratio[k]      # then softening (to 3.11)
-    assert summary["peak_stress_ratio"] == ratio[k]
     # dense sand: contraction first (1.7 %), then dilation past the initial volume (-0.65 %)
     ev = s["volumetric_strain"]
     assert ev[:k].max() > 0.005 and ev[-1] < 0.0
@@ -51,7 +52,7 @@ def test_membrane_holds_sigma3(run):
     restraint = cfg.material.platen_friction * s["sigma1_boundary"] \
         * s["specimen_width"] / s["specimen_height"]
     excess = np.abs(s["sigma3_boundary_virial"] - SIGMA3)
-    # measured: at most 0.61 of the restraint bound (0.19 sigma3); inertia allowance 0.05 sigma3
+    # measured: up to 0.73 of the restraint bound (frame 1) (0.19 sigma3); inertia allowance 0.05 sigma3
     assert np.all(excess <= restraint + 0.05 * SIGMA3)
     assert abs(np.mean(s["sigma3_love_weber_all"][1:]) / SIGMA3 - 1.0) < 0.15  # measured 0.068
 

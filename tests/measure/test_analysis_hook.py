@@ -10,6 +10,7 @@ HERE = os.path.dirname(__file__)
 sys.path.insert(0, os.path.join(HERE, "..", "experiments"))
 sys.path.insert(0, os.path.join(HERE, "..", "..", "experiments"))
 
+import analyse  # noqa: E402
 import biaxial  # noqa: E402
 from _config import BiaxialConfig  # noqa: E402
 from small_runs import small_cfg  # noqa: E402
@@ -39,3 +40,21 @@ def test_output_analysis_false_skips_it(tmp_path):
     biaxial.run_experiment(_cfg(analysis=False), out)
     assert (out / "trajectory.nc").exists()
     assert not (out / "local.nc").exists() and not (out / "analysis.json").exists()
+
+
+@pytest.mark.filterwarnings("ignore:run analysis")
+def test_analyse_command_holds_the_folder_and_takes_only_finished_runs(tmp_path, capsys):
+    from dembench.io.runfolder import RunLock
+
+    out = tmp_path / "run"
+    biaxial.run_experiment(_cfg(analysis=False), out)
+    args = [str(out), "--no-figure", "--no-recording", "--no-progress"]
+    with RunLock(out):                                   # e.g. the run itself, still going
+        assert analyse.main(args) == 2
+    assert "in use by" in capsys.readouterr().err and not (out / "local.nc").exists()
+    status = json.loads((out / "status.json").read_text())
+    (out / "status.json").write_text(json.dumps(dict(status, done=False)))
+    assert analyse.main(args) == 2
+    assert "has not finished" in capsys.readouterr().err and not (out / "local.nc").exists()
+    (out / "status.json").write_text(json.dumps(status))
+    assert analyse.main(args) == 0 and (out / "local.nc").exists()

@@ -67,3 +67,17 @@ def test_command_line_reports_and_exit_status(monkeypatch, capsys):
 def test_non_finite_values_never_pass():
     assert not upper("c", "m", float("nan"), 1.0).passed
     assert not upper("c", "m", float("inf"), 1.0).passed
+
+
+@pytest.mark.parametrize("low, high, passes", [(-0.5e-3, 0.5e-3, True),   # both inside
+                                               (-2e-3, 0.5e-3, False),    # losses over-booked
+                                               (-0.5e-3, 2e-3, False)])   # energy created
+def test_energy_balance_row_bounds_both_signs(low, high, passes):
+    from dembench.validation.observers import Monitor
+    from dembench.validation.runs import balance_row
+
+    monitor = Monitor()
+    monitor.min_balance, monitor.max_balance = low * 10.0, high * 10.0     # scale 10 J
+    row = balance_row("case", monitor, 10.0, 1e-3)
+    assert row.passed is passes
+    assert row.value == pytest.approx(max(-low, high))
