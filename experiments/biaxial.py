@@ -66,7 +66,7 @@ from dembench.io import (RunFileError, RunLock, SeriesWriter, TrajectoryWriter, 
                          write_text_atomic)
 from dembench.io.checkpoint import CHECKPOINT, NAMES as CHECKPOINTS, checkpoints, \
     write_checkpoint  # noqa: E402
-from dembench.io.runfolder import describe_holder  # noqa: E402
+from dembench.io.runfolder import describe_holder, file_digest  # noqa: E402
 from dembench.measure.global_measures import UNITS, Reference, global_measures  # noqa: E402
 
 log = logging.getLogger("biaxial")
@@ -358,6 +358,7 @@ class _Run:
         out, cfg = self.out, self.cfg
         write_text_atomic(out / "config.yaml", self.text)
         specimen.save(out / "specimen.nc")
+        self.status["specimen_sha256"] = file_digest(out / "specimen.nc")
         frame = self.test.frame()
         self.reference = Reference.from_frame(frame, self.static)
         write_json_atomic(out / "reference.json", self.reference.to_dict())
@@ -472,6 +473,7 @@ class _Run:
         self.status.update(done=False, version=__version__)
         self.run_id = rec["run_id"]
         dt = rec["dt"] if cfg.loading.time_step is not None else None
+        self._check_specimen_file(rec)
         try:
             test = self.factory.from_checkpoint(path, cfg, out / "specimen.nc", dt)
         except Exception as exc:
@@ -498,6 +500,21 @@ class _Run:
         log.info("%s: resumed at frame %d (step %d) from %s", out, rec["frame"], rec["step"],
                  path.name)
         return self._loop(n_keep)
+
+    def _check_specimen_file(self, rec):
+        """The test is rebuilt from specimen.nc: it must be the file the run started from."""
+        path = self.out / "specimen.nc"
+        try:
+            digest = file_digest(path)
+        except OSError as exc:
+            raise RunFileError(path, f"cannot be read ({exc.strerror or exc})",
+                               "Restore it, or start the run anew with overwrite=true") from None
+        if rec.get("specimen_sha256") not in (None, digest):
+            raise RunFileError(path, "is not the specimen this run started from (its sha256 "
+                                     "differs from the one in the checkpoint)",
+                               "Restore the run's own specimen.nc, or start the run anew "
+                               "with overwrite=true")
+        self.status["specimen_sha256"] = digest
 
     def _read_status(self):
         p = self.out / "status.json"
@@ -598,7 +615,7 @@ class _Run:
         cpu = self.cpu_before + time.process_time() - self.cpu_start
         meta = {key: self.status[key] for key in ("run_id", "config_sha256", "frame_every",
                                                   "n_frames", "step0", "n_particles", "dt",
-                                                  "predicted_steps")}
+                                                  "predicted_steps", "specimen_sha256")}
         meta.update(frame=k, step=step, wall_time=wall, cpu_time=cpu, config=self.text,
                     version=__version__)
         write_checkpoint(lambda p: self.factory.save_checkpoint(self.test, p), self.out, meta)

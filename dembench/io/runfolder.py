@@ -178,6 +178,15 @@ def is_disk_full(exc: BaseException) -> bool:
 
 # --------------------------------------------------------------------------- configurations
 
+def file_digest(path) -> str:
+    """sha256 (hex) of a file's bytes."""
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
 def config_digest(text: str) -> str:
     """sha256 (hex) of a resolved configuration's text."""
     return hashlib.sha256(text.encode("utf-8")).hexdigest()

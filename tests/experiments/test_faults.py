@@ -240,6 +240,21 @@ def test_4_an_edited_config_is_refused_on_resume_naming_the_keys(killed, referen
     assert_same_run(killed, reference[0])
 
 
+def test_4_a_replaced_specimen_file_is_refused_on_resume(killed, reference):
+    """The resumed test is rebuilt from specimen.nc: another specimen there is refused."""
+    own = (killed / "specimen.nc").read_bytes()
+    shutil.copyfile(ROOT / "tests" / "data" / "specimen_200_seed1.nc", killed / "specimen.nc")
+    before = files_state(killed)
+    with pytest.raises(RunFileError) as info:
+        resume(killed)
+    assert "specimen.nc" in str(info.value) and "not the specimen this run started from" \
+        in str(info.value)
+    assert files_state(killed) == before
+    (killed / "specimen.nc").write_bytes(own)
+    resume(killed)
+    assert_same_run(killed, reference[0])
+
+
 # --------------------------------------------------------------------------- 5 final strain
 
 @pytest.mark.parametrize("final", [0.0012, 0.0051])
