@@ -63,9 +63,12 @@ from typing import List, Optional
 from hydra.experimental.callback import Callback
 
 MAX_INERTIAL_NUMBER = 0.1
-#: particle-steps per second assumed for the predicted run time: the shipped 1500-pentagon
-#: specimen ran its main job at 0.96 M on one core of the 2-core Xeon (BENCHMARKS.md)
-PREDICTED_PARTICLE_STEPS_PER_SECOND = 1.0e6
+#: particle-steps per second of one core assumed for the predicted run time, measured on the
+#: development machine (2-core Xeon @ 2.00 GHz): BiaxialTest on the shipped 1500-pentagon
+#: specimen runs 0.29-0.34 M per CPU-second serial (BENCHMARKS.md, issue 9 run), the main job
+#: ran 3.57e8 particle-steps in 1358 CPU-s (0.26 M, output and analysis included); the
+#: 0.96 M of the earlier BENCHMARKS.md figure was a faster machine of the same kind
+PREDICTED_PARTICLE_STEPS_PER_SECOND = 0.3e6
 #: fixed cost of a step (membrane chain in Python, dispatch), s: 200 particles take ~0.3 ms
 #: a step on that machine (1.1 ms of CPU under a load of 8, scaled by the main job's ratio)
 PREDICTED_SECONDS_PER_STEP = 2.0e-4
