@@ -46,6 +46,7 @@ import json
 import logging
 import math
 import os
+import shutil
 import sys
 import time
 import uuid
@@ -321,11 +322,11 @@ class _Run:
         test = self.factory.build(cfg, specimen, dt if cfg.loading.time_step is not None else None)
         frame_every, n_frames, total = _schedule(cfg, test)
         prediction = check_predicted_time(cfg, specimen.n, total)
-        log.info("%s: %s", out, prediction)
 
         # nothing was written before this point
         if cfg.overwrite:
-            self._delete_run_files()
+            self._delete_run_files(keep_hydra=bool(hydra_record))
+        log.info("%s: %s", out, prediction)
         if hydra_record:
             (out / ".hydra").mkdir(exist_ok=True)
             for name, text in hydra_record.items():
@@ -389,12 +390,21 @@ class _Run:
                            f"Continue it with resume={self.out}, give this run another folder "
                            f"(hydra.run.dir=...), or replace it with overwrite=true")
 
-    def _delete_run_files(self):
+    def _delete_run_files(self, keep_hydra: bool):
+        """overwrite=true: the old run's files go; its log is kept as biaxial.log.prev."""
         for name in RUN_FILES:
             if name != "biaxial.log":
                 (self.out / name).unlink(missing_ok=True)
         for p in self.out.glob("*.tmp"):
             p.unlink()
+        for handler in log.handlers:         # reopened on the next line, in the new file
+            if isinstance(handler, logging.FileHandler) \
+                    and Path(handler.baseFilename) == (self.out / "biaxial.log").resolve():
+                handler.close()
+        if (self.out / "biaxial.log").exists():
+            os.replace(self.out / "biaxial.log", self.out / "biaxial.log.prev")
+        if not keep_hydra:                   # a run through the API: no record of its own
+            shutil.rmtree(self.out / ".hydra", ignore_errors=True)
 
     # ------------------------------------------------------------------ resume
 

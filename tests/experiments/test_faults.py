@@ -208,6 +208,9 @@ def test_3_overwrite_replaces_every_file_of_the_old_run(tmp_path, reference, lig
     """The old run's specimen.nc used to survive; a later resume then rebuilt the wrong test."""
     folder = tmp_path / "run"
     shutil.copytree(reference[0], folder)
+    (folder / ".hydra").mkdir()
+    (folder / ".hydra" / "overrides.yaml").write_text("- old=1\n")
+    old_log = (folder / "biaxial.log").read_text()
     cfg = small_cfg(overwrite=True)
     cfg.material.density = 1000.0
     with pytest.raises(biaxial._Kill):
@@ -215,6 +218,11 @@ def test_3_overwrite_replaces_every_file_of_the_old_run(tmp_path, reference, lig
     from dembench.specimen import Specimen
 
     assert np.all(Specimen.load(folder / "specimen.nc").density == 1000.0)
+    # the old run's log is kept aside, its command record (an API run has none) is gone
+    assert (folder / "biaxial.log.prev").read_text().startswith(old_log)
+    new_log = (folder / "biaxial.log").read_text()
+    assert old_log not in new_log and "steps of 200 particles, predicted" in new_log
+    assert not (folder / ".hydra").exists()
     resume(folder)
     assert_same_run(folder, light[0])
 
