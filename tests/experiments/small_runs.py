@@ -76,5 +76,5 @@ def assert_same_checkpoint(a, b):
         assert ma == mb
         ra, rb = (json.loads(str(z["run_meta"])) for z in (x, y))
         for r in (ra, rb):
-            del r["wall_time"], r["run_id"]
+            del r["wall_time"], r["cpu_time"], r["run_id"]      # timings and identity
         assert ra == rb
