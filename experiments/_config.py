@@ -320,7 +320,7 @@ def predicted_seconds(n_particles: int, n_steps: int) -> float:
 def check_predicted_time(cfg: BiaxialConfig, n_particles: int, n_steps: int) -> str:
     """The prediction as a sentence; ConfigError if it exceeds ``max_predicted_days``."""
     t = predicted_seconds(n_particles, n_steps)
-    text = (f"{n_steps} steps of {n_particles} particles, predicted {_duration(t)} at "
+    text = (f"{n_steps} steps of {n_particles} particles, predicted {duration_text(t)} at "
             f"{PREDICTED_PARTICLE_STEPS_PER_SECOND / 1e6:g} M particle-steps/s")
     if cfg.max_predicted_days is not None and t > 86400.0 * cfg.max_predicted_days:
         raise ConfigError(f"invalid configuration:\n  the run would take {text}, beyond "
@@ -331,7 +331,8 @@ def check_predicted_time(cfg: BiaxialConfig, n_particles: int, n_steps: int) -> 
     return text
 
 
-def _duration(t: float) -> str:
+def duration_text(t: float) -> str:
+    """A duration in s, min, h or days, for log lines."""
     if t < 120:
         return f"{t:.0f} s"
     if t < 7200:

@@ -57,8 +57,8 @@ import numpy as np
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
 from _config import (MIN_STEPS_PER_FRAME, BiaxialConfig, ConfigError,  # noqa: E402
-                     check_predicted_time, check_ranges, check_time_step, register,
-                     resolve_specimen, to_config)
+                     check_predicted_time, check_ranges, check_time_step, duration_text,
+                     register, resolve_specimen, to_config)
 
 from dembench import __version__  # noqa: E402
 from dembench.io import (RunFileError, RunLock, SeriesWriter, TrajectoryWriter,  # noqa: E402
@@ -577,6 +577,9 @@ class _Run:
                 m = self._emit(frame, k)
                 if k % cfg.output.checkpoint_every == 0 or k == n_frames:
                     self._checkpoint(k, int(frame["step"]))
+                if k == k0 + 1:
+                    self._log_measured_rate(k, int(test.sim.step) - before, n, *frame_clock)
+                frame_clock = (time.perf_counter(), time.process_time())
                 if bar is not None:
                     bar.update(int(test.sim.step) - before)
                     bar.set_postfix(ratio=f"{m['stress_ratio']:.3f}",
@@ -610,6 +613,16 @@ class _Run:
                            cpu_time=self.cpu_before + cpu, summary=summary)
         write_json_atomic(out / "status.json", self.status)
         return summary
+
+    def _log_measured_rate(self, k, steps, n, wall0, cpu0):
+        """The rate of one frame (the first one carries compilation) and the time left at it."""
+        wall, cpu = time.perf_counter() - wall0, time.process_time() - cpu0
+        if wall <= 0.0 or steps <= 0:
+            return
+        left = max(self.status["predicted_steps"] - int(self.test.sim.step), 0)
+        log.info("%s: frame %d ran at %.3f M particle-steps/s (%.3f M per CPU-second): "
+                 "%s left at that rate", self.out, k, n * steps / wall / 1e6,
+                 n * steps / max(cpu, 1e-9) / 1e6, duration_text(left * wall / steps))
 
     def _emit(self, frame, k):
         m = global_measures(frame, self.static, self.reference)
