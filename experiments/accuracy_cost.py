@@ -1,7 +1,9 @@
 """What accuracy costs in time: run the settings study and report it (docs/accuracy_cost.md).
 
+    python experiments/accuracy_cost.py specimens    # the study's specimen files (once)
     python experiments/accuracy_cost.py run   [--study DIR] [--jobs 2] [--only a,b] [--quick]
     python experiments/accuracy_cost.py report [--study DIR] [--out docs/accuracy_cost.md]
+    python experiments/accuracy_cost.py all    (specimens, run, report)
 
 ``run`` is a Hydra multirun of ``experiments/biaxial.py`` over the settings in
 ``conf/accuracy/`` (one file per setting: the overrides of the main job's
