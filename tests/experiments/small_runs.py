@@ -7,12 +7,42 @@ it, through the same code path as the README's main job.
 """
 
 import json
+import subprocess
+import sys
+import textwrap
 from pathlib import Path
 
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[2]
 SPECIMEN_200 = ROOT / "tests" / "data" / "specimen_200.nc"
+
+
+SLOW_RUN = textwrap.dedent("""
+    import sys, time
+    sys.path[:0] = [{here!r}, {experiments!r}]
+    import biaxial
+    from small_runs import small_cfg
+
+    class Slow(biaxial.LoadingFactory):
+        def build(self, cfg, specimen, dt):
+            test = super().build(cfg, specimen, dt)
+            run = test.run
+            def slow(n, triggers=(), **kw):
+                time.sleep(0.3)
+                return run(n, triggers, **kw)
+            test.run = slow
+            return test
+
+    biaxial.run_experiment(small_cfg(**{kw!r}), {out!r}, factory=Slow())
+""")
+
+
+def start_slow_run(out, **kw) -> subprocess.Popen:
+    """small_cfg(**kw) run in another process, 0.3 s of sleep per frame: time to kill it."""
+    code = SLOW_RUN.format(here=str(Path(__file__).resolve().parent),
+                           experiments=str(ROOT / "experiments"), kw=kw, out=str(out))
+    return subprocess.Popen([sys.executable, "-c", code])
 
 
 def small_cfg(final_axial_strain=0.002, n_frames=4, checkpoint_every=2, **kw):

@@ -8,9 +8,6 @@ the checkpoint must carry is all there: contacts and their tangential springs
 import json
 import os
 import signal
-import subprocess
-import sys
-import textwrap
 import time
 from pathlib import Path
 
@@ -18,39 +15,18 @@ import pytest
 
 import biaxial
 from _config import BiaxialConfig
-from small_runs import assert_same_checkpoint, assert_same_run, small_cfg
+from small_runs import assert_same_checkpoint, assert_same_run, small_cfg, start_slow_run
 from dembench.io import open_series, open_trajectory, read_frame
 
-HERE = Path(__file__).resolve().parent
-
-SCRIPT = textwrap.dedent("""
-    import sys, time
-    sys.path[:0] = [{here!r}, {experiments!r}]
-    import biaxial
-    from test_biaxial_kill import _cfg
-
-    class Slow(biaxial.LoadingFactory):
-        def build(self, cfg, specimen, dt):
-            test = super().build(cfg, specimen, dt)
-            run = test.run
-            def slow(n, triggers=(), **kw):
-                time.sleep(0.3)
-                return run(n, triggers, **kw)
-            test.run = slow
-            return test
-
-    biaxial.run_experiment(_cfg(), {out!r}, factory=Slow())
-""")
+KILLABLE = dict(final_axial_strain=0.004, n_frames=8, checkpoint_every=2)
 
 
 def _cfg():
-    return small_cfg(final_axial_strain=0.004, n_frames=8, checkpoint_every=2)
+    return small_cfg(**KILLABLE)
 
 
 def start_killable(out):
-    code = SCRIPT.format(here=str(HERE), experiments=str(HERE.parents[1] / "experiments"),
-                         out=str(out))
-    return subprocess.Popen([sys.executable, "-c", code])
+    return start_slow_run(out, **KILLABLE)
 
 
 def wait_for_checkpoint(proc, out, frame, timeout=180):

@@ -20,7 +20,8 @@ import pytest
 
 import biaxial
 from _config import BiaxialConfig, ConfigError
-from small_runs import ROOT, SPECIMEN_200, assert_same_run, files_state, small_cfg
+from small_runs import (ROOT, SPECIMEN_200, assert_same_run, files_state, small_cfg,
+                        start_slow_run)
 from dembench.io import RunFileError, RunFolderBusy, open_series, open_trajectory, read_frame
 
 HERE = Path(__file__).resolve().parent
@@ -140,33 +141,12 @@ def test_8_bad_specimen_path_names_the_key(tmp_path, path, why):
 
 # --------------------------------------------------------------------------- 2 two processes
 
-SLOW = textwrap.dedent("""
-    import sys, time
-    sys.path[:0] = [{here!r}, {experiments!r}]
-    import biaxial
-    from small_runs import small_cfg
-
-    class Slow(biaxial.LoadingFactory):
-        def build(self, cfg, specimen, dt):
-            test = super().build(cfg, specimen, dt)
-            run = test.run
-            def slow(n, triggers=(), **kw):
-                time.sleep(0.3)
-                return run(n, triggers, **kw)
-            test.run = slow
-            return test
-
-    biaxial.run_experiment(small_cfg(), {out!r}, factory=Slow())
-""")
-
-
 @pytest.mark.skipif(not hasattr(signal, "SIGSTOP"), reason="needs SIGSTOP")
 def test_2_8_a_second_process_is_refused_and_touches_nothing(tmp_path, reference):
     from test_biaxial_kill import wait_for_checkpoint
 
     out = tmp_path / "run"
-    code = SLOW.format(here=str(HERE), experiments=str(ROOT / "experiments"), out=str(out))
-    proc = subprocess.Popen([sys.executable, "-c", code])
+    proc = start_slow_run(out)
     try:
         wait_for_checkpoint(proc, out, 0)
         os.kill(proc.pid, signal.SIGSTOP)          # frozen while the others try
