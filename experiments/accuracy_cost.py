@@ -57,7 +57,7 @@ QUANTITIES = {
     "band_void_ratio": ("band void ratio at the plateau", "1", "absolute"),
     "band_inclination": ("band inclination from sigma3", "deg", "absolute"),
     "band_width": ("band width", "mean diameters", "absolute"),
-    "energy_balance": ("max |energy balance error| / work", "1", "value"),
+    "energy_balance": ("largest energy balance error / work", "1", "value"),
 }
 
 
@@ -236,7 +236,8 @@ def cost_quantities(run_dir: Path) -> dict:
     status = json.loads((run_dir / "status.json").read_text())
     summary = status.get("summary", {})
     n = int(status["n_particles"])
-    steps = int(status["frame_every"]) * int(status["n_frames"])
+    # the last frame runs to the final strain exactly: the steps are those of the last checkpoint
+    steps = int(status["checkpoint_step"]) - int(status.get("step0", 0))
     return dict(wall_time=float(summary.get("wall_time_total", status.get("wall_time"))),
                 cpu_time=float(summary.get("cpu_time_total", math.nan)),
                 steps=steps, particle_steps=n * steps, n_particles=n, dt=float(status["dt"]))
@@ -341,7 +342,7 @@ def markdown_table(rows: dict, judged: dict, reference: str = "reference") -> st
     if judged["missing"]:
         return ("\n".join(lines) + f"\n\nNot judged yet (values only): missing "
                 f"{judged['missing']}.\n")
-    noise = ["| quantity | noise (1 sd over specimens) | judged in noise when |difference| <= |",
+    noise = ["| quantity | noise (1 sd over specimens) | judged in noise when abs(difference) <= |",
              "|---|---|---|"]
     for k in judged["noise"]:
         bound = (f"{NOISE_FACTOR:g} sd = {NOISE_FACTOR * judged['noise'][k]:.3g}"
