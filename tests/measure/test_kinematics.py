@@ -1,5 +1,5 @@
 import numpy as np
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 from scipy.spatial import Delaunay
@@ -62,10 +62,17 @@ def naive_quality_triangles(x, min_angle):
        c=arrays(np.float64, (2,), elements=finite),
        log_scale=st.floats(-4.0, 2.0), log_rate=st.floats(-3.0, 3.0),
        offset=arrays(np.float64, (2,), elements=st.floats(-2.0, 2.0)))
+# found by hypothesis in CI: a small L0 beside c = 1 (2.0e-12 against the old flat 1e-12)
+@example(pts=thinned_cloud(0, 21), L0=np.array([[0.0, 2.0 ** -9], [2.0 ** -9, 2.0 ** -9]]),
+         c=np.array([1.0, 1.0]), log_scale=0.0, log_rate=0.0, offset=np.array([0.0, 0.0]))
 def test_affine_field_is_recovered_exactly(pts, L0, c, log_scale, log_rate, offset):
-    """For v = L0 x + c every accepted triangle gives L0 to 1e-12 (relative, Frobenius).
+    """For v = L0 x + c every accepted triangle gives L0 to rounding (relative, Frobenius).
 
     The accepted triangles are those of the naive reference, counter-clockwise.
+    Rounding: the velocity differences across a triangle (|L0| h, h its shortest
+    edge) are taken from velocities of size max|v|, so they carry a relative error
+    of eps max|v| / (|L0| h), amplified by at most ~4 for triangles of angles >= 15
+    deg; the bound is 16 times that, and at least 1e-12.
     """
     scale, rate = 10.0 ** log_scale, 10.0 ** log_rate
     x = (pts + offset) * scale
@@ -79,7 +86,10 @@ def test_affine_field_is_recovered_exactly(pts, L0, c, log_scale, log_rate, offs
     assert np.all(e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0] > 0)
     L = velocity_gradient(x, v, ts.triangles).values
     err = np.linalg.norm(L - L0, axis=(1, 2)) / np.linalg.norm(L0)
-    assert err.max(initial=0.0) <= 1e-12
+    if len(ts.triangles):
+        h = np.min(np.hypot(*np.moveaxis(np.concatenate([e1, e2, e2 - e1]), 1, 0)))
+        rounding = np.finfo(float).eps * np.abs(v).max() / (np.linalg.norm(L0) * h)
+        assert err.max() <= max(1e-12, 16.0 * rounding)
 
 
 def test_kernel_matches_naive_reference(packing):
