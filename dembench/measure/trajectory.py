@@ -7,6 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 import xarray as xr
 
+from ..geometry import signed_area
 from ._common import MeasureError
 
 
@@ -77,33 +78,28 @@ def shapes_from_dataset(ds: xr.Dataset) -> Shapes:
     if "shape_area" in ds.variables:
         area = np.asarray(ds["shape_area"].values, dtype=np.float64)
     else:
-        area = np.array([_shoelace(lv[s, :nv[s]]) for s in range(lv.shape[0])])
+        area = np.array([abs(signed_area(lv[s, :nv[s]])) for s in range(lv.shape[0])])
     return Shapes(np.asarray(ds["shape_index"].values, dtype=np.int64), lv, nv, area)
 
 
-def _shoelace(v):
-    x, y = v[:, 0], v[:, 1]
-    return 0.5 * abs(float(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y)))
+def _ragged_offsets(ds: xr.Dataset, count: str) -> np.ndarray | None:
+    """Start of each frame's rows of a ragged dimension from its per-frame ``count``, (F + 1,)."""
+    if count not in ds.variables:
+        return None
+    cnt = np.asarray(ds[count].values, dtype=np.int64)
+    off = np.zeros(cnt.shape[0] + 1, dtype=np.int64)
+    np.cumsum(cnt, out=off[1:])
+    return off
 
 
 def contact_offsets(ds: xr.Dataset) -> np.ndarray | None:
     """Start of each frame's rows in the ragged ``contact`` dimension, (F + 1,)."""
-    if "contact_count" not in ds.variables:
-        return None
-    cnt = np.asarray(ds["contact_count"].values, dtype=np.int64)
-    off = np.zeros(cnt.shape[0] + 1, dtype=np.int64)
-    np.cumsum(cnt, out=off[1:])
-    return off
+    return _ragged_offsets(ds, "contact_count")
 
 
 def boundary_offsets(ds: xr.Dataset) -> np.ndarray | None:
     """Start of each frame's outline vertices in the ragged ``boundary_vertex`` dimension, (F + 1,)."""
-    if "boundary_count" not in ds.variables:
-        return None
-    cnt = np.asarray(ds["boundary_count"].values, dtype=np.int64)
-    off = np.zeros(cnt.shape[0] + 1, dtype=np.int64)
-    np.cumsum(cnt, out=off[1:])
-    return off
+    return _ragged_offsets(ds, "boundary_count")
 
 
 def frame_from_dataset(ds: xr.Dataset, k: int, offsets=None, boundary_offsets_=None,

@@ -37,7 +37,7 @@ import shapely
 import xarray as xr
 
 from dembench._numba import JIT, PARALLEL_JIT
-from dembench.geometry import world_vertices
+from dembench.geometry import signed_area, world_vertices
 from ._common import MeasureError, as_index, as_points, as_vector, check_choice, check_scalar, da
 
 
@@ -284,13 +284,8 @@ def _void_dataset(solid_px, void_px, h, method, **attrs):
 
 
 def _mean_diameter(lv, nv, si):
-    area = np.array([_shoelace(lv[s, :nv[s]]) for s in range(lv.shape[0])])
+    area = np.array([abs(signed_area(lv[s, :nv[s]])) for s in range(lv.shape[0])])
     return float(np.mean(np.sqrt(4.0 * area[si] / np.pi)))
-
-
-def _shoelace(v):
-    x, y = v[:, 0], v[:, 1]
-    return 0.5 * abs(float(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y)))
 
 
 def _shapely_particles(verts, nvp):
@@ -436,7 +431,7 @@ def exact_void_ratio(positions, angles, shape_index, local_vertices, n_vertices,
     lv, nv, si = _check_shapes(local_vertices, n_vertices, shape_index, x.shape[0])
     polys = _polygon_list(masks, "masks")
     if shape_area is None:
-        shape_area = np.array([_shoelace(lv[s, :nv[s]]) for s in range(lv.shape[0])])
+        shape_area = np.array([abs(signed_area(lv[s, :nv[s]])) for s in range(lv.shape[0])])
     else:
         shape_area = as_vector(shape_area, "shape_area", lv.shape[0])
     verts, nvp = _particle_vertices((lv, nv, si), x, a)
@@ -491,7 +486,7 @@ def void_partition(positions, angles, shape_index, local_vertices, n_vertices, b
         d = _mean_diameter(lv, nv, si) if particle_diameter is None else check_scalar(
             particle_diameter, "particle_diameter", 0.0, low_inclusive=False)
         h = d / pixels_per_diameter
-    shape_area = np.array([_shoelace(lv[s, :nv[s]]) for s in range(lv.shape[0])])
+    shape_area = np.array([abs(signed_area(lv[s, :nv[s]])) for s in range(lv.shape[0])])
     return partition_from_vertices(verts, nvp, shape_area[si], bands, spec, method, h, overlaps)
 
 
