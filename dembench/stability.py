@@ -5,6 +5,10 @@
 fails. ``--quick`` runs the reduced versions the test suite uses
 (tests/stability). ``--case WORD`` runs only the cases whose function name
 contains WORD (repeatable), ``--markdown PATH`` also writes the table as markdown.
+``--stiffness-ratio R --safety-factor S [--restitution E] [--local-damping A]``
+runs instead the one case at an experiment's settings (``at_settings``: a damped,
+frictional servo compression at k_n / sigma0 = R and dt = S x critical), as the
+accuracy study does for each preset (experiments/accuracy_cost.py stability).
 
 The cases live in ``dembench.validation`` (``contacts``, ``shapes``, ``time_steps``,
 ``confinement``, ``long_runs``; what every case checks: ``validation.runs``); this
@@ -14,6 +18,8 @@ the measured table: docs/stability.md.
 
 from __future__ import annotations
 
+import argparse
+import functools
 import sys
 
 from .validation.confinement import confinement_10mpa, corner_wedge
@@ -21,15 +27,47 @@ from .validation.contacts import parallel_edges, vertex_on_vertex_rest, vertex_v
 from .validation.harness import Bound, main as _main
 from .validation.long_runs import guard_demo, long_undamped
 from .validation.shapes import short_edges, size_ratio, slivers
-from .validation.time_steps import high_speed_impact, stiffness_ratio, time_step_09
+from .validation.time_steps import at_settings, high_speed_impact, stiffness_ratio, time_step_09
 
 CASES = [vertex_vertex_impact, vertex_on_vertex_rest, parallel_edges, slivers, short_edges,
          size_ratio, time_step_09, stiffness_ratio, high_speed_impact, confinement_10mpa,
          corner_wedge, long_undamped, guard_demo]
 
 
+SETTING_RANGES = {"stiffness_ratio": (10.0, 1e7, "[10, 1e7]"),
+                  "safety_factor": (0.0, 1.0, "(0, 1]"),
+                  "restitution": (0.0, 1.0, "(0, 1]"),
+                  "local_damping": (0.0, 1.0, "[0, 1)")}
+
+
+def _in_range(name, value) -> bool:
+    low, high, _ = SETTING_RANGES[name]
+    if name == "stiffness_ratio":
+        return low <= value <= high
+    if name == "local_damping":
+        return low <= value < high
+    return low < value <= high
+
+
 def main(argv=None) -> int:
-    return _main(argv, CASES, Bound, __doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(add_help=False)
+    for name in SETTING_RANGES:
+        ap.add_argument("--" + name.replace("_", "-"), type=float,
+                        default={"restitution": 0.2, "local_damping": 0.0}.get(name))
+    settings, rest = ap.parse_known_args(argv)
+    if (settings.stiffness_ratio is None) != (settings.safety_factor is None):
+        ap.error("--stiffness-ratio and --safety-factor go together (both or neither)")
+    cases = CASES
+    if settings.stiffness_ratio is not None:
+        for name in SETTING_RANGES:
+            value = getattr(settings, name)
+            if not _in_range(name, value):
+                ap.error(f"--{name.replace('_', '-')} = {value:g}: allowed range "
+                         f"{SETTING_RANGES[name][2]}")
+        case = functools.partial(at_settings, **{n: getattr(settings, n) for n in SETTING_RANGES})
+        case.__name__ = "at_settings"
+        cases = [case]
+    return _main(rest, cases, Bound, __doc__.splitlines()[0])
 
 
 if __name__ == "__main__":

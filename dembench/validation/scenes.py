@@ -6,8 +6,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..engine import (ContactFriction, ContactLaw, LineWall, LocalDamping, Particles, Scene,
-                      Simulation, Trigger, WallServo)
+from ..engine import (ContactDamping, ContactFriction, ContactLaw, LineWall, LocalDamping,
+                      Particles, Scene, Simulation, Trigger, WallServo)
 from ..geometry import ShapeTable, pentagon, signed_area
 from ..packing import lattice_box, shapes_in_box
 from .observers import overlap_fraction
@@ -183,6 +183,8 @@ class ServoPacking:
     check_every: int = 200
     spacing: float = 1.02
     guard: float = 0.25
+    restitution: float | None = None   # contact damping (None: none), as in the experiments
+    local_damping: float = 0.7
     _start: tuple = None
     max_stress: float = 0.0        # the largest wall stress seen by ``stress_observer``, Pa
 
@@ -206,9 +208,13 @@ class ServoPacking:
         w0 = walls[1].point[0] - walls[3].point[0]
         h0 = walls[2].point[1] - walls[0].point[1]
         p = self.pressure
-        effects = [ContactFriction(self.friction, self.stiffness_ratio), LocalDamping(0.7),
-                   WallServo("top", p * w0, gain_speed / (p * w0), speed),
-                   WallServo("right", p * h0, gain_speed / (p * h0), speed)]
+        effects = [ContactFriction(self.friction, self.stiffness_ratio)]
+        if self.restitution is not None:
+            effects.append(ContactDamping(self.restitution))
+        if self.local_damping > 0.0:
+            effects.append(LocalDamping(self.local_damping))
+        effects += [WallServo("top", p * w0, gain_speed / (p * w0), speed),
+                    WallServo("right", p * h0, gain_speed / (p * h0), speed)]
         sim = Simulation(Scene(particles, ContactLaw(self.kn), walls, effects),
                          safety_factor=self.safety_factor, parallel=parallel,
                          guard_overlap_fraction=self.guard, domain=box_domain(walls, SIZE))

@@ -147,6 +147,43 @@ def stiffness_ratio(quick=False):
     return rows
 
 
+def at_settings(quick=False, stiffness_ratio=1e4, safety_factor=0.35, restitution=0.2,
+                local_damping=0.0, friction=0.577):
+    """A frictional servo compression at an experiment's settings (e.g. a preset's).
+
+    The biaxial experiment's contact damping, local damping, friction and time-step
+    safety factor, at k_n / sigma0 = ``stiffness_ratio``: the overlap bound at its
+    stiffness, the energy balance with the dashpots' losses booked, the thread
+    determinism, and that the guards (overlap, step) stay silent at its step.
+    ``python -m dembench.stability --stiffness-ratio R --safety-factor S ...`` runs it.
+    """
+    n = 36 if quick else 144
+    kn = 1e8
+    packing = ServoPacking(n, kn / stiffness_ratio, kn, friction=friction,
+                           safety_factor=safety_factor, restitution=restitution,
+                           local_damping=local_damping, check_every=200)
+    name = (f"k_n/sigma0 = {stiffness_ratio:g}, {safety_factor:g} x critical, e = "
+            f"{restitution:g}, local {local_damping:g}")
+    steps = 15000 if quick else 60000
+    steps -= steps % packing.check_every
+    _, walls = packing.scene()
+
+    def extra(sim, mon):
+        sx, sy = packing.stresses(sim)
+        p = packing.pressure
+        return [information(name, "wall stresses / sigma0 at the end (information)",
+                            0.5 * (sx + sy) / p,
+                            f"sxx/p={sx / p:.3f}, syy/p={sy / p:.3f}, "
+                            f"z={sim.coordination_number():.2f}, dt = {sim.dt:.3g} s, "
+                            f"largest wall stress {packing.max_stress / p:.3g} sigma0")]
+
+    return run_case(Case(name, packing.make, steps, box_domain(walls, SIZE), wall_work_scale,
+                         1e-2, packing.overlap_bound, overlap_note=OVERLAP_NOTE,
+                         energy_note="scale: work done by the walls", every=20,
+                         det_steps=window(quick), extra=extra, on_resume=packing.follow,
+                         det_align=packing.check_every, observers=[packing.stress_observer()]))
+
+
 def high_speed_impact(quick=False):
     """Approach speed such that the overlap after one step is 20 % of the area.
 

@@ -81,3 +81,36 @@ def test_energy_balance_row_bounds_both_signs(low, high, passes):
     row = balance_row("case", monitor, 10.0, 1e-3)
     assert row.passed is passes
     assert row.value == pytest.approx(max(-low, high))
+
+
+@pytest.mark.heavy
+def test_case_at_the_fast_end_of_the_presets():
+    """The settings case at the cheapest stiffness and the longest step the study runs."""
+    check(stability.at_settings(quick=True, stiffness_ratio=1e3, safety_factor=0.7))
+
+
+def test_settings_command_line_runs_one_case_with_the_settings(monkeypatch):
+    seen = {}
+
+    def fake(quick=False, **settings):
+        seen.update(settings, quick=quick)
+        return [upper("at settings", "measure", 0.5, 1.0)]
+
+    monkeypatch.setattr(stability, "at_settings", fake)
+    assert stability.main(["--quick", "--stiffness-ratio", "3e3", "--safety-factor", "0.5",
+                           "--restitution", "0.05"]) == 0
+    assert seen == dict(quick=True, stiffness_ratio=3e3, safety_factor=0.5, restitution=0.05,
+                        local_damping=0.0)
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--stiffness-ratio", "5", "--safety-factor", "0.5"], "--stiffness-ratio = 5: allowed range [10, 1e7]"),
+    (["--stiffness-ratio", "1e3", "--safety-factor", "1.5"], "--safety-factor = 1.5: allowed range (0, 1]"),
+    (["--stiffness-ratio", "1e3", "--safety-factor", "0.5", "--local-damping", "1"],
+     "--local-damping = 1: allowed range [0, 1)"),
+    (["--stiffness-ratio", "1e3"], "go together"),
+])
+def test_settings_command_line_names_a_bad_setting_and_its_range(argv, message, capsys):
+    with pytest.raises(SystemExit):
+        stability.main(argv)
+    assert message in capsys.readouterr().err
