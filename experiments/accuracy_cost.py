@@ -26,6 +26,7 @@ import argparse
 import json
 import math
 import os
+import re
 import subprocess
 import sys
 import time
@@ -231,16 +232,46 @@ def overlap_quantities(run_dir: Path) -> dict:
                 overlap_max=float(rel.max()) if rel.size else 0.0)
 
 
+RATE_LINE = re.compile(r"(?:frame \d+|\d+ frame\(s\) after the first) ran at ([0-9.]+) M "
+                       r"particle-steps/s")
+"""The log's progress line (before 2026-12-16 20:00: "frame 2 ran at ...")."""
+
+
 def cost_quantities(run_dir: Path) -> dict:
-    """Wall time, CPU time, steps and particle-steps of one run (status.json)."""
+    """Cost of one run and what predicted it (status.json, config.yaml, biaxial.log).
+
+    ``predicted_time`` is the time the experiment printed before it started
+    (``_config.predicted_seconds``: steps x (fixed + N / rate)); ``eta_time`` the
+    run's total at the rate of its second frame, as the log's progress line gives
+    it at its last statement (after ten frames, or two; the first frame carries the
+    kernels' compilation).
+    """
+    from omegaconf import OmegaConf
+
+    from _config import predicted_seconds
+
     status = json.loads((run_dir / "status.json").read_text())
     summary = status.get("summary", {})
+    cfg = OmegaConf.to_container(OmegaConf.load(run_dir / "config.yaml"))
     n = int(status["n_particles"])
     # the last frame runs to the final strain exactly: the steps are those of the last checkpoint
     steps = int(status["checkpoint_step"]) - int(status.get("step0", 0))
+    eta = math.nan
+    log = run_dir / "biaxial.log"
+    if log.exists():
+        rates = RATE_LINE.findall(log.read_text())
+        if rates:
+            eta = int(status["predicted_steps"]) * n / (float(rates[-1]) * 1e6)
     return dict(wall_time=float(summary.get("wall_time_total", status.get("wall_time"))),
                 cpu_time=float(summary.get("cpu_time_total", math.nan)),
-                steps=steps, particle_steps=n * steps, n_particles=n, dt=float(status["dt"]))
+                steps=steps, particle_steps=n * steps, n_particles=n, dt=float(status["dt"]),
+                predicted_time=predicted_seconds(n, int(status["predicted_steps"])),
+                eta_time=eta,
+                stiffness_over_sigma3=cfg["material"]["normal_stiffness"] / cfg["loading"]["sigma3"],
+                inertial_number=float(summary.get("inertial_number", math.nan)),
+                safety_factor=float(cfg["loading"]["safety_factor"]),
+                final_strain=float(cfg["loading"]["final_axial_strain"]),
+                n_frames=int(cfg["output"]["n_frames"]))
 
 
 def band_quantities(run_dir: Path, steady_from: float = STEADY_FROM) -> dict:
@@ -352,6 +383,35 @@ def markdown_table(rows: dict, judged: dict, reference: str = "reference") -> st
     return "\n".join(lines) + "\n\n" + "\n".join(noise) + "\n"
 
 
+def cost_model_table(rows: dict) -> str:
+    """How well the printed prediction and the second frame's ETA foresaw each run's cost.
+
+    The ETA is the run's total at the rate its log states after ten frames (or
+    two). ``steps x I x safety / (strain x sqrt(k_n / sigma3))`` is the constant of the
+    step-count model (the same for every setting on one specimen when the model
+    holds); the printed prediction is compared with the run's CPU time (every
+    member is serial) and the second frame's ETA with the prediction.
+    """
+    head = ["setting", "k_n/sigma3", "I", "safety", "frames", "steps", "step constant",
+            "printed prediction s", "ETA s", "CPU s", "wall s",
+            "CPU / prediction", "ETA / prediction"]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for name in sorted(rows, key=lambda n: rows[n]["cpu_time"]):
+        r = rows[name]
+        if "predicted_time" not in r:
+            continue
+        const = (r["steps"] * r["inertial_number"] * r["safety_factor"]
+                 / (r["final_strain"] * math.sqrt(r["stiffness_over_sigma3"])))
+        cells = [name, f"{r['stiffness_over_sigma3']:.3g}", f"{r['inertial_number']:.2g}",
+                 f"{r['safety_factor']:g}", str(r["n_frames"]), str(r["steps"]), f"{const:.3g}",
+                 _fmt(r["predicted_time"], "cpu_time"), _fmt(r["eta_time"], "cpu_time"),
+                 _fmt(r["cpu_time"], "cpu_time"), _fmt(r["wall_time"], "wall_time"),
+                 f"{r['cpu_time'] / r['predicted_time']:.2f}",
+                 f"{r['eta_time'] / r['predicted_time']:.2f}"]
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
 def pareto_front(points) -> list[int]:
     """Indices of the points (cost, error) that no other point beats in both, by cost."""
     order = sorted(range(len(points)), key=lambda i: (points[i][0], points[i][1]))
@@ -443,7 +503,7 @@ def write_report(study: Path, doc: Path | None, steady_from: float = STEADY_FROM
     figdir.mkdir(parents=True, exist_ok=True)
     plots = pareto_plots(rows, judged, figdir)
     if doc is not None:
-        body = markdown_table(rows, judged) + "\n" + "\n".join(
+        body = markdown_table(rows, judged) + "\n### Cost model\n\n" + cost_model_table(rows) + "\n" + "\n".join(
             f"![{p.stem}]({os.path.relpath(p, doc.parent)})" for p in plots) + "\n"
         text = doc.read_text() if doc.exists() else ""
         block = f"{RESULTS_BEGIN}\n{body}{RESULTS_END}"

@@ -577,9 +577,12 @@ class _Run:
                 m = self._emit(frame, k)
                 if k % cfg.output.checkpoint_every == 0 or k == n_frames:
                     self._checkpoint(k, int(frame["step"]))
-                if k == k0 + 1:
-                    self._log_measured_rate(k, int(test.sim.step) - before, n, *frame_clock)
-                frame_clock = (time.perf_counter(), time.process_time())
+                if k == k0:
+                    # the rate is measured from here: the first frame carries the compilation
+                    rate_clock = (int(test.sim.step), time.perf_counter(), time.process_time())
+                elif k in (k0 + 1, k0 + cfg.output.checkpoint_every):
+                    self._log_measured_rate(k - k0, int(test.sim.step) - rate_clock[0], n,
+                                            *rate_clock[1:])
                 if bar is not None:
                     bar.update(int(test.sim.step) - before)
                     bar.set_postfix(ratio=f"{m['stress_ratio']:.3f}",
@@ -614,14 +617,14 @@ class _Run:
         write_json_atomic(out / "status.json", self.status)
         return summary
 
-    def _log_measured_rate(self, k, steps, n, wall0, cpu0):
-        """The rate of one frame (the first one carries compilation) and the time left at it."""
+    def _log_measured_rate(self, frames, steps, n, wall0, cpu0):
+        """The rate of the ``frames`` frames after the first and the time left at it."""
         wall, cpu = time.perf_counter() - wall0, time.process_time() - cpu0
         if wall <= 0.0 or steps <= 0:
             return
         left = max(self.status["predicted_steps"] - int(self.test.sim.step), 0)
-        log.info("%s: frame %d ran at %.3f M particle-steps/s (%.3f M per CPU-second): "
-                 "%s left at that rate", self.out, k, n * steps / wall / 1e6,
+        log.info("%s: %d frame(s) after the first ran at %.3f M particle-steps/s (%.3f M per "
+                 "CPU-second): %s left at that rate", self.out, frames, n * steps / wall / 1e6,
                  n * steps / max(cpu, 1e-9) / 1e6, duration_text(left * wall / steps))
 
     def _emit(self, frame, k):

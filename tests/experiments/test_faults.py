@@ -300,8 +300,8 @@ def test_6_the_prediction_is_stated_before_the_run_and_the_bound_is_configurable
     assert f"{status['predicted_steps']} steps of 200 particles, predicted" in caplog.text
     # the prediction is the schedule: within a ramp chunk of the steps run
     assert abs(status["checkpoint_step"] - status["predicted_steps"]) <= 100
-    # and the rate measured over the second frame (the first carries compilation) is stated
-    line = [x for x in caplog.text.splitlines() if "frame 2 ran at" in x]
+    # and the rate measured after the first frame (it carries compilation) is stated
+    line = [x for x in caplog.text.splitlines() if "1 frame(s) after the first ran at" in x]
     assert len(line) == 1 and "M per CPU-second" in line[0] and "left at that rate" in line[0]
 
 
