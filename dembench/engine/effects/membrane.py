@@ -138,5 +138,9 @@ class Membrane(Operation):
         return dict(membrane_step=self.chain_step)
 
     def restore(self, arrays, meta):
+        # The bins are counted from the platens' gap when the membrane starts; a run
+        # resumed after the platens moved keeps the count it started with.
+        self.chain = np.array(arrays["_membrane_chain"], dtype=np.int64)
+        self.bins = self.chain.shape[1]
         super().restore(arrays, meta)
         self.chain_step = meta["membrane_step"]
