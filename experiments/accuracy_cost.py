@@ -2,8 +2,9 @@
 
     python experiments/accuracy_cost.py specimens    # the study's specimen files (once)
     python experiments/accuracy_cost.py run   [--study DIR] [--jobs 2] [--only a,b] [--quick]
+    python experiments/accuracy_cost.py stability [--only fast] # the presets' stability case
     python experiments/accuracy_cost.py report [--study DIR] [--out docs/accuracy_cost.md]
-    python experiments/accuracy_cost.py all    (specimens, run, report)
+    python experiments/accuracy_cost.py all    (specimens, run, stability, report)
 
 ``run`` is a Hydra multirun of ``experiments/biaxial.py`` over the settings in
 ``conf/accuracy/`` (one file per setting: the overrides of the main job's
@@ -48,6 +49,12 @@ STEADY_FROM = 0.10
 NOISE_SETTINGS = ("default", "seed_1", "seed_2", "seed_3")
 """Independent specimens at the default settings: their spread is the noise floor."""
 
+PRESETS = {"fast": "preset_fast", "paper": "default", "reference": "reference"}
+"""Each preset (conf/preset/<name>.yaml) and the study member that measures it."""
+
+PAPER_STRAIN, PAPER_PARTICLES = 0.24, 18000
+"""The projection: one test of the paper's largest specimen to its final strain."""
+
 QUANTITIES = {
     # name: (label, units, how the error is expressed)
     "peak_stress_ratio": ("peak stress ratio", "1", "absolute"),
@@ -65,6 +72,22 @@ QUANTITIES = {
 def setting_names() -> list[str]:
     """Names of the settings in conf/accuracy/ (file stems), sorted."""
     return sorted(p.stem for p in SETTINGS_DIR.glob("*.yaml"))
+
+
+def setting_config(name: str):
+    """The main job's configuration with setting ``name`` applied, as Hydra composes it."""
+    from hydra import compose, initialize_config_dir
+
+    import _config
+
+    _config.register()
+    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base=None):
+        return compose("biaxial", overrides=[f"+accuracy={name}"])
+
+
+def setting_specimen(name: str) -> str | None:
+    """The specimen file setting ``name`` runs on."""
+    return setting_config(name).specimen.path
 
 
 def setting_description(name: str) -> str:
@@ -246,13 +269,10 @@ def cost_quantities(run_dir: Path) -> dict:
     it at its last statement (after ten frames, or two; the first frame carries the
     kernels' compilation).
     """
-    from omegaconf import OmegaConf
-
     from _config import predicted_seconds
 
     status = json.loads((run_dir / "status.json").read_text())
     summary = status.get("summary", {})
-    cfg = OmegaConf.to_container(OmegaConf.load(run_dir / "config.yaml"))
     n = int(status["n_particles"])
     # the last frame runs to the final strain exactly: the steps are those of the last checkpoint
     steps = int(status["checkpoint_step"]) - int(status.get("step0", 0))
@@ -266,12 +286,21 @@ def cost_quantities(run_dir: Path) -> dict:
                 cpu_time=float(summary.get("cpu_time_total", math.nan)),
                 steps=steps, particle_steps=n * steps, n_particles=n, dt=float(status["dt"]),
                 predicted_time=predicted_seconds(n, int(status["predicted_steps"])),
-                eta_time=eta,
-                stiffness_over_sigma3=cfg["material"]["normal_stiffness"] / cfg["loading"]["sigma3"],
-                inertial_number=float(summary.get("inertial_number", math.nan)),
-                safety_factor=float(cfg["loading"]["safety_factor"]),
-                final_strain=float(cfg["loading"]["final_axial_strain"]),
-                n_frames=int(cfg["output"]["n_frames"]))
+                eta_time=eta, inertial_number=float(summary.get("inertial_number", math.nan)))
+
+
+def setting_quantities(run_dir: Path) -> dict:
+    """The knobs a member ran with (its config.yaml), as the report and the presets use them."""
+    from omegaconf import OmegaConf
+
+    cfg = OmegaConf.load(run_dir / "config.yaml")
+    return dict(stiffness_over_sigma3=cfg.material.normal_stiffness / cfg.loading.sigma3,
+                safety_factor=float(cfg.loading.safety_factor),
+                restitution=float(cfg.material.restitution),
+                local_damping=float(cfg.loading.local_damping),
+                density_scaling=float(cfg.loading.density_scaling),
+                final_strain=float(cfg.loading.final_axial_strain),
+                n_frames=int(cfg.output.n_frames))
 
 
 def band_quantities(run_dir: Path, steady_from: float = STEADY_FROM) -> dict:
@@ -297,6 +326,57 @@ def band_quantities(run_dir: Path, steady_from: float = STEADY_FROM) -> dict:
     return dict(band_void_ratio=float(np.nanmean(e_s)),
                 band_inclination=float(np.nanmean(inclination[tracked])),
                 band_width=float(np.nanmean(width[tracked])))
+
+
+# --------------------------------------------------------------------------- presets' stability
+
+def preset_settings(preset: str) -> dict:
+    """The engine settings of a preset's member that the stability case takes."""
+    cfg = setting_config(PRESETS[preset])
+    return dict(stiffness_ratio=cfg.material.normal_stiffness / cfg.loading.sigma3,
+                safety_factor=float(cfg.loading.safety_factor),
+                restitution=float(cfg.material.restitution),
+                local_damping=float(cfg.loading.local_damping))
+
+
+def run_preset_stability(store: Path, quick: bool = False, names=None) -> dict:
+    """``dembench.stability``'s case at each preset's settings; rows kept in ``store``.
+
+    Returns {preset: summary}; each summary (passed, rows, failures, the rows) is
+    also written to ``store/stability_<preset>.json``.
+    """
+    from dataclasses import asdict
+
+    from dembench.stability import at_settings
+
+    out = {}
+    for preset in names or PRESETS:
+        settings = preset_settings(preset)
+        c0 = time.process_time()
+        rows = at_settings(quick=quick, **settings)
+        summary = dict(preset=preset, settings=settings, quick=quick,
+                       rows=len(rows), passed=sum(r.passed for r in rows),
+                       failures=[r.failure() for r in rows if not r.passed],
+                       cpu_time=time.process_time() - c0,
+                       table=[{k: (None if isinstance(v, float) and not math.isfinite(v) else v)
+                               for k, v in asdict(r).items()} for r in rows])
+        for r in rows:
+            print(r.line(), flush=True)
+        store.mkdir(parents=True, exist_ok=True)
+        path = store / f"stability_{preset}.json"
+        tmp = path.with_suffix(".tmp")
+        tmp.write_text(json.dumps(summary, indent=1))
+        os.replace(tmp, path)
+        out[preset] = summary
+    return out
+
+
+def stored_stability(store: Path | None) -> dict:
+    """The presets' stability summaries kept in ``store`` ({} when none)."""
+    if store is None:
+        return {}
+    return {p: json.loads((store / f"stability_{p}.json").read_text()) for p in PRESETS
+            if (store / f"stability_{p}.json").exists()}
 
 
 # --------------------------------------------------------------------------- the report
@@ -412,6 +492,41 @@ def cost_model_table(rows: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
+def preset_table(rows: dict, judged: dict, stability: dict) -> str:
+    """The presets: their settings, measured cost, verdict and the projected paper-scale run.
+
+    A test to ``PAPER_STRAIN`` needs the member's steps x PAPER_STRAIN / its final
+    strain (the step and the strain rate depend on the particles, not on their
+    number); its CPU time is projected at the member's own CPU time per
+    particle-step (1500 particles, one core).
+    """
+    head = ["preset", "measured by", "k_n/sigma3", "I", "safety", "restitution",
+            "CPU s (1500, 15 %)", "CPU us per particle-step", "speed-up vs default",
+            "all in noise", "stability at its settings",
+            f"steps to {PAPER_STRAIN:.0%}",
+            f"CPU h, {PAPER_PARTICLES} to {PAPER_STRAIN:.0%} (projected)"]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    base = rows.get("default", {}).get("cpu_time")
+    for preset, member in PRESETS.items():
+        r = rows.get(member)
+        if r is None:
+            lines.append(f"| {preset} | {member} (not run yet) |" + " - |" * (len(head) - 2))
+            continue
+        v = judged["verdicts"].get(member, {})
+        per_ps = r["cpu_time"] / r["particle_steps"]
+        steps = r["steps"] * PAPER_STRAIN / r["final_strain"]
+        st = stability.get(preset)
+        cells = [preset, member, f"{r['stiffness_over_sigma3']:.3g}",
+                 f"{r['inertial_number']:.2g}", f"{r['safety_factor']:g}",
+                 f"{r['restitution']:g}", _fmt(r["cpu_time"], "cpu_time"),
+                 f"{per_ps * 1e6:.2f}", _fmt(base / r["cpu_time"]) if base else "-",
+                 "-" if not v else "yes" if all(x["in_noise"] for x in v.values()) else "no",
+                 "-" if st is None else f"{st['passed']}/{st['rows']} rows passed",
+                 f"{steps:.3g}", f"{PAPER_PARTICLES * steps * per_ps / 3600:.3g}"]
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
 def pareto_front(points) -> list[int]:
     """Indices of the points (cost, error) that no other point beats in both, by cost."""
     order = sorted(range(len(points)), key=lambda i: (points[i][0], points[i][1]))
@@ -484,7 +599,7 @@ def write_report(study: Path, doc: Path | None, steady_from: float = STEADY_FROM
         stored = None if store is None else store / f"{name}.json"
         if member_state(d) == "done":
             rows[name] = dict(global_quantities(d, steady_from), **overlap_quantities(d),
-                              **cost_quantities(d),
+                              **cost_quantities(d), **setting_quantities(d),
                               **(band_quantities(d, steady_from) if (d / "local.nc").exists()
                                  else {}))
             if stored is not None:
@@ -503,7 +618,9 @@ def write_report(study: Path, doc: Path | None, steady_from: float = STEADY_FROM
     figdir.mkdir(parents=True, exist_ok=True)
     plots = pareto_plots(rows, judged, figdir)
     if doc is not None:
-        body = markdown_table(rows, judged) + "\n### Cost model\n\n" + cost_model_table(rows) + "\n" + "\n".join(
+        body = (markdown_table(rows, judged) + "\n### Presets\n\n"
+                + preset_table(rows, judged, stored_stability(store))
+                + "\n### Cost model\n\n" + cost_model_table(rows) + "\n") + "\n".join(
             f"![{p.stem}]({os.path.relpath(p, doc.parent)})" for p in plots) + "\n"
         text = doc.read_text() if doc.exists() else ""
         block = f"{RESULTS_BEGIN}\n{body}{RESULTS_END}"
@@ -534,7 +651,7 @@ tests/data/make_specimen_200.py), and a reference at the test specimens' stiffne
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("command", choices=["specimens", "run", "report", "all"])
+    ap.add_argument("command", choices=["specimens", "run", "stability", "report", "all"])
     ap.add_argument("--study", type=Path, default=None, help="study directory")
     ap.add_argument("--jobs", type=int, default=2, help="runs at a time (default 2)")
     ap.add_argument("--only", default=None, help="comma-separated settings (default: all)")
@@ -551,10 +668,15 @@ def main(argv=None):
     names = a.only.split(",") if a.only else (QUICK_SETTINGS if a.quick else setting_names())
     status = 0
     if a.command in ("specimens", "all") and not a.quick:
-        make_specimens()
+        make_specimens(None if not a.only else {setting_specimen(n) for n in names})
     if a.command in ("run", "all"):
         status = run_study(study, names, a.jobs, QUICK_OVERRIDES if a.quick else [],
                            QUICK_MEMBERS if a.quick else None)
+    if a.command == "stability" or a.command == "all" and not a.quick:
+        presets = None if not a.only else [p for p in PRESETS if PRESETS[p] in names or p in names]
+        result = run_preset_stability(study if a.quick else MEASURES_DIR,
+                                      quick=a.quick, names=presets)
+        status |= int(any(r["failures"] for r in result.values()))
     if a.command in ("report", "all"):
         doc = a.out if a.out is not None else (None if a.quick
                                                else ROOT / "docs" / "accuracy_cost.md")

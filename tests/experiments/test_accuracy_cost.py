@@ -61,6 +61,40 @@ def test_pareto_front_keeps_the_points_nothing_beats_in_cost_and_error():
     assert ac.pareto_front(points) == [0, 1, 4]
 
 
+def _costed(cpu_time, steps, **kw):
+    return _row(cpu_time=cpu_time, steps=steps, particle_steps=1500 * steps, n_particles=1500,
+                predicted_time=kw.pop("predicted_time", cpu_time), eta_time=kw.pop("eta_time", cpu_time),
+                inertial_number=8e-4, stiffness_over_sigma3=1e4, safety_factor=0.35,
+                restitution=0.2, local_damping=0.0, final_strain=0.15, n_frames=150, **kw)
+
+
+def test_preset_table_projects_the_paper_scale_run_from_the_members_own_cost():
+    rows = {"default": _costed(1300.0, 240000), "preset_fast": _costed(325.0, 60000)}
+    judged = dict(noise={}, verdicts={}, missing="the reference")
+    stability = {"fast": dict(passed=8, rows=8)}
+    table = ac.preset_table(rows, judged, stability)
+    fast = [x for x in table.splitlines() if x.startswith("| fast ")][0].split(" | ")
+    # 60000 steps to 15 % -> 96000 to 24 %; 18000 particles at 325 / (1500 * 60000) s each
+    assert fast[-2] == "9.6e+04"
+    assert float(fast[-1].rstrip(" |")) == pytest.approx(18000 * 96000 * 325 / 9e7 / 3600, rel=3e-3)   # 3 digits
+    assert "| 4 |" in table and "8/8 rows passed" in table           # speed-up 1300 / 325
+    assert "reference (not run yet)" in table
+
+
+def test_cost_model_table_compares_prediction_and_eta_with_the_cpu_time():
+    rows = {"default": _costed(1300.0, 240000, predicted_time=1000.0, eta_time=1100.0)}
+    line = ac.cost_model_table(rows).splitlines()[-1].split(" | ")
+    assert line[-2:] == ["1.30", "1.10 |"]
+    # steps I safety / (strain sqrt(k_n/sigma3)) = 240000 * 8e-4 * 0.35 / (0.15 * 100)
+    assert float(line[6]) == pytest.approx(240000 * 8e-4 * 0.35 / 15.0, rel=1e-3)
+
+
+def test_rate_line_reads_the_old_and_the_new_log_wording():
+    old = "x: frame 2 ran at 0.210 M particle-steps/s (0.209 M per CPU-second): 2 min left"
+    new = "x: 9 frame(s) after the first ran at 0.250 M particle-steps/s (0.3 M per CPU-second)"
+    assert ac.RATE_LINE.findall(old + "\n" + new) == ["0.210", "0.250"]
+
+
 @pytest.mark.heavy
 def test_quick_study_runs_judges_and_reports(tmp_path):
     """Five members on 200-pentagon specimens to 0.6 %: checks the pipeline, not the physics."""
