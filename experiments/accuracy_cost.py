@@ -35,6 +35,8 @@ from pathlib import Path
 
 import numpy as np
 
+from dembench.io import write_json_atomic
+
 ROOT = Path(__file__).resolve().parents[1]
 SETTINGS_DIR = ROOT / "conf" / "accuracy"
 DEFAULT_STUDY = ROOT / "outputs" / "accuracy_cost"
@@ -364,9 +366,7 @@ def run_preset_stability(store: Path, quick: bool = False, names=None) -> dict:
             print(r.line(), flush=True)
         store.mkdir(parents=True, exist_ok=True)
         path = store / f"stability_{preset}.json"
-        tmp = path.with_suffix(".tmp")
-        tmp.write_text(json.dumps(summary, indent=1))
-        os.replace(tmp, path)
+        write_json_atomic(path, summary)
         out[preset] = summary
     return out
 
@@ -377,6 +377,55 @@ def stored_stability(store: Path | None) -> dict:
         return {}
     return {p: json.loads((store / f"stability_{p}.json").read_text()) for p in PRESETS
             if (store / f"stability_{p}.json").exists()}
+
+
+# --------------------------------------------------------------------------- the skin
+
+SKINS = (0.05, 0.1, 0.2, 0.4)
+"""Verlet skins of the skin study, mean diameters (the engine's default 0.1)."""
+
+
+def skin_study(checkpoint: Path, steps: int = 3000, repeats: int = 2, skins=SKINS) -> dict:
+    """Cost of the Verlet skin on a biaxial run's checkpoint, and whether it changes a result.
+
+    Each skin continues the checkpoint for ``steps`` steps on one thread,
+    ``repeats`` times in turn (so a change of the machine's load is shared);
+    the CPU time is the fastest repeat. Positions, angles and velocities at the
+    end are compared bitwise with the default skin's.
+    """
+    from dembench.engine import Simulation
+
+    d = Simulation.from_checkpoint(checkpoint, parallel=False).skin / 0.1   # stored: 0.1 d
+    Simulation.from_checkpoint(checkpoint, parallel=False).run(50, progress=False)  # compile
+    cpu = {f: [] for f in skins}
+    out = {}
+    for _ in range(repeats):
+        for f in skins:
+            sim = Simulation.from_checkpoint(checkpoint, parallel=False, skin=f * d)
+            r0, c0 = sim.neighbours.n_rebuilds, time.process_time()
+            sim.run(steps, progress=False)
+            cpu[f].append(time.process_time() - c0)
+            out[f] = dict(rebuilds=sim.neighbours.n_rebuilds - r0, pairs=len(sim.neighbours.pairs),
+                          end=np.concatenate([sim.state.positions.ravel(), sim.state.angles,
+                                              sim.state.velocities.ravel()]))
+    base = out[0.1]["end"]
+    rows = {f"{f:g}": dict(rebuilds_per_1000_steps=1000.0 * o["rebuilds"] / steps,
+                           pairs=o["pairs"],
+                           cpu_us_per_particle_step=1e6 * min(cpu[f]) / (steps * sim.n),
+                           bitwise_equal=bool(np.array_equal(o["end"], base)))
+            for f, o in out.items()}
+    return dict(checkpoint=str(checkpoint), steps=steps, repeats=repeats, rows=rows,
+                load_average=os.getloadavg()[0])
+
+
+def skin_table(study: dict) -> str:
+    """The skin study as Markdown."""
+    lines = ["| skin / d | rebuilds per 1000 steps | pairs in the list | CPU us per "
+             "particle-step | end state bitwise equal to skin 0.1 d |", "|---|---|---|---|---|"]
+    for f, r in study["rows"].items():
+        lines.append(f"| {f} | {r['rebuilds_per_1000_steps']:.2f} | {r['pairs']} | "
+                     f"{r['cpu_us_per_particle_step']:.3f} | {'yes' if r['bitwise_equal'] else 'no'} |")
+    return "\n".join(lines) + "\n"
 
 
 # --------------------------------------------------------------------------- the report
@@ -604,9 +653,7 @@ def write_report(study: Path, doc: Path | None, steady_from: float = STEADY_FROM
                                  else {}))
             if stored is not None:
                 store.mkdir(parents=True, exist_ok=True)
-                tmp = stored.with_suffix(".tmp")
-                tmp.write_text(json.dumps(dict(rows[name], setting=name), indent=1))
-                os.replace(tmp, stored)
+                write_json_atomic(stored, dict(rows[name], setting=name))
         elif stored is not None and stored.exists():
             rows[name] = {k: v for k, v in json.loads(stored.read_text()).items()
                           if k != "setting"}
@@ -620,7 +667,10 @@ def write_report(study: Path, doc: Path | None, steady_from: float = STEADY_FROM
     if doc is not None:
         body = (markdown_table(rows, judged) + "\n### Presets\n\n"
                 + preset_table(rows, judged, stored_stability(store))
-                + "\n### Cost model\n\n" + cost_model_table(rows) + "\n") + "\n".join(
+                + "\n### Cost model\n\n" + cost_model_table(rows) + "\n"
+                + ("\n### Verlet skin\n\n" + skin_table(json.loads(skin.read_text())) + "\n"
+                   if store is not None and (skin := store / "skin.json").exists() else "")
+                ) + "\n".join(
             f"![{p.stem}]({os.path.relpath(p, doc.parent)})" for p in plots) + "\n"
         text = doc.read_text() if doc.exists() else ""
         block = f"{RESULTS_BEGIN}\n{body}{RESULTS_END}"
@@ -651,7 +701,7 @@ tests/data/make_specimen_200.py), and a reference at the test specimens' stiffne
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("command", choices=["specimens", "run", "stability", "report", "all"])
+    ap.add_argument("command", choices=["specimens", "run", "stability", "skin", "report", "all"])
     ap.add_argument("--study", type=Path, default=None, help="study directory")
     ap.add_argument("--jobs", type=int, default=2, help="runs at a time (default 2)")
     ap.add_argument("--only", default=None, help="comma-separated settings (default: all)")
@@ -677,6 +727,13 @@ def main(argv=None):
         result = run_preset_stability(study if a.quick else MEASURES_DIR,
                                       quick=a.quick, names=presets)
         status |= int(any(r["failures"] for r in result.values()))
+    if a.command == "skin" or a.command == "all" and not a.quick:
+        checkpoint = member_dir(study, "default") / "checkpoint.npz"
+        if not checkpoint.exists():
+            raise SystemExit(f"skin: needs the default member's checkpoint {checkpoint} (run it first)")
+        MEASURES_DIR.mkdir(parents=True, exist_ok=True)
+        write_json_atomic(MEASURES_DIR / "skin.json", skin_study(checkpoint))
+        print(skin_table(json.loads((MEASURES_DIR / "skin.json").read_text())))
     if a.command in ("report", "all"):
         doc = a.out if a.out is not None else (None if a.quick
                                                else ROOT / "docs" / "accuracy_cost.md")

@@ -632,11 +632,12 @@ class Simulation:
         save_checkpoint(self, path)
 
     @classmethod
-    def from_checkpoint(cls, path, dt: float | None = None,
-                        parallel: bool | None = None) -> "Simulation":
+    def from_checkpoint(cls, path, dt: float | None = None, parallel: bool | None = None,
+                        skin: float | None = None) -> "Simulation":
         """Rebuild a simulation from a checkpoint; it continues exactly where it stopped.
 
-        ``dt`` replaces the stored time step (e.g. to recover from an instability).
+        ``dt`` replaces the stored time step (e.g. to recover from an instability),
+        ``skin`` the Verlet skin (m; see ``dembench.io.checkpoint.load_checkpoint``).
         """
         from ..io.checkpoint import load_checkpoint
-        return load_checkpoint(path, dt=dt, parallel=parallel)
+        return load_checkpoint(path, dt=dt, parallel=parallel, skin=skin)

@@ -69,11 +69,14 @@ def read_checkpoint(path):
     return meta, arrays
 
 
-def load_checkpoint(path, dt: float | None = None, parallel: bool | None = None):
+def load_checkpoint(path, dt: float | None = None, parallel: bool | None = None,
+                    skin: float | None = None):
     """Rebuild the Simulation of a checkpoint; it continues exactly where it stopped.
 
     ``dt`` replaces the stored time step (e.g. to recover from an instability);
-    ``parallel`` chooses the kernel variant (results are identical).
+    ``parallel`` chooses the kernel variant (results are identical); ``skin`` (m)
+    replaces the stored Verlet skin, and the neighbour list is rebuilt with it at
+    once (a list of the old skin could miss pairs the new one waits for).
     """
     from ..engine import ContactLaw, Particles, Scene, Simulation
     from ..engine.effects import effect_from_dict
@@ -93,8 +96,13 @@ def load_checkpoint(path, dt: float | None = None, parallel: bool | None = None)
                   [effect_from_dict(e) for e in meta["effects"]])
     # the stored step may have been set unvalidated (set_time_step(validate=False)):
     # build with the default step, and restore() puts the stored one back
-    sim = Simulation(scene, parallel=parallel, **meta["settings"])
+    settings = dict(meta["settings"])
+    if skin is not None:
+        settings["skin"] = skin
+    sim = Simulation(scene, parallel=parallel, **settings)
     sim.restore(arrays, meta)
+    if skin is not None and skin != meta["settings"]["skin"]:
+        sim.neighbours.rebuild(sim.state.positions)
     if dt is not None:
         sim.set_time_step(dt)
     return sim

@@ -197,6 +197,24 @@ def test_checkpoint_restart_is_bit_identical(tmp_path):
     assert resumed.energy()["friction_loss"] == ref.energy()["friction_loss"]
 
 
+def test_checkpoint_resumed_with_another_skin_rebuilds_with_it_and_gives_the_same_state(tmp_path):
+    sim = pile()
+    sim.run(400, checkpoint=tmp_path / "c.npz", checkpoint_every=200)
+    rebuilds = {}
+    ends = {}
+    for factor in (1.0, 0.25, 4.0):
+        resumed = Simulation.from_checkpoint(tmp_path / "c.npz", skin=factor * sim.skin)
+        assert resumed.skin == factor * sim.skin
+        before = resumed.neighbours.n_rebuilds
+        resumed.run(600)
+        rebuilds[factor] = resumed.neighbours.n_rebuilds - before
+        ends[factor] = state(resumed)
+    # a smaller skin rebuilds more often, a larger one less: the list follows the new skin
+    assert rebuilds[0.25] > rebuilds[1.0] > rebuilds[4.0]
+    # the skin only decides which pairs are looked at: the result is bitwise the same
+    assert np.array_equal(ends[0.25], ends[1.0]) and np.array_equal(ends[4.0], ends[1.0])
+
+
 def test_guard_stops_a_violent_impact_and_keeps_the_checkpoint(tmp_path):
     shapes = ShapeTable.from_polygons([pentagon(0.01)])
     p = Particles(shapes, [0, 0], [[0.0, 0.0], [0.0105, 0.0]])
