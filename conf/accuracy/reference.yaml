@@ -1,9 +1,4 @@
 # @package _global_
 # the converged reference: k_n/sigma3 = 3e4, I = 4e-4, safety 0.25 (4.8 x the default's steps)
-material:
-  normal_stiffness: 3.0e9
-loading:
-  axial_strain_rate: 0.25
-  safety_factor: 0.25
-specimen:
-  path: data/specimen_1500_delta0_kn3e9.nc   # the shipped specimen consolidated again at this stiffness
+defaults:
+  - /preset/reference

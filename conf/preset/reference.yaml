@@ -1,0 +1,12 @@
+# @package _global_
+# The accuracy study's converged reference (docs/accuracy_cost.md): k_n/sigma3 = 3e4,
+# I = 4e-4, safety 0.25, 4.8 x the default's steps. Needs a specimen consolidated at
+# k_n = 3e9 Pa (for the shipped one: data/specimen_1500_delta0_kn3e9.nc, made by
+# `python experiments/accuracy_cost.py specimens --only reference`).
+material:
+  normal_stiffness: 3.0e9
+loading:
+  axial_strain_rate: 0.25
+  safety_factor: 0.25
+specimen:
+  path: data/specimen_1500_delta0_kn3e9.nc
