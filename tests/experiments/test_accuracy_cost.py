@@ -123,3 +123,15 @@ def test_quick_study_runs_judges_and_reports(tmp_path):
                            text=True, timeout=600)
     assert again.returncode == 0 and "biaxial.py -m" not in again.stdout
     assert again.stdout.count(": done") == len(ac.QUICK_SETTINGS)
+
+
+@pytest.mark.parametrize("preset", sorted(ac.PRESETS))
+def test_every_preset_composes_as_the_study_member_that_measured_it(preset):
+    """`+preset=<name>` runs the engine settings its study member measured."""
+    from hydra import compose, initialize_config_dir
+
+    member = ac.setting_config(ac.PRESETS[preset])
+    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base=None):
+        alone = compose("biaxial", overrides=[f"+preset={preset}"])
+    for group in ("material", "loading", "specimen", "output"):
+        assert alone[group] == member[group], (preset, group)
