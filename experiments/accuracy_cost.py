@@ -51,7 +51,7 @@ STEADY_FROM = 0.10
 NOISE_SETTINGS = ("default", "seed_1", "seed_2", "seed_3")
 """Independent specimens at the default settings: their spread is the noise floor."""
 
-PRESETS = {"fast": "preset_fast", "paper": "default", "reference": "reference"}
+PRESETS = {"paper": "default", "reference": "reference"}
 """Each preset (conf/preset/<name>.yaml) and the study member that measures it."""
 
 PAPER_STRAIN, PAPER_PARTICLES = 0.24, 18000

@@ -68,7 +68,9 @@ def _costed(cpu_time, steps, **kw):
                 restitution=0.2, local_damping=0.0, final_strain=0.15, n_frames=150, **kw)
 
 
-def test_preset_table_projects_the_paper_scale_run_from_the_members_own_cost():
+def test_preset_table_projects_the_paper_scale_run_from_the_members_own_cost(monkeypatch):
+    monkeypatch.setattr(ac, "PRESETS", {"fast": "preset_fast", "paper": "default",
+                                        "reference": "reference"})
     rows = {"default": _costed(1300.0, 240000), "preset_fast": _costed(325.0, 60000)}
     judged = dict(noise={}, verdicts={}, missing="the reference")
     stability = {"fast": dict(passed=8, rows=8)}
