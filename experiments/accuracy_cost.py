@@ -257,8 +257,8 @@ def overlap_quantities(run_dir: Path) -> dict:
                 overlap_max=float(rel.max()) if rel.size else 0.0)
 
 
-RATE_LINE = re.compile(r"(?:frame \d+|\d+ frame\(s\) after the first) ran at ([0-9.]+) M "
-                       r"particle-steps/s")
+RATE_LINE = re.compile(r"(?:frame \d+|\d+ frame\(s\) after the first) ran at [0-9.]+ M "
+                       r"particle-steps/s \(([0-9.]+) M per CPU-second\)")
 """The log's progress line (before 2026-12-16 20:00: "frame 2 ran at ...")."""
 
 
@@ -267,9 +267,9 @@ def cost_quantities(run_dir: Path) -> dict:
 
     ``predicted_time`` is the time the experiment printed before it started
     (``_config.predicted_seconds``: steps x (fixed + N / rate)); ``eta_time`` the
-    run's total at the rate of its second frame, as the log's progress line gives
-    it at its last statement (after ten frames, or two; the first frame carries the
-    kernels' compilation).
+    run's total at the CPU rate its log states last (after ten frames, or two;
+    the first frame carries the kernels' compilation). CPU rates, because the
+    members share the cores: on a free core the wall rate is the same.
     """
     from _config import predicted_seconds
 
@@ -522,7 +522,7 @@ def cost_model_table(rows: dict) -> str:
     member is serial) and the second frame's ETA with the prediction.
     """
     head = ["setting", "k_n/sigma3", "I", "safety", "frames", "steps", "step constant",
-            "printed prediction s", "ETA s", "CPU s", "wall s",
+            "printed prediction s", "ETA (CPU) s", "CPU s", "wall s",
             "CPU / prediction", "ETA / prediction"]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for name in sorted(rows, key=lambda n: rows[n]["cpu_time"]):

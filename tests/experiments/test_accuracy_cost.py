@@ -94,7 +94,7 @@ def test_cost_model_table_compares_prediction_and_eta_with_the_cpu_time():
 def test_rate_line_reads_the_old_and_the_new_log_wording():
     old = "x: frame 2 ran at 0.210 M particle-steps/s (0.209 M per CPU-second): 2 min left"
     new = "x: 9 frame(s) after the first ran at 0.250 M particle-steps/s (0.3 M per CPU-second)"
-    assert ac.RATE_LINE.findall(old + "\n" + new) == ["0.210", "0.250"]
+    assert ac.RATE_LINE.findall(old + "\n" + new) == ["0.209", "0.3"]
 
 
 @pytest.mark.heavy
