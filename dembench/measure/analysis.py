@@ -81,12 +81,19 @@ class RunAnalysis:
         A mask with fewer particles is dropped.
     edge_margin : float, mean diameters
         Distance kept between masks and the specimen outline.
+    crossing_margin : float, mean diameters
+        Distance kept between a mask and the full width of any other band
+        (the crossing of an X), see :func:`band_masks`.
     formed_contrast : float, > 1
         Peak / background of the band's field profile from which it counts as formed.
     match_tolerance : float, degree
         Largest turn of a tracked band from one frame to the next.
     pixels_per_diameter : float
         Raster resolution of the void ratios.
+    triangles : {"delaunay", "sized"}
+        Reference triangles of the shear rates (:class:`LocalMeasures`);
+        ``"sized"`` has edges of ``triangle_size`` mean diameters.
+    triangle_size : float, mean diameters
     exact_every : int, >= 0
         Exact clipping as a check on every k-th frame and the last (0: never).
     fabric : bool
@@ -100,8 +107,10 @@ class RunAnalysis:
     def __init__(self, field: str = "rotation", max_bands: int = 2, mask_frame: int = -1,
                  width_fraction: float = 0.6, min_particles: int = 150,
                  min_mask_particles: int = 30, edge_margin: float = 1.5,
+                 crossing_margin: float = 0.0,
                  formed_contrast: float = 3.0, match_tolerance: float = 10.0,
-                 pixels_per_diameter: float = 32.0, exact_every: int = 10, fabric: bool = True,
+                 pixels_per_diameter: float = 32.0, triangles: str = "delaunay",
+                 triangle_size: float = 2.0, exact_every: int = 10, fabric: bool = True,
                  velocities: str = "finite_difference"):
         self.field = check_choice(field, "field", {"rotation", "strain"})
         self.max_bands = check_scalar(max_bands, "max_bands", 1, MAX_MASKS // 2, integer=True)
@@ -110,10 +119,13 @@ class RunAnalysis:
         self.min_particles = check_scalar(min_particles, "min_particles", 0, integer=True)
         self.min_mask_particles = check_scalar(min_mask_particles, "min_mask_particles", 3, integer=True)
         self.edge_margin = check_scalar(edge_margin, "edge_margin", 0.0)
+        self.crossing_margin = check_scalar(crossing_margin, "crossing_margin", 0.0)
         self.formed_contrast = check_scalar(formed_contrast, "formed_contrast", 1.0, low_inclusive=False)
         self.match_tolerance = check_scalar(match_tolerance, "match_tolerance", 0.0, 90.0,
                                             low_inclusive=False)
         self.pixels_per_diameter = check_scalar(pixels_per_diameter, "pixels_per_diameter", 2.0, 2000.0)
+        self.triangles = check_choice(triangles, "triangles", {"delaunay", "sized"})
+        self.triangle_size = check_scalar(triangle_size, "triangle_size", 0.0, low_inclusive=False)
         self.exact_every = check_scalar(exact_every, "exact_every", 0, integer=True)
         self.fabric = bool(fabric)
         self.velocities = check_choice(velocities, "velocities", {"stored", "finite_difference"})
@@ -122,8 +134,9 @@ class RunAnalysis:
         """The parameters as a plain dict (stored in local.nc and in the up-to-date key)."""
         return {k: getattr(self, k) for k in (
             "field", "max_bands", "mask_frame", "width_fraction", "min_particles",
-            "min_mask_particles", "edge_margin", "formed_contrast", "match_tolerance",
-            "pixels_per_diameter", "exact_every", "fabric", "velocities")}
+            "min_mask_particles", "edge_margin", "crossing_margin", "formed_contrast",
+            "match_tolerance", "pixels_per_diameter", "triangles", "triangle_size", "exact_every",
+            "fabric", "velocities")}
 
     # ------------------------------------------------------------------ steps
 
@@ -242,7 +255,8 @@ class RunAnalysis:
         wf = self.width_fraction
         while True:
             found = band_masks(ref_bands, positions, outline, d_mean, labels=labels, width_fraction=wf,
-                               edge_margin=self.edge_margin, min_mask_particles=self.min_mask_particles)
+                               edge_margin=self.edge_margin, min_mask_particles=self.min_mask_particles,
+                               crossing_margin=self.crossing_margin)
             count = sum(int(m.contains(positions, positions).sum()) for _, m in found)
             if count >= self.min_particles or wf >= 1.0:
                 return found, wf, count
@@ -288,6 +302,7 @@ class RunAnalysis:
         if found:
             lm = LocalMeasures([m for _, m in found], bands=[b for b, _ in found],
                                velocities=self.velocities, void_method="raster",
+                               triangles=self.triangles, triangle_size=self.triangle_size,
                                exact_every=self.exact_every,
                                pixels_per_diameter=self.pixels_per_diameter, fabric=self.fabric)
             if self.velocities == "stored" and "velocity" not in trajectory.variables:

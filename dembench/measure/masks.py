@@ -285,14 +285,16 @@ def _snap_axis(tree, x, axis):
 
 def band_masks(bands, positions, outline, mean_diameter: float, labels=None,
                width_fraction: float = 0.6, edge_margin: float = 1.5, vertex_spacing: float = 3.0,
-               min_length: float = 3.0, min_mask_particles: int = 30) -> list:
+               min_length: float = 3.0, min_mask_particles: int = 30,
+               crossing_margin: float = 0.0) -> list:
     """Masks over the cores of detected bands, one per arm, away from crossings and edges.
 
     The rule (docs/local-measures.md, "Masks of a run"): each band's centreline
     is sampled every quarter diameter; a sample is usable when the mask's
     cross-section there (``width_fraction`` of the band width, centred on the
     line) lies inside the specimen outline shrunk by ``edge_margin`` diameters,
-    and does not reach into any other band (its full width). Each run of usable
+    and does not come closer than ``crossing_margin`` diameters to any other
+    band's full width (its centreline +- half its width). Each run of usable
     samples at least ``min_length`` diameters long is one arm; the mask is
     the rectangle over it, with a vertex particle every ``vertex_spacing``
     diameters along both long sides (so it bends with the band) and its axis
@@ -311,6 +313,9 @@ def band_masks(bands, positions, outline, mean_diameter: float, labels=None,
     width_fraction : float in (0, 1]
     edge_margin, vertex_spacing, min_length : float, mean diameters
     min_mask_particles : int, >= 3
+    crossing_margin : float, mean diameters, >= 0
+        Clearance kept beyond the other bands' full width (0: the mask may
+        touch the other band's edge).
 
     Returns
     -------
@@ -324,6 +329,8 @@ def band_masks(bands, positions, outline, mean_diameter: float, labels=None,
     check_scalar(vertex_spacing, "vertex_spacing", 0.5)
     check_scalar(min_length, "min_length", 0.0)
     check_scalar(min_mask_particles, "min_mask_particles", 3, integer=True)
+    clear = check_scalar(crossing_margin, "crossing_margin", 0.0) * d
+
     def get(name):
         v = bands[name]
         return np.asarray(getattr(v, "values", v), dtype=np.float64)
@@ -365,7 +372,7 @@ def band_masks(bands, positions, outline, mean_diameter: float, labels=None,
             s_lo = (lo - start[o]) @ no
             s_hi = (hi - start[o]) @ no
             crosses = np.sign(s_lo) != np.sign(s_hi)
-            near = np.minimum(np.abs(s_lo), np.abs(s_hi)) < 0.5 * width[o]
+            near = np.minimum(np.abs(s_lo), np.abs(s_hi)) < 0.5 * width[o] + clear
             ok &= ~(crosses | near)
         arm = 0
         for r0, r1 in _runs(ok):
