@@ -44,12 +44,14 @@ KNOBS = {
     "pixels_per_diameter": [8.0, 16.0, 32.0, 64.0],
     "triangles": ["delaunay", "sized:1", "sized:2", "sized:4"],
     "width_fraction": [0.3, 0.45, 0.6, 0.8, 1.0],
+    "width_fraction_fixed": [0.3, 0.45, 0.6, 0.8, 1.0],
     "edge_margin": [0.5, 1.5, 2.5, 3.5],
     "crossing_margin": [0.0, 1.0, 2.0, 3.0],
     "min_particles": [75, 150, 300],
     "mask_frame": [-1, "strain:0.10"],
 }
-"""Values of each knob; the others stay at the RunAnalysis defaults."""
+"""Values of each knob; the others stay at the RunAnalysis defaults. ``width_fraction_fixed``
+is the width fraction with ``min_particles = 0`` (no widening: the masks keep that width)."""
 
 GRID = {"edge_margin": [0.5, 1.5, 2.5, 3.5], "crossing_margin": [0.0, 1.0, 2.0, 3.0]}
 """The mask placement grid (``--grid``)."""
@@ -67,6 +69,8 @@ def knob_options(knob: str, value, axial_strain=None) -> dict:
             return {"triangles": "delaunay"}
         kind, size = str(value).split(":")
         return {"triangles": kind, "triangle_size": float(size)}
+    if knob == "width_fraction_fixed":
+        return {"width_fraction": value, "min_particles": 0}
     if knob == "mask_frame" and isinstance(value, str):
         target = float(value.split(":")[1])
         reached = np.flatnonzero(np.asarray(axial_strain) >= target)
