@@ -29,6 +29,7 @@ import json
 import os
 import sys
 import time
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -38,6 +39,9 @@ DEFAULT_RUNS = Path("/work/runs/accuracy_cost")
 DEFAULT_CACHE = ROOT / "outputs" / "accuracy_measurement.json"
 STEADY_FROM = 0.10
 NOISE_SETTINGS = ("default", "seed_1", "seed_2")
+ACTIVE_FRACTION = 0.5
+"""Bands whose shear over the last third of the frames is below this fraction of the most
+sheared band's are left out of the ``*_active`` inclination and width."""
 BASE = {"fabric": False, "exact_every": 0}
 
 KNOBS = {
@@ -104,8 +108,21 @@ def plateau_quantities(local, steady_from: float = STEADY_FROM) -> dict:
     incl = np.abs(local["band_inclination"].values[steady])
     incl = np.where(incl > 90.0, 180.0 - incl, incl)
     width = local["band_width_d"].values[steady]
-    row["inclination"] = float(np.nanmean(incl[tracked])) if tracked.any() else np.nan
-    row["width_d"] = float(np.nanmean(width[tracked])) if tracked.any() else np.nan
+    shear = local["band_active_shear"].values
+    active = local["band_active"].values.astype(bool)
+    if np.isfinite(shear).any():        # active by the shear test even where active_fraction kept it
+        active = active & (shear >= ACTIVE_FRACTION * np.nanmax(shear))
+    active = tracked & active[None, :]
+    for suffix, sel in (("", tracked), ("_active", active)):
+        row["inclination" + suffix] = float(np.nanmean(incl[sel])) if sel.any() else np.nan
+        row["width_d" + suffix] = float(np.nanmean(width[sel])) if sel.any() else np.nan
+    e_band = local["band_void_ratio"].values[steady] if "band_void_ratio" in local else None
+    row["bands"] = {str(b): {"active": int(local["band_active"].values[j]),
+                             "shear_window": float(local["band_active_shear"].values[j]),
+                             "e": float(np.nanmean(e_band[:, j])) if e_band is not None and
+                             np.isfinite(e_band[:, j]).any() else np.nan}
+                    for j, b in enumerate(local["band"].values)}
+    row["notes"] = str(local.attrs.get("notes", ""))
     return row
 
 
@@ -132,10 +149,12 @@ def cases(knobs, grid: bool) -> list[tuple[str, object, dict]]:
 
 
 def sweep(run_dirs, cases_, cache_path: Path | None = None, steady_from: float = STEADY_FROM,
-          log=print) -> list[dict]:
+          log=print, base: dict | None = None) -> list[dict]:
     """Analyse every run at every case; rows of :func:`plateau_quantities` plus run, knob, value, CPU.
 
-    Cached by (run folder, frame count, options, steady_from): a cached row is not recomputed.
+    ``base``: RunAnalysis options (beside :data:`BASE`) that every case starts from; a row is
+    ``default`` when its options are the base's. Cached by (run folder, frame count,
+    options, steady_from): a cached row is not recomputed.
     """
     from dembench.io import open_series, open_trajectory
     from dembench.measure.analysis import RunAnalysis
@@ -144,7 +163,8 @@ def sweep(run_dirs, cases_, cache_path: Path | None = None, steady_from: float =
     if cache_path is not None and Path(cache_path).exists():
         cache = json.loads(Path(cache_path).read_text())
     rows = []
-    default = RunAnalysis(**BASE).options()
+    base = dict(BASE, **(base or {}))
+    default = RunAnalysis(**base).options()
     for run_dir in map(Path, run_dirs):
         traj = series = None
         try:
@@ -154,12 +174,14 @@ def sweep(run_dirs, cases_, cache_path: Path | None = None, steady_from: float =
                     series = open_series(run_dir / "global.nc").load()
                 if opts is None:
                     opts = knob_options(knob, value, series["axial_strain"].values)
-                options = dict(BASE, **opts)
+                options = dict(base, **opts)
                 key = json.dumps({"run": str(run_dir.resolve()), "frames": int(traj.sizes["frame"]),
                                   "options": options, "steady_from": steady_from}, sort_keys=True)
                 if key not in cache:
                     t0 = time.perf_counter(), time.process_time()
-                    local = RunAnalysis(**options).compute(traj, series)
+                    with warnings.catch_warnings():
+                        warnings.simplefilter("ignore", UserWarning)    # kept in the row's notes
+                        local = RunAnalysis(**options).compute(traj, series)
                     wall, cpu = time.perf_counter() - t0[0], time.process_time() - t0[1]
                     cache[key] = dict(plateau_quantities(local, steady_from), cpu_s=cpu, wall_s=wall,
                                       load=os.getloadavg()[0])
@@ -240,6 +262,8 @@ def main(argv=None) -> int:
                     help=f"run folders (default: every finished one in {DEFAULT_RUNS})")
     ap.add_argument("--knobs", default=",".join(KNOBS), help="comma-separated subset of " + ",".join(KNOBS))
     ap.add_argument("--grid", action="store_true", help="also the edge_margin x crossing_margin grid")
+    ap.add_argument("--set", action="append", default=[], metavar="OPTION=VALUE",
+                    help="RunAnalysis option every case starts from (repeatable), e.g. active_fraction=0.5")
     ap.add_argument("--steady-from", type=float, default=STEADY_FROM)
     ap.add_argument("--cache", type=Path, default=DEFAULT_CACHE)
     ap.add_argument("--markdown", type=Path, default=None, help="also write the tables there")
@@ -248,13 +272,17 @@ def main(argv=None) -> int:
     bad = [k for k in knobs if k not in KNOBS]
     if bad:
         ap.error(f"--knobs: unknown {bad}; choose from {list(KNOBS)}")
+    try:
+        base = {k: json.loads(v) for k, v in (item.split("=", 1) for item in args.set)}
+    except ValueError:
+        ap.error(f"--set: expected OPTION=VALUE with a JSON value, got {args.set}")
     runs = args.runs if args.runs is not None else finished_runs(DEFAULT_RUNS)
     if not runs:
         ap.error("no finished run (status.json done: true) to analyse")
     print(f"runs: {[str(r) for r in runs]}; load average {os.getloadavg()[0]:.2f}", flush=True)
     t0 = time.process_time()
     rows = sweep(runs, cases(knobs, args.grid), args.cache, args.steady_from,
-                 log=lambda s: print(s, flush=True))
+                 log=lambda s: print(s, flush=True), base=base)
     cpu_new = time.process_time() - t0
     text = (markdown_pivot(rows) + "\n\n" + markdown_table(rows) +
             f"\n\nNoise floor (sd of e_s over {', '.join(NOISE_SETTINGS)}, default analysis): "

@@ -84,6 +84,12 @@ class RunAnalysis:
     crossing_margin : float, mean diameters
         Distance kept between a mask and the full width of any other band
         (the crossing of an X), see :func:`band_masks`.
+    active_fraction : float in [0, 1]
+        A band keeps its masks only while it is *active*: its masks'
+        accumulated shear over the last ``active_window`` of the frames is at
+        least this fraction of the most sheared band's (0 keeps every band).
+    active_window : float in (0, 1]
+        Fraction of the frames, the last ones, over which the shear is compared.
     formed_contrast : float, > 1
         Peak / background of the band's field profile from which it counts as formed.
     match_tolerance : float, degree
@@ -107,7 +113,8 @@ class RunAnalysis:
     def __init__(self, field: str = "rotation", max_bands: int = 2, mask_frame: int = -1,
                  width_fraction: float = 0.6, min_particles: int = 150,
                  min_mask_particles: int = 30, edge_margin: float = 1.5,
-                 crossing_margin: float = 0.0,
+                 crossing_margin: float = 0.0, active_fraction: float = 0.0,
+                 active_window: float = 1.0 / 3.0,
                  formed_contrast: float = 3.0, match_tolerance: float = 10.0,
                  pixels_per_diameter: float = 32.0, triangles: str = "delaunay",
                  triangle_size: float = 2.0, exact_every: int = 10, fabric: bool = True,
@@ -120,6 +127,8 @@ class RunAnalysis:
         self.min_mask_particles = check_scalar(min_mask_particles, "min_mask_particles", 3, integer=True)
         self.edge_margin = check_scalar(edge_margin, "edge_margin", 0.0)
         self.crossing_margin = check_scalar(crossing_margin, "crossing_margin", 0.0)
+        self.active_fraction = check_scalar(active_fraction, "active_fraction", 0.0, 1.0)
+        self.active_window = check_scalar(active_window, "active_window", 0.0, 1.0, low_inclusive=False)
         self.formed_contrast = check_scalar(formed_contrast, "formed_contrast", 1.0, low_inclusive=False)
         self.match_tolerance = check_scalar(match_tolerance, "match_tolerance", 0.0, 90.0,
                                             low_inclusive=False)
@@ -134,7 +143,8 @@ class RunAnalysis:
         """The parameters as a plain dict (stored in local.nc and in the up-to-date key)."""
         return {k: getattr(self, k) for k in (
             "field", "max_bands", "mask_frame", "width_fraction", "min_particles",
-            "min_mask_particles", "edge_margin", "crossing_margin", "formed_contrast",
+            "min_mask_particles", "edge_margin", "crossing_margin", "active_fraction",
+            "active_window", "formed_contrast",
             "match_tolerance", "pixels_per_diameter", "triangles", "triangle_size", "exact_every",
             "fabric", "velocities")}
 
@@ -250,17 +260,28 @@ class RunAnalysis:
                                    "Otsu threshold of the detection field")
         return ds
 
-    def masks(self, ref_bands, labels, positions, outline, d_mean):
-        """Masks over the run's bands at the mask frame, widened to ``min_particles``."""
+    def masks(self, ref_bands, labels, positions, outline, d_mean, keep=None):
+        """Masks over the run's bands (those in ``keep``, default all) at the mask frame, widened to ``min_particles``."""
         wf = self.width_fraction
         while True:
             found = band_masks(ref_bands, positions, outline, d_mean, labels=labels, width_fraction=wf,
                                edge_margin=self.edge_margin, min_mask_particles=self.min_mask_particles,
                                crossing_margin=self.crossing_margin)
+            found = [(b, m) for b, m in found if keep is None or b in keep]
             count = sum(int(m.contains(positions, positions).sum()) for _, m in found)
             if count >= self.min_particles or wf >= 1.0:
                 return found, wf, count
             wf = min(1.0, round(wf + 0.1, 6))
+
+    def band_shear(self, trajectory, found) -> dict:
+        """{band: |accumulated shear of its masks| over the last ``active_window`` of the frames}."""
+        nf = trajectory.sizes["frame"]
+        k0 = min(nf - 2, int(np.floor((1.0 - self.active_window) * (nf - 1))))
+        lm = LocalMeasures([m for _, m in found], bands=[b for b, _ in found], velocities=self.velocities,
+                           triangles=self.triangles, triangle_size=self.triangle_size,
+                           void_method=None, specimen=None, fabric=False)
+        g = lm.run(trajectory, frames=list(range(k0, nf))).band_gamma
+        return {str(b): abs(float(g.values[-1, j] - g.values[0, j])) for j, b in enumerate(g.band.values)}
 
     def compute(self, trajectory: xr.Dataset, series: xr.Dataset | None = None, progress=None) -> xr.Dataset:
         """The local dataset of a trajectory (and its global series, for the axial strain).
@@ -289,6 +310,16 @@ class RunAnalysis:
         fr = frame_from_dataset(trajectory, kf)
         found, wf, count = self.masks(ref, labels, fr.positions, fr.boundary, d)
         notes = []
+        shear = {}
+        if found and nf >= 2 and len({b for b, _ in found}) > 1:
+            shear = self.band_shear(trajectory, found)
+            top = max(shear.values())
+            keep = [b for b in shear if shear[b] >= self.active_fraction * top]
+            if len(keep) < len(shear):
+                found, wf, count = self.masks(ref, labels, fr.positions, fr.boundary, d, keep=keep)
+                notes.append("inactive band(s) without masks: " + ", ".join(
+                    f"{b} (shear {shear[b]:.3g} over the last {self.active_window:.2g} of the frames, "
+                    f"< {self.active_fraction:g} x {top:.3g})" for b in shear if b not in keep))
         if not found:
             notes.append(f"no mask: {len(labels)} band(s) detected at frame {kf}, none "
                          f"leaves room for a mask of {self.min_mask_particles} particles")
@@ -317,6 +348,13 @@ class RunAnalysis:
         ds.attrs = dict(local.attrs)
         ds["band_width_d"] = da(ds["band_width"].values / d, ("frame", "band"), "1",
                                 "detected band width in mean particle diameters")
+        in_masks = {b for b, _ in found}
+        ds["band_active"] = da(np.array([b in in_masks for b in labels], dtype=np.int8), ("band",), "1",
+                               "the band has masks (active: enough shear over the last frames, "
+                               "see active_fraction, and room for a mask)")
+        ds["band_active_shear"] = da(np.array([shear.get(b, np.nan) for b in labels]), ("band",), "1",
+                                     "accumulated shear of the band's masks over the last active_window "
+                                     "of the frames (NaN: not tested)")
         ds = _frame_coordinates(ds, trajectory, series)
         for name, long_name in COORDINATE_NAMES.items():
             if name in ds.variables:
