@@ -161,7 +161,7 @@ def sweep(run_dirs, cases_, cache_path: Path | None = None, steady_from: float =
 
     cache = {}
     if cache_path is not None and Path(cache_path).exists():
-        cache = json.loads(Path(cache_path).read_text())
+        cache = {_key(**json.loads(k)): v for k, v in json.loads(Path(cache_path).read_text()).items()}
     rows = []
     base = dict(BASE, **(base or {}))
     default = RunAnalysis(**base).options()
@@ -175,8 +175,7 @@ def sweep(run_dirs, cases_, cache_path: Path | None = None, steady_from: float =
                 if opts is None:
                     opts = knob_options(knob, value, series["axial_strain"].values)
                 options = dict(base, **opts)
-                key = json.dumps({"run": str(run_dir.resolve()), "frames": int(traj.sizes["frame"]),
-                                  "options": options, "steady_from": steady_from}, sort_keys=True)
+                key = _key(str(run_dir.resolve()), int(traj.sizes["frame"]), options, steady_from)
                 if key not in cache:
                     t0 = time.perf_counter(), time.process_time()
                     with warnings.catch_warnings():
@@ -196,6 +195,14 @@ def sweep(run_dirs, cases_, cache_path: Path | None = None, steady_from: float =
                 if ds is not None:
                     ds.close()
     return rows
+
+
+def _key(run: str, frames: int, options: dict, steady_from: float) -> str:
+    """Cache key: the run and every RunAnalysis option (so equal analyses share one entry)."""
+    from dembench.measure.analysis import RunAnalysis
+
+    return json.dumps({"run": run, "frames": frames, "options": RunAnalysis(**options).options(),
+                       "steady_from": steady_from}, sort_keys=True)
 
 
 def _write_json(path: Path, data):

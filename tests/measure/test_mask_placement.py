@@ -7,6 +7,7 @@ from dembench.measure import BandDetector, MeasureError
 from dembench.measure import synthetic as sy
 from dembench.measure.analysis import RunAnalysis
 from dembench.measure.masks import band_masks
+from dembench.measure.trajectory import Frame, make_trajectory
 
 
 @pytest.fixture(scope="module")
@@ -83,3 +84,51 @@ def test_a_larger_crossing_margin_never_brings_a_mask_closer_to_the_other_band(x
         for name in before:
             assert after[name][0] >= before[name][0] - 1e-12
             assert after[name][1] >= before[name][1] - 1e-12
+
+
+def test_active_fraction_validates():
+    for kw, match in (({"active_fraction": 1.5}, r"active_fraction: 1.5 is outside the allowed range \[0.0, 1.0\]"),
+                      ({"active_fraction": -0.1}, "active_fraction: -0.1 is outside"),
+                      ({"active_window": 0.0}, r"active_window: 0.0 is outside the allowed range \(0.0, 1.0\]")):
+        with pytest.raises(MeasureError, match=match):
+            RunAnalysis(**kw)
+
+
+def test_masks_only_on_the_band_that_still_shears():
+    """An X whose band B stops slipping half way: B's masks are left out with active_fraction.
+
+    Band A (56 deg) is made looser (every 3rd particle removed) and slips steadily to 0.3 w;
+    band B slips as much but only in the first half, so both are equally visible in the
+    rotation at the last frame. Over the last third of the frames A shears by 0.1, B by 0.
+    """
+    shapes, X, A = sy.pentagon_packing(3000, seed=8)
+    d = shapes.mean_diameter
+    c, width, a = X.mean(axis=0), 7.0 * d, np.radians(56.0)
+    in_a = np.abs(sy.band_profile(X, c, a, width)) < 0.5
+    keep = ~(in_a & (np.arange(len(X)) % 3 == 0))
+    sh = sy.Shapes(shapes.shape_index[keep], shapes.local_vertices, shapes.n_vertices, shapes.shape_area)
+    X, A = X[keep], A[keep]
+    ol0 = sy.particle_outline(sh, X, A, 0.5 * d)
+    s_a = np.linspace(0.0, 0.3, 7) * width
+    s_b = np.array([0.0, 0.1, 0.2, 0.3, 0.3, 0.3, 0.3]) * width
+
+    def move(p, k):
+        u = sy.band_displacement(p, c, a, width, -s_a[k]) + sy.band_displacement(p, c, np.pi - a, width, s_b[k])
+        rot = sy.band_rotation(p, c, a, width, -s_a[k]) + sy.band_rotation(p, c, np.pi - a, width, s_b[k])
+        return p + u, rot
+
+    frames = [Frame(time=float(k), positions=move(X, k)[0], angles=A + move(X, k)[1],
+                    boundary=move(ol0, k)[0]) for k in range(7)]
+    traj = make_trajectory(sh, frames)
+    both = RunAnalysis(exact_every=0, fabric=False).compute(traj)
+    with pytest.warns(UserWarning, match="inactive band"):
+        active = RunAnalysis(exact_every=0, fabric=False, active_fraction=0.5).compute(traj)
+    assert list(both.mask.values) == ["A1", "A2", "B1", "B2"] and list(active.mask.values) == ["A1", "A2"]
+    for loc in (both, active):
+        np.testing.assert_allclose(loc.band_active_shear.values, [0.1, 0.0], atol=2e-3)
+    assert both.band_active.values.tolist() == [1, 1] and active.band_active.values.tolist() == [1, 0]
+    assert "inactive band(s) without masks: B" in active.attrs["notes"]
+    # the union is band A alone (widened to min_particles on A's arms), looser than with B mixed in
+    np.testing.assert_allclose(active.e_s.values, active.band_void_ratio.sel(band="A").values, rtol=1e-12)
+    assert np.all(active.e_s.values > both.e_s.values + 0.03)
+    assert active.n_particles_s.values[-1] >= 150
