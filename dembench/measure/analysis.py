@@ -18,8 +18,9 @@ analysis"):
    *formed* from the first frame after which it is tracked at every frame
    with a profile peak at least ``formed_contrast`` times the background.
 3. **Masks** (:func:`band_masks`) over the band cores at ``mask_frame``,
-   attached to particles, so they are measured at every frame; widened (up to
-   the full band width) until their union holds ``min_particles`` particles.
+   attached to particles, so they are measured at every frame; only on the
+   bands still shearing over the last frames (``active_fraction``); widened
+   (up to the full band width) until their union holds ``min_particles`` particles.
 4. **Measures** (:class:`LocalMeasures`) of every frame in each mask, each
    band and the union, clipped to the stored specimen outline.
 """
@@ -51,7 +52,7 @@ from .voids import exact_solid_area, rasterize_counts
 DETECTION_PARTICLES = 6000
 LOCAL_FILE = "local.nc"
 STATUS_FILE = "analysis.json"
-FORMAT = 1     # bumped when local.nc changes meaning; part of the up-to-date key
+FORMAT = 2     # bumped when local.nc changes meaning; part of the up-to-date key (2: active bands only)
 COORDINATE_NAMES = {"frame": "frame index (as in trajectory.nc and global.nc)",
                     "band": "band name (A, B, ... by increasing direction at the mask frame)",
                     "mask": "mask name (band name and arm number)",
@@ -88,6 +89,11 @@ class RunAnalysis:
         A band keeps its masks only while it is *active*: its masks'
         accumulated shear over the last ``active_window`` of the frames is at
         least this fraction of the most sheared band's (0 keeps every band).
+        Why 0.5: on the accuracy study's runs one arm of the X carries the
+        shear at the plateau (0.41-0.51 over 10-15 %) and the other 0.03-0.13;
+        the latter is 0.04-0.07 denser, and its share of the union, set by
+        where its masks fit, moved e_s by up to 0.026 (docs/local-measures.md,
+        "Measurement-side knobs").
     active_window : float in (0, 1]
         Fraction of the frames, the last ones, over which the shear is compared.
     formed_contrast : float, > 1
@@ -113,7 +119,7 @@ class RunAnalysis:
     def __init__(self, field: str = "rotation", max_bands: int = 2, mask_frame: int = -1,
                  width_fraction: float = 0.6, min_particles: int = 150,
                  min_mask_particles: int = 30, edge_margin: float = 1.5,
-                 crossing_margin: float = 0.0, active_fraction: float = 0.0,
+                 crossing_margin: float = 0.0, active_fraction: float = 0.5,
                  active_window: float = 1.0 / 3.0,
                  formed_contrast: float = 3.0, match_tolerance: float = 10.0,
                  pixels_per_diameter: float = 32.0, triangles: str = "delaunay",

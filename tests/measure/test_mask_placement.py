@@ -95,7 +95,7 @@ def test_active_fraction_validates():
 
 
 def test_masks_only_on_the_band_that_still_shears():
-    """An X whose band B stops slipping half way: B's masks are left out with active_fraction.
+    """An X whose band B stops slipping half way: B's masks are left out (active_fraction 0.5).
 
     Band A (56 deg) is made looser (every 3rd particle removed) and slips steadily to 0.3 w;
     band B slips as much but only in the first half, so both are equally visible in the
@@ -120,9 +120,9 @@ def test_masks_only_on_the_band_that_still_shears():
     frames = [Frame(time=float(k), positions=move(X, k)[0], angles=A + move(X, k)[1],
                     boundary=move(ol0, k)[0]) for k in range(7)]
     traj = make_trajectory(sh, frames)
-    both = RunAnalysis(exact_every=0, fabric=False).compute(traj)
+    both = RunAnalysis(exact_every=0, fabric=False, active_fraction=0.0).compute(traj)
     with pytest.warns(UserWarning, match="inactive band"):
-        active = RunAnalysis(exact_every=0, fabric=False, active_fraction=0.5).compute(traj)
+        active = RunAnalysis(exact_every=0, fabric=False).compute(traj)      # the default 0.5
     assert list(both.mask.values) == ["A1", "A2", "B1", "B2"] and list(active.mask.values) == ["A1", "A2"]
     for loc in (both, active):
         np.testing.assert_allclose(loc.band_active_shear.values, [0.1, 0.0], atol=2e-3)
