@@ -91,7 +91,7 @@ class RunAnalysis:
         least this fraction of the most sheared band's (0 keeps every band).
         Why 0.5: on the accuracy study's runs one arm of the X carries the
         shear at the plateau (0.41-0.51 over 10-15 %) and the other 0.03-0.13;
-        the latter is 0.04-0.07 denser, and its share of the union, set by
+        the latter is 0.06-0.07 denser, and its share of the union, set by
         where its masks fit, moved e_s by up to 0.026 (docs/local-measures.md,
         "Measurement-side knobs").
     active_window : float in (0, 1]
