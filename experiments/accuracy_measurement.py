@@ -17,8 +17,9 @@ at the last frame and the analysis' CPU time. The summary gives, per knob and
 run, the spread of e_s over the knob's values, to compare with the seed-to-seed
 noise floor (the sd of e_s over the default-setting specimens).
 
-Analyses run without fabric and exact clipping (``BASE``: void ratios and
-strains only). Results are cached by run, frame count and options in
+``--set active_fraction=0`` gives the rule before issue 11 (every band's masks;
+the default keeps only the bands still shearing). Analyses run without fabric
+and exact clipping (``BASE``: void ratios and strains only). Results are cached by run, frame count and options in
 ``--cache`` (a JSON), so a rerun repeats nothing.
 """
 

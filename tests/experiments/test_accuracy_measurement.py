@@ -88,9 +88,19 @@ def test_sweep_gives_the_plateau_of_the_analysis_and_caches_it(x_runs, tmp_path)
     assert 50 < rows[1]["inclination"] < 60 and rows[1]["cpu_s"] > 0
     # a second sweep repeats no analysis
     again = am.sweep([run], cases, cache, steady_from=0.10, log=logged.append)
-    assert len(logged) == 2 and again == rows
+    assert len(logged) == 2 and json.dumps(again, sort_keys=True) == json.dumps(rows, sort_keys=True)
     table = am.markdown_table(rows).splitlines()
     assert len(table) == 2 + len(rows) and f"| {rows[1]['e_s']:.4f} |" in table[3]
     pivot = am.markdown_pivot(rows)
     assert "| grid | **spread** | 0.000 |" in pivot
     assert f"| grid | e3.5/c2 | {rows[1]['e_s']:.3f} ({rows[1]['union_particles']}) |" in pivot
+
+
+def test_command_line_refuses_unknown_knobs_and_bad_options(x_runs, capsys):
+    run = str(x_runs / "x_done")
+    with pytest.raises(SystemExit):
+        am.main(["--runs", run, "--knobs", "edge_margin,bogus"])
+    assert "unknown ['bogus']" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        am.main(["--runs", run, "--set", "active_fraction=half"])
+    assert "--set: expected OPTION=VALUE" in capsys.readouterr().err
