@@ -267,7 +267,10 @@ class RunAnalysis:
         return ds
 
     def masks(self, ref_bands, labels, positions, outline, d_mean, keep=None):
-        """Masks over the run's bands (those in ``keep``, default all) at the mask frame, widened to ``min_particles``."""
+        """Masks over the run's bands at the mask frame, widened to ``min_particles``.
+
+        ``keep``: the band names that get masks (default all).
+        """
         wf = self.width_fraction
         while True:
             found = band_masks(ref_bands, positions, outline, d_mean, labels=labels, width_fraction=wf,
