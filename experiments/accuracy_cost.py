@@ -2,8 +2,9 @@
 
     python experiments/accuracy_cost.py specimens    # the study's specimen files (once)
     python experiments/accuracy_cost.py run   [--study DIR] [--jobs 2] [--only a,b] [--quick]
+    python experiments/accuracy_cost.py stability [--only fast] # the presets' stability case
     python experiments/accuracy_cost.py report [--study DIR] [--out docs/accuracy_cost.md]
-    python experiments/accuracy_cost.py all    (specimens, run, report)
+    python experiments/accuracy_cost.py all    (specimens, run, stability, report)
 
 ``run`` is a Hydra multirun of ``experiments/biaxial.py`` over the settings in
 ``conf/accuracy/`` (one file per setting: the overrides of the main job's
@@ -26,12 +27,15 @@ import argparse
 import json
 import math
 import os
+import re
 import subprocess
 import sys
 import time
 from pathlib import Path
 
 import numpy as np
+
+from dembench.io import write_json_atomic
 
 ROOT = Path(__file__).resolve().parents[1]
 SETTINGS_DIR = ROOT / "conf" / "accuracy"
@@ -46,6 +50,12 @@ STEADY_FROM = 0.10
 
 NOISE_SETTINGS = ("default", "seed_1", "seed_2", "seed_3")
 """Independent specimens at the default settings: their spread is the noise floor."""
+
+PRESETS = {"paper": "default", "reference": "reference"}
+"""Each preset (conf/preset/<name>.yaml) and the study member that measures it."""
+
+PAPER_STRAIN, PAPER_PARTICLES = 0.24, 18000
+"""The projection: one test of the paper's largest specimen to its final strain."""
 
 QUANTITIES = {
     # name: (label, units, how the error is expressed)
@@ -64,6 +74,22 @@ QUANTITIES = {
 def setting_names() -> list[str]:
     """Names of the settings in conf/accuracy/ (file stems), sorted."""
     return sorted(p.stem for p in SETTINGS_DIR.glob("*.yaml"))
+
+
+def setting_config(name: str):
+    """The main job's configuration with setting ``name`` applied, as Hydra composes it."""
+    from hydra import compose, initialize_config_dir
+
+    import _config
+
+    _config.register()
+    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base=None):
+        return compose("biaxial", overrides=[f"+accuracy={name}"])
+
+
+def setting_specimen(name: str) -> str | None:
+    """The specimen file setting ``name`` runs on."""
+    return setting_config(name).specimen.path
 
 
 def setting_description(name: str) -> str:
@@ -231,16 +257,52 @@ def overlap_quantities(run_dir: Path) -> dict:
                 overlap_max=float(rel.max()) if rel.size else 0.0)
 
 
+RATE_LINE = re.compile(r"(?:frame \d+|\d+ frame\(s\) after the first) ran at ([0-9.]+) M "
+                       r"particle-steps/s")
+"""The log's progress line (before 2026-12-16 20:00: "frame 2 ran at ...")."""
+
+
 def cost_quantities(run_dir: Path) -> dict:
-    """Wall time, CPU time, steps and particle-steps of one run (status.json)."""
+    """Cost of one run and what predicted it (status.json, config.yaml, biaxial.log).
+
+    ``predicted_time`` is the time the experiment printed before it started
+    (``_config.predicted_seconds``: steps x (fixed + N / rate)); ``eta_time`` the
+    run's total at the rate of its second frame, as the log's progress line gives
+    it at its last statement (after ten frames, or two; the first frame carries the
+    kernels' compilation).
+    """
+    from _config import predicted_seconds
+
     status = json.loads((run_dir / "status.json").read_text())
     summary = status.get("summary", {})
     n = int(status["n_particles"])
     # the last frame runs to the final strain exactly: the steps are those of the last checkpoint
     steps = int(status["checkpoint_step"]) - int(status.get("step0", 0))
+    eta = math.nan
+    log = run_dir / "biaxial.log"
+    if log.exists():
+        rates = RATE_LINE.findall(log.read_text())
+        if rates:
+            eta = int(status["predicted_steps"]) * n / (float(rates[-1]) * 1e6)
     return dict(wall_time=float(summary.get("wall_time_total", status.get("wall_time"))),
                 cpu_time=float(summary.get("cpu_time_total", math.nan)),
-                steps=steps, particle_steps=n * steps, n_particles=n, dt=float(status["dt"]))
+                steps=steps, particle_steps=n * steps, n_particles=n, dt=float(status["dt"]),
+                predicted_time=predicted_seconds(n, int(status["predicted_steps"])),
+                eta_time=eta, inertial_number=float(summary.get("inertial_number", math.nan)))
+
+
+def setting_quantities(run_dir: Path) -> dict:
+    """The knobs a member ran with (its config.yaml), as the report and the presets use them."""
+    from omegaconf import OmegaConf
+
+    cfg = OmegaConf.load(run_dir / "config.yaml")
+    return dict(stiffness_over_sigma3=cfg.material.normal_stiffness / cfg.loading.sigma3,
+                safety_factor=float(cfg.loading.safety_factor),
+                restitution=float(cfg.material.restitution),
+                local_damping=float(cfg.loading.local_damping),
+                density_scaling=float(cfg.loading.density_scaling),
+                final_strain=float(cfg.loading.final_axial_strain),
+                n_frames=int(cfg.output.n_frames))
 
 
 def band_quantities(run_dir: Path, steady_from: float = STEADY_FROM) -> dict:
@@ -266,6 +328,104 @@ def band_quantities(run_dir: Path, steady_from: float = STEADY_FROM) -> dict:
     return dict(band_void_ratio=float(np.nanmean(e_s)),
                 band_inclination=float(np.nanmean(inclination[tracked])),
                 band_width=float(np.nanmean(width[tracked])))
+
+
+# --------------------------------------------------------------------------- presets' stability
+
+def preset_settings(preset: str) -> dict:
+    """The engine settings of a preset's member that the stability case takes."""
+    cfg = setting_config(PRESETS[preset])
+    return dict(stiffness_ratio=cfg.material.normal_stiffness / cfg.loading.sigma3,
+                safety_factor=float(cfg.loading.safety_factor),
+                restitution=float(cfg.material.restitution),
+                local_damping=float(cfg.loading.local_damping))
+
+
+def run_preset_stability(store: Path, quick: bool = False, names=None) -> dict:
+    """``dembench.stability``'s case at each preset's settings; rows kept in ``store``.
+
+    Returns {preset: summary}; each summary (passed, rows, failures, the rows) is
+    also written to ``store/stability_<preset>.json``.
+    """
+    from dataclasses import asdict
+
+    from dembench.stability import at_settings
+
+    out = {}
+    for preset in names or PRESETS:
+        settings = preset_settings(preset)
+        c0 = time.process_time()
+        rows = at_settings(quick=quick, **settings)
+        summary = dict(preset=preset, settings=settings, quick=quick,
+                       rows=len(rows), passed=sum(r.passed for r in rows),
+                       failures=[r.failure() for r in rows if not r.passed],
+                       cpu_time=time.process_time() - c0,
+                       table=[{k: (None if isinstance(v, float) and not math.isfinite(v) else v)
+                               for k, v in asdict(r).items()} for r in rows])
+        for r in rows:
+            print(r.line(), flush=True)
+        store.mkdir(parents=True, exist_ok=True)
+        path = store / f"stability_{preset}.json"
+        write_json_atomic(path, summary)
+        out[preset] = summary
+    return out
+
+
+def stored_stability(store: Path | None) -> dict:
+    """The presets' stability summaries kept in ``store`` ({} when none)."""
+    if store is None:
+        return {}
+    return {p: json.loads((store / f"stability_{p}.json").read_text()) for p in PRESETS
+            if (store / f"stability_{p}.json").exists()}
+
+
+# --------------------------------------------------------------------------- the skin
+
+SKINS = (0.05, 0.1, 0.2, 0.4)
+"""Verlet skins of the skin study, mean diameters (the engine's default 0.1)."""
+
+
+def skin_study(checkpoint: Path, steps: int = 3000, repeats: int = 2, skins=SKINS) -> dict:
+    """Cost of the Verlet skin on a biaxial run's checkpoint, and whether it changes a result.
+
+    Each skin continues the checkpoint for ``steps`` steps on one thread,
+    ``repeats`` times in turn (so a change of the machine's load is shared);
+    the CPU time is the fastest repeat. Positions, angles and velocities at the
+    end are compared bitwise with the default skin's.
+    """
+    from dembench.engine import Simulation
+
+    d = Simulation.from_checkpoint(checkpoint, parallel=False).skin / 0.1   # stored: 0.1 d
+    Simulation.from_checkpoint(checkpoint, parallel=False).run(50, progress=False)  # compile
+    cpu = {f: [] for f in skins}
+    out = {}
+    for _ in range(repeats):
+        for f in skins:
+            sim = Simulation.from_checkpoint(checkpoint, parallel=False, skin=f * d)
+            r0, c0 = sim.neighbours.n_rebuilds, time.process_time()
+            sim.run(steps, progress=False)
+            cpu[f].append(time.process_time() - c0)
+            out[f] = dict(rebuilds=sim.neighbours.n_rebuilds - r0, pairs=len(sim.neighbours.pairs),
+                          end=np.concatenate([sim.state.positions.ravel(), sim.state.angles,
+                                              sim.state.velocities.ravel()]))
+    base = out[0.1]["end"]
+    rows = {f"{f:g}": dict(rebuilds_per_1000_steps=1000.0 * o["rebuilds"] / steps,
+                           pairs=o["pairs"],
+                           cpu_us_per_particle_step=1e6 * min(cpu[f]) / (steps * sim.n),
+                           bitwise_equal=bool(np.array_equal(o["end"], base)))
+            for f, o in out.items()}
+    return dict(checkpoint=str(checkpoint), steps=steps, repeats=repeats, rows=rows,
+                load_average=os.getloadavg()[0])
+
+
+def skin_table(study: dict) -> str:
+    """The skin study as Markdown."""
+    lines = ["| skin / d | rebuilds per 1000 steps | pairs in the list | CPU us per "
+             "particle-step | end state bitwise equal to skin 0.1 d |", "|---|---|---|---|---|"]
+    for f, r in study["rows"].items():
+        lines.append(f"| {f} | {r['rebuilds_per_1000_steps']:.2f} | {r['pairs']} | "
+                     f"{r['cpu_us_per_particle_step']:.3f} | {'yes' if r['bitwise_equal'] else 'no'} |")
+    return "\n".join(lines) + "\n"
 
 
 # --------------------------------------------------------------------------- the report
@@ -352,6 +512,70 @@ def markdown_table(rows: dict, judged: dict, reference: str = "reference") -> st
     return "\n".join(lines) + "\n\n" + "\n".join(noise) + "\n"
 
 
+def cost_model_table(rows: dict) -> str:
+    """How well the printed prediction and the second frame's ETA foresaw each run's cost.
+
+    The ETA is the run's total at the rate its log states after ten frames (or
+    two). ``steps x I x safety / (strain x sqrt(k_n / sigma3))`` is the constant of the
+    step-count model (the same for every setting on one specimen when the model
+    holds); the printed prediction is compared with the run's CPU time (every
+    member is serial) and the second frame's ETA with the prediction.
+    """
+    head = ["setting", "k_n/sigma3", "I", "safety", "frames", "steps", "step constant",
+            "printed prediction s", "ETA s", "CPU s", "wall s",
+            "CPU / prediction", "ETA / prediction"]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for name in sorted(rows, key=lambda n: rows[n]["cpu_time"]):
+        r = rows[name]
+        if "predicted_time" not in r:
+            continue
+        const = (r["steps"] * r["inertial_number"] * r["safety_factor"]
+                 / (r["final_strain"] * math.sqrt(r["stiffness_over_sigma3"])))
+        cells = [name, f"{r['stiffness_over_sigma3']:.3g}", f"{r['inertial_number']:.2g}",
+                 f"{r['safety_factor']:g}", str(r["n_frames"]), str(r["steps"]), f"{const:.3g}",
+                 _fmt(r["predicted_time"], "cpu_time"), _fmt(r["eta_time"], "cpu_time"),
+                 _fmt(r["cpu_time"], "cpu_time"), _fmt(r["wall_time"], "wall_time"),
+                 f"{r['cpu_time'] / r['predicted_time']:.2f}",
+                 f"{r['eta_time'] / r['predicted_time']:.2f}"]
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def preset_table(rows: dict, judged: dict, stability: dict) -> str:
+    """The presets: their settings, measured cost, verdict and the projected paper-scale run.
+
+    A test to ``PAPER_STRAIN`` needs the member's steps x PAPER_STRAIN / its final
+    strain (the step and the strain rate depend on the particles, not on their
+    number); its CPU time is projected at the member's own CPU time per
+    particle-step (1500 particles, one core).
+    """
+    head = ["preset", "measured by", "k_n/sigma3", "I", "safety", "restitution",
+            "CPU s (1500, 15 %)", "CPU us per particle-step", "speed-up vs default",
+            "all in noise", "stability at its settings",
+            f"steps to {PAPER_STRAIN:.0%}",
+            f"CPU h, {PAPER_PARTICLES} to {PAPER_STRAIN:.0%} (projected)"]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    base = rows.get("default", {}).get("cpu_time")
+    for preset, member in PRESETS.items():
+        r = rows.get(member)
+        if r is None:
+            lines.append(f"| {preset} | {member} (not run yet) |" + " - |" * (len(head) - 2))
+            continue
+        v = judged["verdicts"].get(member, {})
+        per_ps = r["cpu_time"] / r["particle_steps"]
+        steps = r["steps"] * PAPER_STRAIN / r["final_strain"]
+        st = stability.get(preset)
+        cells = [preset, member, f"{r['stiffness_over_sigma3']:.3g}",
+                 f"{r['inertial_number']:.2g}", f"{r['safety_factor']:g}",
+                 f"{r['restitution']:g}", _fmt(r["cpu_time"], "cpu_time"),
+                 f"{per_ps * 1e6:.2f}", _fmt(base / r["cpu_time"]) if base else "-",
+                 "-" if not v else "yes" if all(x["in_noise"] for x in v.values()) else "no",
+                 "-" if st is None else f"{st['passed']}/{st['rows']} rows passed",
+                 f"{steps:.3g}", f"{PAPER_PARTICLES * steps * per_ps / 3600:.3g}"]
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
 def pareto_front(points) -> list[int]:
     """Indices of the points (cost, error) that no other point beats in both, by cost."""
     order = sorted(range(len(points)), key=lambda i: (points[i][0], points[i][1]))
@@ -424,14 +648,12 @@ def write_report(study: Path, doc: Path | None, steady_from: float = STEADY_FROM
         stored = None if store is None else store / f"{name}.json"
         if member_state(d) == "done":
             rows[name] = dict(global_quantities(d, steady_from), **overlap_quantities(d),
-                              **cost_quantities(d),
+                              **cost_quantities(d), **setting_quantities(d),
                               **(band_quantities(d, steady_from) if (d / "local.nc").exists()
                                  else {}))
             if stored is not None:
                 store.mkdir(parents=True, exist_ok=True)
-                tmp = stored.with_suffix(".tmp")
-                tmp.write_text(json.dumps(dict(rows[name], setting=name), indent=1))
-                os.replace(tmp, stored)
+                write_json_atomic(stored, dict(rows[name], setting=name))
         elif stored is not None and stored.exists():
             rows[name] = {k: v for k, v in json.loads(stored.read_text()).items()
                           if k != "setting"}
@@ -443,7 +665,12 @@ def write_report(study: Path, doc: Path | None, steady_from: float = STEADY_FROM
     figdir.mkdir(parents=True, exist_ok=True)
     plots = pareto_plots(rows, judged, figdir)
     if doc is not None:
-        body = markdown_table(rows, judged) + "\n" + "\n".join(
+        body = (markdown_table(rows, judged) + "\n### Presets\n\n"
+                + preset_table(rows, judged, stored_stability(store))
+                + "\n### Cost model\n\n" + cost_model_table(rows) + "\n"
+                + ("\n### Verlet skin\n\n" + skin_table(json.loads(skin.read_text())) + "\n"
+                   if store is not None and (skin := store / "skin.json").exists() else "")
+                ) + "\n".join(
             f"![{p.stem}]({os.path.relpath(p, doc.parent)})" for p in plots) + "\n"
         text = doc.read_text() if doc.exists() else ""
         block = f"{RESULTS_BEGIN}\n{body}{RESULTS_END}"
@@ -474,7 +701,7 @@ tests/data/make_specimen_200.py), and a reference at the test specimens' stiffne
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("command", choices=["specimens", "run", "report", "all"])
+    ap.add_argument("command", choices=["specimens", "run", "stability", "skin", "report", "all"])
     ap.add_argument("--study", type=Path, default=None, help="study directory")
     ap.add_argument("--jobs", type=int, default=2, help="runs at a time (default 2)")
     ap.add_argument("--only", default=None, help="comma-separated settings (default: all)")
@@ -491,10 +718,22 @@ def main(argv=None):
     names = a.only.split(",") if a.only else (QUICK_SETTINGS if a.quick else setting_names())
     status = 0
     if a.command in ("specimens", "all") and not a.quick:
-        make_specimens()
+        make_specimens(None if not a.only else {setting_specimen(n) for n in names})
     if a.command in ("run", "all"):
         status = run_study(study, names, a.jobs, QUICK_OVERRIDES if a.quick else [],
                            QUICK_MEMBERS if a.quick else None)
+    if a.command == "stability" or a.command == "all" and not a.quick:
+        presets = None if not a.only else [p for p in PRESETS if PRESETS[p] in names or p in names]
+        result = run_preset_stability(study if a.quick else MEASURES_DIR,
+                                      quick=a.quick, names=presets)
+        status |= int(any(r["failures"] for r in result.values()))
+    if a.command == "skin" or a.command == "all" and not a.quick:
+        checkpoint = member_dir(study, "default") / "checkpoint.npz"
+        if not checkpoint.exists():
+            raise SystemExit(f"skin: needs the default member's checkpoint {checkpoint} (run it first)")
+        MEASURES_DIR.mkdir(parents=True, exist_ok=True)
+        write_json_atomic(MEASURES_DIR / "skin.json", skin_study(checkpoint))
+        print(skin_table(json.loads((MEASURES_DIR / "skin.json").read_text())))
     if a.command in ("report", "all"):
         doc = a.out if a.out is not None else (None if a.quick
                                                else ROOT / "docs" / "accuracy_cost.md")
