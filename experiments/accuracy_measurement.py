@@ -19,7 +19,8 @@ noise floor (the sd of e_s over the default-setting specimens).
 
 ``--set active_fraction=0`` gives the rule before issue 11 (every band's masks;
 the default keeps only the bands still shearing). Analyses run without fabric
-and exact clipping (``BASE``: void ratios and strains only). Results are cached by run, frame count and options in
+and exact clipping (``BASE``: void ratios and strains only). Results are
+cached by run, frame count and options in
 ``--cache`` (a JSON), so a rerun repeats nothing.
 """
 
@@ -101,7 +102,8 @@ def plateau_quantities(local, steady_from: float = STEADY_FROM) -> dict:
            "mask_frame": int(local.attrs["mask_frame"])}
     if "e_s" in local and steady.any():
         e_s = local["e_s"].values[steady]
-        row.update(e_s=float(np.nanmean(e_s)), e_s_sd=float(np.nanstd(e_s, ddof=1)) if e_s.size > 1 else np.nan,
+        row.update(e_s=float(np.nanmean(e_s)),
+                   e_s_sd=float(np.nanstd(e_s, ddof=1)) if e_s.size > 1 else np.nan,
                    gamma_s=float(local["gamma_s"].values[-1]))
     else:
         row.update(e_s=np.nan, e_s_sd=np.nan, gamma_s=np.nan)

@@ -16,7 +16,7 @@ EPS = np.array([0.0, 0.02, 0.04, 0.06, 0.08, 0.11, 0.13])
 
 @pytest.fixture(scope="module")
 def x_runs(tmp_path_factory):
-    """A finished synthetic run (an X of 7 d bands slipping to 0.3 w in 3000 pentagons) and an unfinished one."""
+    """A finished synthetic run (an X of 7 d bands slipping to 0.3 w, 3000 pentagons) and an unfinished one."""
     shapes, X, A = sy.pentagon_packing(3000, seed=8)
     d = shapes.mean_diameter
     c, width = X.mean(axis=0), 7.0 * d

@@ -87,9 +87,10 @@ def test_a_larger_crossing_margin_never_brings_a_mask_closer_to_the_other_band(x
 
 
 def test_active_fraction_validates():
-    for kw, match in (({"active_fraction": 1.5}, r"active_fraction: 1.5 is outside the allowed range \[0.0, 1.0\]"),
-                      ({"active_fraction": -0.1}, "active_fraction: -0.1 is outside"),
-                      ({"active_window": 0.0}, r"active_window: 0.0 is outside the allowed range \(0.0, 1.0\]")):
+    for kw, match in (
+            ({"active_fraction": 1.5}, r"active_fraction: 1.5 is outside the allowed range \[0.0, 1.0\]"),
+            ({"active_fraction": -0.1}, "active_fraction: -0.1 is outside"),
+            ({"active_window": 0.0}, r"active_window: 0.0 is outside the allowed range \(0.0, 1.0\]")):
         with pytest.raises(MeasureError, match=match):
             RunAnalysis(**kw)
 
@@ -113,7 +114,8 @@ def test_masks_only_on_the_band_that_still_shears():
     s_b = np.array([0.0, 0.1, 0.2, 0.3, 0.3, 0.3, 0.3]) * width
 
     def move(p, k):
-        u = sy.band_displacement(p, c, a, width, -s_a[k]) + sy.band_displacement(p, c, np.pi - a, width, s_b[k])
+        u = (sy.band_displacement(p, c, a, width, -s_a[k])
+             + sy.band_displacement(p, c, np.pi - a, width, s_b[k]))
         rot = sy.band_rotation(p, c, a, width, -s_a[k]) + sy.band_rotation(p, c, np.pi - a, width, s_b[k])
         return p + u, rot
 
