@@ -318,7 +318,7 @@ class RunAnalysis:
         timing["detection"] = _since(t0)
         fr = frame_from_dataset(trajectory, kf)
         found, wf, count = self.masks(ref, labels, fr.positions, fr.boundary, d)
-        notes = []
+        notes, left_out = [], []
         shear = {}
         if found and nf >= 2 and len({b for b, _ in found}) > 1:
             shear = self.band_shear(trajectory, found)
@@ -326,7 +326,7 @@ class RunAnalysis:
             keep = [b for b in shear if shear[b] >= self.active_fraction * top]
             if len(keep) < len(shear):
                 found, wf, count = self.masks(ref, labels, fr.positions, fr.boundary, d, keep=keep)
-                notes.append("inactive band(s) without masks: " + ", ".join(
+                left_out.append("inactive band(s) without masks: " + ", ".join(
                     f"{b} (shear {shear[b]:.3g} over the last {self.active_window:.2g} of the frames, "
                     f"< {self.active_fraction:g} x {top:.3g})" for b in shear if b not in keep))
         if not found:
@@ -338,6 +338,7 @@ class RunAnalysis:
                          f"band values fluctuate more")
         for n in notes:
             warnings.warn(f"run analysis: {n}", stacklevel=2)
+        notes = left_out + notes      # leaving an inactive band out is the rule, not a warning
         t0 = time.perf_counter(), time.process_time()
         if found:
             lm = LocalMeasures([m for _, m in found], bands=[b for b, _ in found],

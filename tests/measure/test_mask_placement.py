@@ -123,8 +123,7 @@ def test_masks_only_on_the_band_that_still_shears():
                     boundary=move(ol0, k)[0]) for k in range(7)]
     traj = make_trajectory(sh, frames)
     both = RunAnalysis(exact_every=0, fabric=False, active_fraction=0.0).compute(traj)
-    with pytest.warns(UserWarning, match="inactive band"):
-        active = RunAnalysis(exact_every=0, fabric=False).compute(traj)      # the default 0.5
+    active = RunAnalysis(exact_every=0, fabric=False).compute(traj)      # the default 0.5
     assert list(both.mask.values) == ["A1", "A2", "B1", "B2"] and list(active.mask.values) == ["A1", "A2"]
     for loc in (both, active):
         np.testing.assert_allclose(loc.band_active_shear.values, [0.1, 0.0], atol=2e-3)
