@@ -51,7 +51,7 @@ STEADY_FROM = 0.10
 NOISE_SETTINGS = ("default", "seed_1", "seed_2", "seed_3")
 """Independent specimens at the default settings: their spread is the noise floor."""
 
-PRESETS = {"paper": "default", "reference": "reference"}
+PRESETS = {"fast": "preset_fast", "reference": "reference"}
 """Each preset (conf/preset/<name>.yaml) and the study member that measures it."""
 
 PAPER_STRAIN, PAPER_PARTICLES = 0.24, 18000
@@ -72,8 +72,8 @@ QUANTITIES = {
 
 
 def setting_names() -> list[str]:
-    """Names of the settings in conf/accuracy/ (file stems), sorted."""
-    return sorted(p.stem for p in SETTINGS_DIR.glob("*.yaml"))
+    """Names of the settings in conf/accuracy/ (file stems, but not ``_base``), sorted."""
+    return sorted(p.stem for p in SETTINGS_DIR.glob("*.yaml") if not p.stem.startswith("_"))
 
 
 def setting_config(name: str):
@@ -311,7 +311,10 @@ def band_quantities(run_dir: Path, steady_from: float = STEADY_FROM) -> dict:
     Means over the frames with axial strain >= ``steady_from``: the void ratio of
     the union of the masks (eq. (4)'s e_s), and the inclination (from sigma3,
     folded into [0, 90] deg) and width (mean diameters) averaged over the
-    bands tracked at each frame.
+    *active* bands (those that carry masks: still shearing, the run analysis's
+    ``active_fraction``) tracked at each frame. An arm of the X that stopped
+    shearing keeps a band in the rotation field, but its line and width are no
+    longer those of the localisation (docs/local-measures.md).
     """
     import xarray as xr
 
@@ -319,6 +322,8 @@ def band_quantities(run_dir: Path, steady_from: float = STEADY_FROM) -> dict:
         steady = ds["axial_strain"].values >= steady_from
         e_s = ds["e_s"].values[steady] if "e_s" in ds else np.array([])  # no mask: no e_s
         tracked = ds["band_detected"].values[steady].astype(bool)
+        if "band_active" in ds:
+            tracked &= ds["band_active"].values.astype(bool)[None, :]
         inclination = np.abs(ds["band_inclination"].values[steady])
         width = ds["band_width_d"].values[steady]
     inclination = np.where(inclination > 90.0, 180.0 - inclination, inclination)

@@ -1,5 +1,7 @@
 # @package _global_
 # k_n / sigma3 = 1e3
+defaults:
+  - _base
 material:
   normal_stiffness: 1.0e8
 specimen:

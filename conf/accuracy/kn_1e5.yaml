@@ -1,5 +1,7 @@
 # @package _global_
 # k_n / sigma3 = 1e5
+defaults:
+  - _base
 material:
   normal_stiffness: 1.0e10
 specimen:

@@ -1,5 +1,7 @@
 # @package _global_
 # k_n / sigma3 = 3e4
+defaults:
+  - _base
 material:
   normal_stiffness: 3.0e9
 specimen:

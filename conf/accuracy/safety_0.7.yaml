@@ -1,4 +1,6 @@
 # @package _global_
 # time step 0.7 x critical
+defaults:
+  - _base
 loading:
   safety_factor: 0.7

@@ -5,8 +5,11 @@
 # `python experiments/accuracy_cost.py specimens --only reference`).
 material:
   normal_stiffness: 3.0e9
+  restitution: 0.2
 loading:
   axial_strain_rate: 0.25
+  density_scaling: 100.0
   safety_factor: 0.25
+  local_damping: 0.0
 specimen:
   path: data/specimen_1500_delta0_kn3e9.nc
