@@ -377,11 +377,18 @@ def run_preset_stability(store: Path, quick: bool = False, names=None) -> dict:
 
 
 def stored_stability(store: Path | None) -> dict:
-    """The presets' stability summaries kept in ``store`` ({} when none)."""
+    """The presets' stability summaries kept in ``store`` that were run at the presets'
+    current settings ({} when none)."""
     if store is None:
         return {}
-    return {p: json.loads((store / f"stability_{p}.json").read_text()) for p in PRESETS
-            if (store / f"stability_{p}.json").exists()}
+    out = {}
+    for preset in PRESETS:
+        path = store / f"stability_{preset}.json"
+        if path.exists():
+            summary = json.loads(path.read_text())
+            if summary["settings"] == preset_settings(preset):
+                out[preset] = summary
+    return out
 
 
 # --------------------------------------------------------------------------- the skin
