@@ -76,7 +76,8 @@ PREDICTED_SECONDS_PER_STEP = 2.0e-4
 MIN_STEPS_PER_FRAME = 10
 
 #: what null ``specimen.*`` keys are when fabricating: the parameters the shipped specimen
-#: (data/specimen_1500_delta0.nc) was made with, so ``specimen.path=null`` alone makes it anew
+#: (data/specimen_1500_delta0.nc) was made with, so ``specimen.path=null`` alone makes one by
+#: its protocol (consolidated at material.normal_stiffness)
 FABRICATION_DEFAULTS = dict(n_particles=1500, height_to_width=2.2, delta=0.0, spread=10.0,
                             mean_size=1e-3, size_range=[0.6, 1.4], aspect_ratio=1.4,
                             consolidation_friction=0.03, seed=0)
@@ -108,7 +109,7 @@ class SpecimenConfig:
 @dataclass
 class MaterialConfig:
     density: float = 2650.0             # kg/m^3
-    normal_stiffness: float = 1e9       # k_n, Pa
+    normal_stiffness: float = 3e9       # k_n, Pa (k_n / sigma3 = 3e4: docs/accuracy_cost.md)
     friction: float = 0.577             # tan 30 deg, interparticle friction coefficient
     platen_friction: float = 0.176      # tan 10 deg, particle-platen friction coefficient
     stiffness_ratio: float = 0.5        # k_t / k_n
@@ -118,10 +119,10 @@ class MaterialConfig:
 @dataclass
 class LoadingConfig:
     sigma3: float = 100e3               # confining stress (membrane pressure), Pa
-    axial_strain_rate: float = 0.5      # 1/s, compression (I = 8e-4 with density_scaling 100)
+    axial_strain_rate: float = 1.25     # 1/s, compression (I = 2e-3 with density_scaling 100)
     final_axial_strain: float = 0.15
     time_step: Optional[float] = None   # s; default safety_factor x critical step
-    safety_factor: float = 0.35        # of the network and damping-aware critical step
+    safety_factor: float = 0.7         # of the network and damping-aware critical step
     density_scaling: float = 100.0      # inertia x this factor (quasi-static); reported with I
     local_damping: float = 0.0          # Cundall local damping coefficient, [0, 1)
     lateral: str = "membrane"           # "membrane" (flexible) or "walls" (rigid, a baseline)

@@ -619,14 +619,14 @@ def pareto_plots(rows: dict, judged: dict, out: Path) -> list[Path]:
         labelled = [n for n in names if k in judged["verdicts"][n]]
         fig, ax = plt.subplots(figsize=(6, 4))
         xs, ys = zip(*pts)
-        ax.scatter(xs, ys, s=14, color="tab:blue")
+        ax.scatter(xs, ys, s=14, color="tab:blue", zorder=3)
         for n, x, y in zip(labelled, xs, ys):
             ax.annotate(n, (x, y), fontsize=6, xytext=(2, 2), textcoords="offset points")
         front = pareto_front(pts)
         ax.plot([xs[i] for i in front], [ys[i] for i in front], color="tab:green", lw=1,
                 label="Pareto front")
         if QUANTITIES[k][2] != "value":
-            ax.axhspan(0, NOISE_FACTOR * judged["noise"][k], color="0.85",
+            ax.axhspan(0, NOISE_FACTOR * judged["noise"][k], color="0.85", zorder=0,
                        label=f"noise ({NOISE_FACTOR:g} sd over specimens)")
         ax.set_xscale("log")
         ax.set_xlabel("CPU time of the run, s")

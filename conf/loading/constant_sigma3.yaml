@@ -3,10 +3,10 @@
 # inertial number <= 0.1; final_axial_strain (0, 0.5] (reached within one step's increment);
 # time_step (0, critical]; safety_factor (0, 1]; density_scaling [1, 1e6]; local_damping [0, 1).
 sigma3: 100.0e3            # Pa
-axial_strain_rate: 0.5     # 1/s; with density_scaling 100 the inertial number is 8e-4
+axial_strain_rate: 1.25    # 1/s; with density_scaling 100 the inertial number is 2e-3
 final_axial_strain: 0.15
 time_step: null            # s; null: safety_factor x the critical step
-safety_factor: 0.35        # of the critical step of the contacts, dashpots included
+safety_factor: 0.7         # of the critical step of the contacts, dashpots included
 density_scaling: 100.0     # quasi-static: inertia x 100; the inertial number is reported
 local_damping: 0.0
 lateral: membrane         # membrane (flexible) | walls (rigid servo walls, a baseline)

@@ -1,6 +1,7 @@
 # @package _global_
-# The cheapest setting the accuracy study measured inside the seed-to-seed noise of the
-# reference on every quantity (docs/accuracy_cost.md, member `preset_fast`): k_n/sigma3 = 3e4,
+# The main job's defaults, pinned: the cheapest setting the accuracy study measured inside the
+# seed-to-seed noise of its reference on 8 of 9 quantities (docs/accuracy_cost.md, member
+# `preset_fast`; outside on the band width, whose floor is too tight): k_n/sigma3 = 3e4,
 # I = 2e-3 (strain rate 1.25/s with density scaling 100), dt = 0.7 x critical, restitution 0.2.
 # Needs a specimen consolidated at k_n = 3e9 Pa (the shipped one: data/specimen_1500_delta0_kn3e9.nc).
 material:

@@ -51,6 +51,8 @@ def small_cfg(final_axial_strain=0.002, n_frames=4, checkpoint_every=2, **kw):
 
     cfg = BiaxialConfig()
     cfg.specimen.path = str(SPECIMEN_200)
+    cfg.material.normal_stiffness = 1e9          # the stiffness the test specimen was made at
+    cfg.loading.safety_factor = 0.35             # the step these runs were written for
     cfg.loading.axial_strain_rate = 5.0          # inertial number 8e-3
     cfg.loading.final_axial_strain = final_axial_strain
     cfg.output.n_frames = n_frames

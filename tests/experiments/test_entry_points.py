@@ -53,7 +53,7 @@ def test_readme_main_job_path(tmp_path):
                  "biaxial.log"):
         assert (out / name).exists(), name
     cfg = biaxial.load_config(out / "config.yaml")
-    assert cfg.specimen.path == "data/specimen_1500_delta0.nc"       # relative, as given
+    assert cfg.specimen.path == "data/specimen_1500_delta0_kn3e9.nc"   # relative, as given
     assert cfg.specimen.n_particles == 1500 and cfg.specimen.consolidation_friction == 0.03
     assert "steps of 1500 particles, predicted" in proc.stdout
     assert "biaxial: 1500 particles, peak stress ratio" in proc.stdout

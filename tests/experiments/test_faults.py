@@ -315,7 +315,8 @@ def _cli(*args, cwd=None, timeout=300):
 
 def test_7_9_resume_leaves_the_hydra_record_and_refuses_overrides(tmp_path):
     run = tmp_path / "run"
-    args = [f"specimen.path={SPECIMEN_200}", "loading.axial_strain_rate=5",
+    args = [f"specimen.path={SPECIMEN_200}", "material.normal_stiffness=1e9",
+            "loading.axial_strain_rate=5",
             "loading.final_axial_strain=0.001", "output.n_frames=2", "output.figure=false",
             "output.recording=false", "output.progress=false", f"hydra.run.dir={run}"]
     first = _cli(*args)
@@ -488,7 +489,8 @@ def test_9_run_and_sweep_folders_carry_the_launching_pid():
 
 def test_9_a_sweep_is_validated_before_any_member_runs(tmp_path):
     sweep = tmp_path / "sweep"
-    proc = _cli("-m", f"specimen.path={SPECIMEN_200}", "loading.final_axial_strain=0.001",
+    proc = _cli("-m", f"specimen.path={SPECIMEN_200}", "material.normal_stiffness=1e9",
+                "loading.final_axial_strain=0.001",
                 "output.n_frames=2", "loading.sigma3=1e5,-1", f"hydra.sweep.dir={sweep}")
     out = proc.stderr + proc.stdout
     assert proc.returncode != 0
