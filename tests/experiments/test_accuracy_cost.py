@@ -137,3 +137,14 @@ def test_every_preset_composes_as_the_study_member_that_measured_it(preset):
         alone = compose("biaxial", overrides=[f"+preset={preset}"])
     for group in ("material", "loading", "specimen", "output"):
         assert alone[group] == member[group], (preset, group)
+
+
+def test_the_main_jobs_defaults_are_the_fast_preset():
+    """The main job runs what the study measured as `preset_fast` (docs/accuracy_cost.md)."""
+    from hydra import compose, initialize_config_dir
+
+    member = ac.setting_config(ac.PRESETS["fast"])
+    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base=None):
+        main = compose("biaxial")
+    for group in ("material", "loading", "specimen", "output"):
+        assert main[group] == member[group], group
