@@ -34,19 +34,11 @@ CASES = [vertex_vertex_impact, vertex_on_vertex_rest, parallel_edges, slivers, s
          corner_wedge, long_undamped, guard_demo]
 
 
-SETTING_RANGES = {"stiffness_ratio": (10.0, 1e7, "[10, 1e7]"),
-                  "safety_factor": (0.0, 1.0, "(0, 1]"),
-                  "restitution": (0.0, 1.0, "(0, 1]"),
-                  "local_damping": (0.0, 1.0, "[0, 1)")}
-
-
-def _in_range(name, value) -> bool:
-    low, high, _ = SETTING_RANGES[name]
-    if name == "stiffness_ratio":
-        return low <= value <= high
-    if name == "local_damping":
-        return low <= value < high
-    return low < value <= high
+SETTING_RANGES = {"stiffness_ratio": (lambda v: 10.0 <= v <= 1e7, "[10, 1e7]"),
+                  "safety_factor": (lambda v: 0.0 < v <= 1.0, "(0, 1]"),
+                  "restitution": (lambda v: 0.0 < v <= 1.0, "(0, 1]"),
+                  "local_damping": (lambda v: 0.0 <= v < 1.0, "[0, 1)")}
+"""The settings ``at_settings`` takes from the command line: (allowed, its range as text)."""
 
 
 def main(argv=None) -> int:
@@ -61,9 +53,9 @@ def main(argv=None) -> int:
     if settings.stiffness_ratio is not None:
         for name in SETTING_RANGES:
             value = getattr(settings, name)
-            if not _in_range(name, value):
-                ap.error(f"--{name.replace('_', '-')} = {value:g}: allowed range "
-                         f"{SETTING_RANGES[name][2]}")
+            allowed, text = SETTING_RANGES[name]
+            if not allowed(value):
+                ap.error(f"--{name.replace('_', '-')} = {value:g}: allowed range {text}")
         case = functools.partial(at_settings, **{n: getattr(settings, n) for n in SETTING_RANGES})
         case.__name__ = "at_settings"
         cases = [case]
