@@ -291,15 +291,21 @@ def cost_quantities(run_dir: Path) -> dict:
                 eta_time=eta, inertial_number=float(summary.get("inertial_number", math.nan)))
 
 
+def engine_settings(cfg) -> dict:
+    """The engine settings of a configuration that the presets' stability case takes."""
+    return dict(stiffness_ratio=cfg.material.normal_stiffness / cfg.loading.sigma3,
+                safety_factor=float(cfg.loading.safety_factor),
+                restitution=float(cfg.material.restitution),
+                local_damping=float(cfg.loading.local_damping))
+
+
 def setting_quantities(run_dir: Path) -> dict:
     """The knobs a member ran with (its config.yaml), as the report and the presets use them."""
     from omegaconf import OmegaConf
 
     cfg = OmegaConf.load(run_dir / "config.yaml")
-    return dict(stiffness_over_sigma3=cfg.material.normal_stiffness / cfg.loading.sigma3,
-                safety_factor=float(cfg.loading.safety_factor),
-                restitution=float(cfg.material.restitution),
-                local_damping=float(cfg.loading.local_damping),
+    engine = engine_settings(cfg)
+    return dict(stiffness_over_sigma3=engine.pop("stiffness_ratio"), **engine,
                 density_scaling=float(cfg.loading.density_scaling),
                 final_strain=float(cfg.loading.final_axial_strain),
                 n_frames=int(cfg.output.n_frames))
@@ -339,11 +345,7 @@ def band_quantities(run_dir: Path, steady_from: float = STEADY_FROM) -> dict:
 
 def preset_settings(preset: str) -> dict:
     """The engine settings of a preset's member that the stability case takes."""
-    cfg = setting_config(PRESETS[preset])
-    return dict(stiffness_ratio=cfg.material.normal_stiffness / cfg.loading.sigma3,
-                safety_factor=float(cfg.loading.safety_factor),
-                restitution=float(cfg.material.restitution),
-                local_damping=float(cfg.loading.local_damping))
+    return engine_settings(setting_config(PRESETS[preset]))
 
 
 def run_preset_stability(store: Path, quick: bool = False, names=None) -> dict:
@@ -407,8 +409,9 @@ def skin_study(checkpoint: Path, steps: int = 3000, repeats: int = 2, skins=SKIN
     """
     from dembench.engine import Simulation
 
-    d = Simulation.from_checkpoint(checkpoint, parallel=False).skin / 0.1   # stored: 0.1 d
-    Simulation.from_checkpoint(checkpoint, parallel=False).run(50, progress=False)  # compile
+    warm = Simulation.from_checkpoint(checkpoint, parallel=False)
+    d = warm.skin / 0.1                           # the stored skin is the default 0.1 d
+    warm.run(50, progress=False)                  # compiles the kernels outside the timing
     cpu = {f: [] for f in skins}
     out = {}
     for _ in range(repeats):
