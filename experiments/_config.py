@@ -33,6 +33,8 @@ loading.time_step                  (0, critical step]
 loading.safety_factor              (0, 1]
 loading.density_scaling            [1, 1e6]
 loading.local_damping              [0, 1)
+loading.perturbation               [0, 0.1]                    rms initial velocity / platen speed
+loading.perturbation_seed          [0, 2**63)
 output.n_frames                    [1, 1e5], and at least 10 steps per frame
 max_predicted_days                 > 0, or null for no bound   see below
 =================================  ==========================  ====================================
@@ -126,6 +128,8 @@ class LoadingConfig:
     density_scaling: float = 100.0      # inertia x this factor (quasi-static); reported with I
     local_damping: float = 0.0          # Cundall local damping coefficient, [0, 1)
     lateral: str = "membrane"           # "membrane" (flexible) or "walls" (rigid, a baseline)
+    perturbation: float = 0.0           # rms initial velocity / platen speed: a replicate run
+    perturbation_seed: int = 0
 
 
 @dataclass
@@ -243,6 +247,8 @@ def check_ranges(cfg: BiaxialConfig):
     _range(e, "loading.safety_factor", ld.safety_factor, 0.0, 1.0, low_open=True)
     _range(e, "loading.density_scaling", ld.density_scaling, 1.0, 1e6)
     _range(e, "loading.local_damping", ld.local_damping, 0.0, 1.0, high_open=True)
+    _range(e, "loading.perturbation", ld.perturbation, 0.0, 0.1)
+    _range(e, "loading.perturbation_seed", ld.perturbation_seed, 0, 2**63 - 1)
     if ld.lateral not in ("membrane", "walls"):
         e.append(f"loading.lateral = {ld.lateral!r}: allowed values 'membrane', 'walls'")
     _range(e, "output.n_frames", o.n_frames, 1, 1e5)

@@ -185,7 +185,8 @@ class LoadingFactory:
                            normal_stiffness=m.normal_stiffness,
                            stiffness_ratio=m.stiffness_ratio, restitution=m.restitution,
                            local_damping=ld.local_damping or None, lateral=ld.lateral,
-                           density_scaling=ld.density_scaling, safety_factor=ld.safety_factor)
+                           density_scaling=ld.density_scaling, safety_factor=ld.safety_factor,
+                           perturbation=ld.perturbation, perturbation_seed=ld.perturbation_seed)
         if dt is not None:
             test.set_time_step(dt)
         return test

@@ -9,4 +9,6 @@ time_step: null            # s; null: safety_factor x the critical step
 safety_factor: 0.7         # of the critical step of the contacts, dashpots included
 density_scaling: 100.0     # quasi-static: inertia x 100; the inertial number is reported
 local_damping: 0.0
+perturbation: 0.0         # rms of random initial velocities / platen speed, [0, 0.1]: a
+perturbation_seed: 0      # replicate of a run on the same specimen (docs/accuracy_cost.md)
 lateral: membrane         # membrane (flexible) | walls (rigid servo walls, a baseline)

@@ -48,6 +48,12 @@ class BiaxialTest:
         about the step the tests were validated with before those were counted.
     ramp_strain : axial strain over which the platen speed rises linearly from
         zero, >= 0; a sudden start sends a stress wave through the specimen
+    perturbation : root-mean-square of random initial particle velocities, as a
+        fraction of the platen speed, in [0, 0.1] (0: none). A replicate of a run: the
+        test is chaotic, so velocities this small make it diverge from the
+        unperturbed one without changing what it measures, and the spread of such
+        replicates is the run-to-run noise of one specimen.
+    perturbation_seed : seed of those velocities (numpy's default_rng), >= 0
     """
 
     def __init__(self, specimen: Specimen, sigma3: float = 100e3, strain_rate: float | None = None,
@@ -57,8 +63,11 @@ class BiaxialTest:
                  restitution: float | None = 0.2, local_damping: float | None = None,
                  lateral: str = "membrane", density_scaling: float = 1.0,
                  safety_factor: float = 0.35, parallel: bool | None = None,
-                 ramp_strain: float = 2e-3):
+                 ramp_strain: float = 2e-3, perturbation: float = 0.0,
+                 perturbation_seed: int = 0):
         self.specimen = specimen
+        perturbation = _check("perturbation", perturbation, 0.0, 0.1)
+        perturbation_seed = int(_check("perturbation_seed", perturbation_seed, 0))
         self.ramp_strain = _check("ramp_strain", ramp_strain, 0.0)
         self.sigma3 = _check("sigma3", sigma3, 0.0, low_open=True)
         friction = _check("friction", friction, 0.0)
@@ -108,6 +117,9 @@ class BiaxialTest:
         scene = Scene(specimen.particles(), ContactLaw(kn), walls, effects)
         self.sim = Simulation(scene, safety_factor=safety_factor, density_scaling=density_scaling,
                               parallel=parallel)
+        if perturbation:
+            rng = np.random.default_rng(perturbation_seed)
+            self.sim.state.velocities += perturbation * v * rng.standard_normal((specimen.n, 2))
         self._set_ramp()
         self.solid_area = specimen.solid_area
         self.area0 = self.specimen_area()

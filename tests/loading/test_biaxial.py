@@ -129,7 +129,23 @@ def test_quasi_static_default_and_strain_target(specimen):
     (dict(strain_rate=1e9), "inertial number"),
     (dict(inertial_number=0.5), "inertial_number"),
     (dict(lateral="rubber"), "lateral"),
+    (dict(perturbation=0.5), "perturbation"),
+    (dict(perturbation_seed=-1), "perturbation_seed"),
 ])
 def test_bad_biaxial_parameters(specimen, kw, match):
     with pytest.raises(ValueError, match=match):
         BiaxialTest(specimen, **kw)
+
+
+def test_a_perturbed_replicate_starts_with_small_seeded_velocities(specimen):
+    plain = BiaxialTest(specimen)
+    assert not plain.sim.state.velocities.any()
+    runs = [BiaxialTest(specimen, perturbation=1e-3, perturbation_seed=seed) for seed in (1, 1, 2)]
+    v = [t.sim.state.velocities for t in runs]
+    np.testing.assert_array_equal(v[0], v[1])
+    assert not np.array_equal(v[0], v[2])
+    # rms per component of 3000 normal draws: within 4 standard errors (sd/sqrt(2n))
+    rms = np.sqrt(np.mean(v[2] ** 2)) / (1e-3 * plain.platen_speed)
+    assert abs(rms - 1.0) < 4 / np.sqrt(2 * v[2].size)
+    assert not runs[0].sim.state.spins.any()
+    np.testing.assert_array_equal(runs[0].sim.state.positions, plain.sim.state.positions)
