@@ -43,13 +43,17 @@ DEFAULT_STUDY = ROOT / "outputs" / "accuracy_cost"
 MEASURES_DIR = ROOT / "data" / "accuracy_cost"
 """One JSON per finished member of the full study: the report needs no run directory."""
 NOISE_FACTOR = 2.0
-"""Differences within this many seed-to-seed standard deviations are noise."""
+"""Differences within this many standard deviations of the noise floor are noise."""
 
 STEADY_FROM = 0.10
 """Axial strain from which the global steady state is averaged (the tests end at 0.15)."""
 
 NOISE_SETTINGS = ("default", "seed_1", "seed_2", "seed_3")
-"""Independent specimens at the default settings: their spread is the noise floor."""
+"""Independent specimens at the default settings: their spread is the seed-to-seed noise."""
+
+REPLICATE_SETTINGS = ("preset_fast", "replicate_1", "replicate_2", "replicate_3")
+"""One specimen at the fast settings, as is and with perturbed initial velocities: their
+spread is the run-to-run noise, what any change of setting stirs up in a chaotic test."""
 
 PRESETS = {"fast": "preset_fast", "reference": "reference"}
 """Each preset (conf/preset/<name>.yaml) and the study member that measures it."""
@@ -445,14 +449,36 @@ def skin_table(study: dict) -> str:
 
 # --------------------------------------------------------------------------- the report
 
-def noise_floor(rows: dict) -> dict:
-    """Sample standard deviation (ddof 1) of each quantity over the independent specimens."""
-    have = [rows[n] for n in NOISE_SETTINGS if n in rows]
+def _spread(rows: dict, names) -> dict:
+    """Sample standard deviation (ddof 1) of each quantity over the finished ``names``."""
+    have = [rows[n] for n in names if n in rows]
     if len(have) < 3:
-        raise ValueError(f"noise floor: needs at least 3 of {NOISE_SETTINGS} finished, "
-                         f"have {[n for n in NOISE_SETTINGS if n in rows]}")
+        raise ValueError(f"noise floor: needs at least 3 of {names} finished, "
+                         f"have {[n for n in names if n in rows]}")
     return {k: float(np.std([r[k] for r in have], ddof=1)) for k in QUANTITIES
             if all(k in r and np.isfinite(r[k]) for r in have)}
+
+
+def noise_sources(rows: dict) -> dict:
+    """The spread of each quantity over the independent specimens ("specimens") and,
+    once three of them have finished, over the replicates of one run ("replicates")."""
+    out = {"specimens": _spread(rows, NOISE_SETTINGS)}
+    try:
+        out["replicates"] = _spread(rows, REPLICATE_SETTINGS)
+    except ValueError:
+        pass
+    return out
+
+
+def noise_floor(rows: dict) -> dict:
+    """Per quantity, the larger of the seed-to-seed and the run-to-run standard deviation.
+
+    Both are sampling noise of one 1500-pentagon test: a setting's difference from
+    the reference is evidence against it only beyond what either stirs up.
+    """
+    sources = noise_sources(rows)
+    return {k: max(src[k] for src in sources.values() if k in src)
+            for k in sources["specimens"]}
 
 
 def judge(rows: dict, reference: str = "reference") -> dict:
@@ -517,13 +543,15 @@ def markdown_table(rows: dict, judged: dict, reference: str = "reference") -> st
     if judged["missing"]:
         return ("\n".join(lines) + f"\n\nNot judged yet (values only): missing "
                 f"{judged['missing']}.\n")
-    noise = ["| quantity | noise (1 sd over specimens) | judged in noise when abs(difference) <= |",
-             "|---|---|---|"]
+    sources = noise_sources(rows)
+    reps = sources.get("replicates", {})
+    noise = ["| quantity | 1 sd over specimens | 1 sd over replicates | judged in noise when "
+             "abs(difference) <= |", "|---|---|---|---|"]
     for k in judged["noise"]:
         bound = (f"{NOISE_FACTOR:g} sd = {NOISE_FACTOR * judged['noise'][k]:.3g}"
                  if QUANTITIES[k][2] != "value" else "value <= 0.01")
-        noise.append(f"| {QUANTITIES[k][0]} ({QUANTITIES[k][1]}) | {judged['noise'][k]:.3g} | "
-                     f"{bound} |")
+        noise.append(f"| {QUANTITIES[k][0]} ({QUANTITIES[k][1]}) | "
+                     f"{sources['specimens'][k]:.3g} | {_fmt(reps.get(k))} | {bound} |")
     return "\n".join(lines) + "\n\n" + "\n".join(noise) + "\n"
 
 
@@ -630,7 +658,7 @@ def pareto_plots(rows: dict, judged: dict, out: Path) -> list[Path]:
                 label="Pareto front")
         if QUANTITIES[k][2] != "value":
             ax.axhspan(0, NOISE_FACTOR * judged["noise"][k], color="0.85", zorder=0,
-                       label=f"noise ({NOISE_FACTOR:g} sd over specimens)")
+                       label=f"noise ({NOISE_FACTOR:g} sd)")
         ax.set_xscale("log")
         ax.set_xlabel("CPU time of the run, s")
         ax.set_ylabel(f"|difference from reference| ({QUANTITIES[k][1]})"

@@ -31,6 +31,24 @@ def test_noise_floor_is_the_sample_sd_over_the_independent_specimens():
         ac.noise_floor({"default": _row(), "seed_1": _row()})
 
 
+def test_noise_floor_takes_the_larger_of_the_specimens_and_the_replicates_spread():
+    rows = {"default": _row(peak_stress_ratio=4.0, band_void_ratio=0.24),
+            "seed_1": _row(peak_stress_ratio=4.2, band_void_ratio=0.24),
+            "seed_2": _row(peak_stress_ratio=3.9, band_void_ratio=0.24),
+            "preset_fast": _row(peak_stress_ratio=4.0, band_void_ratio=0.20),
+            "replicate_1": _row(peak_stress_ratio=4.0, band_void_ratio=0.24),
+            "replicate_2": _row(peak_stress_ratio=4.0, band_void_ratio=0.28)}
+    sources = ac.noise_sources(rows)
+    assert sources["replicates"]["band_void_ratio"] == pytest.approx(0.04)   # sd of .20 .24 .28
+    assert sources["replicates"]["peak_stress_ratio"] == 0.0
+    noise = ac.noise_floor(rows)
+    assert noise["band_void_ratio"] == pytest.approx(0.04)                  # the replicates'
+    assert noise["peak_stress_ratio"] == pytest.approx(math.sqrt(0.046667 / 2), rel=1e-4)
+    del rows["replicate_2"]                                                  # two: not counted
+    assert "replicates" not in ac.noise_sources(rows)
+    assert ac.noise_floor(rows)["band_void_ratio"] == 0.0
+
+
 def test_judge_compares_with_the_reference_within_twice_the_noise():
     rows = {"reference": _row(peak_stress_ratio=4.00),
             "default": _row(peak_stress_ratio=4.10), "seed_1": _row(peak_stress_ratio=4.00),
