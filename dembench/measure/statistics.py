@@ -360,8 +360,9 @@ def factor_anova(y, blocked: bool = False) -> dict:
         ss_e = np.sum((y - grand) ** 2) - ss_a - ss_b
         df_a, df_e = k - 1, (k - 1) * (r - 1)
         scale = max(np.sum((y - grand) ** 2), np.finfo(float).tiny)
-        if ss_e <= 1e-24 * scale:
-            return dict(nan, df=[df_a, df_e], design="blocks (replicates)")
+        if ss_e <= 1e-24 * scale:       # no residual scatter: any factor effect is exact
+            return dict(nan, df=[df_a, df_e], design="blocks (replicates)",
+                        **({"F": float("inf"), "p": 0.0} if ss_a > 1e-24 * scale else {}))
         F = (ss_a / df_a) / (ss_e / df_e)
         return {"F": float(F), "p": float(_st.f.sf(F, df_a, df_e)), "df": [df_a, df_e],
                 "design": "blocks (replicates)"}
@@ -369,8 +370,9 @@ def factor_anova(y, blocked: bool = False) -> dict:
     groups = [g for g in groups if g.size]
     if len(groups) < 2 or sum(g.size for g in groups) <= len(groups):
         return dict(nan, design="one-way")
-    if all(np.all(g == g[0]) for g in groups):
-        return dict(nan, design="one-way")
+    if all(np.all(g == g[0]) for g in groups):   # no scatter within groups
+        differ = len({float(g[0]) for g in groups}) > 1
+        return dict(nan, design="one-way", **({"F": float("inf"), "p": 0.0} if differ else {}))
     res = _st.f_oneway(*groups)
     n = sum(g.size for g in groups)
     return {"F": float(res.statistic), "p": float(res.pvalue), "df": [len(groups) - 1, n - len(groups)],

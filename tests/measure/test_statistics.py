@@ -154,3 +154,10 @@ def test_angles_and_dilation_rate():
     assert np.nanmin(bent) == pytest.approx(-0.5, abs=1e-9)
     with pytest.raises(MeasureError, match="stress_ratio"):
         st.friction_angle(0.5)
+
+
+def test_anova_without_scatter_is_exact():
+    y = np.array([[1.0, 1.0], [2.0, 2.0]])
+    assert st.factor_anova(y)["p"] == 0.0 and st.factor_anova(y, blocked=True)["p"] == 0.0
+    same = np.ones((2, 3))
+    assert np.isnan(st.factor_anova(same)["p"]) and np.isnan(st.factor_anova(same, blocked=True)["p"])

@@ -1,0 +1,795 @@
+"""The validation of a combined experiment (issue 14): the seed paper's claims judged by statistics.
+
+Input is the combined dataset of docs/experiments.md (dimensions ``size`` or
+``delta``, ``replicate``, ``axial_strain``, ``band``); :func:`validate` returns a
+JSON-able report and :func:`markdown_report` its Markdown. The statistics are
+:mod:`dembench.measure.statistics`; what is tested, and how, is stated in the
+report itself (``settings``, and every test's ``test`` entry).
+
+1. Per run and quantity: the start of the steady state and the steady mean with its
+   autocorrelation-corrected standard error (:func:`~dembench.measure.statistics.steady_state`).
+2. Global steady volumetric strain and void ratio across the factor: per factor value
+   the mean over replicates and its standard error, the spread (largest - smallest
+   factor mean), the ordering, a trend (slope on log10 size, or on delta) and an F-test.
+3. Where the global volumetric-strain curves of the factor values split
+   (:func:`~dembench.measure.statistics.split_strain`).
+4. The steady band void ratio e_s: per run mean, statistical error and the
+   measurement's systematics (spread over a family of mask placements re-analysed
+   from the run folders, :func:`placement_family`); equivalence across the factor by
+   TOST at +-``margin``, at the default placement and at every placement of the family.
+5. Band inclination and width per factor value against Mohr-Coulomb, Roscoe and Arthur
+   with each run's own friction angle (peak stress ratio) and dilatancy angle (largest
+   dilation rate); the global axial strain vs the band's accumulated shear (Fig. 9).
+
+Members with ``complete == False`` are left out (the report counts them).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+
+from ._common import MeasureError
+from . import statistics as st
+
+PAPER = {
+    "split_strain": 0.04,
+    "split_tolerance": (0.02, 0.06),
+    "e_s": 0.30,
+    "gamma_s_range": (1.2, 3.7),
+    "most_dilative_delta": (0.0, 15.0),
+}
+"""The seed paper's numbers the report sets the results against (split tolerance: a factor 1.5
+either side of 4 %, stated before any run was judged)."""
+
+PLACEMENT_FAMILY = [{"edge_margin": em, "crossing_margin": cm}
+                    for em in (0.5, 1.5, 2.5) for cm in (0.0, 1.0)]
+"""Mask placements whose spread of e_s is the measurement's systematic error: the distance kept
+from the specimen's edge (0.5, 1.5 = default, 2.5 mean diameters) x the extra clearance from the
+band crossing (0 = default, 1 d), the range docs/local-measures.md ("What remains") calls near the
+rule. Every other RunAnalysis option stays at its default."""
+
+PLACEMENT_BASE = {"fabric": False, "exact_every": 0}
+"""Options of the placement re-analyses beside the placement: void ratios and strains only."""
+
+GLOBAL_QUANTITIES = ("volumetric_strain", "void_ratio")
+
+
+# --------------------------------------------------------------------------- dataset access
+
+def factor_name(ds) -> str:
+    """'size' or 'delta': the factor dimension of a combined dataset."""
+    names = [d for d in ("size", "delta") if d in ds.dims]
+    if len(names) != 1:
+        raise MeasureError(f"dataset: expected exactly one of the dimensions 'size', 'delta'; "
+                           f"got dimensions {list(ds.dims)}")
+    for need in ("replicate", "axial_strain"):
+        if need not in ds.dims:
+            raise MeasureError(f"dataset: missing the dimension {need!r} (docs/experiments.md)")
+    return names[0]
+
+
+def _complete(ds, factor) -> np.ndarray:
+    shape = (ds.sizes[factor], ds.sizes["replicate"])
+    if "complete" not in ds:
+        return np.ones(shape, dtype=bool)
+    return np.asarray(ds["complete"].transpose(factor, "replicate").values, dtype=bool)
+
+
+def _grid(ds, var, factor) -> np.ndarray:
+    """(F, R, frames) values of a per-frame variable."""
+    return np.asarray(ds[var].transpose(factor, "replicate", "axial_strain").values, dtype=np.float64)
+
+
+def blocked_design(ds, factor) -> bool:
+    """True when replicate r of every factor value comes from one deposit (the same ``deposit_seed``)."""
+    if "deposit_seed" not in ds:
+        return False
+    seeds = np.asarray(ds["deposit_seed"].transpose(factor, "replicate").values)
+    return bool(seeds.shape[0] > 1 and np.all(seeds == seeds[:1]))
+
+
+def _last_finite_segment(x) -> int:
+    """Start of the last contiguous run of finite values (len(x) if none)."""
+    ok = np.isfinite(np.asarray(x, dtype=np.float64))
+    idx = np.flatnonzero(ok)
+    if idx.size == 0:
+        return len(ok)
+    end = idx[-1]
+    k = end
+    while k > 0 and ok[k - 1]:
+        k -= 1
+    return int(k)
+
+
+def _steady(x, eps, min_frames, **kw) -> dict | None:
+    """steady_state over the last finite segment of x, as a dict; None when too short."""
+    x = np.asarray(x, dtype=np.float64)
+    start = _last_finite_segment(x)
+    last = np.flatnonzero(np.isfinite(x))
+    if last.size == 0 or last[-1] + 1 - start < max(10, min_frames):
+        return None
+    stop = last[-1] + 1
+    res = st.steady_state(x[start:stop], eps[start:stop], min_frames=min_frames, **kw).to_dict()
+    res["start"] += start
+    res["mser_start"] += start
+    return res
+
+
+def _fold(incl):
+    a = np.abs(np.asarray(incl, dtype=np.float64))
+    return np.where(a > 90.0, 180.0 - a, a)
+
+
+# --------------------------------------------------------------------------- placements
+
+def placement_key(run_dir, frames: int, options: dict) -> str:
+    return json.dumps({"run": str(Path(run_dir).resolve()), "frames": int(frames),
+                       "options": dict(sorted(options.items()))}, sort_keys=True)
+
+
+def placement_family(run_dirs, cache_path=None, family=None, log=print) -> dict:
+    """e_s series of each run at each mask placement of ``family``, re-analysed from the run folders.
+
+    Parameters
+    ----------
+    run_dirs : iterable of path
+        Run folders (trajectory.nc and global.nc).
+    cache_path : path, optional
+        JSON cache of the analyses (written after each, through a temporary
+        name); an analysis already there is not repeated.
+    family : list of dict
+        RunAnalysis placement options (default :data:`PLACEMENT_FAMILY`).
+
+    Returns
+    -------
+    dict
+        {run_dir (str, as given): {"placements": [{"options", "e_s" (frames,),
+        "axial_strain", "union_particles", "notes"} | {"options", "error"}]}},
+        or {run_dir: {"error": reason}} for a folder that cannot be read.
+    """
+    family = PLACEMENT_FAMILY if family is None else family
+    cache = {}
+    if cache_path is not None and Path(cache_path).exists():
+        cache = json.loads(Path(cache_path).read_text())
+    out = {}
+    for run_dir in run_dirs:
+        rd = Path(run_dir)
+        if not (rd / "trajectory.nc").exists() or not (rd / "global.nc").exists():
+            out[str(run_dir)] = {"error": f"no trajectory.nc / global.nc in {rd}"}
+            continue
+        from ..io import open_series, open_trajectory
+        from .analysis import RunAnalysis
+        import warnings
+
+        rows = []
+        traj = series = None
+        try:
+            traj = open_trajectory(rd / "trajectory.nc")
+            nf = int(traj.sizes["frame"])
+            for place in family:
+                options = dict(PLACEMENT_BASE, **place)
+                key = placement_key(rd, nf, options)
+                if key not in cache:
+                    if series is None:
+                        traj = traj.load()
+                        series = open_series(rd / "global.nc").load()
+                    t0 = time.process_time()
+                    try:
+                        with warnings.catch_warnings():
+                            warnings.simplefilter("ignore", UserWarning)
+                            local = RunAnalysis(**options).compute(traj, series)
+                        cache[key] = {"e_s": [float(v) for v in local["e_s"].values],
+                                      "axial_strain": [float(v) for v in local["axial_strain"].values],
+                                      "union_particles": int(local.attrs["mask_particles_at_mask_frame"]),
+                                      "notes": str(local.attrs.get("notes", "")),
+                                      "cpu_s": time.process_time() - t0}
+                    except (MeasureError, KeyError, ValueError) as exc:
+                        cache[key] = {"error": f"{type(exc).__name__}: {exc}"}
+                    if cache_path is not None:
+                        _write_json(cache_path, cache)
+                    if log is not None:
+                        c = cache[key]
+                        log(f"{rd.name} {place}: " + (f"{c['union_particles']} particles, CPU {c['cpu_s']:.1f} s"
+                                                      if "error" not in c else c["error"]))
+                rows.append(dict(cache[key], options=place))
+        except OSError as exc:
+            out[str(run_dir)] = {"error": f"{type(exc).__name__}: {exc}"}
+            continue
+        finally:
+            for d in (traj, series):
+                if d is not None:
+                    d.close()
+        out[str(run_dir)] = {"placements": rows}
+    return out
+
+
+def _write_json(path, data):
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + f".tmp{os.getpid()}")
+    tmp.write_text(json.dumps(_jsonable(data), indent=1, sort_keys=True))
+    os.replace(tmp, path)
+
+
+def _jsonable(x):
+    if isinstance(x, dict):
+        return {str(k): _jsonable(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_jsonable(v) for v in x]
+    if isinstance(x, np.ndarray):
+        return [_jsonable(v) for v in x.tolist()]
+    if isinstance(x, (np.bool_, bool)):
+        return bool(x)
+    if isinstance(x, (np.integer,)):
+        return int(x)
+    if isinstance(x, (float, np.floating)):
+        return None if not np.isfinite(x) else float(x)
+    return x
+
+
+# --------------------------------------------------------------------------- per factor value
+
+def _per_factor(values, n_min: int = 2, fallback_se=None) -> list[dict]:
+    """Mean, sd and standard error over replicates per factor value; values (F, R) with NaN = missing.
+
+    With fewer than ``n_min`` replicates the standard error is the single run's
+    (``fallback_se`` (F, R)) and ``se_from`` says so.
+    """
+    out = []
+    for f in range(values.shape[0]):
+        v = values[f][np.isfinite(values[f])]
+        row = {"n": int(v.size), "mean": float(v.mean()) if v.size else float("nan")}
+        if v.size >= n_min:
+            row.update(sd=float(np.std(v, ddof=1)), se=float(np.std(v, ddof=1) / math.sqrt(v.size)),
+                       se_from="replicates")
+        elif v.size == 1 and fallback_se is not None:
+            s = fallback_se[f][np.isfinite(values[f])]
+            row.update(sd=float("nan"), se=float(s[0]), se_from="the run's autocorrelation-corrected error")
+        else:
+            row.update(sd=float("nan"), se=float("nan"), se_from="none")
+        out.append(row)
+    return out
+
+
+def _spread(rows) -> dict:
+    means = np.array([r["mean"] for r in rows])
+    ses = np.array([r["se"] for r in rows])
+    if np.sum(np.isfinite(means)) < 2:
+        return {"spread": float("nan"), "spread_se": float("nan")}
+    hi, lo = int(np.nanargmax(means)), int(np.nanargmin(means))
+    return {"spread": float(means[hi] - means[lo]), "spread_se": float(math.hypot(ses[hi], ses[lo])),
+            "largest_at": hi, "smallest_at": lo}
+
+
+# --------------------------------------------------------------------------- the validation
+
+def validate(ds, placements: dict | None = None, *, margin: float = 0.01, alpha: float = 0.05,
+             min_frames: int = 10, dilation_window: float = 0.01) -> dict:
+    """The validation report of a combined dataset (a JSON-able dict).
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        The combined dataset (docs/experiments.md).
+    placements : dict, optional
+        :func:`placement_family`'s result (keyed by the dataset's ``run_dir``);
+        without it the e_s systematics are reported as not measured.
+    margin : float
+        Equivalence margin of the band void ratio (TOST), in void ratio.
+    alpha : float
+        Level of every test.
+    min_frames : int
+        Fewest frames a steady window must hold.
+    dilation_window : float
+        Axial-strain window of the dilation-rate fit (psi).
+    """
+    if not margin > 0:
+        raise MeasureError(f"margin: expected > 0, got {margin}")
+    if not 0 < alpha < 1:
+        raise MeasureError(f"alpha: expected in (0, 1), got {alpha}")
+    factor = factor_name(ds)
+    fvals = np.asarray(ds[factor].values)
+    reps = np.asarray(ds["replicate"].values)
+    eps = np.asarray(ds["axial_strain"].values, dtype=np.float64)
+    complete = _complete(ds, factor)
+    blocked = blocked_design(ds, factor)
+    nF, nR = complete.shape
+    has = {v: v in ds for v in ("volumetric_strain", "void_ratio", "stress_ratio", "e_s", "gamma_s",
+                                "band_inclination", "band_width_d")}
+    missing = [v for v, ok in has.items() if not ok]
+    run_dirs = (np.asarray(ds["run_dir"].transpose(factor, "replicate").values).astype(str)
+                if "run_dir" in ds else np.full((nF, nR), "", dtype=object))
+
+    # ---------------------------------------------------------------- 1. per run
+    runs = []
+    grids = {v: _grid(ds, v, factor) for v in ("volumetric_strain", "void_ratio", "stress_ratio",
+                                                "e_s", "gamma_s") if has[v]}
+    band_incl = band_width = None
+    if has["band_inclination"]:
+        band_incl = np.asarray(ds["band_inclination"].transpose(factor, "replicate", "axial_strain", "band").values,
+                               dtype=np.float64)
+    if has["band_width_d"]:
+        band_width = np.asarray(ds["band_width_d"].transpose(factor, "replicate", "axial_strain", "band").values,
+                                dtype=np.float64)
+    detected = None
+    if "band_detected" in ds:
+        detected = np.asarray(ds["band_detected"].transpose(factor, "replicate", "axial_strain", "band").values)
+        detected = np.nan_to_num(detected.astype(np.float64)) > 0
+    active = None
+    if "band_active" in ds:
+        active = np.nan_to_num(np.asarray(ds["band_active"].transpose(factor, "replicate", "band").values,
+                                          dtype=np.float64)) > 0
+    per = {k: np.full((nF, nR), np.nan) for k in
+           ("volumetric_strain", "void_ratio", "e_s", "volumetric_strain_sem", "void_ratio_sem", "e_s_sem",
+            "e_s_sys", "phi", "psi", "inclination", "inclination_sem", "width_d", "width_d_sem",
+            "gamma_s_end", "strain_end", "e_s_start_strain", "gamma_s_at_e_s_start",
+            "mohr_coulomb", "roscoe", "arthur")}
+    e_s_place = {}          # placement index -> (F, R) steady e_s
+    family_used = None
+    for f in range(nF):
+        for r in range(nR):
+            if not complete[f, r]:
+                continue
+            run = {"factor": _jsonable(fvals[f]), "replicate": int(reps[r]), "run_dir": str(run_dirs[f, r]),
+                   "steady": {}}
+            for q in ("volumetric_strain", "void_ratio", "e_s", "stress_ratio"):
+                if q in grids:
+                    s = _steady(grids[q][f, r], eps, min_frames)
+                    run["steady"][q] = s
+                    if s is not None and q in per:
+                        per[q][f, r] = s["mean"]
+                        per[q + "_sem"][f, r] = s["sem"]
+            valid = np.isfinite(grids["volumetric_strain"][f, r]) if "volumetric_strain" in grids else None
+            if valid is not None and valid.any():
+                per["strain_end"][f, r] = eps[np.flatnonzero(valid)[-1]]
+            # friction and dilatancy angles of the run
+            if "stress_ratio" in grids and "volumetric_strain" in grids:
+                ratio = grids["stress_ratio"][f, r]
+                if np.isfinite(ratio).any() and np.nanmax(ratio) >= 1.0:
+                    k = int(np.nanargmax(ratio))
+                    phi = st.friction_angle(ratio[k])
+                    rate = st.dilation_rate(grids["volumetric_strain"][f, r], eps, window=dilation_window)
+                    rmin = float(np.nanmin(rate)) if np.isfinite(rate).any() else float("nan")
+                    psi = st.dilatancy_angle(rmin) if np.isfinite(rmin) else float("nan")
+                    run["angles"] = {"peak_stress_ratio": float(ratio[k]), "peak_axial_strain": float(eps[k]),
+                                     "friction_angle": phi, "max_dilation_rate": rmin,
+                                     "max_dilation_axial_strain": float(eps[int(np.nanargmin(rate))])
+                                     if np.isfinite(rmin) else float("nan"),
+                                     "dilatancy_angle": psi,
+                                     "mohr_coulomb": 45 + phi / 2, "roscoe": 45 + psi / 2,
+                                     "arthur": 45 + (phi + psi) / 4}
+                    per["phi"][f, r], per["psi"][f, r] = phi, psi
+                    for t in ("mohr_coulomb", "roscoe", "arthur"):
+                        per[t][f, r] = run["angles"][t]
+            # bands: the active bands' mean inclination and width per frame
+            if band_incl is not None:
+                sel = np.isfinite(band_incl[f, r])
+                if detected is not None:
+                    sel &= detected[f, r]
+                if active is not None and active[f, r].any():
+                    sel &= active[f, r][None, :]
+                for name, arr, fold in (("inclination", band_incl, True), ("width_d", band_width, False)):
+                    if arr is None:
+                        continue
+                    v = _fold(arr[f, r]) if fold else arr[f, r]
+                    with np.errstate(invalid="ignore"):
+                        series = np.where(sel.any(axis=1), np.nansum(np.where(sel, v, 0.0), axis=1) /
+                                          np.maximum(sel.sum(axis=1), 1), np.nan)
+                    s = _steady(series, eps, min_frames)
+                    run["steady"]["band_" + name] = s
+                    if s is not None:
+                        per[name][f, r], per[name + "_sem"][f, r] = s["mean"], s["sem"]
+                run["active_bands"] = ([str(b) for b, a in zip(ds["band"].values, active[f, r]) if a]
+                                       if active is not None else None)
+            # local shear (Fig. 9)
+            if "gamma_s" in grids:
+                gs = np.abs(grids["gamma_s"][f, r])
+                ok = np.flatnonzero(np.isfinite(gs))
+                if ok.size:
+                    per["gamma_s_end"][f, r] = gs[ok[-1]]
+                    es = run["steady"].get("e_s")
+                    if es is not None:
+                        per["e_s_start_strain"][f, r] = es["start_strain"]
+                        per["gamma_s_at_e_s_start"][f, r] = gs[es["start"]]
+                    run["local_shear"] = {"gamma_s_end": float(gs[ok[-1]]), "axial_strain_end": float(eps[ok[-1]]),
+                                          "ratio": float(gs[ok[-1]] / eps[ok[-1]]) if eps[ok[-1]] > 0 else None}
+            # the e_s systematics over the placement family
+            fam = (placements or {}).get(str(run_dirs[f, r]))
+            if fam is None:
+                run["e_s_placements"] = {"error": "not re-analysed (no placement family given)"}
+            elif "error" in fam:
+                run["e_s_placements"] = {"error": fam["error"]}
+            else:
+                means = []
+                for i, p in enumerate(fam["placements"]):
+                    if "error" in p:
+                        means.append({"options": p["options"], "error": p["error"]})
+                        continue
+                    x = np.asarray(p["e_s"], dtype=np.float64)
+                    pe = np.asarray(p["axial_strain"], dtype=np.float64)
+                    s = _steady(x, pe, min_frames)
+                    m = s["mean"] if s is not None else float("nan")
+                    means.append({"options": p["options"], "mean": m, "sem": s["sem"] if s else float("nan"),
+                                  "start_strain": s["start_strain"] if s else float("nan"),
+                                  "steady": s["steady"] if s else False,
+                                  "union_particles": p.get("union_particles")})
+                    e_s_place.setdefault(i, np.full((nF, nR), np.nan))[f, r] = m
+                family_used = [p["options"] for p in fam["placements"]]
+                vals = np.array([m.get("mean", np.nan) for m in means], dtype=np.float64)
+                vals = vals[np.isfinite(vals)]
+                sys = {"placements": means, "n": int(vals.size)}
+                if vals.size >= 2:
+                    sys.update(range=float(vals.max() - vals.min()), half_range=float((vals.max() - vals.min()) / 2),
+                               sd=float(np.std(vals, ddof=1)))
+                    per["e_s_sys"][f, r] = sys["half_range"]
+                run["e_s_placements"] = sys
+            runs.append(run)
+
+    used = int(complete.sum())
+    report = {
+        "experiment": str(ds.attrs.get("experiment", "")), "factor": factor, "factor_values": _jsonable(fvals),
+        "replicates": int(nR), "members_total": int(nF * nR), "members_used": used,
+        "members_left_out": [{"factor": _jsonable(fvals[f]), "replicate": int(reps[r])}
+                             for f in range(nF) for r in range(nR) if not complete[f, r]],
+        "design": "blocks: replicate r of every factor value from one deposit" if blocked
+                  else "independent groups",
+        "missing_variables": missing,
+        "settings": {"margin": margin, "alpha": alpha, "min_frames": min_frames, "dilation_window": dilation_window,
+                     "steady_state": "pymbar.timeseries.detect_equilibration (fast=False) over the last finite "
+                                     "segment; MSER-5 beside it; mean's error sd sqrt(g/n), g from "
+                                     "pymbar.timeseries.statistical_inefficiency",
+                     "placement_family": family_used if family_used is not None else PLACEMENT_FAMILY,
+                     "paper": {k: list(v) if isinstance(v, tuple) else v for k, v in PAPER.items()}},
+        "runs": runs,
+    }
+
+    # ---------------------------------------------------------------- 2. global across the factor
+    x_trend = np.log10(fvals.astype(np.float64)) if factor == "size" else fvals.astype(np.float64)
+    glob = {}
+    for q in GLOBAL_QUANTITIES:
+        if q not in grids:
+            continue
+        rows = _per_factor(per[q], fallback_se=per[q + "_sem"])
+        for row, v in zip(rows, fvals):
+            row["factor"] = _jsonable(v)
+        xs = np.broadcast_to(x_trend[:, None], per[q].shape)
+        glob[q] = {"per_factor": rows, **_spread(rows),
+                   "order_ascending": [_jsonable(fvals[i]) for i in np.argsort([r["mean"] for r in rows])
+                                       if np.isfinite(rows[i]["mean"])],
+                   "trend": dict(st.trend(xs, per[q]), regressor="log10(size)" if factor == "size" else "delta (deg)"),
+                   "anova": st.factor_anova(per[q], blocked=blocked)}
+    report["global"] = glob
+
+    # ---------------------------------------------------------------- 3. split of the curves
+    if "volumetric_strain" in grids:
+        curves = np.where(complete[:, :, None], grids["volumetric_strain"], np.nan)
+        n_rep = complete.sum(axis=1)
+        if nF >= 2 and np.all(n_rep >= 2):
+            sp = st.split_strain(curves, eps, alpha=alpha, blocked=blocked, min_strain=eps[1] if eps.size > 1 else 0)
+            sp["p"] = _jsonable(sp["p"])
+            sp["F"] = _jsonable(sp["F"])
+            sp["axial_strain"] = _jsonable(eps)
+            report["split"] = sp
+        else:
+            report["split"] = {"split_strain": float("nan"),
+                               "error": f"needs >= 2 complete replicates per {factor} value, got {n_rep.tolist()}"}
+
+    # ---------------------------------------------------------------- 4. band void ratio
+    if "e_s" in grids:
+        rows = _per_factor(per["e_s"], fallback_se=per["e_s_sem"])
+        for f, row in enumerate(rows):
+            row["factor"] = _jsonable(fvals[f])
+            row["stat_sem_runs"] = _jsonable(per["e_s_sem"][f][np.isfinite(per["e_s_sem"][f])])
+            row["sys_half_range_runs"] = _jsonable(per["e_s_sys"][f][np.isfinite(per["e_s_sys"][f])])
+            sysf = per["e_s_sys"][f][np.isfinite(per["e_s_sys"][f])]
+            row["sys"] = float(np.mean(sysf)) if sysf.size else float("nan")
+        band = {"per_factor": rows, **_spread(rows)}
+        band["pairs"] = _tost_pairs(per["e_s"], per["e_s_sem"], per["e_s_sys"], fvals, margin, alpha, blocked)
+        band["all_equivalent"] = bool(band["pairs"]) and all(p["equivalent"] for p in band["pairs"])
+        band["anova"] = st.factor_anova(per["e_s"], blocked=blocked)
+        band["by_placement"] = []
+        for i in sorted(e_s_place):
+            pairs = _tost_pairs(e_s_place[i], None, None, fvals, margin, alpha, blocked)
+            band["by_placement"].append({
+                "options": family_used[i] if family_used else None,
+                "means": [float(np.nanmean(e_s_place[i][f])) if np.isfinite(e_s_place[i][f]).any() else None
+                          for f in range(nF)],
+                "pairs": pairs, "all_equivalent": bool(pairs) and all(p["equivalent"] for p in pairs)})
+        if band["by_placement"]:
+            band["equivalent_at_placements"] = int(sum(b["all_equivalent"] for b in band["by_placement"]))
+        if "void_ratio" in glob:
+            band["global_void_ratio_spread"] = glob["void_ratio"]["spread"]
+            band["global_void_ratio_spread_se"] = glob["void_ratio"]["spread_se"]
+        report["band_void_ratio"] = band
+
+    # ---------------------------------------------------------------- 5. band geometry and local shear
+    if band_incl is not None:
+        geo = []
+        for f in range(nF):
+            row = {"factor": _jsonable(fvals[f])}
+            for k in ("inclination", "width_d", "phi", "psi", "mohr_coulomb", "roscoe", "arthur"):
+                v = per[k][f][np.isfinite(per[k][f])]
+                row[k] = float(v.mean()) if v.size else float("nan")
+                row[k + "_se"] = float(np.std(v, ddof=1) / math.sqrt(v.size)) if v.size >= 2 else float("nan")
+                row[k + "_n"] = int(v.size)
+            if np.isfinite(row["inclination"]):
+                diffs = {t: row["inclination"] - row[t] for t in ("mohr_coulomb", "roscoe", "arthur")
+                         if np.isfinite(row[t])}
+                row["difference"] = diffs
+                row["closest"] = min(diffs, key=lambda t: abs(diffs[t])) if diffs else None
+            geo.append(row)
+        report["bands"] = {"per_factor": geo,
+                           "inclination_trend": dict(st.trend(np.broadcast_to(x_trend[:, None], (nF, nR)),
+                                                              per["inclination"]))}
+    if "gamma_s" in grids:
+        rows = _per_factor(per["gamma_s_end"])
+        for f, row in enumerate(rows):
+            row["factor"] = _jsonable(fvals[f])
+            v = per["strain_end"][f][np.isfinite(per["strain_end"][f])]
+            row["axial_strain_end"] = float(v.mean()) if v.size else float("nan")
+            g0 = per["gamma_s_at_e_s_start"][f][np.isfinite(per["gamma_s_at_e_s_start"][f])]
+            row["gamma_s_at_e_s_start"] = float(g0.mean()) if g0.size else float("nan")
+            row["ratio"] = row["mean"] / row["axial_strain_end"] if row["axial_strain_end"] > 0 else float("nan")
+        means = np.array([r["mean"] for r in rows])
+        report["local_shear"] = {
+            "per_factor": rows,
+            "range": [float(np.nanmin(means)), float(np.nanmax(means))] if np.isfinite(means).any() else None,
+            "largest_at": _jsonable(fvals[int(np.nanargmax(means))]) if np.isfinite(means).any() else None,
+            "smallest_at": _jsonable(fvals[int(np.nanargmin(means))]) if np.isfinite(means).any() else None,
+            "anova": st.factor_anova(per["gamma_s_end"], blocked=blocked)}
+
+    report["claims"] = _claims(report, factor, alpha)
+    return _jsonable(report)
+
+
+def _tost_pairs(values, sem, sys, fvals, margin, alpha, blocked) -> list[dict]:
+    """TOST for every pair of factor values: replicates if >= 2 per group, else per-run errors (z-TOST)."""
+    out = []
+    nF = values.shape[0]
+    for i in range(nF):
+        for j in range(i + 1, nF):
+            a, b = values[i], values[j]
+            na, nb = np.isfinite(a).sum(), np.isfinite(b).sum()
+            if na >= 2 and nb >= 2:
+                paired = blocked and np.sum(np.isfinite(a) & np.isfinite(b)) >= 2
+                res = st.tost(a, b, margin, paired=paired, alpha=alpha)
+            elif na >= 1 and nb >= 1 and sem is not None:
+                def total(k, vals):
+                    s = sem[k][np.isfinite(vals)][0]
+                    y = sys[k][np.isfinite(vals)][0] if sys is not None else np.nan
+                    return math.hypot(s, y) if np.isfinite(y) else s
+                res = st.tost_z(a[np.isfinite(a)][0], total(i, a), b[np.isfinite(b)][0], total(j, b),
+                                margin, alpha)
+            else:
+                continue
+            res.update(a=_jsonable(fvals[i]), b=_jsonable(fvals[j]))
+            out.append(res)
+    return out
+
+
+def _fmtp(x, spec=".3f"):
+    return "n/a" if x is None or (isinstance(x, float) and not np.isfinite(x)) else format(x, spec)
+
+
+def _claims(rep, factor, alpha) -> list[dict]:
+    """The paper's claims with a verdict each: holds, does not hold, or inconclusive."""
+    out = []
+    g = rep.get("global", {})
+    fv = rep["factor_values"]
+    if "volumetric_strain" in g:
+        tr = g["volumetric_strain"]["trend"]
+        if factor == "size":
+            # compression positive: smaller specimens dilate more -> eps_v rises with size
+            claim = "Smaller specimens dilate more: the steady volumetric strain rises with log10(size)"
+            if not np.isfinite(tr["slope"]):
+                v = "inconclusive"
+            elif tr["slope"] > 0 and tr["p"] / 2 < alpha:
+                v = "holds"
+            elif tr["slope"] < 0 and tr["p"] / 2 < alpha:
+                v = "does not hold (the opposite ordering is significant)"
+            else:
+                v = "inconclusive (no significant trend)"
+            ev = (f"slope {_fmtp(tr['slope'], '.4g')} +- {_fmtp(tr['slope_se'], '.2g')} per decade "
+                  f"(two-sided p {_fmtp(tr['p'], '.3g')}, n {tr['n']}); ascending order of the means "
+                  f"{g['volumetric_strain']['order_ascending']}")
+            out.append({"claim": claim, "verdict": v, "evidence": ev})
+        else:
+            claim = f"The steady volumetric strain depends on delta; delta 0 and 15 dilate most"
+            an = g["volumetric_strain"]["anova"]
+            order = g["volumetric_strain"]["order_ascending"]
+            paper = {float(x) for x in fv} & set(PAPER["most_dilative_delta"])
+            top = {float(x) for x in order[:len(paper)]}
+            if not np.isfinite(an["p"]) or not paper:
+                v = "inconclusive" + ("" if paper else " (neither delta 0 nor 15 tested)")
+            elif an["p"] >= alpha:
+                v = "does not hold (no significant dependence on delta)"
+            elif top == paper:
+                v = "holds"
+            else:
+                v = f"partly: depends on delta, but the most dilative are {order[:len(paper)]}"
+            out.append({"claim": claim, "verdict": v,
+                        "evidence": f"F-test p {_fmtp(an['p'], '.3g')} ({an['design']}); most dilative first: {order}"})
+    sp = rep.get("split")
+    if factor == "size" and sp is not None:
+        s = sp.get("split_strain", float("nan"))
+        lo, hi = PAPER["split_tolerance"]
+        if s is None or not np.isfinite(s):
+            v = "inconclusive (no persistent split detected" + (f": {sp['error']})" if "error" in sp else ")")
+        elif lo <= s <= hi:
+            v = "holds"
+        else:
+            v = "does not hold"
+        out.append({"claim": f"The global volumetric-strain curves of the sizes split at ~4 % axial strain "
+                             f"(stated tolerance {lo:.0%}-{hi:.0%})", "verdict": v,
+                    "evidence": f"split at {_fmtp(s, '.4f')} (first p < alpha at "
+                                f"{_fmtp(sp.get('first_significant_strain'), '.4f')}); {sp.get('test', '')}"})
+    b = rep.get("band_void_ratio")
+    if b is not None:
+        pairs = b["pairs"]
+        n_eq = sum(p["equivalent"] for p in pairs)
+        if not pairs:
+            v = "inconclusive (too few runs)"
+        elif b["all_equivalent"]:
+            v = "holds at the default placement"
+            if "equivalent_at_placements" in b:
+                v += f"; at {b['equivalent_at_placements']} of {len(b['by_placement'])} placements of the family"
+        else:
+            v = ("not shown (equivalence within the margin not demonstrated for "
+                 f"{len(pairs) - n_eq} of {len(pairs)} pairs; not the same as a shown difference)")
+        unsteady = [f"{r['factor']}/{r['replicate']}" for r in rep["runs"]
+                    if (r["steady"].get("e_s") or {}).get("steady") is False]
+        no_sys = sum("error" in r.get("e_s_placements", {}) for r in rep["runs"])
+        ev = ((f"e_s not steady (drift or too short) in {unsteady}; " if unsteady else "")
+              + (f"placement systematics not measured for {no_sys} run(s); " if no_sys else "")
+              + f"e_s spread across {factor} {_fmtp(b.get('spread'), '.4f')} +- {_fmtp(b.get('spread_se'), '.4f')}"
+              f" vs global void ratio spread {_fmtp(b.get('global_void_ratio_spread'), '.4f')} +- "
+              f"{_fmtp(b.get('global_void_ratio_spread_se'), '.4f')}; F-test of a difference p "
+              f"{_fmtp(b['anova']['p'], '.3g')}")
+        out.append({"claim": f"The steady band void ratio is the same for every {factor} "
+                             f"(TOST at +-{rep['settings']['margin']})", "verdict": v, "evidence": ev})
+        gs, bs = b.get("global_void_ratio_spread"), b.get("spread")
+        gse, bse = b.get("global_void_ratio_spread_se"), b.get("spread_se")
+        if gs is not None and bs is not None and np.isfinite(gs) and np.isfinite(bs):
+            z = (gs - bs) / math.hypot(gse or 0.0, bse or 0.0) if math.hypot(gse or 0, bse or 0) > 0 else float("nan")
+            v = ("holds" if np.isfinite(z) and z > 1.645 else
+                 "does not hold" if np.isfinite(z) and z < -1.645 else "inconclusive")
+            out.append({"claim": f"The band void ratio varies less across {factor} than the global void ratio",
+                        "verdict": v, "evidence": f"spreads {bs:.4f} (band) vs {gs:.4f} (global), z {_fmtp(z, '.2f')}"
+                                                  " (one-sided 5 %: z > 1.645)"})
+        means = [r["mean"] for r in b["per_factor"] if np.isfinite(r["mean"])]
+        if means:
+            out.append({"claim": "The band void ratio approaches ~0.30 (the paper's model)",
+                        "verdict": "informational (a model-specific value)",
+                        "evidence": f"steady e_s per {factor}: " + ", ".join(
+                            f"{r['factor']}: {_fmtp(r['mean'], '.4f')} +- {_fmtp(r['se'], '.4f')} (stat)"
+                            f" +- {_fmtp(r['sys'], '.4f')} (placement)" for r in b["per_factor"])})
+    ls = rep.get("local_shear")
+    if factor == "delta" and ls is not None and ls.get("range"):
+        lo, hi = PAPER["gamma_s_range"]
+        out.append({"claim": f"The final local shear differs across delta ({lo:.0%} at delta 60 to {hi:.0%} at "
+                             "delta 0 at 24 % axial strain)",
+                    "verdict": ("holds" if ls["anova"]["p"] is not None and np.isfinite(ls["anova"]["p"])
+                                and ls["anova"]["p"] < alpha and float(ls["largest_at"]) == 0.0 else
+                                "inconclusive" if ls["anova"]["p"] is None or not np.isfinite(ls["anova"]["p"])
+                                else "partly" if ls["anova"]["p"] < alpha else "does not hold"),
+                    "evidence": f"gamma_s at the end {ls['range'][0]:.3f}-{ls['range'][1]:.3f}, largest at delta "
+                                f"{ls['largest_at']}, smallest at {ls['smallest_at']}; F-test p "
+                                f"{_fmtp(ls['anova']['p'], '.3g')}"})
+    return out
+
+
+# --------------------------------------------------------------------------- Markdown
+
+def markdown_report(rep: dict, title: str = "Validation") -> str:
+    """The report as Markdown: claims first, then the tables behind them."""
+    f = rep["factor"]
+    L = [f"# {title}", "",
+         f"Experiment `{rep['experiment']}`, factor `{f}` = {rep['factor_values']}, {rep['replicates']} replicate(s); "
+         f"members used {rep['members_used']} of {rep['members_total']}"
+         + (f" (left out, not complete: {rep['members_left_out']})" if rep["members_left_out"] else "")
+         + f"; design: {rep['design']}.", ""]
+    if rep["missing_variables"]:
+        L += [f"Variables missing from the dataset (their parts are skipped): {rep['missing_variables']}.", ""]
+    s = rep["settings"]
+    L += ["## Claims", "", "| claim | verdict | evidence |", "|---|---|---|"]
+    L += [f"| {c['claim']} | **{c['verdict']}** | {c['evidence']} |" for c in rep["claims"]]
+    L += ["", "## Method", "",
+          f"* Steady state: {s['steady_state']}; a window counts as steady with >= {s['min_frames']} frames and a "
+          "linear drift within 2 standard errors (inflated by sqrt(g)).",
+          f"* Across the factor: mean over replicates and its standard error (sd / sqrt(n)); with one replicate the "
+          f"run's own error. Trend: least-squares slope on {'log10(size)' if f == 'size' else 'delta'}; F-test "
+          f"({rep['design']}); level {s['alpha']}.",
+          "* Split: F-test at every frame; the curves have split where p < alpha from that frame to the last "
+          "frame all groups share (a persistent difference).",
+          f"* Band void ratio: TOST at +-{s['margin']} (statsmodels ttost_ind, Welch; ttost_paired in blocks; "
+          "z-TOST on per-run errors with one replicate); all pairs equivalent = the factor's values are "
+          "equivalent (intersection-union: no multiplicity correction needed). Systematics: half the range of "
+          f"the steady e_s over the mask placements {s['placement_family']}, re-analysed from each run folder.",
+          "* Angles: phi from the peak stress ratio, sin phi = (R-1)/(R+1); psi from the largest dilation rate "
+          f"r = d eps_v / d eps_a (Savitzky-Golay slope over {s['dilation_window']} axial strain), "
+          "sin psi = -r/(2-r); Mohr-Coulomb 45+phi/2, Roscoe 45+psi/2, Arthur 45+(phi+psi)/4.", ""]
+
+    def tab(title, q, fmt=".4f"):
+        out = [f"### {title}", "", f"| {f} | n | mean | se | sd | se from |", "|---:|---:|---:|---:|---:|---|"]
+        for r in q["per_factor"]:
+            out.append(f"| {r['factor']} | {r['n']} | {_fmtp(r['mean'], fmt)} | {_fmtp(r['se'], '.2g')} | "
+                       f"{_fmtp(r['sd'], '.2g')} | {r['se_from']} |")
+        out += ["", f"Spread (largest - smallest mean) {_fmtp(q.get('spread'), fmt)} +- {_fmtp(q.get('spread_se'), fmt)}"
+                + (f"; ascending order {q['order_ascending']}" if "order_ascending" in q else "")
+                + (f"; trend slope {_fmtp(q['trend']['slope'], '.4g')} +- {_fmtp(q['trend']['slope_se'], '.2g')} "
+                   f"(p {_fmtp(q['trend']['p'], '.3g')})" if "trend" in q else "")
+                + (f"; F-test p {_fmtp(q['anova']['p'], '.3g')}" if "anova" in q else "") + ".", ""]
+        return out
+
+    L += ["## Global steady state", ""]
+    for q, name in (("volumetric_strain", "Volumetric strain (compression +)"), ("void_ratio", "Void ratio")):
+        if q in rep.get("global", {}):
+            L += tab(name, rep["global"][q])
+    if "split" in rep:
+        sp = rep["split"]
+        L += ["## Split of the global curves", "",
+              f"Split at axial strain {_fmtp(sp.get('split_strain'), '.4f')} (paper ~{PAPER['split_strain']}); first "
+              f"frame with p < alpha {_fmtp(sp.get('first_significant_strain'), '.4f')}; "
+              + (sp.get("test", "") or sp.get("error", "")), ""]
+    if "band_void_ratio" in rep:
+        b = rep["band_void_ratio"]
+        L += ["## Band void ratio e_s", ""]
+        L += [f"| {f} | n | mean | se (replicates) | stat. error per run | placement half-range per run |",
+              "|---:|---:|---:|---:|---|---|"]
+        for r in b["per_factor"]:
+            L.append(f"| {r['factor']} | {r['n']} | {_fmtp(r['mean'], '.4f')} | {_fmtp(r['se'], '.4f')} | "
+                     f"{', '.join(_fmtp(x, '.4f') for x in r['stat_sem_runs'])} | "
+                     f"{', '.join(_fmtp(x, '.4f') for x in r['sys_half_range_runs']) or 'not measured'} |")
+        errs = [f"{r['factor']}/{r['replicate']}: {r['e_s_placements']['error']}" for r in rep["runs"]
+                if "error" in r.get("e_s_placements", {})]
+        if errs:
+            L += ["", f"Placement systematics not measured for {len(errs)} of {len(rep['runs'])} runs: "
+                  + "; ".join(errs[:5]) + (" ..." if len(errs) > 5 else "") + "."]
+        L += ["", f"Spread {_fmtp(b.get('spread'), '.4f')} +- {_fmtp(b.get('spread_se'), '.4f')} against the global "
+              f"void ratio's {_fmtp(b.get('global_void_ratio_spread'), '.4f')}.", "",
+              "| a | b | difference | 90 % CI | TOST p | equivalent | test |", "|---:|---:|---:|---|---:|---|---|"]
+        for p in b["pairs"]:
+            L.append(f"| {p['a']} | {p['b']} | {_fmtp(p['difference'], '+.4f')} | [{_fmtp(p['ci'][0], '+.4f')}, "
+                     f"{_fmtp(p['ci'][1], '+.4f')}] | {_fmtp(p['p'], '.3g')} | {p['equivalent']} | {p['test']} |")
+        if b.get("by_placement"):
+            L += ["", "By mask placement (each re-analysed; mean e_s per factor value, all pairs equivalent):", "",
+                  f"| placement | " + " | ".join(str(v) for v in rep["factor_values"]) + " | all equivalent |",
+                  "|---|" + "---:|" * len(rep["factor_values"]) + "---|"]
+            for bp in b["by_placement"]:
+                L.append(f"| {bp['options']} | " + " | ".join(_fmtp(m, '.4f') for m in bp["means"])
+                         + f" | {bp['all_equivalent']} |")
+        L.append("")
+    if "bands" in rep:
+        L += ["## Band inclination and width", "",
+              f"| {f} | inclination deg | Mohr-Coulomb | Roscoe | Arthur | closest | phi | psi | width d |",
+              "|---:|---:|---:|---:|---:|---|---:|---:|---:|"]
+        for r in rep["bands"]["per_factor"]:
+            L.append(f"| {r['factor']} | {_fmtp(r['inclination'], '.1f')} +- {_fmtp(r['inclination_se'], '.2g')} | "
+                     f"{_fmtp(r['mohr_coulomb'], '.1f')} | {_fmtp(r['roscoe'], '.1f')} | {_fmtp(r['arthur'], '.1f')} | "
+                     f"{r.get('closest')} | {_fmtp(r['phi'], '.1f')} | {_fmtp(r['psi'], '.1f')} | "
+                     f"{_fmtp(r['width_d'], '.2f')} +- {_fmtp(r['width_d_se'], '.2f')} |")
+        L.append("")
+    if "local_shear" in rep:
+        ls = rep["local_shear"]
+        L += ["## Global axial strain and local shear (Fig. 9)", "",
+              f"| {f} | axial strain at the end | gamma_s at the end | gamma_s / axial strain | gamma_s where e_s is steady |",
+              "|---:|---:|---:|---:|---:|"]
+        for r in ls["per_factor"]:
+            L.append(f"| {r['factor']} | {_fmtp(r['axial_strain_end'], '.3f')} | {_fmtp(r['mean'], '.3f')} +- "
+                     f"{_fmtp(r['se'], '.3f')} | {_fmtp(r['ratio'], '.2f')} | {_fmtp(r['gamma_s_at_e_s_start'], '.3f')} |")
+        L += ["", f"Range {ls['range']} (paper: {PAPER['gamma_s_range']} across delta at 24 %).", ""]
+    L += ["## Runs", "", f"| {f} | replicate | e_v steady from | e_v | e steady | e_s steady from | e_s | e_s steady? | g(e_s) |",
+          "|---:|---:|---:|---:|---:|---:|---:|---|---:|"]
+    for r in rep["runs"]:
+        sv, se, ss = (r["steady"].get(k) or {} for k in ("volumetric_strain", "void_ratio", "e_s"))
+        L.append(f"| {r['factor']} | {r['replicate']} | {_fmtp(sv.get('start_strain'), '.3f')} | "
+                 f"{_fmtp(sv.get('mean'), '.4f')} +- {_fmtp(sv.get('sem'), '.2g')} | {_fmtp(se.get('mean'), '.4f')} +- "
+                 f"{_fmtp(se.get('sem'), '.2g')} | {_fmtp(ss.get('start_strain'), '.3f')} | {_fmtp(ss.get('mean'), '.4f')}"
+                 f" +- {_fmtp(ss.get('sem'), '.4f')} | {ss.get('steady')} | {_fmtp(ss.get('g'), '.1f')} |")
+    return "\n".join(L) + "\n"

@@ -1,0 +1,94 @@
+"""The validation of a combined experiment (issue 14): Markdown and JSON reports beside the data.
+
+    python experiments/validate.py outputs/size_effect/combined.nc
+    python experiments/validate.py combined.nc --no-placements        # skip the mask-placement re-analyses
+    python experiments/validate.py combined.nc --margin 0.01 --alpha 0.05
+
+Writes ``<stem>_validation.md`` and ``<stem>_validation.json`` beside the dataset,
+and caches the mask-placement re-analyses of the runs (the e_s systematics; the
+run folders are the dataset's ``run_dir``) in ``<stem>_placements.json`` there, so
+a second call repeats none. The statistics are in
+``dembench.measure.experiment_validation`` and ``dembench.measure.statistics``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+from pathlib import Path
+
+
+def report_paths(dataset: Path) -> dict:
+    """Where the reports and the placement cache of a combined dataset go."""
+    stem = dataset.with_suffix("")
+    return {"markdown": Path(f"{stem}_validation.md"), "json": Path(f"{stem}_validation.json"),
+            "placements": Path(f"{stem}_placements.json")}
+
+
+def _open(path: Path):
+    try:
+        import dembench
+        opener = getattr(dembench, "open_experiment", None)
+    except ImportError:
+        opener = None
+    if opener is not None:
+        return opener(path)
+    import xarray as xr
+    return xr.open_dataset(path)
+
+
+def _write_text(path: Path, text: str):
+    tmp = path.with_name(path.name + f".tmp{os.getpid()}")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("dataset", type=Path, help="the combined dataset (combined.nc, docs/experiments.md)")
+    ap.add_argument("--margin", type=float, default=0.01, help="TOST equivalence margin of e_s (void ratio)")
+    ap.add_argument("--alpha", type=float, default=0.05, help="level of every test")
+    ap.add_argument("--min-frames", type=int, default=10, help="fewest frames of a steady window")
+    ap.add_argument("--no-placements", action="store_true",
+                    help="do not re-analyse the runs at the mask-placement family (no e_s systematics)")
+    args = ap.parse_args(argv)
+    if not args.dataset.exists():
+        ap.error(f"dataset: {args.dataset} does not exist")
+    if not args.margin > 0:
+        ap.error(f"--margin: expected > 0, got {args.margin}")
+    if not 0 < args.alpha < 1:
+        ap.error(f"--alpha: expected in (0, 1), got {args.alpha}")
+
+    from dembench.measure import experiment_validation as ev
+
+    paths = report_paths(args.dataset)
+    t0 = time.process_time()
+    ds = _open(args.dataset)
+    try:
+        ds = ds.load()
+        placements = None
+        if not args.no_placements and "run_dir" in ds:
+            dirs = sorted({str(d) for d, c in zip(ds["run_dir"].values.ravel(),
+                                                   ds["complete"].values.ravel() if "complete" in ds
+                                                   else [True] * ds["run_dir"].size) if c and str(d)})
+            print(f"mask-placement family: {len(ev.PLACEMENT_FAMILY)} placements x {len(dirs)} runs "
+                  f"(cache {paths['placements']})", flush=True)
+            placements = ev.placement_family(dirs, paths["placements"], log=lambda s: print(s, flush=True))
+        report = ev.validate(ds, placements, margin=args.margin, alpha=args.alpha, min_frames=args.min_frames)
+    finally:
+        ds.close()
+    report["dataset"] = str(args.dataset)
+    report["cpu_s"] = time.process_time() - t0
+    _write_text(paths["json"], json.dumps(report, indent=1, allow_nan=False))
+    _write_text(paths["markdown"], ev.markdown_report(report, title=f"Validation of {args.dataset.name}"))
+    for c in report["claims"]:
+        print(f"{c['verdict']:>12.12} | {c['claim']}")
+    print(f"wrote {paths['markdown']} and {paths['json']} ({report['cpu_s']:.1f} s CPU)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,152 @@
+"""experiments/validate.py and dembench.measure.experiment_validation on synthetic combined datasets."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+import validate
+from dembench.measure import experiment_validation as ev
+from dembench.measure import statistics as st
+from synthetic_combined import synthetic_combined, write_synthetic_combined
+
+
+def claim(report, start):
+    found = [c for c in report["claims"] if c["claim"].startswith(start)]
+    assert len(found) == 1, [c["claim"] for c in report["claims"]]
+    return found[0]
+
+
+@pytest.fixture(scope="module")
+def size_report(tmp_path_factory):
+    """validate.py on the synthetic size effect with one member unfinished."""
+    out = tmp_path_factory.mktemp("size")
+    path = write_synthetic_combined(out / "combined.nc", incomplete=((1, 2),))
+    assert validate.main([str(path)]) == 0
+    paths = validate.report_paths(path)
+    return json.loads(paths["json"].read_text()), paths["markdown"].read_text(), path
+
+
+def test_validate_writes_both_reports_beside_the_data(size_report):
+    rep, md, path = size_report
+    assert rep["members_used"] == 8 and rep["members_left_out"] == [{"factor": 2000, "replicate": 2}]
+    assert rep["design"].startswith("blocks")
+    assert md.startswith("# Validation of combined.nc") and "| claim | verdict | evidence |" in md
+    # the run folders do not exist: the systematics are said to be missing, not invented
+    assert all("error" in r["e_s_placements"] for r in rep["runs"])
+    assert "Placement systematics not measured for 8 of 8 runs" in md
+
+
+def test_global_ordering_and_split_are_the_built_in_ones(size_report):
+    rep, _, _ = size_report
+    g = rep["global"]["volumetric_strain"]
+    assert g["order_ascending"] == [1000, 2000, 4000]       # smaller dilates more (more negative)
+    assert [r["n"] for r in g["per_factor"]] == [3, 2, 3]
+    assert rep["global"]["void_ratio"]["order_ascending"] == [4000, 2000, 1000]
+    # built: extra dilation -0.012 sqrt(4000 / N) approached with a 0.02 strain scale; steady by ~20 %
+    assert g["spread"] == pytest.approx(0.012 * (2 - 1), abs=0.0015)
+    assert claim(rep, "Smaller specimens dilate more")["verdict"] == "holds"
+    assert 0.04 <= rep["split"]["split_strain"] <= 0.05
+    assert claim(rep, "The global volumetric-strain curves")["verdict"] == "holds"
+
+
+def test_band_void_ratio_equivalent_and_within_the_built_value(size_report):
+    rep, _, _ = size_report
+    b = rep["band_void_ratio"]
+    for r in b["per_factor"]:
+        assert r["mean"] == pytest.approx(0.27, abs=0.004)
+    assert len(b["pairs"]) == 3 and all(p["test"] == "statsmodels ttost_paired" for p in b["pairs"])
+    assert b["all_equivalent"]
+    assert claim(rep, "The steady band void ratio is the same")["verdict"].startswith("holds")
+    assert claim(rep, "The band void ratio varies less")["verdict"] == "holds"
+    for r in rep["runs"]:
+        s = r["steady"]["e_s"]
+        assert s["steady"] and s["g"] >= 1 and 0 < s["sem"] < 0.003
+
+
+def test_angles_inclination_and_local_shear(size_report):
+    rep, _, path = size_report
+    ds = synthetic_combined(incomplete=((1, 2),))
+    for row in rep["bands"]["per_factor"]:
+        assert row["phi"] == pytest.approx(30.0, abs=1e-9)               # peak stress ratio 3
+        assert row["mohr_coulomb"] == pytest.approx(60.0, abs=1e-9)
+        assert row["arthur"] == pytest.approx((row["mohr_coulomb"] + row["roscoe"]) / 2, abs=1e-9)
+        assert row["inclination"] == pytest.approx(56.0, abs=0.5)        # the active band only
+        assert row["width_d"] == pytest.approx(8.0, abs=0.2)
+    # psi against a naive reference: the steepest dilation of a centred 5-frame difference
+    eps = ds.axial_strain.values
+    for r in rep["runs"]:
+        ev_ = ds.volumetric_strain.sel(size=r["factor"], replicate=r["replicate"]).values
+        slope = (ev_[4:] - ev_[:-4]) / (eps[4:] - eps[:-4])
+        assert r["angles"]["dilatancy_angle"] == pytest.approx(st.dilatancy_angle(slope.min()), abs=2.0)
+    ls = rep["local_shear"]
+    assert [r["mean"] for r in ls["per_factor"]] == pytest.approx([14 * 0.21, 10 * 0.21, 6 * 0.21], rel=0.04)
+    assert ls["range"] == pytest.approx([1.26, 2.94], rel=0.04)
+    assert ls["largest_at"] == 1000 and ls["anova"]["p"] < 1e-3
+
+
+def test_non_equivalent_band_void_ratio_is_not_called_equivalent(tmp_path):
+    ds = synthetic_combined(e_s_offsets=(0.03, 0.0, 0.0), seed=1)
+    rep = ev.validate(ds)
+    pairs = {(p["a"], p["b"]): p["equivalent"] for p in rep["band_void_ratio"]["pairs"]}
+    assert pairs == {(1000, 2000): False, (1000, 4000): False, (2000, 4000): True}
+    assert claim(rep, "The steady band void ratio is the same")["verdict"].startswith("not shown")
+    assert rep["band_void_ratio"]["anova"]["p"] < 1e-3
+
+
+def test_placement_family_gives_the_systematics_and_the_robustness():
+    ds = synthetic_combined(seed=2, n_frames=81, replicate_sd=0.001, e_s_noise=0.002)
+    offsets = [-0.006, -0.002, 0.0, 0.001, 0.004, 0.002]
+    placements = {}
+    for d, f, r in ((str(ds.run_dir.values[f, r]), f, r) for f in range(3) for r in range(3)):
+        es = ds.e_s.values[f, r]
+        placements[d] = {"placements": [
+            {"options": opt, "e_s": list(es + off), "axial_strain": list(ds.axial_strain.values),
+             "union_particles": 150} for opt, off in zip(ev.PLACEMENT_FAMILY, offsets)]}
+    rep = ev.validate(ds, placements)
+    for r in rep["runs"]:
+        sys = r["e_s_placements"]
+        assert sys["n"] == 6 and sys["half_range"] == pytest.approx(0.005, abs=1e-12)
+        means = [p["mean"] for p in sys["placements"]]
+        assert np.diff(means) == pytest.approx(np.diff(offsets), abs=1e-12)
+    b = rep["band_void_ratio"]
+    assert [r["sys"] for r in b["per_factor"]] == pytest.approx([0.005] * 3)
+    assert len(b["by_placement"]) == 6 and b["equivalent_at_placements"] == 6
+    assert "at 6 of 6 placements" in claim(rep, "The steady band void ratio is the same")["verdict"]
+    # one run moved by 0.05 at one placement breaks that placement's equivalence only
+    first = str(ds.run_dir.values[0, 0])
+    for rr in range(3):
+        placements[str(ds.run_dir.values[0, rr])]["placements"][4]["e_s"] = list(ds.e_s.values[0, rr] + 0.05)
+    rep = ev.validate(ds, placements)
+    assert rep["band_void_ratio"]["equivalent_at_placements"] == 5
+    assert rep["runs"][0]["run_dir"] == first and rep["runs"][0]["e_s_placements"]["range"] > 0.05
+
+
+def test_bedding_sweep_claims():
+    rep = ev.validate(synthetic_combined("bedding_sweep", seed=3))
+    assert rep["factor"] == "delta" and "split" in rep
+    v = claim(rep, "The steady volumetric strain depends on delta")
+    assert v["verdict"] == "holds"                       # built: delta 0 dilates most
+    assert claim(rep, "The final local shear differs across delta")["verdict"] == "holds"
+    assert rep["local_shear"]["largest_at"] == 0.0
+
+
+def test_one_replicate_uses_the_runs_own_errors():
+    ds = synthetic_combined(n_replicates=1, seed=4)
+    rep = ev.validate(ds)
+    assert "error" in rep["split"] and rep["split"]["split_strain"] is None     # NaN in JSON
+    assert claim(rep, "The global volumetric-strain curves")["verdict"].startswith("inconclusive")
+    rows = rep["global"]["volumetric_strain"]["per_factor"]
+    assert all(r["se_from"].startswith("the run's") for r in rows)
+    assert all(p["test"].startswith("z-TOST") for p in rep["band_void_ratio"]["pairs"])
+
+
+def test_errors_name_the_problem(tmp_path):
+    ds = synthetic_combined().rename({"size": "n"})
+    with pytest.raises(ev.MeasureError, match="'size', 'delta'"):
+        ev.validate(ds)
+    with pytest.raises(ev.MeasureError, match="margin"):
+        ev.validate(synthetic_combined(), margin=0)
+    with pytest.raises(SystemExit):
+        validate.main([str(tmp_path / "missing.nc")])
