@@ -1,7 +1,6 @@
 """experiments/validate.py and dembench.measure.experiment_validation on synthetic combined datasets."""
 
 import json
-import math
 
 import numpy as np
 import pytest
@@ -150,3 +149,46 @@ def test_errors_name_the_problem(tmp_path):
         ev.validate(synthetic_combined(), margin=0)
     with pytest.raises(SystemExit):
         validate.main([str(tmp_path / "missing.nc")])
+
+
+@pytest.fixture(scope="module")
+def x_run(tmp_path_factory):
+    """A finished synthetic run folder: an X of 7 d bands slipping to 0.3 w (3000 pentagons, 7 frames)."""
+    from dembench.measure import synthetic as sy
+    from dembench.measure.trajectory import Frame
+
+    eps = np.array([0.0, 0.02, 0.04, 0.06, 0.08, 0.11, 0.13])
+    shapes, X, A = sy.pentagon_packing(3000, seed=8)
+    d = shapes.mean_diameter
+    c, width = X.mean(axis=0), 7.0 * d
+    ol0 = sy.particle_outline(shapes, X, A, 0.5 * d)
+    frames = []
+    for k, s in enumerate(np.linspace(0.0, 0.3, eps.size) * width):
+        u, rot = sy.conjugate_x(X, c, np.radians(56.0), width, s)
+        uo, _ = sy.conjugate_x(ol0, c, np.radians(56.0), width, s)
+        frames.append(Frame(time=float(k), positions=X + u, angles=A + rot, boundary=ol0 + uo))
+    run = tmp_path_factory.mktemp("runs") / "x_done"
+    sy.write_run(run, shapes, frames, axial_strain=eps)
+    return run
+
+
+@pytest.mark.heavy
+def test_placement_family_reanalyses_the_run_folder_and_caches_it(x_run, tmp_path):
+    # ~30 s CPU: three run analyses of a 3000-pentagon synthetic run
+    from dembench.io import open_series, open_trajectory
+    from dembench.measure.analysis import RunAnalysis
+
+    family = [{"edge_margin": 1.5, "crossing_margin": 0.0}, {"edge_margin": 3.5, "crossing_margin": 2.0}]
+    cache, logged = tmp_path / "placements.json", []
+    out = ev.placement_family([x_run, tmp_path / "nowhere"], cache, family, log=logged.append)
+    assert "error" in out[str(tmp_path / "nowhere")] and len(logged) == 2
+    rows = out[str(x_run)]["placements"]
+    assert [r["options"] for r in rows] == family
+    with open_trajectory(x_run / "trajectory.nc") as traj, open_series(x_run / "global.nc") as series:
+        direct = RunAnalysis(edge_margin=3.5, crossing_margin=2.0, **ev.PLACEMENT_BASE).compute(traj, series)
+    assert rows[1]["e_s"] == pytest.approx(direct.e_s.values.tolist(), rel=1e-12)
+    assert rows[1]["union_particles"] == direct.attrs["mask_particles_at_mask_frame"]
+    # the placement is applied: further from the edge and the crossing, fewer particles
+    assert rows[1]["union_particles"] < rows[0]["union_particles"]
+    again = ev.placement_family([x_run], cache, family, log=logged.append)
+    assert len(logged) == 2 and again[str(x_run)] == out[str(x_run)]
