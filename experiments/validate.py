@@ -28,6 +28,14 @@ def report_paths(dataset: Path) -> dict:
             "placements": Path(f"{stem}_placements.json")}
 
 
+def run_folder(run_dir: str, dataset: Path) -> Path:
+    """A member's folder: ``run_dir`` as given, or relative to the dataset's folder if only that exists."""
+    p = Path(run_dir)
+    if not p.is_absolute() and not p.exists() and (dataset.parent / p).exists():
+        return dataset.parent / p
+    return p
+
+
 def _open(path: Path):
     try:
         import dembench
@@ -71,12 +79,14 @@ def main(argv=None) -> int:
         ds = ds.load()
         placements = None
         if not args.no_placements and "run_dir" in ds:
-            dirs = sorted({str(d) for d, c in zip(ds["run_dir"].values.ravel(),
-                                                   ds["complete"].values.ravel() if "complete" in ds
-                                                   else [True] * ds["run_dir"].size) if c and str(d)})
+            done = ds["complete"].values.ravel() if "complete" in ds else [True] * ds["run_dir"].size
+            dirs = {str(d): run_folder(str(d), args.dataset) for d, c in zip(ds["run_dir"].values.ravel(), done)
+                    if c and str(d)}
             print(f"mask-placement family: {len(ev.PLACEMENT_FAMILY)} placements x {len(dirs)} runs "
                   f"(cache {paths['placements']})", flush=True)
-            placements = ev.placement_family(dirs, paths["placements"], log=lambda s: print(s, flush=True))
+            found = ev.placement_family(sorted(set(dirs.values()), key=str), paths["placements"],
+                                        log=lambda s: print(s, flush=True))
+            placements = {name: found[str(path)] for name, path in dirs.items()}
         report = ev.validate(ds, placements, margin=args.margin, alpha=args.alpha, min_frames=args.min_frames)
     finally:
         ds.close()

@@ -312,8 +312,8 @@ def validate(ds, placements: dict | None = None, *, margin: float = 0.01, alpha:
                                                 "e_s", "gamma_s") if has[v]}
     band_incl = band_width = None
     if has["band_inclination"]:
-        band_incl = np.asarray(ds["band_inclination"].transpose(factor, "replicate", "axial_strain", "band").values,
-                               dtype=np.float64)
+        band_incl = np.asarray(ds["band_inclination"].transpose(factor, "replicate", "axial_strain",
+                                                                "band").values, dtype=np.float64)
     if has["band_width_d"]:
         band_width = np.asarray(ds["band_width_d"].transpose(factor, "replicate", "axial_strain", "band").values,
                                 dtype=np.float64)
@@ -425,8 +425,8 @@ def validate(ds, placements: dict | None = None, *, margin: float = 0.01, alpha:
                 vals = vals[np.isfinite(vals)]
                 sys = {"placements": means, "n": int(vals.size)}
                 if vals.size >= 2:
-                    sys.update(range=float(vals.max() - vals.min()), half_range=float((vals.max() - vals.min()) / 2),
-                               sd=float(np.std(vals, ddof=1)))
+                    width = float(vals.max() - vals.min())
+                    sys.update(range=width, half_range=width / 2, sd=float(np.std(vals, ddof=1)))
                     per["e_s_sys"][f, r] = sys["half_range"]
                 run["e_s_placements"] = sys
             runs.append(run)
@@ -440,7 +440,8 @@ def validate(ds, placements: dict | None = None, *, margin: float = 0.01, alpha:
         "design": "blocks: replicate r of every factor value from one deposit" if blocked
                   else "independent groups",
         "missing_variables": missing,
-        "settings": {"margin": margin, "alpha": alpha, "min_frames": min_frames, "dilation_window": dilation_window,
+        "settings": {"margin": margin, "alpha": alpha, "min_frames": min_frames,
+                     "dilation_window": dilation_window,
                      "steady_state": "pymbar.timeseries.detect_equilibration (fast=False) over the last finite "
                                      "segment; MSER-5 beside it; mean's error sd sqrt(g/n), g from "
                                      "pymbar.timeseries.statistical_inefficiency",
@@ -462,7 +463,8 @@ def validate(ds, placements: dict | None = None, *, margin: float = 0.01, alpha:
         glob[q] = {"per_factor": rows, **_spread(rows),
                    "order_ascending": [_jsonable(fvals[i]) for i in np.argsort([r["mean"] for r in rows])
                                        if np.isfinite(rows[i]["mean"])],
-                   "trend": dict(st.trend(xs, per[q]), regressor="log10(size)" if factor == "size" else "delta (deg)"),
+                   "trend": dict(st.trend(xs, per[q]),
+                                 regressor="log10(size)" if factor == "size" else "delta (deg)"),
                    "anova": st.factor_anova(per[q], blocked=blocked)}
     report["global"] = glob
 
@@ -471,7 +473,8 @@ def validate(ds, placements: dict | None = None, *, margin: float = 0.01, alpha:
         curves = np.where(complete[:, :, None], grids["volumetric_strain"], np.nan)
         n_rep = complete.sum(axis=1)
         if nF >= 2 and np.all(n_rep >= 2):
-            sp = st.split_strain(curves, eps, alpha=alpha, blocked=blocked, min_strain=eps[1] if eps.size > 1 else 0)
+            sp = st.split_strain(curves, eps, alpha=alpha, blocked=blocked,
+                                 min_strain=eps[1] if eps.size > 1 else 0.0)
             sp["p"] = _jsonable(sp["p"])
             sp["F"] = _jsonable(sp["F"])
             sp["axial_strain"] = _jsonable(eps)
@@ -614,7 +617,8 @@ def _claims(rep, factor, alpha) -> list[dict]:
             else:
                 v = f"partly: depends on delta, but the most dilative are {order[:len(paper)]}"
             out.append({"claim": claim, "verdict": v,
-                        "evidence": f"F-test p {_fmtp(an['p'], '.3g')} ({an['design']}); most dilative first: {order}"})
+                        "evidence": f"F-test p {_fmtp(an['p'], '.3g')} ({an['design']}); "
+                                    f"most dilative first: {order}"})
     sp = rep.get("split")
     if factor == "size" and sp is not None:
         s = sp.get("split_strain", float("nan"))
@@ -656,11 +660,13 @@ def _claims(rep, factor, alpha) -> list[dict]:
         gs, bs = b.get("global_void_ratio_spread"), b.get("spread")
         gse, bse = b.get("global_void_ratio_spread_se"), b.get("spread_se")
         if gs is not None and bs is not None and np.isfinite(gs) and np.isfinite(bs):
-            z = (gs - bs) / math.hypot(gse or 0.0, bse or 0.0) if math.hypot(gse or 0, bse or 0) > 0 else float("nan")
+            se = math.hypot(gse or 0.0, bse or 0.0)
+            z = (gs - bs) / se if se > 0 else float("nan")
             v = ("holds" if np.isfinite(z) and z > 1.645 else
                  "does not hold" if np.isfinite(z) and z < -1.645 else "inconclusive")
             out.append({"claim": f"The band void ratio varies less across {factor} than the global void ratio",
-                        "verdict": v, "evidence": f"spreads {bs:.4f} (band) vs {gs:.4f} (global), z {_fmtp(z, '.2f')}"
+                        "verdict": v,
+                        "evidence": f"spreads {bs:.4f} (band) vs {gs:.4f} (global), z {_fmtp(z, '.2f')}"
                                                   " (one-sided 5 %: z > 1.645)"})
         means = [r["mean"] for r in b["per_factor"] if np.isfinite(r["mean"])]
         if means:
@@ -778,13 +784,15 @@ def markdown_report(rep: dict, title: str = "Validation") -> str:
     if "local_shear" in rep:
         ls = rep["local_shear"]
         L += ["## Global axial strain and local shear (Fig. 9)", "",
-              f"| {f} | axial strain at the end | gamma_s at the end | gamma_s / axial strain | gamma_s where e_s is steady |",
+              f"| {f} | axial strain at the end | gamma_s at the end | gamma_s / axial strain "
+              "| gamma_s where e_s is steady |",
               "|---:|---:|---:|---:|---:|"]
         for r in ls["per_factor"]:
             L.append(f"| {r['factor']} | {_fmtp(r['axial_strain_end'], '.3f')} | {_fmtp(r['mean'], '.3f')} +- "
                      f"{_fmtp(r['se'], '.3f')} | {_fmtp(r['ratio'], '.2f')} | {_fmtp(r['gamma_s_at_e_s_start'], '.3f')} |")
         L += ["", f"Range {ls['range']} (paper: {PAPER['gamma_s_range']} across delta at 24 %).", ""]
-    L += ["## Runs", "", f"| {f} | replicate | e_v steady from | e_v | e steady | e_s steady from | e_s | e_s steady? | g(e_s) |",
+    L += ["## Runs", "",
+          f"| {f} | replicate | e_v steady from | e_v | e steady | e_s steady from | e_s | e_s steady? | g(e_s) |",
           "|---:|---:|---:|---:|---:|---:|---:|---|---:|"]
     for r in rep["runs"]:
         sv, se, ss = (r["steady"].get(k) or {} for k in ("volumetric_strain", "void_ratio", "e_s"))

@@ -187,9 +187,10 @@ def steady_state(x, strain=None, *, method: str = "pymbar", min_frames: int = 10
 
     The start is pymbar's ``detect_equilibration`` (Chodera 2016: the start that
     maximises the number of uncorrelated samples (N - t0) / g(t0); every start
-    tried up to N = 250, every (N // 250)-th beyond; ``fast=False``), or MSER-5 with ``method="mser"``. A run's series (a
-    transient then a plateau with fluctuations) is what the method is for; MSER
-    is reported beside it as a cross-check. Trailing NaN (a member that ended
+    tried up to N = 250, every (N // 250)-th beyond; ``fast=False``), or MSER-5
+    with ``method="mser"``. A run's series (a transient then a plateau with
+    fluctuations) is what the method is for; MSER is reported beside it as a
+    cross-check. Trailing NaN (a member that ended
     early) are dropped; other NaN are an error.
 
     Parameters
@@ -432,9 +433,12 @@ def split_strain(curves, strain, alpha: float = 0.05, blocked: bool = False,
             k -= 1
         split = float(eps[k])
     first = np.flatnonzero(sig)
-    return {"split_strain": split, "first_significant_strain": float(eps[first[0]]) if first.size else float("nan"),
-            "p": p, "F": F, "alpha": alpha, "design": design, "last_common_strain": float(eps[end - 1]) if end else float("nan"),
-            "test": f"F-test ({design}) at every frame; split where p < {alpha} from there to the last common frame"}
+    nan = float("nan")
+    return {"split_strain": split, "first_significant_strain": float(eps[first[0]]) if first.size else nan,
+            "p": p, "F": F, "alpha": alpha, "design": design,
+            "last_common_strain": float(eps[end - 1]) if end else nan,
+            "test": f"F-test ({design}) at every frame; split where p < {alpha} from there to the "
+                    "last common frame"}
 
 
 def trend(x, y) -> dict:
@@ -486,7 +490,8 @@ def dilation_rate(volumetric_strain, axial_strain, window: float = 0.01) -> np.n
     ev = np.asarray(volumetric_strain, dtype=np.float64)
     ea = np.asarray(axial_strain, dtype=np.float64)
     if ev.shape != ea.shape or ev.ndim != 1:
-        raise MeasureError(f"volumetric_strain, axial_strain: expected equal shapes (n,), got {ev.shape}, {ea.shape}")
+        raise MeasureError(f"volumetric_strain, axial_strain: expected equal shapes (n,), "
+                           f"got {ev.shape}, {ea.shape}")
     out = np.full(ev.shape, np.nan)
     ok = np.flatnonzero(np.isfinite(ev) & np.isfinite(ea))
     if ok.size < 3:
