@@ -107,17 +107,25 @@ def _last_finite_segment(x) -> int:
     return int(k)
 
 
-def _steady(x, eps, min_frames, **kw) -> dict | None:
-    """steady_state over the last finite segment of x, as a dict; None when too short."""
+def _steady(x, eps, min_frames, skip_gaps: bool = False, **kw) -> dict | None:
+    """steady_state of x as a dict (``start`` indexes x); None when too short.
+
+    Over the last finite segment of x, or (``skip_gaps``) over every finite
+    frame in order, for a band's series, which has gaps where the band was not
+    tracked.
+    """
     x = np.asarray(x, dtype=np.float64)
-    start = _last_finite_segment(x)
-    last = np.flatnonzero(np.isfinite(x))
-    if last.size == 0 or last[-1] + 1 - start < max(10, min_frames):
+    if skip_gaps:
+        idx = np.flatnonzero(np.isfinite(x))
+    else:
+        last = np.flatnonzero(np.isfinite(x))
+        idx = np.arange(_last_finite_segment(x), last[-1] + 1) if last.size else last
+    if idx.size < max(10, min_frames):
         return None
-    stop = last[-1] + 1
-    res = st.steady_state(x[start:stop], eps[start:stop], min_frames=min_frames, **kw).to_dict()
-    res["start"] += start
-    res["mser_start"] += start
+    res = st.steady_state(x[idx], eps[idx], min_frames=min_frames, **kw).to_dict()
+    res["start"] = int(idx[res["start"]])
+    res["mser_start"] = int(idx[res["mser_start"]])
+    res["n_gaps"] = int(idx[-1] - idx[0] + 1 - idx.size)
     return res
 
 
@@ -321,6 +329,9 @@ def validate(ds, placements: dict | None = None, *, margin: float = 0.01, alpha:
     if "band_detected" in ds:
         detected = np.asarray(ds["band_detected"].transpose(factor, "replicate", "axial_strain", "band").values)
         detected = np.nan_to_num(detected.astype(np.float64)) > 0
+    formed_at = np.full((nF, nR), -np.inf)     # earliest formation among the active bands
+    if "formed_axial_strain" in ds:
+        fa = np.asarray(ds["formed_axial_strain"].transpose(factor, "replicate", "band").values, dtype=np.float64)
     active = None
     if "band_active" in ds:
         active = np.nan_to_num(np.asarray(ds["band_active"].transpose(factor, "replicate", "band").values,
@@ -328,8 +339,13 @@ def validate(ds, placements: dict | None = None, *, margin: float = 0.01, alpha:
     per = {k: np.full((nF, nR), np.nan) for k in
            ("volumetric_strain", "void_ratio", "e_s", "volumetric_strain_sem", "void_ratio_sem", "e_s_sem",
             "e_s_sys", "phi", "psi", "inclination", "inclination_sem", "width_d", "width_d_sem",
-            "gamma_s_end", "strain_end", "e_s_start_strain", "gamma_s_at_e_s_start",
+            "gamma_s_end", "strain_end", "inclination_formed", "width_d_formed", "e_s_start_strain", "gamma_s_at_e_s_start",
             "mohr_coulomb", "roscoe", "arthur")}
+    if "formed_axial_strain" in ds:
+        use = active if active is not None else np.ones(fa.shape, dtype=bool)
+        with np.errstate(invalid="ignore"):
+            formed_at = np.where((use & np.isfinite(fa)).any(axis=2),
+                                 np.nanmin(np.where(use, fa, np.nan), axis=2), -np.inf)
     e_s_place = {}          # placement index -> (F, R) steady e_s
     family_used = None
     for f in range(nF):
@@ -381,10 +397,14 @@ def validate(ds, placements: dict | None = None, *, margin: float = 0.01, alpha:
                     with np.errstate(invalid="ignore"):
                         series = np.where(sel.any(axis=1), np.nansum(np.where(sel, v, 0.0), axis=1) /
                                           np.maximum(sel.sum(axis=1), 1), np.nan)
-                    s = _steady(series, eps, min_frames)
+                    s = _steady(series, eps, min_frames, skip_gaps=True)
                     run["steady"]["band_" + name] = s
                     if s is not None:
                         per[name][f, r], per[name + "_sem"][f, r] = s["mean"], s["sem"]
+                    # at formation: the first tracked frame from the band's formation on
+                    formed = np.isfinite(series) & (eps >= formed_at[f, r])
+                    if formed.any():
+                        per[name + "_formed"][f, r] = series[np.flatnonzero(formed)[0]]
                 run["active_bands"] = ([str(b) for b, a in zip(ds["band"].values, active[f, r]) if a]
                                        if active is not None else None)
             # local shear (Fig. 9)
@@ -516,7 +536,8 @@ def validate(ds, placements: dict | None = None, *, margin: float = 0.01, alpha:
         geo = []
         for f in range(nF):
             row = {"factor": _jsonable(fvals[f])}
-            for k in ("inclination", "width_d", "phi", "psi", "mohr_coulomb", "roscoe", "arthur"):
+            for k in ("inclination", "width_d", "inclination_formed", "width_d_formed", "phi", "psi",
+                      "mohr_coulomb", "roscoe", "arthur"):
                 v = per[k][f][np.isfinite(per[k][f])]
                 row[k] = float(v.mean()) if v.size else float("nan")
                 row[k + "_se"] = float(np.std(v, ddof=1) / math.sqrt(v.size)) if v.size >= 2 else float("nan")
@@ -526,6 +547,11 @@ def validate(ds, placements: dict | None = None, *, margin: float = 0.01, alpha:
                          if np.isfinite(row[t])}
                 row["difference"] = diffs
                 row["closest"] = min(diffs, key=lambda t: abs(diffs[t])) if diffs else None
+            if np.isfinite(row["inclination_formed"]):
+                diffs = {t: row["inclination_formed"] - row[t] for t in ("mohr_coulomb", "roscoe", "arthur")
+                         if np.isfinite(row[t])}
+                row["difference_formed"] = diffs
+                row["closest_formed"] = min(diffs, key=lambda t: abs(diffs[t])) if diffs else None
             geo.append(row)
         report["bands"] = {"per_factor": geo,
                            "inclination_trend": dict(st.trend(np.broadcast_to(x_trend[:, None], (nF, nR)),
@@ -707,7 +733,8 @@ def markdown_report(rep: dict, title: str = "Validation") -> str:
     L += [f"| {c['claim']} | **{c['verdict']}** | {c['evidence']} |" for c in rep["claims"]]
     L += ["", "## Method", "",
           f"* Steady state: {s['steady_state']}; a window counts as steady with >= {s['min_frames']} frames and a "
-          "linear drift within 2 standard errors (inflated by sqrt(g)).",
+          "linear drift within 2 standard errors (inflated by sqrt(g)). g underestimates the correlation when the "
+          "window is not long against it (pymbar's caution): block averaging is in the JSON beside it.",
           f"* Across the factor: mean over replicates and its standard error (sd / sqrt(n)); with one replicate the "
           f"run's own error. Trend: least-squares slope on {'log10(size)' if f == 'size' else 'delta'}; F-test "
           f"({rep['design']}); level {s['alpha']}.",
@@ -773,13 +800,18 @@ def markdown_report(rep: dict, title: str = "Validation") -> str:
         L.append("")
     if "bands" in rep:
         L += ["## Band inclination and width", "",
-              f"| {f} | inclination deg | Mohr-Coulomb | Roscoe | Arthur | closest | phi | psi | width d |",
-              "|---:|---:|---:|---:|---:|---|---:|---:|---:|"]
+              "Steady inclination (folded to 0-90 deg from sigma3) and width of the active bands, and at their "
+              "formation (the first tracked frame from `formed_axial_strain` on):", "",
+              f"| {f} | inclination deg | Mohr-Coulomb | Roscoe | Arthur | closest | at formation | closest "
+              "| phi | psi | width d | at formation |",
+              "|---:|---:|---:|---:|---:|---|---:|---|---:|---:|---:|---:|"]
         for r in rep["bands"]["per_factor"]:
             L.append(f"| {r['factor']} | {_fmtp(r['inclination'], '.1f')} +- {_fmtp(r['inclination_se'], '.2g')} | "
                      f"{_fmtp(r['mohr_coulomb'], '.1f')} | {_fmtp(r['roscoe'], '.1f')} | {_fmtp(r['arthur'], '.1f')} | "
-                     f"{r.get('closest')} | {_fmtp(r['phi'], '.1f')} | {_fmtp(r['psi'], '.1f')} | "
-                     f"{_fmtp(r['width_d'], '.2f')} +- {_fmtp(r['width_d_se'], '.2f')} |")
+                     f"{r.get('closest')} | {_fmtp(r['inclination_formed'], '.1f')} | {r.get('closest_formed')} | "
+                     f"{_fmtp(r['phi'], '.1f')} | {_fmtp(r['psi'], '.1f')} | "
+                     f"{_fmtp(r['width_d'], '.2f')} +- {_fmtp(r['width_d_se'], '.2f')} | "
+                     f"{_fmtp(r['width_d_formed'], '.2f')} |")
         L.append("")
     if "local_shear" in rep:
         ls = rep["local_shear"]

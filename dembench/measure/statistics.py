@@ -38,18 +38,22 @@ __all__ = ["SteadyState", "steady_state", "mser", "statistical_inefficiency", "b
 
 
 def _timeseries():
-    """pymbar.timeseries, imported without the banner pymbar logs when jax is missing.
+    """pymbar.timeseries, imported without the two warnings pymbar logs on import.
 
     pymbar's MBAR solvers can use jax; its timeseries module (all this project uses)
     is numpy only, so the "JAX not found" warning says nothing about what we run.
+    The timeseries module's caution (g underestimates the correlation when the
+    series is not long against it) is stated in the validation report instead.
     """
-    log = logging.getLogger("pymbar.mbar_solvers")
-    level = log.level
-    log.setLevel(logging.ERROR)
+    logs = [logging.getLogger(n) for n in ("pymbar.mbar_solvers", "pymbar.timeseries")]
+    levels = [log.level for log in logs]
+    for log in logs:
+        log.setLevel(logging.ERROR)
     try:
         from pymbar import timeseries
     finally:
-        log.setLevel(level)
+        for log, level in zip(logs, levels):
+            log.setLevel(level)
     return timeseries
 
 

@@ -10,7 +10,8 @@ the tests of the validation, the combine step and the notebook. What is built in
 * the band void ratio e_s rises to ``e_s_steady`` (+ ``e_s_offsets`` per factor value)
   with AR(1) noise of known statistical inefficiency;
 * the peak stress ratio is ``peak_ratio`` (phi = asin((R-1)/(R+1))); the band of slot 0
-  (active) is inclined ``inclination`` deg, the slot-1 band (inactive) 20 deg off;
+  (active) forms at 3 % inclined ``inclination`` + 4 deg and turns to ``inclination`` deg
+  (time constant 1 % strain), the slot-1 band (inactive) is 20 deg off;
 * gamma_s grows linearly after 3 % axial strain at ``shear_rate`` per factor value (2 % scatter
   between replicates).
 
@@ -79,7 +80,8 @@ def synthetic_combined(experiment: str = "size_effect", n_replicates: int = 3, n
             gs[f, r] = rate[f] * (1 + rng.normal(0.0, 0.02)) * np.clip(eps - 0.03, 0.0, None)
             formed = eps >= 0.03
             det[f, r, formed, 0] = det[f, r, formed, 1] = 1
-            incl[f, r, formed, 0] = inclination + rng.normal(0.0, 1.0, formed.sum())
+            rotation = 4.0 * np.exp(-(eps[formed] - 0.03) / 0.01)      # 4 deg steeper at formation
+            incl[f, r, formed, 0] = inclination + rotation + rng.normal(0.0, 1.0, formed.sum())
             incl[f, r, formed, 1] = -(inclination - 20.0) + rng.normal(0.0, 1.0, formed.sum())
             width[f, r, formed, 0] = 8.0 + rng.normal(0.0, 0.3, formed.sum())
             width[f, r, formed, 1] = 4.0 + rng.normal(0.0, 0.3, formed.sum())
@@ -104,6 +106,7 @@ def synthetic_combined(experiment: str = "size_effect", n_replicates: int = 3, n
             "band_inclination": (dims4, incl, {"units": "degree", "long_name": "band inclination from sigma3"}),
             "band_width_d": (dims4, width, {"units": "1", "long_name": "band width in mean diameters"}),
             "band_detected": (dims4, det, {"units": "1", "long_name": "band tracked at this frame"}),
+            "formed_axial_strain": ((factor, "replicate", "band"), np.full((nF, nR, 2), 0.03)),
             "band_active": ((factor, "replicate", "band"), np.tile(np.array([1, 0], np.int8), (nF, nR, 1)),
                             {"units": "1", "long_name": "band has masks"}),
             "deposit_seed": ((factor, "replicate"), np.tile(np.arange(nR, dtype=np.int64), (nF, 1))),

@@ -72,6 +72,7 @@ def test_angles_inclination_and_local_shear(size_report):
         assert row["mohr_coulomb"] == pytest.approx(60.0, abs=1e-9)
         assert row["arthur"] == pytest.approx((row["mohr_coulomb"] + row["roscoe"]) / 2, abs=1e-9)
         assert row["inclination"] == pytest.approx(56.0, abs=0.5)        # the active band only
+        assert row["inclination_formed"] == pytest.approx(60.0, abs=2.0)  # one frame, sd 1 deg
         assert row["width_d"] == pytest.approx(8.0, abs=0.2)
     # psi against a naive reference: the steepest dilation of a centred 5-frame difference
     eps = ds.axial_strain.values
