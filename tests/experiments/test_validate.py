@@ -193,3 +193,19 @@ def test_placement_family_reanalyses_the_run_folder_and_caches_it(x_run, tmp_pat
     assert rows[1]["union_particles"] < rows[0]["union_particles"]
     again = ev.placement_family([x_run], cache, family, log=logged.append)
     assert len(logged) == 2 and again[str(x_run)] == out[str(x_run)]
+
+
+def test_validate_runs_as_a_command_from_another_folder(tmp_path):
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    data = write_synthetic_combined(tmp_path / "combined.nc", n_frames=61, seed=5)
+    script = Path(validate.__file__).resolve()
+    proc = subprocess.run([sys.executable, str(script), "combined.nc", "--no-placements"], cwd=tmp_path,
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert "wrote combined_validation.md" in proc.stdout
+    rep = json.loads((tmp_path / "combined_validation.json").read_text())
+    assert rep["dataset"] == "combined.nc" and all("error" in r["e_s_placements"] for r in rep["runs"])
+    assert data.exists() and not (tmp_path / "combined_placements.json").exists()
