@@ -59,6 +59,10 @@ PLACEMENT_BASE = {"fabric": False, "exact_every": 0}
 
 GLOBAL_QUANTITIES = ("volumetric_strain", "void_ratio")
 
+FORMATION_WINDOW = 0.01
+"""Axial strain after a band's formation over which its inclination and width "at formation" are
+averaged (single frames scatter by a few degrees)."""
+
 
 # --------------------------------------------------------------------------- dataset access
 
@@ -401,10 +405,11 @@ def validate(ds, placements: dict | None = None, *, margin: float = 0.01, alpha:
                     run["steady"]["band_" + name] = s
                     if s is not None:
                         per[name][f, r], per[name + "_sem"][f, r] = s["mean"], s["sem"]
-                    # at formation: the first tracked frame from the band's formation on
+                    # at formation: the tracked frames within FORMATION_WINDOW of the formation
                     formed = np.isfinite(series) & (eps >= formed_at[f, r])
                     if formed.any():
-                        per[name + "_formed"][f, r] = series[np.flatnonzero(formed)[0]]
+                        e0 = eps[np.flatnonzero(formed)[0]]
+                        per[name + "_formed"][f, r] = np.mean(series[formed & (eps <= e0 + FORMATION_WINDOW)])
                 run["active_bands"] = ([str(b) for b, a in zip(ds["band"].values, active[f, r]) if a]
                                        if active is not None else None)
             # local shear (Fig. 9)
@@ -514,6 +519,7 @@ def validate(ds, placements: dict | None = None, *, margin: float = 0.01, alpha:
             row["sys"] = float(np.mean(sysf)) if sysf.size else float("nan")
         band = {"per_factor": rows, **_spread(rows)}
         band["pairs"] = _tost_pairs(per["e_s"], per["e_s_sem"], per["e_s_sys"], fvals, margin, alpha, blocked)
+        band.update(_replicates_needed(per["e_s"], margin, alpha, blocked))
         band["all_equivalent"] = bool(band["pairs"]) and all(p["equivalent"] for p in band["pairs"])
         band["anova"] = st.factor_anova(per["e_s"], blocked=blocked)
         band["by_placement"] = []
@@ -577,6 +583,35 @@ def validate(ds, placements: dict | None = None, *, margin: float = 0.01, alpha:
     return _jsonable(report)
 
 
+def _replicates_needed(values, margin, alpha, blocked, power: float = 0.8) -> dict:
+    """Replicates per factor value a TOST at +-margin needs, from the replicates' own scatter.
+
+    The scatter is the pooled within-group sd (blocks: the sd of the residuals of the
+    two-way fit, i.e. of the paired differences / sqrt 2); for a true difference of
+    zero, n = 2 (z_{1-alpha} + z_{1-(1-power)/2})^2 sd^2 / margin^2 (normal
+    approximation; t quantiles make it a little larger).
+    """
+    from scipy.stats import norm
+
+    v = np.asarray(values, dtype=np.float64)
+    if blocked:
+        v = v[:, np.all(np.isfinite(v), axis=0)]
+        k, r = v.shape
+        if k < 2 or r < 2:
+            return {"replicate_sd": float("nan"), "replicates_needed": None}
+        res = v - v.mean(axis=1, keepdims=True) - v.mean(axis=0, keepdims=True) + v.mean()
+        sd = math.sqrt(np.sum(res ** 2) / ((k - 1) * (r - 1)))
+    else:
+        groups = [g[np.isfinite(g)] for g in v]
+        dof = sum(g.size - 1 for g in groups if g.size > 1)
+        if dof < 1:
+            return {"replicate_sd": float("nan"), "replicates_needed": None}
+        sd = math.sqrt(sum(np.sum((g - g.mean()) ** 2) for g in groups if g.size > 1) / dof)
+    z = norm.ppf(1 - alpha) + norm.ppf(1 - (1 - power) / 2)
+    return {"replicate_sd": float(sd), "replicates_needed": int(math.ceil(2 * z ** 2 * sd ** 2 / margin ** 2)),
+            "replicates_needed_power": power}
+
+
 def _tost_pairs(values, sem, sys, fvals, margin, alpha, blocked) -> list[dict]:
     """TOST for every pair of factor values: replicates if >= 2 per group, else per-run errors (z-TOST)."""
     out = []
@@ -597,7 +632,9 @@ def _tost_pairs(values, sem, sys, fvals, margin, alpha, blocked) -> list[dict]:
                                 margin, alpha)
             else:
                 continue
-            res.update(a=_jsonable(fvals[i]), b=_jsonable(fvals[j]))
+            # the smallest margin these data would call equivalent
+            res.update(a=_jsonable(fvals[i]), b=_jsonable(fvals[j]),
+                       margin_needed=float(max(abs(res["ci"][0]), abs(res["ci"][1]))))
             out.append(res)
     return out
 
@@ -677,6 +714,8 @@ def _claims(rep, factor, alpha) -> list[dict]:
         no_sys = sum("error" in r.get("e_s_placements", {}) for r in rep["runs"])
         ev = ((f"e_s not steady (drift or too short) in {unsteady}; " if unsteady else "")
               + (f"placement systematics not measured for {no_sys} run(s); " if no_sys else "")
+              + (f"replicate sd {b['replicate_sd']:.4f} (~{b['replicates_needed']} replicates per value needed); "
+                 if b.get("replicates_needed") else "")
               + f"e_s spread across {factor} {_fmtp(b.get('spread'), '.4f')} +- {_fmtp(b.get('spread_se'), '.4f')}"
               f" vs global void ratio spread {_fmtp(b.get('global_void_ratio_spread'), '.4f')} +- "
               f"{_fmtp(b.get('global_void_ratio_spread_se'), '.4f')}; F-test of a difference p "
@@ -786,10 +825,15 @@ def markdown_report(rep: dict, title: str = "Validation") -> str:
                   + "; ".join(errs[:5]) + (" ..." if len(errs) > 5 else "") + "."]
         L += ["", f"Spread {_fmtp(b.get('spread'), '.4f')} +- {_fmtp(b.get('spread_se'), '.4f')} against the global "
               f"void ratio's {_fmtp(b.get('global_void_ratio_spread'), '.4f')}.", "",
-              "| a | b | difference | 90 % CI | TOST p | equivalent | test |", "|---:|---:|---:|---|---:|---|---|"]
+              f"Replicate scatter of e_s (sd) {_fmtp(b.get('replicate_sd'), '.4f')}: a TOST at +-{s['margin']} "
+              f"would need ~{b.get('replicates_needed')} replicates per {f} value for "
+              f"{b.get('replicates_needed_power', 0.8):.0%} power at no true difference.", "",
+              "| a | b | difference | 90 % CI | TOST p | equivalent | smallest margin shown | test |",
+              "|---:|---:|---:|---|---:|---|---:|---|"]
         for p in b["pairs"]:
             L.append(f"| {p['a']} | {p['b']} | {_fmtp(p['difference'], '+.4f')} | [{_fmtp(p['ci'][0], '+.4f')}, "
-                     f"{_fmtp(p['ci'][1], '+.4f')}] | {_fmtp(p['p'], '.3g')} | {p['equivalent']} | {p['test']} |")
+                     f"{_fmtp(p['ci'][1], '+.4f')}] | {_fmtp(p['p'], '.3g')} | {p['equivalent']} | "
+                     f"{_fmtp(p.get('margin_needed'), '.4f')} | {p['test']} |")
         if b.get("by_placement"):
             L += ["", "By mask placement (each re-analysed; mean e_s per factor value, all pairs equivalent):", "",
                   f"| placement | " + " | ".join(str(v) for v in rep["factor_values"]) + " | all equivalent |",

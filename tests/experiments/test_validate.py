@@ -1,6 +1,7 @@
 """experiments/validate.py and dembench.measure.experiment_validation on synthetic combined datasets."""
 
 import json
+import math
 
 import numpy as np
 import pytest
@@ -209,3 +210,18 @@ def test_validate_runs_as_a_command_from_another_folder(tmp_path):
     rep = json.loads((tmp_path / "combined_validation.json").read_text())
     assert rep["dataset"] == "combined.nc" and all("error" in r["e_s_placements"] for r in rep["runs"])
     assert data.exists() and not (tmp_path / "combined_placements.json").exists()
+
+
+def test_replicates_needed_and_smallest_margin():
+    d = 0.005
+    v = np.array([[0.27, 0.28], [0.29, 0.30]]) + np.array([[d, -d], [-d, d]])    # two-way residuals +-d
+    need = ev._replicates_needed(v, 0.01, 0.05, blocked=True)
+    assert need["replicate_sd"] == pytest.approx(2 * d)
+    z = 1.6448536269514722 + 1.2815515655446004
+    assert need["replicates_needed"] == math.ceil(2 * z ** 2)               # sd equal to the margin
+    one = ev._replicates_needed(np.array([[0.0, 0.02], [0.01, 0.03]]), 0.01, 0.05, blocked=False)
+    assert one["replicate_sd"] == pytest.approx(math.sqrt(2e-4))
+    rep = ev.validate(synthetic_combined(e_s_offsets=(0.008, 0.0, 0.0), seed=6))
+    for p in rep["band_void_ratio"]["pairs"]:
+        assert p["equivalent"] == (p["margin_needed"] < 0.01)
+        assert p["margin_needed"] >= abs(p["difference"])
