@@ -529,9 +529,9 @@ def validate(ds, placements: dict | None = None, *, margin: float = 0.01, alpha:
                 "options": family_used[i] if family_used else None,
                 "means": [float(np.nanmean(e_s_place[i][f])) if np.isfinite(e_s_place[i][f]).any() else None
                           for f in range(nF)],
-                "pairs": pairs, "all_equivalent": bool(pairs) and all(p["equivalent"] for p in pairs)})
+                "pairs": pairs, "all_equivalent": all(p["equivalent"] for p in pairs) if pairs else None})
         if band["by_placement"]:
-            band["equivalent_at_placements"] = int(sum(b["all_equivalent"] for b in band["by_placement"]))
+            band["equivalent_at_placements"] = int(sum(bool(b["all_equivalent"]) for b in band["by_placement"]))
         if "void_ratio" in glob:
             band["global_void_ratio_spread"] = glob["void_ratio"]["spread"]
             band["global_void_ratio_spread_se"] = glob["void_ratio"]["spread_se"]
@@ -840,12 +840,12 @@ def markdown_report(rep: dict, title: str = "Validation") -> str:
                   "|---|" + "---:|" * len(rep["factor_values"]) + "---|"]
             for bp in b["by_placement"]:
                 L.append(f"| {bp['options']} | " + " | ".join(_fmtp(m, '.4f') for m in bp["means"])
-                         + f" | {bp['all_equivalent']} |")
+                         + f" | {_fmtp(bp['all_equivalent'], '')} |")
         L.append("")
     if "bands" in rep:
         L += ["## Band inclination and width", "",
               "Steady inclination (folded to 0-90 deg from sigma3) and width of the active bands, and at their "
-              "formation (the first tracked frame from `formed_axial_strain` on):", "",
+              f"formation (the tracked frames within {FORMATION_WINDOW} axial strain after `formed_axial_strain`):", "",
               f"| {f} | inclination deg | Mohr-Coulomb | Roscoe | Arthur | closest | at formation | closest "
               "| phi | psi | width d | at formation |",
               "|---:|---:|---:|---:|---:|---|---:|---|---:|---:|---:|---:|"]
@@ -866,7 +866,9 @@ def markdown_report(rep: dict, title: str = "Validation") -> str:
         for r in ls["per_factor"]:
             L.append(f"| {r['factor']} | {_fmtp(r['axial_strain_end'], '.3f')} | {_fmtp(r['mean'], '.3f')} +- "
                      f"{_fmtp(r['se'], '.3f')} | {_fmtp(r['ratio'], '.2f')} | {_fmtp(r['gamma_s_at_e_s_start'], '.3f')} |")
-        L += ["", f"Range {ls['range']} (paper: {PAPER['gamma_s_range']} across delta at 24 %).", ""]
+        rng = ls["range"] or [None, None]
+        L += ["", f"Range {_fmtp(rng[0], '.3f')}-{_fmtp(rng[1], '.3f')} (paper: {PAPER['gamma_s_range']} across "
+              "delta at 24 %).", ""]
     L += ["## Runs", "",
           f"| {f} | replicate | e_v steady from | e_v | e steady | e_s steady from | e_s | e_s steady? | g(e_s) |",
           "|---:|---:|---:|---:|---:|---:|---:|---|---:|"]
