@@ -15,3 +15,13 @@ def open_run(path):
     from .measure.analysis import open_run as _open_run
 
     return _open_run(path)
+
+
+def open_experiment(path):
+    """An experiment's combined dataset (``combined.nc`` or its folder) as an xarray Dataset.
+
+    See :func:`dembench.io.combine.open_experiment` and docs/experiments.md.
+    """
+    from .io.combine import open_experiment as _open_experiment
+
+    return _open_experiment(path)

@@ -5,6 +5,7 @@ series      SeriesWriter: one row of named scalars per frame (``global.nc``)
 readers     open_trajectory / open_series (xarray), read_frame, frame_contacts, read_static
 checkpoint  a run's checkpoints: written beside the previous one, checked before trusted
 runfolder   the run-folder lock, file faults (RunFileError), room on the disk, config digests
+combine     an experiment's members merged into one dataset (combined.nc), open_experiment
 
 Appends go straight to the file and are synced frame by frame; whole-file
 writes (:func:`write_text_atomic`) go through a temporary name and a rename.
@@ -18,9 +19,11 @@ from .runfolder import (DiskFullError, RunFileError, RunFolderBusy, RunLock, che
                         config_differences, config_digest)
 from .series import SeriesWriter
 from .trajectory import TrajectoryWriter, sizes
+from .combine import combine, combine_experiment, open_experiment  # noqa: E402
 
 __all__ = ["TrajectoryWriter", "SeriesWriter", "open_trajectory", "open_series", "read_frame",
            "read_static", "frame_contacts", "frame_boundary", "frames_through_step",
            "frame_steps", "ragged_offsets", "sizes", "config_text", "write_text_atomic",
            "write_json_atomic", "RunLock", "RunFileError", "RunFolderBusy", "DiskFullError",
-           "check_room", "config_digest", "config_differences"]
+           "check_room", "config_digest", "config_differences", "combine",
+           "combine_experiment", "open_experiment"]

@@ -1,0 +1,276 @@
+"""The seed paper's two experiments as plans of biaxial members, and their specimens.
+
+Example I (size effect): for each replicate a deposit is pluviated with horizontal
+bedding; specimen A is trimmed out of it to H/W, B and C are trimmed out of A's
+centre (the paper: "trimmed out of specimen A"), and each is consolidated to
+sigma0 on its own. Example II (bedding sweep): for each replicate one deposit,
+large enough for every angle, is turned by delta, trimmed and consolidated.
+Replicates are independent deposits (seed ``seed + replicate``).
+
+A member is one (factor, replicate) pair: one biaxial test. Its specimen is made
+by the job that runs it (:func:`member_specimen`); deposits are shared by the
+members of a replicate. Both are cached as files in the experiment's folder,
+made under an exclusive lock (``filelock``) by the first job that needs them
+(the others wait, then load), written to a temporary name and renamed, and
+refused when they were made with other settings (their ``protocol_sha256``).
+
+Plain Python: the Hydra side is ``experiments/paper.py``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+KINDS = ("size_effect", "bedding_sweep")
+#: the factor dimension of each experiment (docs/experiments.md)
+FACTOR = {"size_effect": "size", "bedding_sweep": "delta"}
+#: margin of the deposit over the area the specimens need (dembench.specimen.fabricate's)
+DEPOSIT_MARGIN = 1.15
+
+
+@dataclass(frozen=True)
+class Member:
+    """One biaxial test of an experiment.
+
+    Attributes
+    ----------
+    kind : ``size_effect`` or ``bedding_sweep``
+    factor : number of particles (size effect) or bedding angle delta in degrees (sweep)
+    replicate : 0, 1, ... (the deposit)
+    deposit_seed : seed of the replicate's deposit
+    n_particles, delta : the specimen's size and bedding angle (deg)
+    """
+
+    kind: str
+    factor: float
+    replicate: int
+    deposit_seed: int
+    n_particles: int
+    delta: float
+
+    @property
+    def name(self) -> str:
+        """Run folder of the member inside the experiment's folder, e.g. ``size_4000/rep_0``."""
+        return f"{FACTOR[self.kind]}_{_label(self.factor)}/rep_{self.replicate}"
+
+    @property
+    def specimen_name(self) -> str:
+        return f"{FACTOR[self.kind]}_{_label(self.factor)}_rep_{self.replicate}.nc"
+
+
+def _label(x) -> str:
+    return f"{int(x)}" if float(x).is_integer() else f"{float(x):g}"
+
+
+@dataclass
+class Protocol:
+    """How an experiment's specimens are made (the paper's Examples I and II).
+
+    Parameters
+    ----------
+    kind : ``size_effect`` (factors: numbers of particles) or ``bedding_sweep``
+        (factors: bedding angles delta, degrees, in [0, 180))
+    factors : the experiment's factor values
+    replicates : independent deposits, >= 1
+    n_particles : bedding sweep: every specimen's size (None for the size effect)
+    delta : size effect: the bedding angle of every specimen, degrees
+    seed : the deposit of replicate r is pluviated with seed ``seed + r``
+    height_to_width : H/W of every specimen
+    sigma0 : consolidation stress, Pa
+    consolidation_friction : interparticle friction while consolidating (sets e0)
+    normal_stiffness : k_n of the consolidation, Pa (the biaxial test's)
+    pluviation : further keyword arguments of ``dembench.specimen.pluviate``
+        (shapes, deposition stiffness, max_steps...)
+    consolidation : further keyword arguments of ``dembench.specimen.consolidate``
+        (tolerance, max_steps...)
+    """
+
+    kind: str
+    factors: tuple
+    replicates: int
+    n_particles: int | None = None
+    delta: float = 0.0
+    seed: int = 0
+    height_to_width: float = 2.2
+    sigma0: float = 100e3
+    consolidation_friction: float = 0.03
+    normal_stiffness: float = 3e9
+    pluviation: dict = field(default_factory=dict)
+    consolidation: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        if self.kind not in KINDS:
+            raise ValueError(f"kind = {self.kind!r}: allowed values {KINDS}")
+        self.factors = tuple(float(f) for f in self.factors)
+        if not self.factors:
+            raise ValueError("factors: need at least one value")
+        if len(set(self.factors)) != len(self.factors):
+            raise ValueError(f"factors = {list(self.factors)}: values must differ")
+        if int(self.replicates) < 1:
+            raise ValueError(f"replicates = {self.replicates!r}: allowed range >= 1")
+        self.replicates = int(self.replicates)
+        if self.kind == "size_effect":
+            if any(not f.is_integer() or f < 10 for f in self.factors):
+                raise ValueError(f"factors = {list(self.factors)}: numbers of particles, "
+                                 f"integers >= 10")
+            if self.n_particles is not None:
+                raise ValueError("n_particles: the size effect's sizes are its factors; "
+                                 "leave it null")
+        else:
+            if any(not 0.0 <= f < 180.0 for f in self.factors):
+                raise ValueError(f"factors = {list(self.factors)}: bedding angles, allowed "
+                                 f"range [0, 180) degrees")
+            if self.n_particles is None or int(self.n_particles) < 10:
+                raise ValueError(f"n_particles = {self.n_particles!r}: the bedding sweep's "
+                                 f"specimen size, allowed range >= 10")
+            self.n_particles = int(self.n_particles)
+
+    # ------------------------------------------------------------------ members
+
+    def members(self) -> list[Member]:
+        """Every member, factor-major (index = factor position x replicates + replicate).
+
+        The replicate varies fastest, so that jobs started together work on
+        different deposits.
+        """
+        out = []
+        for f in self.factors:
+            for r in range(self.replicates):
+                size = int(f) if self.kind == "size_effect" else self.n_particles
+                delta = float(self.delta) if self.kind == "size_effect" else f
+                out.append(Member(self.kind, int(f) if self.kind == "size_effect" else f, r,
+                                  self.seed + r, size, delta))
+        return out
+
+    def deposit_size(self) -> tuple[int, float]:
+        """(particles, H/W) of a deposit that holds every specimen of a replicate.
+
+        A W x H specimen turned by delta needs a box of (W cos + H sin) x (W sin +
+        H cos); the deposit covers the largest of these over the angles, with the
+        margin of ``fabricate`` (for delta = 0 alone this is fabricate's deposit).
+        """
+        h = float(self.height_to_width)
+        deltas = [self.delta] if self.kind == "size_effect" else list(self.factors)
+        n = max(int(f) for f in self.factors) if self.kind == "size_effect" \
+            else self.n_particles
+        d = np.radians(np.asarray(deltas) % 180.0)
+        c, s = np.abs(np.cos(d)), np.abs(np.sin(d))
+        bw, bh = float(np.max(c + h * s)), float(np.max(s + h * c))
+        return int(math.ceil(DEPOSIT_MARGIN * bw * bh / h * n)) + 20, bh / bw
+
+    def digest(self) -> str:
+        """sha256 of the settings that fix the specimens (checked when a cached file is used)."""
+        d = asdict(self)
+        d["factors"] = list(d["factors"])
+        return hashlib.sha256(json.dumps(d, sort_keys=True, default=float).encode()).hexdigest()
+
+    def deposit_digest(self) -> str:
+        """sha256 of what fixes a deposit (its size, aspect and the pluviation settings)."""
+        n, aspect = self.deposit_size()
+        text = json.dumps(dict(n=n, aspect=aspect, pluviation=self.pluviation), sort_keys=True,
+                          default=float)
+        return hashlib.sha256(text.encode()).hexdigest()
+
+
+# --------------------------------------------------------------------------- the specimens
+
+def cached_specimen(path, make, digest: str):
+    """The Specimen in ``path``, made by ``make()`` first if it does not exist.
+
+    One process makes it, under an exclusive lock on ``<path>.lock``; the others
+    wait for the lock and load the file. ``Specimen.save`` writes a temporary name
+    and renames it, so a killed maker leaves no partial file. A file made with
+    other settings (its attribute ``protocol_sha256`` differs from ``digest``) is
+    refused (ValueError) rather than used.
+    """
+    from filelock import FileLock
+
+    from .specimen import Specimen
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with FileLock(str(path) + ".lock"):
+        if path.exists():
+            sp = Specimen.load(path)
+            if sp.attrs.get("protocol_sha256") != digest:
+                raise ValueError(f"{path}: made with other settings than this experiment's "
+                                 f"(protocol_sha256 {sp.attrs.get('protocol_sha256')!r}, "
+                                 f"expected {digest!r}); delete it, or give the experiment "
+                                 f"another folder")
+            return sp
+        t0, c0 = time.perf_counter(), time.process_time()
+        sp = make()
+        sp.attrs.update(protocol_sha256=digest, made_wall_time_s=time.perf_counter() - t0,
+                        made_cpu_time_s=time.process_time() - c0)
+        sp.save(path)
+        return sp
+
+
+def deposit(protocol: Protocol, replicate: int, folder, progress=None):
+    """The replicate's pluviated deposit (cached in ``folder/deposits``)."""
+    from .specimen import pluviate
+
+    n, aspect = protocol.deposit_size()
+    seed = protocol.seed + int(replicate)
+    path = Path(folder) / "deposits" / f"deposit_rep_{replicate}_seed_{seed}.nc"
+    return cached_specimen(path, lambda: pluviate(n, height_to_width=aspect, seed=seed,
+                                                  progress=progress, **protocol.pluviation),
+                           protocol.deposit_digest())
+
+
+def trimmed_specimen(protocol: Protocol, member: Member, dep):
+    """The member's specimen cut out of the deposit ``dep``, before consolidation.
+
+    Size effect: A (the largest size) is trimmed out of the deposit, every other
+    size out of A. Bedding sweep: the deposit is turned by delta and trimmed.
+    """
+    from .specimen import rotate, trim
+
+    h = protocol.height_to_width
+    if protocol.kind == "size_effect":
+        big = max(int(f) for f in protocol.factors)
+        turned = rotate(dep, protocol.delta) if protocol.delta else dep
+        a = trim(turned, big, h)
+        return a if member.n_particles == big else trim(a, member.n_particles, h)
+    return trim(rotate(dep, member.delta), member.n_particles, h)
+
+
+def member_specimen(protocol: Protocol, member: Member, folder, progress=None) -> Path:
+    """The member's consolidated specimen file (made once, cached in ``folder/specimens``).
+
+    Its attributes record the member (experiment, factor, replicate, deposit
+    seed) and the long-axis fabric after consolidation (``delta_measured`` in
+    degrees, nearest to the nominal delta, and ``anisotropy``).
+    """
+    from .specimen import consolidate
+
+    path = Path(folder) / "specimens" / member.specimen_name
+
+    def make():
+        dep = deposit(protocol, member.replicate, folder, progress)
+        cut = trimmed_specimen(protocol, member, dep)
+        sp = consolidate(cut, protocol.sigma0, protocol.consolidation_friction,
+                         normal_stiffness=protocol.normal_stiffness, progress=progress,
+                         **protocol.consolidation)
+        angle, anisotropy = sp.orientation_fabric()
+        sp.attrs.update(experiment=member.kind, factor=float(member.factor),
+                        replicate=int(member.replicate), deposit_seed=int(member.deposit_seed),
+                        delta_nominal=float(member.delta),
+                        delta_measured=nearest_angle(angle, member.delta),
+                        anisotropy=float(anisotropy))
+        return sp
+
+    cached_specimen(path, make, protocol.digest())
+    return path
+
+
+def nearest_angle(angle: float, nominal: float) -> float:
+    """The direction ``angle`` (deg, mod 180) written as the value nearest to ``nominal``."""
+    return float(nominal + (angle - nominal + 90.0) % 180.0 - 90.0)
