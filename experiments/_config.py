@@ -58,7 +58,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import List, Optional
+from typing import Any, Dict, List, Optional
 
 from hydra.experimental.callback import Callback
 
@@ -401,3 +401,72 @@ class ValidateSweep(Callback):
             # Hydra turns a callback's exceptions into warnings and goes on: exit instead
             raise SystemExit(f"{len(bad)} of the {len(members)} sweep members are invalid; "
                              f"none was run:\n" + "\n".join(bad))
+
+
+# --------------------------------------------------------------------------- the paper's experiments
+
+@dataclass
+class ScaleConfig:
+    """One scale of an experiment (conf/experiment/<name>.yaml, ``scales.<scale>``)."""
+
+    factors: List[float] = field(default_factory=list)   # sizes (size effect) or deltas (deg)
+    replicates: int = 3                 # independent deposits
+    n_particles: Optional[int] = None   # bedding sweep: every specimen's size
+    final_axial_strain: float = 0.24
+    n_frames: int = 120
+    pluviation: Dict[str, Any] = field(default_factory=dict)     # dembench.specimen.pluviate
+    consolidation: Dict[str, Any] = field(default_factory=dict)  # dembench.specimen.consolidate
+
+
+@dataclass
+class ExperimentConfig:
+    """Examples I and II of the seed paper (dembench.experiment.Protocol)."""
+
+    kind: str = "size_effect"           # size_effect | bedding_sweep
+    scales: Dict[str, ScaleConfig] = field(default_factory=dict)
+    delta: float = 0.0                  # size effect: the bedding angle, deg
+    seed: int = 0                       # replicate r's deposit is pluviated with seed + r
+    height_to_width: float = 2.2
+    consolidation_friction: float = 0.03
+    spread: float = 10.0                # deposition: long-axis spread, deg
+    mean_size: float = 1e-3             # m
+    size_range: List[float] = field(default_factory=lambda: [0.6, 1.4])
+    aspect_ratio: float = 1.4
+    deposit_normal_stiffness: float = 1e9   # the shipped specimen's deposition stiffness, Pa
+
+
+@dataclass
+class LaunchConfig:
+    """How the members run: locally (joblib, submitit's local executor) or on Slurm."""
+
+    launcher: str = "joblib"            # joblib | submitit_local | slurm
+    jobs: int = 2                       # members at a time (joblib; submitit's array_parallelism)
+    threads_per_job: int = 1            # NUMBA_NUM_THREADS of each member
+
+
+@dataclass
+class MemberConfig:
+    index: Optional[int] = None         # set by the experiment's multirun: one member per job
+
+
+@dataclass
+class PaperConfig:
+    experiment: ExperimentConfig = field(default_factory=ExperimentConfig)
+    scale: str = "reduced"              # a key of experiment.scales: full | reduced | smoke
+    dir: Optional[str] = None           # the experiment's folder; null: outputs/experiments/<kind>_<scale>
+    launch: LaunchConfig = field(default_factory=LaunchConfig)
+    member: MemberConfig = field(default_factory=MemberConfig)
+    dry_run: bool = False               # print the plan and the predicted time, run nothing
+    specimen: SpecimenConfig = field(default_factory=SpecimenConfig)
+    material: MaterialConfig = field(default_factory=MaterialConfig)
+    loading: LoadingConfig = field(default_factory=LoadingConfig)
+    output: OutputConfig = field(default_factory=OutputConfig)
+    max_predicted_days: Optional[float] = 7.0
+    name: str = "paper"
+
+
+def register_paper():
+    """Store the experiments' schema in Hydra's ConfigStore (as ``paper_schema``)."""
+    from hydra.core.config_store import ConfigStore
+
+    ConfigStore.instance().store(name="paper_schema", node=PaperConfig)

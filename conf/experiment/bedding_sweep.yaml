@@ -1,0 +1,31 @@
+# Example II of the seed paper: one deposit per replicate, turned by the bedding angle delta,
+# trimmed to H/W 2.2 and consolidated to sigma0 = loading.sigma3 (100 kPa) with friction 0.03,
+# then compressed at sigma3 = 100 kPa; otherwise identical. Replicates are independent
+# deposits (replicate r: seed + r). Scales (scale=...):
+#   full     4500 pentagons per specimen (the paper's smallest), 7 angles, to 24 %
+#   reduced  500 pentagons, 7 angles, 3 replicates, to 24 % (the time target)
+#   smoke    100 pentagons, 0 / 45 / 90 deg, 2 replicates, to 2 % (the test suite)
+kind: bedding_sweep
+seed: 100
+scales:
+  full:
+    factors: [0, 15, 30, 45, 60, 75, 90]
+    n_particles: 4500
+    replicates: 1
+    final_axial_strain: 0.24
+    n_frames: 240
+  reduced:
+    factors: [0, 15, 30, 45, 60, 75, 90]
+    n_particles: 500
+    replicates: 3
+    final_axial_strain: 0.24
+    n_frames: 120
+  smoke:
+    factors: [0, 45, 90]
+    n_particles: 100
+    replicates: 2
+    final_axial_strain: 0.02
+    n_frames: 8
+    # settled in fewer steps by a stronger deposition gravity; consolidation cut short
+    pluviation: {gravity: 5000.0, max_steps: 60000}
+    consolidation: {max_steps: 30000, tolerance: 0.05, kinetic_tolerance: 1.0e-3}

@@ -1,0 +1,29 @@
+# Example I of the seed paper: specimen A pluviated with horizontal bedding, B and C trimmed
+# out of A's centre (H/W 2.2), each consolidated to sigma0 = loading.sigma3 (100 kPa) with
+# friction 0.03, then compressed at the same strain rate at sigma3 = 100 kPa.
+# Replicates are independent deposits (replicate r: seed + r). Scales (scale=...):
+#   full     18000 / 9000 / 4500 to 24 % (the paper)
+#   reduced  2000 / 1000 / 500, 3 replicates, to 24 % (the time target, docs/experiments.md)
+#   smoke    200 / 100 / 50, 2 replicates, to 2 %, shortened fabrication (the test suite)
+kind: size_effect
+delta: 0.0
+seed: 0
+scales:
+  full:
+    factors: [18000, 9000, 4500]
+    replicates: 1
+    final_axial_strain: 0.24
+    n_frames: 240
+  reduced:
+    factors: [2000, 1000, 500]
+    replicates: 3
+    final_axial_strain: 0.24
+    n_frames: 120
+  smoke:
+    factors: [200, 100, 50]
+    replicates: 2
+    final_axial_strain: 0.02
+    n_frames: 8
+    # settled in fewer steps by a stronger deposition gravity; consolidation cut short
+    pluviation: {gravity: 5000.0, max_steps: 60000}
+    consolidation: {max_steps: 30000, tolerance: 0.05, kinetic_tolerance: 1.0e-3}

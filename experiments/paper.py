@@ -1,0 +1,358 @@
+"""The seed paper's experiments: one command each, a Hydra multirun of biaxial members.
+
+    python experiments/paper.py experiment=size_effect scale=reduced      # Example I
+    python experiments/paper.py experiment=bedding_sweep scale=reduced    # Example II
+    python experiments/paper.py experiment=size_effect scale=full launch.launcher=slurm \\
+        hydra.launcher.partition=<partition>                              # on a cluster
+    python experiments/paper.py experiment=size_effect scale=smoke dry_run=true   # the plan only
+
+The command (the *driver*) writes the plan to ``<dir>/experiment.json``, prints
+each member and the predicted time, and starts one multirun of this script with
+one job per (factor, replicate) member (``member.index``): the joblib launcher
+with ``launch.jobs`` jobs locally, submitit's local executor
+(``launch.launcher=submitit_local``), or Slurm (``launch.launcher=slurm``,
+conf/hydra/launcher/dembench_slurm.yaml). Every job runs with
+``NUMBA_NUM_THREADS = launch.threads_per_job``. A job makes its specimen (and
+its replicate's deposit, if no other job has: dembench.experiment), then runs
+the biaxial test of experiments/biaxial.py in ``<dir>/<member>``: a finished
+member is skipped, a started one resumed from its checkpoint, one killed before
+its first checkpoint started anew. When the jobs are done the driver combines
+the finished members into ``<dir>/combined.nc`` (dembench.io.combine), also
+when some failed; run the same command again to finish those.
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+import logging
+import math
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+
+from _config import (FABRICATION_DEFAULTS, PREDICTED_PARTICLE_STEPS_PER_SECOND,  # noqa: E402
+                     BiaxialConfig, ConfigError, PaperConfig, duration_text,
+                     predicted_seconds, register, register_paper)
+
+log = logging.getLogger("paper")
+ROOT = Path(__file__).resolve().parents[1]
+LAUNCHERS = ("joblib", "submitit_local", "slurm")
+
+#: steps of a pluviation and of a consolidation assumed for the predicted time, measured on
+#: the specimens made so far (data/, tests/data/: 204,000-344,000 deposition steps and
+#: 88,000-232,000 consolidation steps, for 200 to 1745 particles); bounded by the scale's
+#: max_steps
+PREDICTED_DEPOSITION_STEPS = 300_000
+PREDICTED_CONSOLIDATION_STEPS = 200_000
+#: ratio of the network-aware time step of a consolidated specimen to the probe bound of
+#: biaxial.validate (the main job on the shipped specimen: dt 1.466e-6 s against the probe's 2.788e-6 s)
+NETWORK_STEP_FACTOR = 0.526
+
+
+# --------------------------------------------------------------------------- the plan
+
+def experiment_dir(dir_, kind, scale) -> Path:
+    """The experiment's folder: ``dir`` if given, else outputs/experiments/<kind>_<scale>."""
+    if dir_ not in (None, "None", "null", ""):
+        return Path(dir_).resolve()
+    return (ROOT / "outputs" / "experiments" / f"{kind}_{scale}").resolve()
+
+
+def protocol_of(cfg: PaperConfig):
+    """The experiment's dembench.experiment.Protocol at ``cfg.scale``; ConfigError if invalid."""
+    from dembench.experiment import Protocol
+
+    e = cfg.experiment
+    if cfg.scale not in e.scales:
+        raise ConfigError(f"invalid configuration:\n  scale = {cfg.scale!r}: allowed values "
+                          f"{sorted(e.scales)} (experiment.scales)")
+    s = e.scales[cfg.scale]
+    pluviation = dict(spread=e.spread, mean_size=e.mean_size, size_range=tuple(e.size_range),
+                      aspect_ratio=e.aspect_ratio, normal_stiffness=e.deposit_normal_stiffness,
+                      density=cfg.material.density)
+    pluviation.update(dict(s.pluviation))
+    try:
+        return Protocol(kind=e.kind, factors=tuple(s.factors), replicates=s.replicates,
+                        n_particles=s.n_particles, delta=e.delta, seed=e.seed,
+                        height_to_width=e.height_to_width, sigma0=cfg.loading.sigma3,
+                        consolidation_friction=e.consolidation_friction,
+                        normal_stiffness=cfg.material.normal_stiffness,
+                        pluviation=pluviation, consolidation=dict(s.consolidation))
+    except ValueError as exc:
+        raise ConfigError(f"invalid configuration:\n  experiment.scales.{cfg.scale}."
+                          f"{exc}") from None
+
+
+def member_config(cfg: PaperConfig, member, specimen_file) -> BiaxialConfig:
+    """The biaxial configuration of ``member`` (``specimen_file`` None: not made yet)."""
+    s = cfg.experiment.scales[cfg.scale]
+    b = BiaxialConfig(material=copy.deepcopy(cfg.material), loading=copy.deepcopy(cfg.loading),
+                      output=copy.deepcopy(cfg.output), max_predicted_days=cfg.max_predicted_days,
+                      name=f"{cfg.experiment.kind}/{member.name}")
+    b.loading.final_axial_strain = s.final_axial_strain
+    b.output.n_frames = s.n_frames
+    b.output.progress = False
+    if specimen_file is not None:
+        b.specimen.path = str(specimen_file)
+    else:
+        # what the member's specimen will be, for the checks before anything is made
+        e = cfg.experiment
+        b.specimen.n_particles = member.n_particles
+        b.specimen.delta = member.delta
+        for key in ("height_to_width", "spread", "mean_size", "aspect_ratio",
+                    "consolidation_friction"):
+            setattr(b.specimen, key, getattr(e, key))
+        b.specimen.size_range = list(e.size_range)
+        b.specimen.seed = member.deposit_seed
+    return b
+
+
+def member_prediction(cfg: PaperConfig, protocol, member, makes_deposit: bool) -> dict:
+    """Predicted seconds of the member's specimen and test, from the cost model (_config)."""
+    import biaxial
+
+    bcfg = member_config(cfg, member, None)
+    dt = biaxial.validate(bcfg) * NETWORK_STEP_FACTOR     # checks ranges, step and time too
+    shear_steps = math.ceil(bcfg.loading.final_axial_strain
+                            / (bcfg.loading.axial_strain_rate * dt))
+    n_dep, _ = protocol.deposit_size()
+    dep = min(PREDICTED_DEPOSITION_STEPS, int(protocol.pluviation.get("max_steps", 4e5)))
+    con = min(PREDICTED_CONSOLIDATION_STEPS, int(protocol.consolidation.get("max_steps", 2e6)))
+    t_dep = predicted_seconds(n_dep, dep) if makes_deposit else 0.0
+    t_spec = predicted_seconds(member.n_particles, con)
+    t_test = predicted_seconds(member.n_particles, shear_steps)
+    return dict(deposit=t_dep, specimen=t_spec, test=t_test, steps=shear_steps,
+                total=t_dep + t_spec + t_test)
+
+
+def schedule(times: list[float], jobs: int) -> float:
+    """Wall time of running ``times`` in order on ``jobs`` workers (each takes the next)."""
+    free = [0.0] * max(1, jobs)
+    for t in times:
+        k = min(range(len(free)), key=free.__getitem__)
+        free[k] += t
+    return max(free)
+
+
+def member_state(run_dir: Path) -> str:
+    """'done', 'started' (a checkpoint to resume from) or 'new'."""
+    try:
+        st = json.loads((run_dir / "status.json").read_text())
+    except FileNotFoundError:
+        return "new"
+    except (OSError, ValueError):
+        return "started"
+    return "done" if st.get("done") else "started"
+
+
+# --------------------------------------------------------------------------- one member
+
+def run_member(cfg: PaperConfig, out: Path, hydra_record: dict | None = None) -> dict:
+    """Make the member's specimen if needed and run (or resume, or skip) its test in ``out``."""
+    import numba
+
+    import biaxial
+    from dembench.experiment import member_specimen
+
+    numba.set_num_threads(min(cfg.launch.threads_per_job, numba.config.NUMBA_NUM_THREADS))
+    protocol = protocol_of(cfg)
+    members = protocol.members()
+    k = cfg.member.index
+    if not 0 <= k < len(members):
+        raise ConfigError(f"invalid configuration:\n  member.index = {k}: allowed range "
+                          f"[0, {len(members) - 1}]")
+    member = members[k]
+    folder = experiment_dir(cfg.dir, cfg.experiment.kind, cfg.scale)
+    state = member_state(out)
+    if state == "new":
+        specimen = member_specimen(protocol, member, folder)
+        bcfg = member_config(cfg, member, specimen)
+        # no status.json: the run died before its first checkpoint, nothing to keep
+        bcfg.overwrite = True
+        log.info("%s: member %d (%s) starts", out, k, member.name)
+    else:
+        bcfg = member_config(cfg, member, None)
+        bcfg.resume = str(out)
+        log.info("%s: member %d (%s) is %s: resumed", out, k, member.name, state)
+    summary = biaxial.run_experiment(bcfg, out, hydra_record=hydra_record)
+    log.info(biaxial.summary_line(summary, out))
+    return summary
+
+
+# --------------------------------------------------------------------------- the driver
+
+def plan_record(cfg: PaperConfig, protocol) -> dict:
+    """What experiment.json holds: the protocol, the members and the dataset's attributes."""
+    from dataclasses import asdict
+
+    from omegaconf import OmegaConf
+
+    s = cfg.experiment.scales[cfg.scale]
+    p = asdict(protocol)
+    p["factors"] = list(p["factors"])
+    attrs = dict(scale=cfg.scale, preset="fast", normal_stiffness=cfg.material.normal_stiffness,
+                 sigma3=cfg.loading.sigma3, axial_strain_rate=cfg.loading.axial_strain_rate,
+                 safety_factor=cfg.loading.safety_factor,
+                 density_scaling=cfg.loading.density_scaling,
+                 restitution=cfg.material.restitution, friction=cfg.material.friction,
+                 final_axial_strain=s.final_axial_strain, n_frames=s.n_frames,
+                 consolidation_friction=protocol.consolidation_friction,
+                 height_to_width=protocol.height_to_width,
+                 protocol_sha256=protocol.digest())
+    return dict(protocol=p, attrs=attrs,
+                members=[dict(index=i, name=m.name, factor=m.factor, replicate=m.replicate,
+                              deposit_seed=m.deposit_seed, n_particles=m.n_particles,
+                              delta=m.delta) for i, m in enumerate(protocol.members())],
+                config=OmegaConf.to_yaml(OmegaConf.structured(cfg)))
+
+
+def write_plan(folder: Path, record: dict):
+    """experiment.json; an existing one must be of the same protocol (else ConfigError)."""
+    from dembench.io import write_json_atomic
+
+    path = folder / "experiment.json"
+    if path.exists():
+        old = json.loads(path.read_text())
+        if old["attrs"]["protocol_sha256"] != record["attrs"]["protocol_sha256"] \
+                or old["attrs"] != record["attrs"]:
+            changed = sorted(k for k in set(old["attrs"]) | set(record["attrs"])
+                             if old["attrs"].get(k) != record["attrs"].get(k))
+            raise ConfigError(f"invalid configuration:\n  dir = {folder}: holds this experiment "
+                              f"with other settings ({', '.join(changed)} differ; "
+                              f"{path}); give another dir=, or delete the folder")
+    folder.mkdir(parents=True, exist_ok=True)
+    write_json_atomic(path, record)
+
+
+def launcher_overrides(launch, n_members: int, folder: Path, hydra_overrides) -> list[str]:
+    """The multirun's launcher overrides (the user's hydra.launcher.* ones are passed on)."""
+    if launch.launcher not in LAUNCHERS:
+        raise ConfigError(f"invalid configuration:\n  launch.launcher = {launch.launcher!r}: "
+                          f"allowed values {LAUNCHERS}")
+    if not 1 <= launch.jobs <= 4096:
+        raise ConfigError(f"invalid configuration:\n  launch.jobs = {launch.jobs}: allowed "
+                          f"range [1, 4096]")
+    if launch.launcher == "joblib":
+        out = ["hydra/launcher=joblib", f"hydra.launcher.n_jobs={launch.jobs}"]
+    elif launch.launcher == "submitit_local":
+        out = ["hydra/launcher=submitit_local", f"hydra.launcher.tasks_per_node=1",
+               f"hydra.launcher.cpus_per_task={launch.threads_per_job}",
+               f"hydra.launcher.submitit_folder={folder}/.submitit/%j"]
+    else:
+        out = ["hydra/launcher=dembench_slurm",
+               f"hydra.launcher.cpus_per_task={launch.threads_per_job}",
+               f"hydra.launcher.array_parallelism={launch.jobs}",
+               f"hydra.launcher.submitit_folder={folder}/.submitit/%j"]
+    return out + [o for o in hydra_overrides if o.startswith("hydra.launcher.")]
+
+
+def drive(cfg: PaperConfig, task_overrides, hydra_overrides) -> int:
+    """Plan, predict, run the members' multirun and combine; returns the exit status."""
+    from dembench.io.combine import combine_experiment
+
+    protocol = protocol_of(cfg)
+    folder = experiment_dir(cfg.dir, cfg.experiment.kind, cfg.scale)
+    members = protocol.members()
+    extra = launcher_overrides(cfg.launch, len(members), folder, hydra_overrides)
+    states = [member_state(folder / m.name) for m in members]
+    todo = [i for i, st in enumerate(states) if st != "done"]
+    deposits_made = {r for r in range(protocol.replicates)
+                     if any((folder / "deposits").glob(f"deposit_rep_{r}_seed_*.nc"))}
+    rows, times, first = [], [], set(deposits_made)
+    for i, m in enumerate(members):
+        makes = states[i] == "new" and m.replicate not in first
+        if states[i] == "new":
+            first.add(m.replicate)
+        p = member_prediction(cfg, protocol, m, makes)
+        t = 0.0 if states[i] == "done" else p["total"]
+        times.append(t)
+        rows.append(f"  {i:3d} {m.name:<22s} N = {m.n_particles:6d}  seed {m.deposit_seed:4d}  "
+                    f"{states[i]:<8s} {p['steps']:8d} steps  predicted "
+                    f"{duration_text(p['total'])}"
+                    + (f" (deposit {duration_text(p['deposit'])})" if makes else ""))
+    jobs = cfg.launch.jobs if cfg.launch.launcher != "slurm" else len(todo) or 1
+    wall = schedule([times[i] for i in todo], jobs)
+    print(f"paper: {cfg.experiment.kind} at scale {cfg.scale}: {len(members)} members "
+          f"({len(todo)} to run) in {folder}", flush=True)
+    print("\n".join(rows), flush=True)
+    print(f"paper: predicted {duration_text(sum(times))} of CPU, {duration_text(wall)} of wall "
+          f"time with {jobs} job(s) at {PREDICTED_PARTICLE_STEPS_PER_SECOND / 1e6:g} M "
+          f"particle-steps/s per job (the run analysis comes on top)", flush=True)
+    if cfg.dry_run:
+        return 0
+    write_plan(folder, plan_record(cfg, protocol))
+    status = 0
+    if todo:
+        env = dict(os.environ, NUMBA_NUM_THREADS=str(cfg.launch.threads_per_job),
+                   HYDRA_FULL_ERROR="1")
+        cmd = [sys.executable, str(Path(__file__).resolve()), "-m", *task_overrides,
+               f"member.index={','.join(str(i) for i in todo)}", *extra]
+        print("paper:", " ".join(cmd), flush=True)
+        status = subprocess.call(cmd, env=env)
+    ds = combine_experiment(folder)
+    done = int(ds["complete"].sum())
+    print(f"paper: {done} of {len(members)} members complete; combined into "
+          f"{folder / 'combined.nc'} (dembench.open_experiment)", flush=True)
+    if done < len(members):
+        print(f"paper: {len(members) - done} member(s) did not finish; run the same command "
+              f"again to resume them", flush=True)
+        status = status or 1
+    return status
+
+
+# --------------------------------------------------------------------------- Hydra entry point
+
+def _member_name(kind, scale, index, *, _root_):
+    if index in (None, "None", "null"):
+        return "driver"
+    from omegaconf import OmegaConf
+
+    cfg = OmegaConf.to_object(OmegaConf.merge(OmegaConf.structured(PaperConfig),
+                                              {"experiment": _root_.experiment,
+                                               "scale": scale, "loading": _root_.loading,
+                                               "material": _root_.material}))
+    return protocol_of(cfg).members()[int(index)].name
+
+
+def _register_resolvers():
+    from omegaconf import OmegaConf
+
+    if not OmegaConf.has_resolver("dembench_experiment_dir"):
+        OmegaConf.register_new_resolver(
+            "dembench_experiment_dir", lambda d, kind, scale: str(experiment_dir(d, kind, scale)))
+    if not OmegaConf.has_resolver("dembench_member_name"):
+        OmegaConf.register_new_resolver("dembench_member_name", _member_name)
+
+
+def main():
+    import hydra
+    from hydra.core.hydra_config import HydraConfig
+    from omegaconf import OmegaConf
+
+    register()
+    register_paper()
+    _register_resolvers()
+
+    @hydra.main(version_base="1.3", config_path="../conf", config_name="paper")
+    def _main(dcfg) -> None:
+        hc = HydraConfig.get()
+        cfg: PaperConfig = OmegaConf.to_object(dcfg)
+        if cfg.member.index is None:
+            if hc.mode is not None and str(hc.mode).endswith("MULTIRUN"):
+                raise ConfigError("paper.py runs its own multirun: start it without -m")
+            sys.exit(drive(cfg, list(hc.overrides.task), list(hc.overrides.hydra)))
+        out = Path(hc.runtime.output_dir)
+        record = {"config.yaml": OmegaConf.to_yaml(dcfg),
+                  "overrides.yaml": OmegaConf.to_yaml(list(hc.overrides.task)),
+                  "hydra.yaml": OmegaConf.to_yaml(OmegaConf.create({"hydra": hc}))}
+        run_member(cfg, out, hydra_record=record)
+
+    _main()
+
+
+if __name__ == "__main__":
+    main()
