@@ -3,7 +3,9 @@
 # then compressed at sigma3 = 100 kPa; otherwise identical. Replicates are independent
 # deposits (replicate r: seed + r). Scales (scale=...):
 #   full     4500 pentagons per specimen (the paper's smallest), 7 angles, to 24 %
-#   reduced  500 pentagons, 7 angles, 3 replicates, to 24 % (the time target)
+#   medium   1000 pentagons, 7 angles, 3 replicates, to 24 %
+#   reduced  200 pentagons, 7 angles, 3 replicates, to 24 % (predicted ~1 h on 2 free cores:
+#            the issue's time target; ~10 diameters wide)
 #   smoke    100 pentagons, 0 / 45 / 90 deg, 2 replicates, to 2 % (the test suite)
 kind: bedding_sweep
 seed: 100
@@ -14,9 +16,15 @@ scales:
     replicates: 1
     final_axial_strain: 0.24
     n_frames: 240
+  medium:
+    factors: [0, 15, 30, 45, 60, 75, 90]
+    n_particles: 1000
+    replicates: 3
+    final_axial_strain: 0.24
+    n_frames: 120
   reduced:
     factors: [0, 15, 30, 45, 60, 75, 90]
-    n_particles: 500
+    n_particles: 200
     replicates: 3
     final_axial_strain: 0.24
     n_frames: 120

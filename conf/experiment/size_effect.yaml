@@ -3,7 +3,9 @@
 # friction 0.03, then compressed at the same strain rate at sigma3 = 100 kPa.
 # Replicates are independent deposits (replicate r: seed + r). Scales (scale=...):
 #   full     18000 / 9000 / 4500 to 24 % (the paper)
-#   reduced  2000 / 1000 / 500, 3 replicates, to 24 % (the time target, docs/experiments.md)
+#   medium   2000 / 1000 / 500, 3 replicates, to 24 % (a band fits: W ~ 30 diameters at 2000)
+#   reduced  800 / 400 / 200, 3 replicates, to 24 % (predicted ~1 h on 2 free cores: the
+#            issue's time target; the smallest are only ~10 diameters wide)
 #   smoke    200 / 100 / 50, 2 replicates, to 2 %, shortened fabrication (the test suite)
 kind: size_effect
 delta: 0.0
@@ -14,8 +16,13 @@ scales:
     replicates: 1
     final_axial_strain: 0.24
     n_frames: 240
-  reduced:
+  medium:
     factors: [2000, 1000, 500]
+    replicates: 3
+    final_axial_strain: 0.24
+    n_frames: 120
+  reduced:
+    factors: [800, 400, 200]
     replicates: 3
     final_axial_strain: 0.24
     n_frames: 120
