@@ -1,0 +1,338 @@
+"""The paper's experiments: protocol, specimen cache, combine (on small real runs), smoke runs."""
+
+import json
+import multiprocessing
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import xarray as xr
+
+from small_runs import ROOT, small_cfg
+
+from dembench.experiment import Member, Protocol, cached_specimen, nearest_angle
+from dembench.io.combine import combine, open_experiment
+
+PAPER = ROOT / "experiments" / "paper.py"
+DATA = ROOT / "tests" / "data"
+
+
+# --------------------------------------------------------------------------- the protocol
+
+def test_members_are_factor_major_with_the_replicate_fastest_and_seeded_per_replicate():
+    p = Protocol("size_effect", (4000, 2000, 1000), 3, seed=10)
+    ms = p.members()
+    assert [(m.factor, m.replicate, m.deposit_seed) for m in ms[:4]] == \
+        [(4000, 0, 10), (4000, 1, 11), (4000, 2, 12), (2000, 0, 10)]
+    assert ms[3].name == "size_2000/rep_0" and ms[3].n_particles == 2000
+    s = Protocol("bedding_sweep", (0, 15, 90), 2, n_particles=500).members()
+    assert [m.name for m in s[:3]] == ["delta_0/rep_0", "delta_0/rep_1", "delta_15/rep_0"]
+    assert {m.n_particles for m in s} == {500} and s[-1].delta == 90.0
+
+
+def test_size_effect_deposit_is_fabricates_and_the_sweeps_holds_every_turned_specimen():
+    n, aspect = Protocol("size_effect", (1000, 500), 1).deposit_size()
+    assert n == int(np.ceil(1.15 * 1000)) + 20 and aspect == pytest.approx(2.2)
+    deltas = (0, 15, 30, 45, 60, 75, 90)
+    n, aspect = Protocol("bedding_sweep", deltas, 1, n_particles=1000).deposit_size()
+    # naive reference: the corners of a 1 x 2.2 rectangle turned by each angle
+    corners = np.array([[-0.5, -1.1], [0.5, -1.1], [0.5, 1.1], [-0.5, 1.1]])
+    spans = []
+    for d in np.radians(deltas):
+        rot = np.array([[np.cos(d), -np.sin(d)], [np.sin(d), np.cos(d)]])
+        spans.append(np.ptp(corners @ rot.T, axis=0))
+    bw, bh = np.max(spans, axis=0)
+    assert aspect == pytest.approx(bh / bw)
+    assert n == int(np.ceil(1.15 * bw * bh / 2.2 * 1000)) + 20
+
+
+@pytest.mark.parametrize("kw, match", [
+    (dict(kind="size_effect", factors=(100.5,), replicates=1), "integers"),
+    (dict(kind="size_effect", factors=(100,), replicates=0), "replicates"),
+    (dict(kind="bedding_sweep", factors=(0, 180), replicates=1, n_particles=100), r"\[0, 180\)"),
+    (dict(kind="bedding_sweep", factors=(0,), replicates=1), "n_particles"),
+    (dict(kind="biaxial", factors=(0,), replicates=1), "kind"),
+])
+def test_protocol_refuses_what_cannot_be_an_experiment(kw, match):
+    with pytest.raises(ValueError, match=match):
+        Protocol(**kw)
+
+
+def test_digest_changes_with_any_setting_of_the_specimens():
+    a = Protocol("size_effect", (200, 100), 2)
+    assert a.digest() == Protocol("size_effect", (200, 100), 2).digest()
+    for other in (Protocol("size_effect", (200, 100), 2, consolidation_friction=0.1),
+                  Protocol("size_effect", (200, 100), 2, pluviation={"max_steps": 10}),
+                  Protocol("size_effect", (200, 50), 2)):
+        assert other.digest() != a.digest()
+
+
+def test_nearest_angle_writes_a_direction_next_to_the_nominal_one():
+    assert nearest_angle(179.0, 0.0) == pytest.approx(-1.0)
+    assert nearest_angle(1.0, 90.0) == pytest.approx(1.0)      # 89 deg away, not 91
+    assert nearest_angle(0.5, 179.0) == pytest.approx(180.5)
+    assert nearest_angle(89.0, 90.0) == pytest.approx(89.0)
+    assert nearest_angle(44.0, 45.0) == pytest.approx(44.0)
+
+
+def _make_slowly(path, digest, marker):
+    from dembench.specimen import Specimen
+
+    def make():
+        with open(marker, "a") as fh:
+            fh.write("made\n")
+        time.sleep(1.0)
+        return Specimen.load(DATA / "specimen_200.nc")
+
+    sp = cached_specimen(path, make, digest)
+    return sp.n
+
+
+def test_cached_specimen_is_made_once_by_concurrent_jobs_and_refused_with_other_settings(tmp_path):
+    path, marker = tmp_path / "s" / "a.nc", tmp_path / "made.txt"
+    ctx = multiprocessing.get_context("spawn")
+    with ctx.Pool(3) as pool:
+        ns = pool.starmap(_make_slowly, [(path, "d1", marker)] * 3)
+    assert ns == [200, 200, 200]
+    assert marker.read_text().count("made") == 1
+    assert not list(path.parent.glob("*.tmp"))
+    with pytest.raises(ValueError, match="other settings"):
+        cached_specimen(path, lambda: None, "d2")
+
+
+# --------------------------------------------------------------------------- combine
+
+@pytest.fixture(scope="module")
+def small_members(tmp_path_factory):
+    """Three finished small runs (one analysed) and one unfinished, as size-effect members."""
+    import biaxial
+
+    root = tmp_path_factory.mktemp("members")
+    runs = {}
+    for name, specimen, analysis in (("a", "specimen_200.nc", True),
+                                     ("b", "specimen_200_seed1.nc", False),
+                                     ("c", "specimen_200_seed2.nc", False)):
+        cfg = small_cfg(specimen__path=str(DATA / specimen), output__analysis=analysis,
+                        final_axial_strain=0.004, n_frames=4)
+        biaxial.run_experiment(cfg, root / name)
+        runs[name] = root / name
+    shutil.copytree(runs["c"], root / "d")
+    st = json.loads((root / "d" / "status.json").read_text())
+    st["done"] = False
+    (root / "d" / "status.json").write_text(json.dumps(st))
+    runs["d"] = root / "d"
+    members = [(Member("size_effect", 200, 0, 0, 200, 0.0), runs["a"]),
+               (Member("size_effect", 200, 1, 1, 200, 0.0), runs["b"]),
+               (Member("size_effect", 100, 1, 2, 100, 0.0), runs["c"]),
+               (Member("size_effect", 100, 0, 3, 100, 0.0), runs["d"])]
+    return members
+
+
+def test_combine_holds_every_members_own_values_and_nan_for_an_unfinished_one(small_members,
+                                                                             tmp_path):
+    from dembench.io import open_series
+
+    out = tmp_path / "combined.nc"
+    ds = combine(small_members, "size_effect", out, attrs={"scale": "test"})
+    assert list(ds["size"].values) == [100, 200] and ds["size"].dtype == np.int64
+    assert list(ds["replicate"].values) == [0, 1]
+    assert ds["void_ratio"].dims == ("size", "replicate", "axial_strain")
+    for m, run in small_members[:3]:
+        sel = dict(size=m.factor, replicate=m.replicate)
+        with open_series(run / "global.nc") as g:
+            for name in ("void_ratio", "volumetric_strain", "stress_ratio", "step"):
+                np.testing.assert_array_equal(ds[name].sel(sel).values, g[name].values,
+                                              err_msg=name)
+            np.testing.assert_array_equal(ds["member_axial_strain"].sel(sel).values,
+                                          g["axial_strain"].values)
+            assert ds["initial_void_ratio"].sel(sel) == g["void_ratio"].values[0]
+        st = json.loads((run / "status.json").read_text())
+        assert ds["cpu_time"].sel(sel) == st["cpu_time"]
+        assert bool(ds["complete"].sel(sel))
+        assert ds["run_dir"].sel(sel).item() == str(run)
+        assert ds["deposit_seed"].sel(sel) == m.deposit_seed
+    # the frames of one protocol: the coordinate is their median, members agree closely
+    eps = np.stack([ds["member_axial_strain"].sel(size=m.factor, replicate=m.replicate).values
+                    for m, _ in small_members[:3]])
+    np.testing.assert_array_equal(ds["axial_strain"].values, np.median(eps, axis=0))
+    assert ds.attrs["axial_strain_spread"] == pytest.approx(np.max(np.abs(eps - np.median(
+        eps, axis=0))))
+    assert ds.attrs["axial_strain_spread"] < 0.05 * np.diff(ds["axial_strain"].values).min()
+    # the unfinished member: NaN everywhere it was measured, its plan kept
+    d = dict(size=100, replicate=0)
+    assert not bool(ds["complete"].sel(d))
+    for name in ("void_ratio", "stress_ratio", "e", "band_inclination", "cpu_time"):
+        assert np.isnan(ds[name].sel(d).values).all(), name
+    assert ds["deposit_seed"].sel(d) == 3
+    assert ds.attrs["members_complete"] == 3 and ds.attrs["scale"] == "test"
+    assert ds["void_ratio"].attrs["units"] == "1"
+    assert not list(tmp_path.glob("*.tmp"))
+
+
+def test_combine_carries_the_local_measures_per_frame_and_per_band(small_members, tmp_path):
+    ds = combine(small_members, "size_effect")
+    m, run = small_members[0]
+    sel = dict(size=m.factor, replicate=m.replicate)
+    with xr.open_dataset(run / "local.nc") as loc:
+        np.testing.assert_array_equal(ds["e"].sel(sel).values, loc["e"].values)
+        nb = loc.sizes["band"]
+        assert list(ds["band_label"].values[:nb]) == [str(b) for b in loc["band"].values]
+        for name in ("band_inclination", "band_width_d"):
+            np.testing.assert_array_equal(ds[name].sel(sel).values[:, :nb], loc[name].values)
+        np.testing.assert_array_equal(ds["band_centre_x"].sel(sel).values[:, :nb],
+                                      loc["band_centre"].values[..., 0])
+        np.testing.assert_array_equal(ds["band_active"].sel(sel).values[:nb],
+                                      loc["band_active"].values)
+    assert ds["band_inclination"].dims == ("size", "replicate", "axial_strain", "band")
+    assert ds["band_active"].dims == ("size", "replicate", "band")
+    # the member run without analysis has no local measures: NaN
+    assert np.isnan(ds["e"].sel(size=200, replicate=1).values).all()
+
+
+def test_open_experiment_gives_back_what_combine_wrote(small_members, tmp_path):
+    import dembench
+
+    ds = combine(small_members, "size_effect", tmp_path / "combined.nc")
+    again = dembench.open_experiment(tmp_path)          # the folder or the file
+    xr.testing.assert_identical(again.drop_vars("run_dir"), ds.drop_vars("run_dir"))
+    assert list(again["run_dir"].values.ravel()) == list(ds["run_dir"].values.ravel())
+    combine(small_members[:2], "size_effect", tmp_path / "combined.nc")   # replaced in place
+    assert dembench.open_experiment(tmp_path / "combined.nc").sizes["size"] == 1
+    with pytest.raises(FileNotFoundError, match="no combined dataset"):
+        dembench.open_experiment(tmp_path / "nothing")
+
+
+def test_combine_names_the_bedding_sweeps_factor_delta(small_members):
+    members = [(Member("bedding_sweep", d, 0, 0, 200, d), run)
+               for d, (_, run) in zip((45.0, 0.0), small_members[:2])]
+    ds = combine(members, "bedding_sweep")
+    assert ds["delta"].dtype == np.float64 and list(ds["delta"].values) == [0.0, 45.0]
+    assert ds["stress_ratio"].dims == ("delta", "replicate", "axial_strain")
+    with pytest.raises(ValueError, match="same factor and replicate"):
+        combine(members + members[:1], "bedding_sweep")
+
+
+# --------------------------------------------------------------------------- the commands
+
+def test_slurm_launcher_config_composes_single_threaded_jobs():
+    from hydra import compose, initialize_config_dir
+
+    import _config
+    import paper
+
+    _config.register()
+    _config.register_paper()
+    paper._register_resolvers()
+    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
+        cfg = compose("paper", overrides=["experiment=size_effect", "scale=full",
+                                          "hydra/launcher=dembench_slurm"],
+                      return_hydra_config=True)
+    launcher = cfg.hydra.launcher
+    assert "SlurmLauncher" in launcher._target_
+    assert launcher.cpus_per_task == 1 and "export NUMBA_NUM_THREADS=1" in launcher.setup
+    assert list(cfg.experiment.scales.full.factors) == [18000, 9000, 4500]
+    assert cfg.material.normal_stiffness == 3e9 and cfg.loading.axial_strain_rate == 1.25
+
+
+def test_dry_run_prints_every_member_and_the_predicted_time(tmp_path):
+    r = subprocess.run([sys.executable, str(PAPER), "experiment=bedding_sweep", "scale=reduced",
+                        f"dir={tmp_path / 'x'}", "dry_run=true"], capture_output=True, text=True,
+                       timeout=300)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.count("delta_") == 21 and "predicted" in r.stdout
+    assert "wall time with 2 job(s)" in r.stdout
+    assert not (tmp_path / "x" / "experiment.json").exists()
+
+
+def test_a_folder_of_another_protocol_is_refused(tmp_path):
+    import paper
+    from _config import ConfigError
+
+    rec = {"attrs": {"protocol_sha256": "a", "scale": "smoke"}, "protocol": {}}
+    paper.write_plan(tmp_path, rec)
+    paper.write_plan(tmp_path, rec)                   # the same experiment: continued
+    with pytest.raises(ConfigError, match=r"other settings \(protocol_sha256 differ"):
+        paper.write_plan(tmp_path, dict(rec, attrs={"protocol_sha256": "b", "scale": "smoke"}))
+    assert json.loads((tmp_path / "experiment.json").read_text())["attrs"]["protocol_sha256"] \
+        == "a"
+
+
+def _members_state(folder):
+    return {p.parent.relative_to(folder).as_posix(): json.loads(p.read_text()).get("done")
+            for p in Path(folder).glob("*/rep_*/status.json")}
+
+
+@pytest.mark.heavy
+def test_size_effect_smoke_runs_resumes_a_killed_member_and_combines(tmp_path):
+    """The smoke size effect: killed while a member runs, then the same command finishes it."""
+    folder = tmp_path / "se"
+    cmd = [sys.executable, str(PAPER), "experiment=size_effect", "scale=smoke", f"dir={folder}"]
+    p = subprocess.Popen(cmd, start_new_session=True, stdout=subprocess.PIPE,
+                         stderr=subprocess.STDOUT, text=True)
+    deadline = time.time() + 900
+    while time.time() < deadline and p.poll() is None:
+        if any(done is False for done in _members_state(folder).values()):
+            break
+        time.sleep(0.2)
+    assert p.poll() is None, p.stdout.read()
+    os.killpg(p.pid, signal.SIGKILL)
+    p.wait()
+    started = [k for k, done in _members_state(folder).items() if done is False]
+    assert started
+    finished = {k: (folder / k / "global.nc").read_bytes()
+                for k, done in _members_state(folder).items() if done}
+    r = subprocess.run(cmd, capture_output=True, text=True, timeout=1800)
+    assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
+    assert "predicted" in r.stdout.split("member.index")[0]
+    for k in started:
+        assert "resumed" in (folder / k / "biaxial.log").read_text()
+    for k, data in finished.items():          # the finished members were not run again
+        assert (folder / k / "global.nc").read_bytes() == data
+    ds = open_experiment(folder)
+    assert ds.sizes["size"] == 3 and ds.sizes["replicate"] == 2
+    assert bool(ds["complete"].all())
+    assert list(ds["n_particles"].sel(replicate=0).values) == [50, 100, 200]
+    # B and C are cut out of A (before consolidation, the same particles)
+    from dembench.experiment import trimmed_specimen
+    from dembench.specimen import Specimen
+
+    plan = json.loads((folder / "experiment.json").read_text())
+    protocol = Protocol(**plan["protocol"])
+    dep = Specimen.load(next((folder / "deposits").glob("deposit_rep_1_*.nc")))
+    raw = {m.n_particles: trimmed_specimen(protocol, m, dep) for m in protocol.members()
+           if m.replicate == 1}
+    a = {tuple(x) for x in raw[200].positions}
+    assert all(tuple(x) in a for x in raw[100].positions)
+    assert all(tuple(x) in a for x in raw[50].positions)
+    # the specimens record their deposit and fabric
+    assert (ds["deposit_seed"].values == np.array([[0, 1]] * 3)).all()
+    assert np.isfinite(ds["delta_measured"]).all() and ((ds["anisotropy"] >= 0)
+                                                        & (ds["anisotropy"] <= 1)).all()
+    from dembench.io import open_series
+
+    with open_series(folder / "size_100" / "rep_1" / "global.nc") as g:
+        np.testing.assert_array_equal(ds["void_ratio"].sel(size=100, replicate=1).values,
+                                      g["void_ratio"].values)
+    assert ds["axial_strain"].values[-1] == pytest.approx(0.02, abs=1e-4)
+
+
+@pytest.mark.heavy
+def test_bedding_sweep_smoke_through_submitits_local_executor(tmp_path):
+    folder = tmp_path / "bs"
+    r = subprocess.run([sys.executable, str(PAPER), "experiment=bedding_sweep", "scale=smoke",
+                        f"dir={folder}", "launch.launcher=submitit_local",
+                        "experiment.scales.smoke.replicates=1"],
+                       capture_output=True, text=True, timeout=1800)
+    assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
+    ds = open_experiment(folder)
+    assert list(ds["delta"].values) == [0.0, 45.0, 90.0] and bool(ds["complete"].all())
+    assert (folder / ".submitit").is_dir()
+    # one deposit for every angle of the replicate
+    assert len(list((folder / "deposits").glob("*.nc"))) == 1
+    assert ds["band"].size >= 0 and "stress_ratio" in ds
