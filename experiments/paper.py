@@ -287,8 +287,12 @@ def drive(cfg: PaperConfig, task_overrides, hydra_overrides) -> int:
     write_plan(folder, plan_record(cfg, protocol))
     status = 0
     if todo:
+        # the jobs unpickle this script's configuration classes (module _config): submitit's
+        # workers (and Slurm's, which inherit the environment) need experiments/ on the path
+        path = os.pathsep.join(p for p in (str(Path(__file__).resolve().parent),
+                                           os.environ.get("PYTHONPATH")) if p)
         env = dict(os.environ, NUMBA_NUM_THREADS=str(cfg.launch.threads_per_job),
-                   HYDRA_FULL_ERROR="1")
+                   HYDRA_FULL_ERROR="1", PYTHONPATH=path)
         cmd = [sys.executable, str(Path(__file__).resolve()), "-m", *task_overrides,
                f"member.index={','.join(str(i) for i in todo)}", *extra]
         print("paper:", " ".join(cmd), flush=True)

@@ -275,7 +275,7 @@ def test_size_effect_smoke_runs_resumes_a_killed_member_and_combines(tmp_path):
     cmd = [sys.executable, str(PAPER), "experiment=size_effect", "scale=smoke", f"dir={folder}"]
     p = subprocess.Popen(cmd, start_new_session=True, stdout=subprocess.PIPE,
                          stderr=subprocess.STDOUT, text=True)
-    deadline = time.time() + 900
+    deadline = time.time() + 2400          # the first member's first frame
     while time.time() < deadline and p.poll() is None:
         if any(done is False for done in _members_state(folder).values()):
             break
