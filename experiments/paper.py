@@ -48,6 +48,10 @@ LAUNCHERS = ("joblib", "submitit_local", "slurm")
 #: max_steps
 PREDICTED_DEPOSITION_STEPS = 300_000
 PREDICTED_CONSOLIDATION_STEPS = 200_000
+#: CPU seconds of the run analysis (local.nc) per particle and stored frame: 12-14 CPU-s for
+#: 9 frames of the 200-pentagon smoke members under a load of ~10 on 2 cores, halved for a
+#: free machine (the tests' CPU rate was half the nominal one there too)
+ANALYSIS_SECONDS_PER_PARTICLE_FRAME = 3.5e-3
 #: ratio of the network-aware time step of a consolidated specimen to the probe bound of
 #: biaxial.validate (the main job on the shipped specimen: dt 1.466e-6 s against the probe's 2.788e-6 s)
 NETWORK_STEP_FACTOR = 0.526
@@ -125,8 +129,10 @@ def member_prediction(cfg: PaperConfig, protocol, member, makes_deposit: bool) -
     t_dep = predicted_seconds(n_dep, dep) if makes_deposit else 0.0
     t_spec = predicted_seconds(member.n_particles, con)
     t_test = predicted_seconds(member.n_particles, shear_steps)
-    return dict(deposit=t_dep, specimen=t_spec, test=t_test, steps=shear_steps,
-                total=t_dep + t_spec + t_test)
+    t_analysis = (ANALYSIS_SECONDS_PER_PARTICLE_FRAME * member.n_particles
+                  * (bcfg.output.n_frames + 1)) if bcfg.output.analysis else 0.0
+    return dict(deposit=t_dep, specimen=t_spec, test=t_test, analysis=t_analysis,
+                steps=shear_steps, total=t_dep + t_spec + t_test + t_analysis)
 
 
 def schedule(times: list[float], jobs: int) -> float:
@@ -281,7 +287,7 @@ def drive(cfg: PaperConfig, task_overrides, hydra_overrides) -> int:
     print("\n".join(rows), flush=True)
     print(f"paper: predicted {duration_text(sum(times))} of CPU, {duration_text(wall)} of wall "
           f"time with {jobs} job(s) at {PREDICTED_PARTICLE_STEPS_PER_SECOND / 1e6:g} M "
-          f"particle-steps/s per job (the run analysis comes on top)", flush=True)
+          f"particle-steps/s per job, the run analysis included", flush=True)
     if cfg.dry_run:
         return 0
     write_plan(folder, plan_record(cfg, protocol))
