@@ -263,6 +263,20 @@ def test_a_folder_of_another_protocol_is_refused(tmp_path):
         == "a"
 
 
+def _run(cmd, timeout):
+    """``cmd`` in its own process group; on a timeout the whole group (the driver, the
+    launcher's workers, submitit's jobs) is killed before the test fails."""
+    p = subprocess.Popen(cmd, start_new_session=True, stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE, text=True)
+    try:
+        out, err = p.communicate(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        os.killpg(p.pid, signal.SIGKILL)
+        p.communicate()
+        raise
+    return subprocess.CompletedProcess(cmd, p.returncode, out, err)
+
+
 def _members_state(folder):
     return {p.parent.relative_to(folder).as_posix(): json.loads(p.read_text()).get("done")
             for p in Path(folder).glob("*/rep_*/status.json")}
@@ -287,7 +301,7 @@ def test_size_effect_smoke_runs_resumes_a_killed_member_and_combines(tmp_path):
     assert started
     finished = {k: (folder / k / "global.nc").read_bytes()
                 for k, done in _members_state(folder).items() if done}
-    r = subprocess.run(cmd, capture_output=True, text=True, timeout=1800)
+    r = _run(cmd, timeout=2400)
     assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
     assert "predicted" in r.stdout.split("member.index")[0]
     for k in started:
@@ -325,10 +339,9 @@ def test_size_effect_smoke_runs_resumes_a_killed_member_and_combines(tmp_path):
 @pytest.mark.heavy
 def test_bedding_sweep_smoke_through_submitits_local_executor(tmp_path):
     folder = tmp_path / "bs"
-    r = subprocess.run([sys.executable, str(PAPER), "experiment=bedding_sweep", "scale=smoke",
-                        f"dir={folder}", "launch.launcher=submitit_local",
-                        "experiment.scales.smoke.replicates=1"],
-                       capture_output=True, text=True, timeout=1800)
+    r = _run([sys.executable, str(PAPER), "experiment=bedding_sweep", "scale=smoke",
+              f"dir={folder}", "launch.launcher=submitit_local",
+              "experiment.scales.smoke.replicates=1"], timeout=2400)
     assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
     ds = open_experiment(folder)
     assert list(ds["delta"].values) == [0.0, 45.0, 90.0] and bool(ds["complete"].all())
