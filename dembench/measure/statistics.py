@@ -30,7 +30,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 from scipy import stats as _st
 
-from ._common import MeasureError
+from ._common import MeasureError, as_vector
 
 __all__ = ["SteadyState", "steady_state", "mser", "statistical_inefficiency", "block_sem", "tost",
            "tost_z", "factor_anova", "split_strain", "trend", "friction_angle", "dilatancy_angle",
@@ -58,16 +58,9 @@ def _timeseries():
 
 
 def _series(x, name: str, min_len: int = 2) -> np.ndarray:
-    try:
-        a = np.asarray(x, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise MeasureError(f"{name}: expected a numeric array of shape (n,) ({exc})") from None
-    if a.ndim != 1:
-        raise MeasureError(f"{name}: expected shape (n,), got {a.shape}")
+    a = as_vector(x, name)
     if a.size < min_len:
         raise MeasureError(f"{name}: expected at least {min_len} values, got {a.size}")
-    if not np.all(np.isfinite(a)):
-        raise MeasureError(f"{name}: values must be finite (found NaN or inf)")
     return a
 
 
