@@ -110,3 +110,28 @@ def assert_same_checkpoint(a, b):
         for r in (ra, rb):
             del r["wall_time"], r["cpu_time"], r["run_id"]      # timings and identity
         assert ra == rb
+
+
+X_BAND_STRAINS = np.array([0.0, 0.02, 0.04, 0.06, 0.08, 0.11, 0.13])
+
+
+def write_x_band_run(run_dir, axial_strain=X_BAND_STRAINS):
+    """A finished-looking synthetic run folder: an X of 7 d bands at 56 deg slipping to 0.3 w.
+
+    3000 pentagons (``synthetic.pentagon_packing(3000, seed=8)``), one frame per
+    ``axial_strain``; the outline follows the same field. No status.json is written.
+    """
+    from dembench.measure import synthetic as sy
+    from dembench.measure.trajectory import Frame
+
+    shapes, X, A = sy.pentagon_packing(3000, seed=8)
+    d = shapes.mean_diameter
+    c, width = X.mean(axis=0), 7.0 * d
+    ol0 = sy.particle_outline(shapes, X, A, 0.5 * d)
+    frames = []
+    for k, s in enumerate(np.linspace(0.0, 0.3, len(axial_strain)) * width):
+        u, rot = sy.conjugate_x(X, c, np.radians(56.0), width, s)
+        uo, _ = sy.conjugate_x(ol0, c, np.radians(56.0), width, s)
+        frames.append(Frame(time=float(k), positions=X + u, angles=A + rot, boundary=ol0 + uo))
+    sy.write_run(run_dir, shapes, frames, axial_strain=axial_strain)
+    return run_dir

@@ -6,28 +6,18 @@ import numpy as np
 import pytest
 
 import accuracy_measurement as am
+from small_runs import X_BAND_STRAINS, write_x_band_run
 from dembench.io import open_series, open_trajectory
-from dembench.measure import synthetic as sy
 from dembench.measure.analysis import RunAnalysis
-from dembench.measure.trajectory import Frame
 
-EPS = np.array([0.0, 0.02, 0.04, 0.06, 0.08, 0.11, 0.13])
+EPS = X_BAND_STRAINS
 
 
 @pytest.fixture(scope="module")
 def x_runs(tmp_path_factory):
     """A finished synthetic run (an X of 7 d bands slipping to 0.3 w, 3000 pentagons) and an unfinished one."""
-    shapes, X, A = sy.pentagon_packing(3000, seed=8)
-    d = shapes.mean_diameter
-    c, width = X.mean(axis=0), 7.0 * d
-    ol0 = sy.particle_outline(shapes, X, A, 0.5 * d)
-    frames = []
-    for k, s in enumerate(np.linspace(0.0, 0.3, EPS.size) * width):
-        u, rot = sy.conjugate_x(X, c, np.radians(56.0), width, s)
-        uo, _ = sy.conjugate_x(ol0, c, np.radians(56.0), width, s)
-        frames.append(Frame(time=float(k), positions=X + u, angles=A + rot, boundary=ol0 + uo))
     root = tmp_path_factory.mktemp("study")
-    sy.write_run(root / "x_done", shapes, frames, axial_strain=EPS)
+    write_x_band_run(root / "x_done", EPS)
     (root / "x_done" / "status.json").write_text(json.dumps({"done": True}))
     (root / "x_running").mkdir()
     (root / "x_running" / "trajectory.nc").touch()

@@ -156,22 +156,9 @@ def test_errors_name_the_problem(tmp_path):
 @pytest.fixture(scope="module")
 def x_run(tmp_path_factory):
     """A finished synthetic run folder: an X of 7 d bands slipping to 0.3 w (3000 pentagons, 7 frames)."""
-    from dembench.measure import synthetic as sy
-    from dembench.measure.trajectory import Frame
+    from small_runs import write_x_band_run
 
-    eps = np.array([0.0, 0.02, 0.04, 0.06, 0.08, 0.11, 0.13])
-    shapes, X, A = sy.pentagon_packing(3000, seed=8)
-    d = shapes.mean_diameter
-    c, width = X.mean(axis=0), 7.0 * d
-    ol0 = sy.particle_outline(shapes, X, A, 0.5 * d)
-    frames = []
-    for k, s in enumerate(np.linspace(0.0, 0.3, eps.size) * width):
-        u, rot = sy.conjugate_x(X, c, np.radians(56.0), width, s)
-        uo, _ = sy.conjugate_x(ol0, c, np.radians(56.0), width, s)
-        frames.append(Frame(time=float(k), positions=X + u, angles=A + rot, boundary=ol0 + uo))
-    run = tmp_path_factory.mktemp("runs") / "x_done"
-    sy.write_run(run, shapes, frames, axial_strain=eps)
-    return run
+    return write_x_band_run(tmp_path_factory.mktemp("runs") / "x_done")
 
 
 @pytest.mark.heavy
