@@ -55,6 +55,10 @@ REPLICATE_SETTINGS = ("preset_fast", "replicate_1", "replicate_2", "replicate_3"
 """One specimen at the fast settings, as is and with perturbed initial velocities: their
 spread is the run-to-run noise, what any change of setting stirs up in a chaotic test."""
 
+STIFF_REFERENCE = "reference_kn1e5"
+"""The reference's settings at k_n / sigma3 = 1e5: whether the reference is converged in the
+stiffness, and every setting judged against it as well."""
+
 PRESETS = {"fast": "preset_fast", "reference": "reference"}
 """Each preset (conf/preset/<name>.yaml) and the study member that measures it."""
 
@@ -520,6 +524,11 @@ def _fmt(x, k=None) -> str:
     return f"{x:.4g}"
 
 
+def _all_in_noise(verdict: dict) -> str:
+    """'yes' when every judged quantity is in the noise, 'no' when one is not, '-' unjudged."""
+    return "-" if not verdict else "yes" if all(x["in_noise"] for x in verdict.values()) else "no"
+
+
 def markdown_table(rows: dict, judged: dict, reference: str = "reference") -> str:
     """The study's table: cost, then every quantity with its difference from the reference."""
     qs = [k for k in QUANTITIES if any(k in r for r in rows.values())]
@@ -538,7 +547,7 @@ def markdown_table(rows: dict, judged: dict, reference: str = "reference") -> st
                 continue
             mark = "" if v[k]["in_noise"] else " **x**"
             cells.append(f"{_fmt(r[k])} ({v[k]['difference']:+.3g}){mark}")
-        cells.append("-" if not v else "yes" if all(x["in_noise"] for x in v.values()) else "no")
+        cells.append(_all_in_noise(v))
         lines.append("| " + " | ".join(cells) + " |")
     if judged["missing"]:
         return ("\n".join(lines) + f"\n\nNot judged yet (values only): missing "
@@ -584,17 +593,19 @@ def cost_model_table(rows: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
-def preset_table(rows: dict, judged: dict, stability: dict) -> str:
+def preset_table(rows: dict, judged: dict, stability: dict, stiff: dict | None = None) -> str:
     """The presets: their settings, measured cost, verdict and the projected paper-scale run.
 
     A test to ``PAPER_STRAIN`` needs the member's steps x PAPER_STRAIN / its final
     strain (the step and the strain rate depend on the particles, not on their
     number); its CPU time is projected at the member's own CPU time per
-    particle-step (1500 particles, one core).
+    particle-step (1500 particles, one core). ``stiff``: the verdicts against
+    :data:`STIFF_REFERENCE` (``judge(rows, STIFF_REFERENCE)``), a column when given.
     """
     head = ["preset", "measured by", "k_n/sigma3", "I", "safety", "restitution",
             "CPU s (1500, 15 %)", "CPU us per particle-step", "speed-up vs default",
-            "all in noise", "stability at its settings",
+            "all in noise"] + ([f"all in noise vs {STIFF_REFERENCE}"] if stiff else []) + [
+            "stability at its settings",
             f"steps to {PAPER_STRAIN:.0%}",
             f"CPU h, {PAPER_PARTICLES} to {PAPER_STRAIN:.0%} (projected)"]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
@@ -612,7 +623,8 @@ def preset_table(rows: dict, judged: dict, stability: dict) -> str:
                  f"{r['inertial_number']:.2g}", f"{r['safety_factor']:g}",
                  f"{r['restitution']:g}", _fmt(r["cpu_time"], "cpu_time"),
                  f"{per_ps * 1e6:.2f}", _fmt(base / r["cpu_time"]) if base else "-",
-                 "-" if not v else "yes" if all(x["in_noise"] for x in v.values()) else "no",
+                 _all_in_noise(v)] + ([_all_in_noise(stiff["verdicts"].get(member, {}))]
+                                      if stiff else []) + [
                  "-" if st is None else f"{st['passed']}/{st['rows']} rows passed",
                  f"{steps:.3g}", f"{PAPER_PARTICLES * steps * per_ps / 3600:.3g}"]
         lines.append("| " + " | ".join(cells) + " |")
@@ -701,15 +713,23 @@ def write_report(study: Path, doc: Path | None, steady_from: float = STEADY_FROM
             rows[name] = {k: v for k, v in json.loads(stored.read_text()).items()
                           if k != "setting"}
     judged = judge(rows)
+    stiff = judge(rows, STIFF_REFERENCE) if STIFF_REFERENCE in rows else None
     report = dict(study=str(study), steady_from=steady_from, noise_factor=NOISE_FACTOR,
                   rows=rows, **judged, written=time.strftime("%Y-%m-%d %H:%M:%S"))
+    if stiff is not None:
+        report["against_" + STIFF_REFERENCE] = stiff["verdicts"]
     (study / "report.json").write_text(json.dumps(report, indent=1))
     figdir = (doc.parent / "figures") if doc is not None else study
     figdir.mkdir(parents=True, exist_ok=True)
     plots = pareto_plots(rows, judged, figdir)
     if doc is not None:
-        body = (markdown_table(rows, judged) + "\n### Presets\n\n"
-                + preset_table(rows, judged, stored_stability(store))
+        body = (markdown_table(rows, judged)
+                + (f"\n### Against `{STIFF_REFERENCE}` ({setting_description(STIFF_REFERENCE)})\n\n"
+                   "The same members, each difference now taken from the stiffer reference "
+                   "(the same noise floor).\n\n" + markdown_table(rows, stiff, STIFF_REFERENCE)
+                   if stiff is not None else "")
+                + "\n### Presets\n\n"
+                + preset_table(rows, judged, stored_stability(store), stiff)
                 + "\n### Cost model\n\n" + cost_model_table(rows) + "\n"
                 + ("\n### Verlet skin\n\n" + skin_table(json.loads(skin.read_text())) + "\n"
                    if store is not None and (skin := store / "skin.json").exists() else "")

@@ -5,7 +5,8 @@
     python experiments/validate.py combined.nc --margin 0.01 --alpha 0.05
 
 Writes ``<stem>_validation.md`` and ``<stem>_validation.json`` beside the dataset,
-and caches the mask-placement re-analyses of the runs (the e_s systematics; the
+the counterparts of the paper's Figs. 4-9 (PNG and PDF) into ``figures/`` there
+(``dembench.viz.experiment_figures``; ``--no-figures`` skips them), and caches the mask-placement re-analyses of the runs (the e_s systematics; the
 run folders are the dataset's ``run_dir``) in ``<stem>_placements.json`` there, so
 a second call repeats none. The statistics are in
 ``dembench.measure.experiment_validation`` and ``dembench.measure.statistics``.
@@ -60,6 +61,7 @@ def main(argv=None) -> int:
     ap.add_argument("--margin", type=float, default=0.01, help="TOST equivalence margin of e_s (void ratio)")
     ap.add_argument("--alpha", type=float, default=0.05, help="level of every test")
     ap.add_argument("--min-frames", type=int, default=10, help="fewest frames of a steady window")
+    ap.add_argument("--no-figures", action="store_true", help="do not draw the figures (Figs. 4-9)")
     ap.add_argument("--no-placements", action="store_true",
                     help="do not re-analyse the runs at the mask-placement family (no e_s systematics)")
     args = ap.parse_args(argv)
@@ -88,6 +90,13 @@ def main(argv=None) -> int:
                                         log=lambda s: print(s, flush=True))
             placements = {name: found[str(path)] for name, path in dirs.items()}
         report = ev.validate(ds, placements, margin=args.margin, alpha=args.alpha, min_frames=args.min_frames)
+        if not args.no_figures:
+            from dembench.viz.experiment_figures import experiment_figures
+
+            figures = experiment_figures(ds, args.dataset.parent / "figures",
+                                         run_folder=lambda d: run_folder(d, args.dataset),
+                                         split_strain=report.get("split", {}).get("split_strain"))
+            report["figures"] = {k: [str(p) for p in v] for k, v in figures.items()}
     finally:
         ds.close()
     report["dataset"] = str(args.dataset)
@@ -97,6 +106,8 @@ def main(argv=None) -> int:
     for c in report["claims"]:
         print(f"{c['verdict']:>12.12} | {c['claim']}")
     print(f"wrote {paths['markdown']} and {paths['json']} ({report['cpu_s']:.1f} s CPU)")
+    for name, files in report.get("figures", {}).items():
+        print(f"figure {name}: " + (", ".join(files) if files else "not drawn (no run folder at hand)"))
     return 0
 
 

@@ -376,7 +376,9 @@ def validate(ds, placements: dict | None = None, *, margin: float = 0.01, alpha:
                     phi = st.friction_angle(ratio[k])
                     rate = st.dilation_rate(grids["volumetric_strain"][f, r], eps, window=dilation_window)
                     rmin = float(np.nanmin(rate)) if np.isfinite(rate).any() else float("nan")
-                    psi = st.dilatancy_angle(rmin) if np.isfinite(rmin) else float("nan")
+                    # r >= 1: the specimen contracts faster than it shortens (lateral
+                    # compression too, e.g. a short run still settling): no dilatancy angle
+                    psi = st.dilatancy_angle(rmin) if np.isfinite(rmin) and rmin < 1.0 else float("nan")
                     run["angles"] = {"peak_stress_ratio": float(ratio[k]), "peak_axial_strain": float(eps[k]),
                                      "friction_angle": phi, "max_dilation_rate": rmin,
                                      "max_dilation_axial_strain": float(eps[int(np.nanargmin(rate))])
@@ -878,4 +880,9 @@ def markdown_report(rep: dict, title: str = "Validation") -> str:
                  f"{_fmtp(sv.get('mean'), '.4f')} +- {_fmtp(sv.get('sem'), '.2g')} | {_fmtp(se.get('mean'), '.4f')} +- "
                  f"{_fmtp(se.get('sem'), '.2g')} | {_fmtp(ss.get('start_strain'), '.3f')} | {_fmtp(ss.get('mean'), '.4f')}"
                  f" +- {_fmtp(ss.get('sem'), '.4f')} | {ss.get('steady')} | {_fmtp(ss.get('g'), '.1f')} |")
+    if rep.get("figures"):
+        L += ["", "## Figures", ""]
+        for name, files in rep["figures"].items():
+            L.append(f"* {name}: " + (", ".join(f"`{Path(f).name}`" for f in files) if files
+                                      else "not drawn (no run folder with a trajectory)"))
     return "\n".join(L) + "\n"

@@ -74,6 +74,47 @@ def biaxial_figure(series, frame: dict, static: dict, path, title: str | None = 
     a2.set_ylabel("volumetric strain (%)\n(compression +, dilation -)")
     a2.grid(alpha=0.3)
 
+    n = draw_specimen(a3, frame, static, reference_angle=reference_angle, local=local)
+    if local is not None:
+        _local_panels(fig, gs, series, local, ea)
+    a3.set_xlabel("x (m)")
+    a3.set_ylabel("y (m)")
+    eps = ea[-1] if ea.size else float("nan")
+    a3.set_title(f"{n} particles at axial strain {eps:.1f} %")
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout()
+    return _save(fig, path, dpi)
+
+
+def rotation_scale(rotation) -> float:
+    """The +- limit (deg) of the rotation colours: the 95th percentile of |rotation|, >= 1 deg."""
+    return max(1.0, float(np.percentile(np.abs(rotation), 95)))
+
+
+def draw_specimen(ax, frame: dict, static: dict, reference_angle=None, local=None,
+                  colorbar: bool = True, rotation_limit: float | None = None) -> int:
+    """Draw one frame on ``ax``: particles coloured by rotation, the outline, and the masks.
+
+    Parameters
+    ----------
+    frame : frame dict (``position`` (N, 2) m, ``angle`` (N,) rad, optional ``boundary``)
+    static : static dict (``local_vertices``, ``n_vertices``, ``shape_index``, and
+        ``initial_angle`` as the rotation reference unless ``reference_angle`` (N,) rad)
+    local : the run's local Dataset (local.nc), optional: its last frame's masks
+        (gold, labelled) and detected band lines (green, with their inclination)
+        are drawn on top, the paper's Fig. 9; ``frame`` should be that frame
+    colorbar : add the rotation's colour bar (deg)
+    rotation_limit : deg, the colour scale's +- limit; default the 95th percentile of
+        |rotation| (at least 1 deg)
+
+    Returns
+    -------
+    int
+        The number of particles drawn.
+    """
+    from matplotlib.patches import Polygon
+
     lv = np.asarray(static["local_vertices"], dtype=np.float64)
     nv = np.asarray(static["n_vertices"], dtype=np.int64)
     si = np.asarray(static["shape_index"], dtype=np.int64)
@@ -81,23 +122,30 @@ def biaxial_figure(series, frame: dict, static: dict, path, title: str | None = 
     ref = reference_angle if reference_angle is not None else static.get("initial_angle", angle)
     rot = np.degrees(angle - np.asarray(ref, dtype=np.float64))
     wv = world_vertices(lv, nv, si, np.asarray(frame["position"], dtype=np.float64), angle)
-    lim = max(1.0, float(np.percentile(np.abs(rot), 95)))
-    draw_particles(a3, wv, nv[si], rot, vmin=-lim, vmax=lim,
+    lim = rotation_limit if rotation_limit is not None else rotation_scale(rot)
+    draw_particles(ax, wv, nv[si], rot, vmin=-lim, vmax=lim, colorbar=colorbar,
                    label="rotation since the start of shearing (deg)",
                    linewidth=0.1 if si.size > 2000 else 0.2)
     if frame.get("boundary") is not None:
         b = np.asarray(frame["boundary"], dtype=np.float64)
-        a3.plot(np.r_[b[:, 0], b[:1, 0]], np.r_[b[:, 1], b[:1, 1]], color="k", lw=0.8)
-    if local is not None:
-        _local_panels(fig, gs, a3, series, local, ea)
-    a3.set_xlabel("x (m)")
-    a3.set_ylabel("y (m)")
-    eps = ea[-1] if ea.size else float("nan")
-    a3.set_title(f"{si.size} particles at axial strain {eps:.1f} %")
-    if title:
-        fig.suptitle(title)
-    fig.tight_layout()
-    return _save(fig, path, dpi)
+        ax.plot(np.r_[b[:, 0], b[:1, 0]], np.r_[b[:, 1], b[:1, 1]], color="k", lw=0.8)
+    if local is not None and "mask_vertices" in local:
+        for j, p in enumerate(local["mask_vertices"].values[-1]):
+            p = p[np.all(np.isfinite(p), axis=1)]
+            if len(p) < 3:
+                continue
+            ax.add_patch(Polygon(p, closed=True, facecolor="gold", edgecolor="darkorange",
+                                 alpha=0.45, lw=1.0))
+            c = p.mean(axis=0)
+            ax.text(c[0], c[1], str(local["mask"].values[j]), fontsize=7, ha="center", va="center")
+    if local is not None and local.sizes.get("band", 0):
+        for k, b in enumerate(local["band"].values):
+            s, e = local["band_start"].values[-1, k], local["band_end"].values[-1, k]
+            if np.all(np.isfinite([s, e])):
+                ax.plot([s[0], e[0]], [s[1], e[1]], color="green", lw=1.0, ls="--")
+                ax.text(e[0], e[1], f"{b}: {local['band_inclination'].values[-1, k]:.0f} deg",
+                        color="green", fontsize=8)
+    return int(si.size)
 
 
 def _save(fig, path, dpi):
@@ -110,10 +158,8 @@ def _save(fig, path, dpi):
     return path
 
 
-def _local_panels(fig, gs, a_spec, series, local, ea):
-    """Void ratios vs axial strain, the paper's Fig. 6, and masks / bands on the specimen (Fig. 9)."""
-    from matplotlib.patches import Polygon
-
+def _local_panels(fig, gs, series, local, ea):
+    """Void ratios vs axial strain and the paper's Fig. 6."""
     b1 = fig.add_subplot(gs[0, 1])
     b2 = fig.add_subplot(gs[1, 1])
     eps = 100.0 * np.asarray(local["axial_strain"].values, dtype=np.float64)
@@ -135,23 +181,9 @@ def _local_panels(fig, gs, a_spec, series, local, ea):
                         label=f"band {b}")
         b2.plot(g, local["e"].values, color="k", lw=1.0, ls="--", label="specimen e")
         b2.legend(frameon=False, fontsize=8)
-        masks = local["mask_vertices"].values[-1]
-        for j, p in enumerate(masks):
-            p = p[np.all(np.isfinite(p), axis=1)]
-            a_spec.add_patch(Polygon(p, closed=True, facecolor="gold", edgecolor="darkorange",
-                                     alpha=0.45, lw=1.0))
-            c = p.mean(axis=0)
-            a_spec.text(c[0], c[1], str(local["mask"].values[j]), fontsize=7, ha="center", va="center")
     else:
         b2.text(0.5, 0.5, "no mask: " + str(local.attrs.get("notes", "")), transform=b2.transAxes,
                 ha="center", va="center", wrap=True, fontsize=8)
-    if local.sizes.get("band", 0):
-        for k, b in enumerate(local["band"].values):
-            s, e = local["band_start"].values[-1, k], local["band_end"].values[-1, k]
-            if np.all(np.isfinite([s, e])):
-                a_spec.plot([s[0], e[0]], [s[1], e[1]], color="green", lw=1.0, ls="--")
-                a_spec.text(e[0], e[1], f"{b}: {local['band_inclination'].values[-1, k]:.0f} deg",
-                            color="green", fontsize=8)
     b1.set_ylabel("void ratio")
     b1.set_xlabel("axial strain (%)")
     b1.grid(alpha=0.3)

@@ -6,7 +6,7 @@ import numpy as np
 
 
 def draw_particles(ax, world_vertices, n_vertices, values=None, cmap="coolwarm", vmin=None,
-                   vmax=None, label=None, edgecolor="k", linewidth=0.2):
+                   vmax=None, label=None, edgecolor="k", linewidth=0.2, colorbar=True):
     """Draw polygons on ``ax``, filled by ``values`` (N,) through ``cmap``.
 
     Parameters
@@ -14,6 +14,7 @@ def draw_particles(ax, world_vertices, n_vertices, values=None, cmap="coolwarm",
     world_vertices : (N, V, 2) m
     n_vertices : (N,) vertex count of each particle
     values : (N,) optional colour values; a colour bar labelled ``label`` is added
+        unless ``colorbar`` is false
     """
     from matplotlib.collections import PolyCollection
 
@@ -27,7 +28,7 @@ def draw_particles(ax, world_vertices, n_vertices, values=None, cmap="coolwarm",
     ax.add_collection(pc)
     ax.set_aspect("equal")
     ax.autoscale_view()
-    if values is not None:
+    if values is not None and colorbar:
         ax.figure.colorbar(pc, ax=ax, label=label, shrink=0.8)
     return pc
 

@@ -334,6 +334,19 @@ def test_size_effect_smoke_runs_resumes_a_killed_member_and_combines(tmp_path):
         np.testing.assert_array_equal(ds["void_ratio"].sel(size=100, replicate=1).values,
                                       g["void_ratio"].values)
     assert ds["axial_strain"].values[-1] == pytest.approx(0.02, abs=1e-4)
+    # the validation, its figures (Figs. 4-6) and the notebook on the smoke outputs
+    from test_views import execute_notebook
+
+    r = _run([sys.executable, str(ROOT / "experiments" / "validate.py"),
+              str(folder / "combined.nc")], timeout=1200)
+    assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
+    rep = json.loads((folder / "combined_validation.json").read_text())
+    assert rep["members_used"] == 6 and len(rep["claims"]) >= 2    # no band at 2 %: no band claims
+    figures = {k: [Path(p) for p in v] for k, v in rep["figures"].items()}
+    assert [p.name for p in figures["patterns"]] == ["fig4_patterns.png", "fig4_patterns.pdf"]
+    assert all(p.stat().st_size > 1000 for v in figures.values() for p in v)
+    text = execute_notebook(folder / "combined.nc")
+    assert "size_effect at scale smoke" in text and "range across size" in text
 
 
 @pytest.mark.heavy

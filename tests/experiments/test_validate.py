@@ -212,3 +212,16 @@ def test_replicates_needed_and_smallest_margin():
     for p in rep["band_void_ratio"]["pairs"]:
         assert p["equivalent"] == (p["margin_needed"] < 0.01)
         assert p["margin_needed"] >= abs(p["difference"])
+
+
+def test_a_run_that_only_contracts_has_no_dilatancy_angle_and_does_not_stop_the_report():
+    # a smoke-sized run: the membrane still compacts the specimen, d eps_v / d eps_a > 1 throughout
+    ds = synthetic_combined(n_replicates=2, n_frames=41, seed=3)
+    eps = ds["axial_strain"].values
+    ds["volumetric_strain"].loc[dict(size=1000, replicate=0)] = 1.5 * eps
+    rep = ev.validate(ds)
+    run = next(r for r in rep["runs"] if r["factor"] == 1000 and r["replicate"] == 0)
+    assert run["angles"]["max_dilation_rate"] == pytest.approx(1.5, abs=1e-9)
+    assert run["angles"]["dilatancy_angle"] is None and run["angles"]["roscoe"] is None   # NaN as null
+    other = next(r for r in rep["runs"] if r["factor"] == 2000 and r["replicate"] == 0)
+    assert math.isfinite(other["angles"]["dilatancy_angle"]) and other["angles"]["dilatancy_angle"] > 0
