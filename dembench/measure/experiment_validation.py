@@ -47,6 +47,13 @@ PAPER = {
 """The seed paper's numbers the report sets the results against (split tolerance: a factor 1.5
 either side of 4 %, stated before any run was judged)."""
 
+SPECIMEN_CRITERIA = {"delta_tolerance": 2.0, "anisotropy_tolerance": 0.10,
+                     "initial_void_ratio": 0.173, "void_ratio_tolerance": 0.005}
+"""What a specimen must carry after consolidation (issue 14): its bedding angle within 2 deg of
+the nominal delta, the anisotropy of its long-axis fabric within 10 % of the experiment's median
+(one fabric intensity for every specimen), and the paper's initial void ratio 0.173 within 0.005
+(on global.nc's definition, its first frame)."""
+
 PLACEMENT_FAMILY = [{"edge_margin": em, "crossing_margin": cm}
                     for em in (0.5, 1.5, 2.5) for cm in (0.0, 1.0)]
 """Mask placements whose spread of e_s is the measurement's systematic error: the distance kept
@@ -459,6 +466,7 @@ def validate(ds, placements: dict | None = None, *, margin: float = 0.01, alpha:
             runs.append(run)
 
     used = int(complete.sum())
+    specimens = specimen_fitness(ds)
     report = {
         "experiment": str(ds.attrs.get("experiment", "")), "factor": factor, "factor_values": _jsonable(fvals),
         "replicates": int(nR), "members_total": int(nF * nR), "members_used": used,
@@ -475,6 +483,7 @@ def validate(ds, placements: dict | None = None, *, margin: float = 0.01, alpha:
                      "placement_family": family_used if family_used is not None else PLACEMENT_FAMILY,
                      "paper": {k: list(v) if isinstance(v, tuple) else v for k, v in PAPER.items()}},
         "runs": runs,
+        "specimens": specimens,
     }
 
     # ---------------------------------------------------------------- 2. global across the factor
@@ -645,9 +654,79 @@ def _fmtp(x, spec=".3f"):
     return "n/a" if x is None or (isinstance(x, float) and not np.isfinite(x)) else format(x, spec)
 
 
+def specimen_fitness(ds) -> dict:
+    """Per specimen: its bedding angle, fabric intensity and initial void ratio against
+    :data:`SPECIMEN_CRITERIA`, and how many meet each.
+
+    The nominal delta is the factor value (bedding sweep) or the dataset's ``delta``
+    attribute (size effect; 0 when absent). Members without the specimen's values
+    (``delta_measured``, ``anisotropy``, ``initial_void_ratio``: NaN) are not counted.
+    """
+    c = SPECIMEN_CRITERIA
+    factor = factor_name(ds)
+    fvals = np.asarray(ds[factor].values)
+    reps = np.asarray(ds["replicate"].values)
+
+    def grid(name):
+        if name not in ds:
+            return np.full((fvals.size, reps.size), np.nan)
+        return np.asarray(ds[name].transpose(factor, "replicate").values, dtype=np.float64)
+
+    measured, aniso, e0 = grid("delta_measured"), grid("anisotropy"), grid("initial_void_ratio")
+    nominal = (np.broadcast_to(fvals.astype(np.float64)[:, None], measured.shape) if factor == "delta"
+               else np.full(measured.shape, float(ds.attrs.get("delta", 0.0))))
+    deviation = (measured - nominal + 90.0) % 180.0 - 90.0
+    median = float(np.nanmedian(aniso)) if np.isfinite(aniso).any() else float("nan")
+    relative = aniso / median - 1.0
+    rows = []
+    for f in range(fvals.size):
+        for r in range(reps.size):
+            rows.append({"factor": _jsonable(fvals[f]), "replicate": int(reps[r]),
+                         "delta_nominal": float(nominal[f, r]), "delta_measured": float(measured[f, r]),
+                         "delta_deviation": float(deviation[f, r]), "anisotropy": float(aniso[f, r]),
+                         "anisotropy_relative": float(relative[f, r]),
+                         "initial_void_ratio": float(e0[f, r]),
+                         "delta_ok": bool(abs(deviation[f, r]) <= c["delta_tolerance"]),
+                         "anisotropy_ok": bool(abs(relative[f, r]) <= c["anisotropy_tolerance"]),
+                         "void_ratio_ok": bool(abs(e0[f, r] - c["initial_void_ratio"])
+                                               <= c["void_ratio_tolerance"])})
+    have = {k: [x for x in rows if np.isfinite(x[v])] for k, v in
+            (("delta_ok", "delta_deviation"), ("anisotropy_ok", "anisotropy_relative"),
+             ("void_ratio_ok", "initial_void_ratio"))}
+    summary = {k: {"n": len(v), "met": sum(x[k] for x in v)} for k, v in have.items()}
+    finite = lambda a: a[np.isfinite(a)]                                          # noqa: E731
+    return {"criteria": dict(c), "rows": rows, "summary": summary, "anisotropy_median": median,
+            "largest_delta_deviation": float(np.max(np.abs(finite(deviation)))) if finite(deviation).size
+            else float("nan"),
+            "initial_void_ratio_range": [float(finite(e0).min()), float(finite(e0).max())]
+            if finite(e0).size else [float("nan")] * 2}
+
+
 def _claims(rep, factor, alpha) -> list[dict]:
     """The paper's claims with a verdict each: holds, does not hold, or inconclusive."""
     out = []
+    sp = rep.get("specimens")
+    if sp is not None:
+        c, sm = sp["criteria"], sp["summary"]
+
+        def verdict(key):
+            n, met = sm[key]["n"], sm[key]["met"]
+            return "inconclusive (not recorded)" if not n else "holds" if met == n else \
+                f"does not hold ({n - met} of {n} outside)"
+
+        out.append({"claim": f"Every specimen carries its bedding angle within {c['delta_tolerance']:g} deg "
+                             "after consolidation", "verdict": verdict("delta_ok"),
+                    "evidence": f"largest |measured - nominal| {_fmtp(sp['largest_delta_deviation'], '.2f')} deg "
+                                f"over {sm['delta_ok']['n']} specimens"})
+        out.append({"claim": f"Every specimen has one fabric intensity (anisotropy within "
+                             f"{c['anisotropy_tolerance']:.0%} of the median)", "verdict": verdict("anisotropy_ok"),
+                    "evidence": f"median {_fmtp(sp['anisotropy_median'], '.3f')}; relative "
+                                + ", ".join(_fmtp(x['anisotropy_relative'], '+.1%') for x in sp['rows'])})
+        out.append({"claim": f"Every specimen starts at the paper's e0 = {c['initial_void_ratio']:g} "
+                             f"+- {c['void_ratio_tolerance']:g}", "verdict": verdict("void_ratio_ok"),
+                    "evidence": "initial void ratio (global.nc, first frame) "
+                                f"{_fmtp(sp['initial_void_ratio_range'][0], '.4f')}-"
+                                f"{_fmtp(sp['initial_void_ratio_range'][1], '.4f')}"})
     g = rep.get("global", {})
     fv = rep["factor_values"]
     if "volumetric_strain" in g:
@@ -871,6 +950,17 @@ def markdown_report(rep: dict, title: str = "Validation") -> str:
         rng = ls["range"] or [None, None]
         L += ["", f"Range {_fmtp(rng[0], '.3f')}-{_fmtp(rng[1], '.3f')} (paper: {PAPER['gamma_s_range']} across "
               "delta at 24 %).", ""]
+    if rep.get("specimens"):
+        sp = rep["specimens"]
+        L += ["## Specimens after consolidation", "",
+              f"| {f} | replicate | delta nominal | delta measured | deviation (deg) | anisotropy | "
+              "vs median | initial e |", "|---:|---:|---:|---:|---:|---:|---:|---:|"]
+        for r in sp["rows"]:
+            L.append(f"| {r['factor']} | {r['replicate']} | {_fmtp(r['delta_nominal'], '.1f')} | "
+                     f"{_fmtp(r['delta_measured'], '.2f')} | {_fmtp(r['delta_deviation'], '+.2f')} | "
+                     f"{_fmtp(r['anisotropy'], '.3f')} | {_fmtp(r['anisotropy_relative'], '+.1%')} | "
+                     f"{_fmtp(r['initial_void_ratio'], '.4f')} |")
+        L.append("")
     L += ["## Runs", "",
           f"| {f} | replicate | e_v steady from | e_v | e steady | e_s steady from | e_s | e_s steady? | g(e_s) |",
           "|---:|---:|---:|---:|---:|---:|---:|---|---:|"]

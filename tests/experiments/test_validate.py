@@ -225,3 +225,37 @@ def test_a_run_that_only_contracts_has_no_dilatancy_angle_and_does_not_stop_the_
     assert run["angles"]["dilatancy_angle"] is None and run["angles"]["roscoe"] is None   # NaN as null
     other = next(r for r in rep["runs"] if r["factor"] == 2000 and r["replicate"] == 0)
     assert math.isfinite(other["angles"]["dilatancy_angle"]) and other["angles"]["dilatancy_angle"] > 0
+
+
+def test_specimen_fitness_against_the_issues_criteria():
+    ds = synthetic_combined("bedding_sweep", n_replicates=2, n_frames=41, seed=4)
+    nominal = ds["delta"].values[:, None]                          # 0, 30, 60, 90
+    dev = np.array([[1.0, -1.0], [0.5, 2.5], [-0.2, 0.0], [1.9, -1.5]])
+    measured = nominal + dev
+    measured[0, 0] = 181.0                                         # a direction: 1 deg from 0
+    aniso = np.full((4, 2), 0.30)
+    aniso[2, 1] = 0.345                                            # +15 % of the median 0.30
+    e0 = np.full((4, 2), 0.173)
+    e0[3, 0] = 0.179
+    ds["delta_measured"] = (("delta", "replicate"), measured)
+    ds["anisotropy"] = (("delta", "replicate"), aniso)
+    ds["initial_void_ratio"] = (("delta", "replicate"), e0)
+    sp = ev.specimen_fitness(ds)
+    rows = {(r["factor"], r["replicate"]): r for r in sp["rows"]}
+    assert rows[(0.0, 0)]["delta_deviation"] == pytest.approx(1.0)
+    assert rows[(30.0, 1)]["delta_deviation"] == pytest.approx(2.5) and not rows[(30.0, 1)]["delta_ok"]
+    assert rows[(60.0, 1)]["anisotropy_relative"] == pytest.approx(0.15) and not rows[(60.0, 1)]["anisotropy_ok"]
+    assert not rows[(90.0, 0)]["void_ratio_ok"] and rows[(90.0, 1)]["void_ratio_ok"]
+    assert sp["summary"] == {"delta_ok": {"n": 8, "met": 7}, "anisotropy_ok": {"n": 8, "met": 7},
+                             "void_ratio_ok": {"n": 8, "met": 7}}
+    assert sp["largest_delta_deviation"] == pytest.approx(2.5)
+    rep = ev.validate(ds)
+    assert claim(rep, "Every specimen carries its bedding")["verdict"] == "does not hold (1 of 8 outside)"
+    assert claim(rep, "Every specimen starts at")["verdict"] == "does not hold (1 of 8 outside)"
+    md = ev.markdown_report(rep)
+    assert "## Specimens after consolidation" in md and "| 30.0 | 1 | 30.0 | 32.50 | +2.50 |" in md
+    # the size effect's nominal delta is 0 (no attribute); unrecorded fabric is not judged
+    sizes = synthetic_combined(n_replicates=2, n_frames=41)
+    sp = ev.specimen_fitness(sizes)
+    assert sp["summary"]["delta_ok"] == {"n": 0, "met": 0}
+    assert claim(ev.validate(sizes), "Every specimen carries")["verdict"] == "inconclusive (not recorded)"
