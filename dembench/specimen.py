@@ -22,7 +22,7 @@ import numpy as np
 
 from . import __version__
 from .engine import (ContactDamping, ContactFriction, ContactLaw, Gravity, LineWall, LocalDamping,
-                     Particles, Scene, Simulation, WallServo)
+                     Particles, RotationRestraint, Scene, Simulation, WallServo)
 from .geometry import ShapeTable, pentagon_shape_table
 
 WALL_NAMES = ("bottom", "right", "top", "left")
@@ -326,10 +326,16 @@ def trim(specimen: Specimen, n_particles: int, height_to_width: float = 2.2,
                     np.array([lo[0], lo[1], hi[0], hi[1]]), attrs)
 
 
+ROTATION_MODES = ("free", "restrained")
+"""How ``consolidate`` lets the particles turn while the walls compact the specimen."""
+
+
 def consolidate(specimen: Specimen, sigma0: float = 100e3, friction: float = 0.1,
                 normal_stiffness: float | None = None, tolerance: float = 0.01,
                 kinetic_tolerance: float = 1e-6, max_steps: int = 2_000_000,
-                progress: bool | None = None) -> Specimen:
+                progress: bool | None = None, rotation: str = "free",
+                restraint_stiffness: float = 0.01, release_friction: float | None = None
+                ) -> Specimen:
     """Isotropic compression to ``sigma0`` by four servo-controlled walls, gravity off.
 
     Each wall carries sigma0 times the current length of the specimen side it
@@ -337,12 +343,68 @@ def consolidate(specimen: Specimen, sigma0: float = 100e3, friction: float = 0.1
     the density reached (0 gives the densest state; the paper's dense e = 0.173
     needs a low value). Stops when all four wall stresses are within
     ``tolerance`` of sigma0 and the kinetic energy is below kinetic_tolerance of
-    the elastic energy.
+    the elastic energy, or after ``max_steps`` (per stage).
+
+    Parameters
+    ----------
+    rotation : {"free", "restrained"}
+        ``"restrained"`` keeps the bedding: the compaction runs with a torsional
+        spring on every particle (``RotationRestraint``, stiffness
+        ``restraint_stiffness`` k_n d^2, d the mean size) tying it to its angle in
+        ``specimen``; then the springs are released and the walls bring the
+        specimen back to sigma0 at ``release_friction`` (default ``friction``),
+        free to turn, so that it ends at rest without external torques.
+    restraint_stiffness : > 0, in units of k_n d^2
+    release_friction : >= 0, default ``friction``
+
+    Returns
+    -------
+    Specimen
+        Its attributes hold the stage's stresses and steps, the long-axis fabric
+        before (``before_delta``, ``before_anisotropy``) and after (``delta_measured``,
+        ``anisotropy``), the particles' median absolute turn ``turn_median`` (deg),
+        and for ``"restrained"`` the fabric after the spring stage (``restrained_*``).
     """
     sigma0 = _check("sigma0", sigma0, 0.0, low_open=True)
     friction = _check("friction", friction, 0.0)
-    kn = specimen.attrs.get("normal_stiffness", 1e9) if normal_stiffness is None         else normal_stiffness
+    kn = specimen.attrs.get("normal_stiffness", 1e9) if normal_stiffness is None \
+        else normal_stiffness
     kn = _check("normal_stiffness", kn, 0.0, low_open=True)
+    if rotation not in ROTATION_MODES:
+        raise ValueError(f"rotation = {rotation!r}: allowed values {ROTATION_MODES}")
+    restraint_stiffness = _check("restraint_stiffness", restraint_stiffness, 0.0, low_open=True)
+    release_friction = friction if release_friction is None else \
+        _check("release_friction", release_friction, 0.0)
+    before = specimen.orientation_fabric()
+    run = dict(sigma0=sigma0, kn=kn, tolerance=tolerance, kinetic_tolerance=kinetic_tolerance,
+               max_steps=max_steps, progress=progress)
+    extra = {}
+    if rotation == "restrained":
+        spring = RotationRestraint(restraint_stiffness * kn * specimen.mean_size ** 2)
+        held, held_attrs = _servo_compress(specimen, friction=friction, effects=[spring], **run)
+        fab = held.orientation_fabric()
+        extra = dict(restrained_delta=fab[0], restrained_anisotropy=fab[1],
+                     restraint_stiffness=spring.stiffness,
+                     restrained_steps=held_attrs["consolidation_steps"],
+                     restrained_converged=held_attrs["converged"], release_friction=release_friction)
+        out, attrs = _servo_compress(held, friction=release_friction, **run)
+        attrs["consolidation_steps"] += extra["restrained_steps"]
+    else:
+        out, attrs = _servo_compress(specimen, friction=friction, **run)
+    delta, anisotropy = out.orientation_fabric()
+    turn = np.degrees(np.abs(out.angles - specimen.angles))
+    out.attrs = dict(specimen.attrs, stage="consolidated", sigma0=sigma0,
+                     consolidation_friction=friction, normal_stiffness=kn, rotation=rotation,
+                     before_delta=before[0], before_anisotropy=before[1],
+                     delta_measured=delta, anisotropy=anisotropy,
+                     turn_median=float(np.median(turn)), **extra, **attrs)
+    out.attrs["void_ratio"] = out.void_ratio
+    return out
+
+
+def _servo_compress(specimen: Specimen, sigma0, kn, friction, tolerance, kinetic_tolerance,
+                    max_steps, progress, effects=()):
+    """One servo stage of ``consolidate``: (the specimen at its end, the stage's attributes)."""
     particles = specimen.particles()
     walls = specimen.walls(friction=0.0)
     probe = Simulation(Scene(particles, ContactLaw(kn), walls, []))
@@ -353,7 +415,7 @@ def consolidate(specimen: Specimen, sigma0: float = 100e3, friction: float = 0.1
     servos = [WallServo(name, sigma0 * lengths[name], max_speed / (sigma0 * lengths[name]),
                         max_speed) for name in WALL_NAMES]
     sim = Simulation(Scene(particles, ContactLaw(kn), walls,
-                           [ContactFriction(friction), LocalDamping(0.7)] + servos))
+                           [ContactFriction(friction), LocalDamping(0.7), *effects] + servos))
     stresses = {}
     while sim.step < max_steps:
         sim.run(1000, progress=progress)
@@ -370,21 +432,17 @@ def consolidate(specimen: Specimen, sigma0: float = 100e3, friction: float = 0.1
             break
     p = sim.wall_point
     box = np.array([p[3, 0], p[0, 1], p[1, 0], p[2, 1]])
-    attrs = dict(specimen.attrs, stage="consolidated", sigma0=sigma0,
-                 consolidation_friction=friction, normal_stiffness=kn,
-                 consolidation_steps=int(sim.step),
-                 converged=int(all(abs(v / sigma0 - 1.0) < tolerance
-                                   for v in stresses.values())),
+    attrs = dict(consolidation_steps=int(sim.step),
+                 converged=int(all(abs(v / sigma0 - 1.0) < tolerance for v in stresses.values())),
                  **{f"stress_{k}": v for k, v in stresses.items()})
     out = Specimen(specimen.shapes, specimen.shape_index, sim.pos.copy(), sim.ang.copy(),
-                   specimen.density, box, attrs)
-    out.attrs["void_ratio"] = out.void_ratio
-    return out
+                   specimen.density, box, dict(specimen.attrs))
+    return out, attrs
 
 
 def fabricate(n_particles: int, delta: float = 0.0, height_to_width: float = 2.2,
               sigma0: float = 100e3, consolidation_friction: float = 0.03, seed: int = 0,
-              progress: bool | None = None, **pluviation) -> Specimen:
+              progress: bool | None = None, rotation: str = "free", **pluviation) -> Specimen:
     """Pluviate, turn the bedding to ``delta``, trim to n_particles and H/W, consolidate.
 
     The deposit is made large enough that a rectangle of the target aspect turned
@@ -400,4 +458,4 @@ def fabricate(n_particles: int, delta: float = 0.0, height_to_width: float = 2.2
                        **pluviation)
     turned = rotate(deposit, delta)
     cut = trim(turned, n_particles, height_to_width)
-    return consolidate(cut, sigma0, consolidation_friction, progress=progress)
+    return consolidate(cut, sigma0, consolidation_friction, progress=progress, rotation=rotation)

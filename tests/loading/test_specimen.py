@@ -109,3 +109,33 @@ def test_pluviated_bedding_reports_delta_within_1_degree(delta):
     # measured 0.31 deg (NOTES.md: 0.4 deg at N = 1000), margin 3x; anisotropy 0.27
     assert abs((angle - delta + 90.0) % 180.0 - 90.0) < 1.0
     assert anisotropy > 0.2
+
+
+@pytest.mark.heavy
+def test_restrained_consolidation_keeps_the_bedding_that_free_consolidation_turns(deposit):
+    # the experiments' short consolidation (conf/experiment: 30000 steps, 5 %, kinetic 1e-3);
+    # measured (seed 4, 60 of 120): free +16.0 deg / -23 %, restrained +1.3 deg / -6 %
+    cut = trim(deposit, 60, 2.2)
+    kw = dict(tolerance=0.05, kinetic_tolerance=1e-3, max_steps=30000)
+    free = consolidate(cut, 1e5, 0.03, **kw)
+    held = consolidate(cut, 1e5, 0.03, rotation="restrained", **kw)
+    a0, i0 = cut.orientation_fabric()
+    assert held.attrs["before_delta"] == pytest.approx(a0) and free.attrs["rotation"] == "free"
+
+    def turn(x):
+        return (x - a0 + 90.0) % 180.0 - 90.0
+
+    # the spring stage: the particles turn by a fraction of a degree, the fabric stays
+    assert abs(turn(held.attrs["restrained_delta"])) < 0.2
+    assert held.attrs["restrained_anisotropy"] == pytest.approx(i0, rel=0.01)
+    # released and back at sigma0: the issue's bounds (2 deg, 10 %) hold, the free one's do not
+    assert held.attrs["converged"] == 1
+    assert abs(turn(held.attrs["delta_measured"])) < 2.0 < abs(turn(free.attrs["delta_measured"]))
+    assert abs(held.attrs["anisotropy"] / i0 - 1) < 0.10 < abs(free.attrs["anisotropy"] / i0 - 1)
+    assert (held.attrs["delta_measured"], held.attrs["anisotropy"]) == \
+        pytest.approx(held.orientation_fabric(), abs=1e-12)
+    assert held.attrs["consolidation_steps"] > held.attrs["restrained_steps"] > 0
+    with pytest.raises(ValueError, match="rotation = 'locked'"):
+        consolidate(cut, rotation="locked")
+    with pytest.raises(ValueError, match="restraint_stiffness"):
+        consolidate(cut, rotation="restrained", restraint_stiffness=0.0)

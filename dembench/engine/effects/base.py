@@ -82,9 +82,11 @@ class KernelArgs:
             if k not in self.NAMES:
                 raise AttributeError(f"KernelArgs has no argument {k!r}")
             if k in self._owner:
-                raise ValueError(f"effects: {type(owner.effect).__name__} named more than "
-                                 f"once (kernel argument {k!r} is already set by "
-                                 f"{type(self._owner[k].effect).__name__})")
+                new, old = type(owner.effect).__name__, type(self._owner[k].effect).__name__
+                raise ValueError(f"effects: {new} named more than once (kernel argument {k!r})"
+                                 if new == old else
+                                 f"effects: {new} cannot be combined with {old} (both set the "
+                                 f"kernel argument {k!r})")
             self._owner[k] = owner
             setattr(self, k, v)
 
