@@ -906,9 +906,12 @@ def markdown_report(rep: dict, title: str = "Validation") -> str:
                   + "; ".join(errs[:5]) + (" ..." if len(errs) > 5 else "") + "."]
         L += ["", f"Spread {_fmtp(b.get('spread'), '.4f')} +- {_fmtp(b.get('spread_se'), '.4f')} against the global "
               f"void ratio's {_fmtp(b.get('global_void_ratio_spread'), '.4f')}.", "",
-              f"Replicate scatter of e_s (sd) {_fmtp(b.get('replicate_sd'), '.4f')}: a TOST at +-{s['margin']} "
-              f"would need ~{b.get('replicates_needed')} replicates per {f} value for "
-              f"{b.get('replicates_needed_power', 0.8):.0%} power at no true difference.", "",
+              (f"Replicate scatter of e_s (sd) {_fmtp(b.get('replicate_sd'), '.4f')}: a TOST at +-{s['margin']} "
+               f"would need ~{b['replicates_needed']} replicates per {f} value for "
+               f"{b.get('replicates_needed_power', 0.8):.0%} power at no true difference."
+               if b.get("replicates_needed") is not None else
+               "Replicate scatter of e_s: not estimated (too few steady e_s: in blocks, two replicates "
+               f"steady at every {f} value are needed), nor the replicates a TOST would need."), "",
               "| a | b | difference | 90 % CI | TOST p | equivalent | smallest margin shown | test |",
               "|---:|---:|---:|---|---:|---|---:|---|"]
         for p in b["pairs"]:
