@@ -88,20 +88,20 @@ def test_patterns_figure_draws_the_last_frame_of_each_members_run_folder(x_run, 
 
 
 def execute_notebook(dataset, timeout=600):
-    """The notebook run by nbclient on ``dataset``; returns the text of its outputs."""
+    """The notebook run by nbclient on ``dataset`` (None: its default); returns its outputs' text."""
     import nbformat
     from nbclient import NotebookClient
 
     nb = nbformat.read(NOTEBOOK, as_version=4)
-    old = os.environ.get("DEMBENCH_COMBINED")
-    os.environ["DEMBENCH_COMBINED"] = str(dataset)
+    old = os.environ.pop("DEMBENCH_COMBINED", None)
+    if dataset is not None:
+        os.environ["DEMBENCH_COMBINED"] = str(dataset)
     try:
         NotebookClient(nb, timeout=timeout, kernel_name="python3",
                        resources={"metadata": {"path": str(NOTEBOOK.parent)}}).execute()
     finally:
-        if old is None:
-            del os.environ["DEMBENCH_COMBINED"]
-        else:
+        os.environ.pop("DEMBENCH_COMBINED", None)
+        if old is not None:
             os.environ["DEMBENCH_COMBINED"] = old
     text = []
     for cell in nb.cells:
@@ -126,3 +126,8 @@ def test_notebook_answers_from_the_combined_dataset(tmp_path):
     split = float(re.search(r"split at axial strain ([0-9.]+)", text).group(1))
     assert split == pytest.approx(0.04, abs=0.01)       # built into the synthetic curves
     assert "inclination (deg)" in text and "gamma_s at the end (%)" in text
+
+
+def test_notebook_opens_the_kept_reduced_size_effect_by_default():
+    text = execute_notebook(None)
+    assert "size_effect at scale reduced: factor 'size' = [200, 400, 800], 3 replicate(s)" in text
