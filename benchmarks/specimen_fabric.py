@@ -4,7 +4,7 @@
     python benchmarks/specimen_fabric.py --n 200 --deltas 0 45 90
     python benchmarks/specimen_fabric.py --deposit outputs/experiments/size_effect_reduced/deposits/deposit_rep_0_seed_0.nc
     python benchmarks/specimen_fabric.py --n 500 --json fabric.json
-    python benchmarks/specimen_fabric.py --modes restrained --release-friction 0.5
+    python benchmarks/specimen_fabric.py --modes restrained --release-friction 0.03
 
 For each delta the deposit (pluviated with ``--seed``, or read from ``--deposit``) is
 turned by delta and trimmed to ``--n`` pentagons at H/W 2.2, as the bedding sweep
@@ -41,7 +41,7 @@ def main(argv=None) -> int:
                     help="a deposit file to trim from; pluviated and saved there if it does not exist")
     ap.add_argument("--modes", nargs="+", default=["free", "restrained"])
     ap.add_argument("--release-friction", type=float, default=None,
-                    help="friction of the restrained mode's release (default: the consolidation's 0.03)")
+                    help="friction of the restrained mode's release (default: consolidate's)")
     ap.add_argument("--short", action="store_true",
                     help="the smoke experiments' consolidation (30000 steps, 5 %%, kinetic 1e-3)")
     ap.add_argument("--json", type=Path, default=None)
@@ -70,7 +70,8 @@ def main(argv=None) -> int:
         a0, i0 = cut.orientation_fabric()
         for mode in args.modes:
             t0 = time.process_time()
-            extra = dict(release_friction=args.release_friction) if mode == "restrained" else {}
+            extra = (dict(release_friction=args.release_friction)
+                     if mode == "restrained" and args.release_friction is not None else {})
             sp = consolidate(cut, 1e5, 0.03, rotation=mode, **kw, **extra)
             cpu = time.process_time() - t0
             a1, i1 = sp.orientation_fabric()

@@ -334,8 +334,7 @@ def consolidate(specimen: Specimen, sigma0: float = 100e3, friction: float = 0.1
                 normal_stiffness: float | None = None, tolerance: float = 0.01,
                 kinetic_tolerance: float = 1e-6, max_steps: int = 2_000_000,
                 progress: bool | None = None, rotation: str = "free",
-                restraint_stiffness: float = 0.01, release_friction: float | None = None
-                ) -> Specimen:
+                restraint_stiffness: float = 0.01, release_friction: float = 0.5) -> Specimen:
     """Isotropic compression to ``sigma0`` by four servo-controlled walls, gravity off.
 
     Each wall carries sigma0 times the current length of the specimen side it
@@ -352,10 +351,14 @@ def consolidate(specimen: Specimen, sigma0: float = 100e3, friction: float = 0.1
         spring on every particle (``RotationRestraint``, stiffness
         ``restraint_stiffness`` k_n d^2, d the mean size) tying it to its angle in
         ``specimen``; then the springs are released and the walls bring the
-        specimen back to sigma0 at ``release_friction`` (default ``friction``),
-        free to turn, so that it ends at rest without external torques.
+        specimen back to sigma0 at ``release_friction``, free to turn, so that it
+        ends at rest without external torques.
     restraint_stiffness : > 0, in units of k_n d^2
-    release_friction : >= 0, default ``friction``
+    release_friction : >= 0
+        Interparticle friction of the release. A high one keeps the fabric: at 200
+        pentagons (benchmarks/specimen_fabric.py) 0.5 moved the direction by
+        0.4-1.0 deg and the anisotropy by 3-5 %, the consolidation's 0.03 by 1.8-3.1 deg
+        and 9-26 %.
 
     Returns
     -------
@@ -373,8 +376,7 @@ def consolidate(specimen: Specimen, sigma0: float = 100e3, friction: float = 0.1
     if rotation not in ROTATION_MODES:
         raise ValueError(f"rotation = {rotation!r}: allowed values {ROTATION_MODES}")
     restraint_stiffness = _check("restraint_stiffness", restraint_stiffness, 0.0, low_open=True)
-    release_friction = friction if release_friction is None else \
-        _check("release_friction", release_friction, 0.0)
+    release_friction = _check("release_friction", release_friction, 0.0)
     before = specimen.orientation_fabric()
     run = dict(sigma0=sigma0, kn=kn, tolerance=tolerance, kinetic_tolerance=kinetic_tolerance,
                max_steps=max_steps, progress=progress)

@@ -114,7 +114,7 @@ def test_pluviated_bedding_reports_delta_within_1_degree(delta):
 @pytest.mark.heavy
 def test_restrained_consolidation_keeps_the_bedding_that_free_consolidation_turns(deposit):
     # the experiments' short consolidation (conf/experiment: 30000 steps, 5 %, kinetic 1e-3);
-    # measured (seed 4, 60 of 120): free +16.0 deg / -23 %, restrained +1.3 deg / -6 %
+    # measured (seed 4, 60 of 120): free +16.0 deg / -23 %, restrained (release at 0.5) +0.25 deg / -3.8 %
     cut = trim(deposit, 60, 2.2)
     kw = dict(tolerance=0.05, kinetic_tolerance=1e-3, max_steps=30000)
     free = consolidate(cut, 1e5, 0.03, **kw)
