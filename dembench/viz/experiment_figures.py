@@ -67,6 +67,14 @@ def _colours(n: int):
     return [cmap(x) for x in np.linspace(0.0, 0.85, max(n, 1))]
 
 
+def _factor_lines(ds):
+    """The factor's name, the axial strain (frames,), and a colour and a label per factor value."""
+    factor = factor_name(ds)
+    values = ds[factor].values
+    return (factor, np.asarray(ds["axial_strain"].values, dtype=np.float64), _colours(values.size),
+            [_label(factor, v) for v in values])
+
+
 def _curves(ds, var, factor) -> np.ndarray:
     """(F, R, frames) values of a per-frame variable; NaN for incomplete members, and
     everywhere when no member has it (e.g. ``e_s`` when no run found a band)."""
@@ -114,11 +122,7 @@ def global_figure(ds, stem, split_strain: float | None = None, title: str | None
         The PNG and the PDF.
     """
     plt = _pyplot()
-    factor = factor_name(ds)
-    eps = np.asarray(ds["axial_strain"].values, dtype=np.float64)
-    values = ds[factor].values
-    colours = _colours(values.size)
-    labels = [_label(factor, v) for v in values]
+    factor, eps, colours, labels = _factor_lines(ds)
     fig, (a1, a2) = plt.subplots(2, 1, figsize=(6.5, 7.5), sharex=True)
     _lines(a1, eps, _curves(ds, "stress_ratio", factor), colours, labels, scale_x=100.0)
     # compression positive as in the paper: dilation plots below zero
@@ -154,11 +158,7 @@ def band_figure(ds, stem, title: str | None = None) -> list[Path]:
         The PNG and the PDF.
     """
     plt = _pyplot()
-    factor = factor_name(ds)
-    eps = np.asarray(ds["axial_strain"].values, dtype=np.float64)
-    values = ds[factor].values
-    colours = _colours(values.size)
-    labels = [_label(factor, v) for v in values]
+    factor, eps, colours, labels = _factor_lines(ds)
     e_s = _curves(ds, "e_s", factor)
     gamma = _curves(ds, "gamma_s", factor)
     e = _curves(ds, "void_ratio", factor)
