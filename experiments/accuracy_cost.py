@@ -55,11 +55,15 @@ REPLICATE_SETTINGS = ("preset_fast", "replicate_1", "replicate_2", "replicate_3"
 """One specimen at the fast settings, as is and with perturbed initial velocities: their
 spread is the run-to-run noise, what any change of setting stirs up in a chaotic test."""
 
-STIFF_REFERENCE = "reference_kn1e5"
-"""The reference's settings at k_n / sigma3 = 1e5: whether the reference is converged in the
-stiffness, and every setting judged against it as well."""
+REFERENCE = "reference_kn1e5"
+"""The converged reference (k_n / sigma3 = 1e5, I = 4e-4, safety 0.25; the reference preset's
+member since 2026-12-21): every member is judged against it."""
 
-PRESETS = {"fast": "preset_fast", "reference": "reference"}
+FIRST_REFERENCE = "reference"
+"""The study's first reference (k_n / sigma3 = 3e4): every member is judged against it too, and
+the quick study, which has no other, against it alone."""
+
+PRESETS = {"fast": "preset_fast", "reference": REFERENCE}
 """Each preset (conf/preset/<name>.yaml) and the study member that measures it."""
 
 PAPER_STRAIN, PAPER_PARTICLES = 0.24, 18000
@@ -485,7 +489,7 @@ def noise_floor(rows: dict) -> dict:
             for k in sources["specimens"]}
 
 
-def judge(rows: dict, reference: str = "reference") -> dict:
+def judge(rows: dict, reference: str = FIRST_REFERENCE) -> dict:
     """Per setting and quantity: difference from the reference, and whether it is noise.
 
     Until the reference and three independent specimens have finished there is
@@ -529,7 +533,7 @@ def _all_in_noise(verdict: dict) -> str:
     return "-" if not verdict else "yes" if all(x["in_noise"] for x in verdict.values()) else "no"
 
 
-def markdown_table(rows: dict, judged: dict, reference: str = "reference") -> str:
+def markdown_table(rows: dict, judged: dict) -> str:
     """The study's table: cost, then every quantity with its difference from the reference."""
     qs = [k for k in QUANTITIES if any(k in r for r in rows.values())]
     head = (["setting", "what", "wall s", "CPU s", "particle-steps", "CPU speed-up vs default", "overlap mean"]
@@ -593,18 +597,18 @@ def cost_model_table(rows: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
-def preset_table(rows: dict, judged: dict, stability: dict, stiff: dict | None = None) -> str:
+def preset_table(rows: dict, judged: dict, stability: dict, second: dict | None = None) -> str:
     """The presets: their settings, measured cost, verdict and the projected paper-scale run.
 
     A test to ``PAPER_STRAIN`` needs the member's steps x PAPER_STRAIN / its final
     strain (the step and the strain rate depend on the particles, not on their
     number); its CPU time is projected at the member's own CPU time per
-    particle-step (1500 particles, one core). ``stiff``: the verdicts against
-    :data:`STIFF_REFERENCE` (``judge(rows, STIFF_REFERENCE)``), a column when given.
+    particle-step (1500 particles, one core). ``second``: the verdicts against
+    :data:`FIRST_REFERENCE` (``judge(rows, FIRST_REFERENCE)``), a column when given.
     """
     head = ["preset", "measured by", "k_n/sigma3", "I", "safety", "restitution",
             "CPU s (1500, 15 %)", "CPU us per particle-step", "speed-up vs default",
-            "all in noise"] + ([f"all in noise vs {STIFF_REFERENCE}"] if stiff else []) + [
+            "all in noise"] + ([f"all in noise vs {FIRST_REFERENCE}"] if second else []) + [
             "stability at its settings",
             f"steps to {PAPER_STRAIN:.0%}",
             f"CPU h, {PAPER_PARTICLES} to {PAPER_STRAIN:.0%} (projected)"]
@@ -623,8 +627,8 @@ def preset_table(rows: dict, judged: dict, stability: dict, stiff: dict | None =
                  f"{r['inertial_number']:.2g}", f"{r['safety_factor']:g}",
                  f"{r['restitution']:g}", _fmt(r["cpu_time"], "cpu_time"),
                  f"{per_ps * 1e6:.2f}", _fmt(base / r["cpu_time"]) if base else "-",
-                 _all_in_noise(v)] + ([_all_in_noise(stiff["verdicts"].get(member, {}))]
-                                      if stiff else []) + [
+                 _all_in_noise(v)] + ([_all_in_noise(second["verdicts"].get(member, {}))]
+                                      if second else []) + [
                  "-" if st is None else f"{st['passed']}/{st['rows']} rows passed",
                  f"{steps:.3g}", f"{PAPER_PARTICLES * steps * per_ps / 3600:.3g}"]
         lines.append("| " + " | ".join(cells) + " |")
@@ -642,7 +646,7 @@ def pareto_front(points) -> list[int]:
     return front
 
 
-def pareto_plots(rows: dict, judged: dict, out: Path) -> list[Path]:
+def pareto_plots(rows: dict, judged: dict, out: Path, reference: str = FIRST_REFERENCE) -> list[Path]:
     """One plot per quantity: |difference from the reference| against CPU time.
 
     The cost axis is the run's CPU time: each member is a serial job, and its wall
@@ -653,7 +657,7 @@ def pareto_plots(rows: dict, judged: dict, out: Path) -> list[Path]:
     import matplotlib.pyplot as plt
 
     files = []
-    names = [n for n in rows if n != "reference"]
+    names = [n for n in rows if n != reference]
     for k in judged["noise"]:
         pts = [(rows[n]["cpu_time"], abs(judged["verdicts"][n][k]["difference"]))
                for n in names if k in judged["verdicts"][n]]
@@ -712,24 +716,28 @@ def write_report(study: Path, doc: Path | None, steady_from: float = STEADY_FROM
         elif stored is not None and stored.exists():
             rows[name] = {k: v for k, v in json.loads(stored.read_text()).items()
                           if k != "setting"}
-    judged = judge(rows)
-    stiff = judge(rows, STIFF_REFERENCE) if STIFF_REFERENCE in rows else None
+    reference = REFERENCE if REFERENCE in rows else FIRST_REFERENCE
+    judged = judge(rows, reference)
+    second = (judge(rows, FIRST_REFERENCE)
+              if reference != FIRST_REFERENCE and FIRST_REFERENCE in rows else None)
     report = dict(study=str(study), steady_from=steady_from, noise_factor=NOISE_FACTOR,
-                  rows=rows, **judged, written=time.strftime("%Y-%m-%d %H:%M:%S"))
-    if stiff is not None:
-        report["against_" + STIFF_REFERENCE] = stiff["verdicts"]
+                  reference=reference, rows=rows, **judged,
+                  written=time.strftime("%Y-%m-%d %H:%M:%S"))
+    if second is not None:
+        report["against_" + FIRST_REFERENCE] = second["verdicts"]
     (study / "report.json").write_text(json.dumps(report, indent=1))
     figdir = (doc.parent / "figures") if doc is not None else study
     figdir.mkdir(parents=True, exist_ok=True)
-    plots = pareto_plots(rows, judged, figdir)
+    plots = pareto_plots(rows, judged, figdir, reference)
     if doc is not None:
-        body = (markdown_table(rows, judged)
-                + (f"\n### Against `{STIFF_REFERENCE}` ({setting_description(STIFF_REFERENCE)})\n\n"
-                   "The same members, each difference now taken from the stiffer reference "
-                   "(the same noise floor).\n\n" + markdown_table(rows, stiff, STIFF_REFERENCE)
-                   if stiff is not None else "")
+        body = (f"Differences from `{reference}` ({setting_description(reference)}).\n\n"
+                + markdown_table(rows, judged)
+                + (f"\n### Against `{FIRST_REFERENCE}` ({setting_description(FIRST_REFERENCE)})"
+                   "\n\nThe same members, each difference taken from the first reference "
+                   "(the same noise floor).\n\n" + markdown_table(rows, second)
+                   if second is not None else "")
                 + "\n### Presets\n\n"
-                + preset_table(rows, judged, stored_stability(store), stiff)
+                + preset_table(rows, judged, stored_stability(store), second)
                 + "\n### Cost model\n\n" + cost_model_table(rows) + "\n"
                 + ("\n### Verlet skin\n\n" + skin_table(json.loads(skin.read_text())) + "\n"
                    if store is not None and (skin := store / "skin.json").exists() else "")

@@ -1,8 +1,4 @@
 # @package _global_
-# the reference at k_n / sigma3 = 1e5 (I = 4e-4, safety 0.25): the reference's stiffness convergence
+# the reference at k_n / sigma3 = 1e5 (I = 4e-4, safety 0.25): the reference preset since 2026-12-21
 defaults:
   - /preset/reference
-material:
-  normal_stiffness: 1.0e10
-specimen:
-  path: data/specimen_1500_delta0_kn1e10.nc   # the shipped specimen consolidated again at this stiffness

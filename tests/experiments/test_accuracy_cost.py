@@ -99,12 +99,12 @@ def test_preset_table_projects_the_paper_scale_run_from_the_members_own_cost(mon
     assert float(fast[-1].rstrip(" |")) == pytest.approx(18000 * 96000 * 325 / 9e7 / 3600, rel=3e-3)   # 3 digits
     assert "| 4 |" in table and "8/8 rows passed" in table           # speed-up 1300 / 325
     assert "reference (not run yet)" in table
-    # judged against the stiffer reference too: one more column, its own verdict
+    # judged against the first reference too: one more column, its own verdict
     stiff = dict(verdicts={"preset_fast": {"steady_void_ratio": dict(difference=0.02, in_noise=False)},
                            "default": {"steady_void_ratio": dict(difference=0.0, in_noise=True)}})
     judged["verdicts"] = {"preset_fast": {"steady_void_ratio": dict(difference=0.0, in_noise=True)}}
     table = ac.preset_table(rows, judged, stability, stiff)
-    assert f"all in noise vs {ac.STIFF_REFERENCE}" in table
+    assert f"all in noise vs {ac.FIRST_REFERENCE}" in table
     fast = [x for x in table.splitlines() if x.startswith("| fast ")][0].split(" | ")
     paper = [x for x in table.splitlines() if x.startswith("| paper ")][0].split(" | ")
     assert fast[9:11] == ["yes", "no"] and paper[9:11] == ["-", "yes"]
