@@ -27,11 +27,6 @@ import time
 from pathlib import Path
 
 
-def deviation(angle, delta):
-    """Direction minus delta, wrapped to [-90, 90) deg."""
-    return (angle - delta + 90.0) % 180.0 - 90.0
-
-
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--n", type=int, default=200, help="pentagons per specimen (default 200)")
@@ -47,7 +42,7 @@ def main(argv=None) -> int:
     ap.add_argument("--json", type=Path, default=None)
     args = ap.parse_args(argv)
 
-    from dembench.experiment import Protocol
+    from dembench.experiment import Protocol, nearest_angle
     from dembench.specimen import Specimen, consolidate, pluviate, rotate, trim
 
     if args.deposit is not None and args.deposit.exists():
@@ -61,6 +56,9 @@ def main(argv=None) -> int:
         if args.deposit is not None:
             dep.save(args.deposit)
     kw = dict(tolerance=0.05, kinetic_tolerance=1e-3, max_steps=30000) if args.short else {}
+    def deviation(angle, delta):
+        return nearest_angle(angle, delta) - delta            # deg, in [-90, 90)
+
     rows = []
     head = ("delta", "mode", "trimmed dev", "trimmed a", "after dev", "after a", "a change",
             "spring-stage dev", "e (box)", "steps", "CPU s", "2 deg / 10 %")

@@ -259,12 +259,11 @@ def member_specimen(protocol: Protocol, member: Member, folder, progress=None) -
         sp = consolidate(cut, protocol.sigma0, protocol.consolidation_friction,
                          normal_stiffness=protocol.normal_stiffness, progress=progress,
                          **protocol.consolidation)
-        angle, anisotropy = sp.orientation_fabric()
+        # consolidate measured the fabric; the direction is written next to the nominal delta
         sp.attrs.update(experiment=member.kind, factor=float(member.factor),
                         replicate=int(member.replicate), deposit_seed=int(member.deposit_seed),
                         delta_nominal=float(member.delta),
-                        delta_measured=nearest_angle(angle, member.delta),
-                        anisotropy=float(anisotropy))
+                        delta_measured=nearest_angle(sp.attrs["delta_measured"], member.delta))
         return sp
 
     cached_specimen(path, make, protocol.digest())
