@@ -65,7 +65,8 @@ from typing import Any, Dict, List, Optional
 from hydra.experimental.callback import Callback
 
 MAX_INERTIAL_NUMBER = 0.1
-#: particle-steps per second of one core assumed for the predicted run time, measured on the
+#: particle-steps per second of one core assumed for the first estimate of a run's time,
+#: made before its scene exists (the printed prediction is measured: ``Throughput``); from the
 #: development machine (2-core Xeon @ 2.00 GHz): BiaxialTest on the shipped 1500-pentagon
 #: specimen runs 0.29-0.34 M per CPU-second serial (BENCHMARKS.md, issue 9 run), the main job
 #: ran 3.57e8 particle-steps in 1358 CPU-s (0.26 M, output and analysis included); the
@@ -318,17 +319,53 @@ def _same(a, b) -> bool:
     return math.isclose(float(a), float(b), rel_tol=1e-9, abs_tol=0.0)
 
 
-def predicted_seconds(n_particles: int, n_steps: int) -> float:
-    """Predicted wall time (s) of ``n_steps`` steps of ``n_particles`` (see the constants)."""
+@dataclass(frozen=True)
+class Throughput:
+    """What one step of a scene cost, measured at start-up (:func:`biaxial.measure_throughput`).
+
+    ``wall`` and ``cpu`` are seconds per step of ``n_particles`` particles,
+    averaged over ``steps`` steps after a warm-up.
+    """
+
+    n_particles: int
+    steps: int
+    wall: float
+    cpu: float
+
+    def per_step(self, n_particles: int) -> tuple[float, float]:
+        """(wall, CPU) seconds of one step of ``n_particles``: the fixed part of a step
+        (:data:`PREDICTED_SECONDS_PER_STEP`) kept, the rest scaled with the number."""
+        def scaled(t):
+            fixed = min(PREDICTED_SECONDS_PER_STEP, 0.5 * t)
+            return fixed + (t - fixed) * n_particles / self.n_particles
+        return scaled(self.wall), scaled(self.cpu)
+
+    def text(self) -> str:
+        return (f"{self.n_particles / self.wall / 1e6:.3g} M particle-steps/s "
+                f"({self.n_particles / self.cpu / 1e6:.3g} M per CPU-second) measured over "
+                f"{self.steps} steps at start-up")
+
+
+def predicted_seconds(n_particles: int, n_steps: int,
+                      throughput: Throughput | None = None) -> float:
+    """Predicted wall time (s) of ``n_steps`` steps of ``n_particles``.
+
+    From a ``throughput`` measured on this machine when given; otherwise the
+    first estimate of the constants, for checks made before the scene exists.
+    """
+    if throughput is not None:
+        return n_steps * throughput.per_step(n_particles)[0]
     return n_steps * (PREDICTED_SECONDS_PER_STEP
                       + n_particles / PREDICTED_PARTICLE_STEPS_PER_SECOND)
 
 
-def check_predicted_time(cfg: BiaxialConfig, n_particles: int, n_steps: int) -> str:
+def check_predicted_time(cfg: BiaxialConfig, n_particles: int, n_steps: int,
+                         throughput: Throughput | None = None) -> str:
     """The prediction as a sentence; ConfigError if it exceeds ``max_predicted_days``."""
-    t = predicted_seconds(n_particles, n_steps)
-    text = (f"{n_steps} steps of {n_particles} particles, predicted {duration_text(t)} at "
-            f"{PREDICTED_PARTICLE_STEPS_PER_SECOND / 1e6:g} M particle-steps/s")
+    t = predicted_seconds(n_particles, n_steps, throughput)
+    rate = throughput.text() if throughput is not None else \
+        f"{PREDICTED_PARTICLE_STEPS_PER_SECOND / 1e6:g} M particle-steps/s (assumed)"
+    text = f"{n_steps} steps of {n_particles} particles, predicted {duration_text(t)} at {rate}"
     if cfg.max_predicted_days is not None and t > 86400.0 * cfg.max_predicted_days:
         raise ConfigError(f"invalid configuration:\n  the run would take {text}, beyond "
                           f"max_predicted_days = {cfg.max_predicted_days!r}; check "

@@ -277,11 +277,14 @@ RATE_LINE = re.compile(r"(?:frame \d+|\d+ frame\(s\) after the first) ran at [0-
 def cost_quantities(run_dir: Path) -> dict:
     """Cost of one run and what predicted it (status.json, config.yaml, biaxial.log).
 
-    ``predicted_time`` is the time the experiment printed before it started
-    (``_config.predicted_seconds``: steps x (fixed + N / rate)); ``eta_time`` the
-    run's total at the CPU rate its log states last (after ten frames, or two;
-    the first frame carries the kernels' compilation). CPU rates, because the
-    members share the cores: on a free core the wall rate is the same.
+    ``predicted_time`` is the CPU time the experiment predicted before it started:
+    from the throughput it measured at start-up (status.json ``predicted_cpu_time``,
+    runs from 2026-12-21 on), else from the assumed constant
+    (``_config.predicted_seconds``: steps x (fixed + N / rate)); ``calibrated``
+    says which. ``eta_time`` the run's total at the CPU rate its log states last
+    (after ten frames, or two; the first frame carries the kernels' compilation).
+    CPU rates, because the members share the cores: on a free core the wall
+    rate is the same.
     """
     from _config import predicted_seconds
 
@@ -299,7 +302,9 @@ def cost_quantities(run_dir: Path) -> dict:
     return dict(wall_time=float(summary.get("wall_time_total", status.get("wall_time"))),
                 cpu_time=float(summary.get("cpu_time_total", math.nan)),
                 steps=steps, particle_steps=n * steps, n_particles=n, dt=float(status["dt"]),
-                predicted_time=predicted_seconds(n, int(status["predicted_steps"])),
+                predicted_time=float(status.get("predicted_cpu_time")
+                                     or predicted_seconds(n, int(status["predicted_steps"]))),
+                calibrated="predicted_cpu_time" in status,
                 eta_time=eta, inertial_number=float(summary.get("inertial_number", math.nan)))
 
 
@@ -569,16 +574,17 @@ def markdown_table(rows: dict, judged: dict) -> str:
 
 
 def cost_model_table(rows: dict) -> str:
-    """How well the printed prediction and the second frame's ETA foresaw each run's cost.
+    """How well the prediction and the logged ETA foresaw each run's cost.
 
     The ETA is the run's total at the rate its log states after ten frames (or
     two). ``steps x I x safety / (strain x sqrt(k_n / sigma3))`` is the constant of the
     step-count model (the same for every setting on one specimen when the model
-    holds); the printed prediction is compared with the run's CPU time (every
-    member is serial) and the second frame's ETA with the prediction.
+    holds); the prediction (from the start-up measurement, or for older members
+    the assumed constant: column "from") is compared with the run's CPU time
+    (every member is serial) and the ETA with the prediction.
     """
     head = ["setting", "k_n/sigma3", "I", "safety", "frames", "steps", "step constant",
-            "printed prediction s", "ETA (CPU) s", "CPU s", "wall s",
+            "predicted CPU s", "from", "ETA (CPU) s", "CPU s", "wall s",
             "CPU / prediction", "ETA / prediction"]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for name in sorted(rows, key=lambda n: rows[n]["cpu_time"]):
@@ -589,7 +595,9 @@ def cost_model_table(rows: dict) -> str:
                  / (r["final_strain"] * math.sqrt(r["stiffness_over_sigma3"])))
         cells = [name, f"{r['stiffness_over_sigma3']:.3g}", f"{r['inertial_number']:.2g}",
                  f"{r['safety_factor']:g}", str(r["n_frames"]), str(r["steps"]), f"{const:.3g}",
-                 _fmt(r["predicted_time"], "cpu_time"), _fmt(r["eta_time"], "cpu_time"),
+                 _fmt(r["predicted_time"], "cpu_time"),
+                 "start-up" if r.get("calibrated") else "constant",
+                 _fmt(r["eta_time"], "cpu_time"),
                  _fmt(r["cpu_time"], "cpu_time"), _fmt(r["wall_time"], "wall_time"),
                  f"{r['cpu_time'] / r['predicted_time']:.2f}",
                  f"{r['eta_time'] / r['predicted_time']:.2f}"]

@@ -33,8 +33,10 @@ A run folder belongs to one run (docs/runs.md):
   run gives; .hydra/ keeps the record of the original command.
 
 Everything is checked before anything is simulated or written: the configuration
-ranges, the specimen file against the configuration, the time step, and the
-predicted run time (printed, and refused beyond ``max_predicted_days``). The loop
+ranges, the specimen file against the configuration, the time step, and a first
+estimate of the run time. The run time is then predicted from the cost of the
+first steps of a throw-away copy of the test (:func:`measure_throughput`),
+printed, and refused beyond ``max_predicted_days``. The loop
 is frame by frame: advance ``frame_every`` steps, measure, append to the files
 (synced each frame); the last frame advances exactly to the final axial strain.
 """
@@ -56,9 +58,9 @@ import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
-from _config import (MIN_STEPS_PER_FRAME, BiaxialConfig, ConfigError,  # noqa: E402
+from _config import (MIN_STEPS_PER_FRAME, BiaxialConfig, ConfigError, Throughput,  # noqa: E402
                      check_predicted_time, check_ranges, check_time_step, duration_text,
-                     register, resolve_specimen, to_config)
+                     predicted_seconds, register, resolve_specimen, to_config)
 
 from dembench import __version__  # noqa: E402
 from dembench.io import (RunFileError, RunLock, SeriesWriter, TrajectoryWriter,  # noqa: E402
@@ -246,6 +248,40 @@ def validate(cfg: BiaxialConfig, factory=None, loaded=None) -> float:
     return dt
 
 
+#: the start-up measurement of the step's cost: steps not timed (compilation, first
+#: neighbour list), then at least this many timed steps and this many wall seconds
+PROBE_WARMUP_STEPS = 20
+PROBE_MIN_STEPS = 50
+PROBE_SECONDS = 1.0
+#: ... but never more than this fraction of the run (short runs stay short)
+PROBE_MAX_FRACTION = 0.02
+
+
+def measure_throughput(factory, cfg: BiaxialConfig, specimen, dt: float | None,
+                       n_steps: int) -> Throughput:
+    """Time the first steps of a throw-away copy of the test (the run is not advanced).
+
+    The copy is built by ``factory.build`` from the same specimen and settings,
+    so it costs what the run's own steps cost on this machine, under its present
+    load; the run itself starts from its untouched state, so its numbers do not
+    depend on the measurement. ``n_steps``: the run's steps, which bound the
+    probe's (:data:`PROBE_MAX_FRACTION`).
+    """
+    probe = factory.build(cfg, specimen, dt)
+    limit = max(10, int(PROBE_MAX_FRACTION * n_steps))
+    probe.run(min(PROBE_WARMUP_STEPS, limit), progress=False)
+    steps, chunk = 0, 10
+    wall0, cpu0 = time.perf_counter(), time.process_time()
+    while steps < limit and (steps < PROBE_MIN_STEPS
+                             or time.perf_counter() - wall0 < PROBE_SECONDS):
+        n = min(chunk, limit - steps)
+        probe.run(n, progress=False)
+        steps += n
+        chunk = min(2 * chunk, 200)
+    wall, cpu = time.perf_counter() - wall0, time.process_time() - cpu0
+    return Throughput(int(specimen.n), steps, max(wall, 1e-9) / steps, max(cpu, 1e-9) / steps)
+
+
 def _differences(stored_text: str, text: str) -> str:
     import yaml
 
@@ -322,7 +358,9 @@ class _Run:
         specimen = self.factory.specimen(cfg, loaded, self.progress)
         test = self.factory.build(cfg, specimen, dt if cfg.loading.time_step is not None else None)
         frame_every, n_frames, total = _schedule(cfg, test)
-        prediction = check_predicted_time(cfg, specimen.n, total)
+        throughput = measure_throughput(self.factory, cfg, specimen, dt if cfg.loading.time_step
+                                        is not None else None, total)
+        prediction = check_predicted_time(cfg, specimen.n, total, throughput)
 
         # nothing was written before this point
         if cfg.overwrite:
@@ -340,7 +378,10 @@ class _Run:
         self.status = dict(run_id=self.run_id, config_sha256=self.digest,
                            frame_every=frame_every, n_frames=n_frames,
                            n_particles=int(specimen.n), dt=float(test.sim.dt),
-                           predicted_steps=int(total), version=__version__, done=False)
+                           predicted_steps=int(total),
+                           predicted_time=predicted_seconds(specimen.n, total, throughput),
+                           predicted_cpu_time=total * throughput.cpu,
+                           version=__version__, done=False)
         self.wall_before = self.cpu_before = 0.0
         self.t_start, self.cpu_start = time.perf_counter(), time.process_time()
         try:

@@ -35,23 +35,28 @@ from pathlib import Path
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
 from _config import (FABRICATION_DEFAULTS, PREDICTED_PARTICLE_STEPS_PER_SECOND,  # noqa: E402
-                     BiaxialConfig, ConfigError, PaperConfig, duration_text,
+                     BiaxialConfig, ConfigError, PaperConfig, Throughput, duration_text,
                      predicted_seconds, register, register_paper)
 
 log = logging.getLogger("paper")
 ROOT = Path(__file__).resolve().parents[1]
 LAUNCHERS = ("joblib", "submitit_local", "slurm")
 
-#: steps of a pluviation and of a consolidation assumed for the predicted time, measured on
-#: the specimens made so far (data/, tests/data/: 204,000-344,000 deposition steps and
-#: 88,000-232,000 consolidation steps, for 200 to 1745 particles); bounded by the scale's
-#: max_steps
-PREDICTED_DEPOSITION_STEPS = 300_000
+#: steps of a pluviation and of a consolidation assumed for the predicted time, as steps at the
+#: biaxial test's measured cost per particle-step: the reduced runs of 2026-12-21 (tests at
+#: 0.6-0.7 M particle-steps per CPU-second) took 0.31-0.34 CPU-s per particle for a deposit
+#: (~200,000 such steps) and 0.2 (size effect) to 0.47 (bedding sweep) for a consolidation;
+#: bounded by the scale's max_steps
+PREDICTED_DEPOSITION_STEPS = 200_000
 PREDICTED_CONSOLIDATION_STEPS = 200_000
-#: CPU seconds of the run analysis (local.nc) per particle and stored frame: 12-14 CPU-s for
-#: 9 frames of the 200-pentagon smoke members under a load of ~10 on 2 cores, halved for a
-#: free machine (the tests' CPU rate was half the nominal one there too)
-ANALYSIS_SECONDS_PER_PARTICLE_FRAME = 3.5e-3
+#: CPU seconds of the run analysis (local.nc): per member and per particle and stored frame, on
+#: the reduced runs' machine (1-3 s per member at 200-800 pentagons and 121 frames, once 12 s
+#: with the compilation), at ANALYSIS_STEP_RATE; scaled with the measured step rate
+ANALYSIS_SECONDS_PER_MEMBER = 1.0
+ANALYSIS_SECONDS_PER_PARTICLE_FRAME = 1.5e-5
+ANALYSIS_STEP_RATE = 0.6e6
+#: the specimen the machine's step cost is measured on before an experiment (member_throughput)
+PROBE_SPECIMEN = ROOT / "data" / "specimen_1500_delta0.nc"
 #: ratio of the network-aware time step of a consolidated specimen to the probe bound of
 #: biaxial.validate (the main job on the shipped specimen: dt 1.466e-6 s against the probe's 2.788e-6 s)
 NETWORK_STEP_FACTOR = 0.526
@@ -115,8 +120,29 @@ def member_config(cfg: PaperConfig, member, specimen_file) -> BiaxialConfig:
     return b
 
 
-def member_prediction(cfg: PaperConfig, protocol, member, makes_deposit: bool) -> dict:
-    """Predicted seconds of the member's specimen and test, from the cost model (_config)."""
+def member_throughput(cfg: PaperConfig, member) -> Throughput:
+    """The cost of a biaxial step on this machine now, measured with the member's settings.
+
+    A throw-away test on the shipped specimen (:data:`PROBE_SPECIMEN`, 1500
+    pentagons) under the member's material and loading: its specimens do not
+    exist yet. Deposition and consolidation are predicted at the same cost per
+    particle-step.
+    """
+    import biaxial
+    from dembench.specimen import Specimen
+
+    bcfg = member_config(cfg, member, None)
+    factory = biaxial.LoadingFactory()
+    specimen = factory.specimen(bcfg, Specimen.load(PROBE_SPECIMEN))
+    return biaxial.measure_throughput(factory, bcfg, specimen, None, n_steps=10 ** 9)
+
+
+def member_prediction(cfg: PaperConfig, protocol, member, makes_deposit: bool,
+                      throughput: Throughput | None = None) -> dict:
+    """Predicted seconds of the member's specimen and test, from the cost model (_config).
+
+    At ``throughput`` (:func:`member_throughput`) when given, else at the assumed constants.
+    """
     import biaxial
 
     bcfg = member_config(cfg, member, None)
@@ -126,11 +152,14 @@ def member_prediction(cfg: PaperConfig, protocol, member, makes_deposit: bool) -
     n_dep, _ = protocol.deposit_size()
     dep = min(PREDICTED_DEPOSITION_STEPS, int(protocol.pluviation.get("max_steps", 4e5)))
     con = min(PREDICTED_CONSOLIDATION_STEPS, int(protocol.consolidation.get("max_steps", 2e6)))
-    t_dep = predicted_seconds(n_dep, dep) if makes_deposit else 0.0
-    t_spec = predicted_seconds(member.n_particles, con)
-    t_test = predicted_seconds(member.n_particles, shear_steps)
-    t_analysis = (ANALYSIS_SECONDS_PER_PARTICLE_FRAME * member.n_particles
-                  * (bcfg.output.n_frames + 1)) if bcfg.output.analysis else 0.0
+    t_dep = predicted_seconds(n_dep, dep, throughput) if makes_deposit else 0.0
+    t_spec = predicted_seconds(member.n_particles, con, throughput)
+    t_test = predicted_seconds(member.n_particles, shear_steps, throughput)
+    rate = PREDICTED_PARTICLE_STEPS_PER_SECOND if throughput is None else \
+        throughput.n_particles / throughput.wall
+    t_analysis = ((ANALYSIS_SECONDS_PER_MEMBER + ANALYSIS_SECONDS_PER_PARTICLE_FRAME
+                   * member.n_particles * (bcfg.output.n_frames + 1)) * ANALYSIS_STEP_RATE
+                  / rate) if bcfg.output.analysis else 0.0
     return dict(deposit=t_dep, specimen=t_spec, test=t_test, analysis=t_analysis,
                 steps=shear_steps, total=t_dep + t_spec + t_test + t_analysis)
 
@@ -269,11 +298,12 @@ def drive(cfg: PaperConfig, task_overrides, hydra_overrides) -> int:
     deposits_made = {r for r in range(protocol.replicates)
                      if any((folder / "deposits").glob(f"deposit_rep_{r}_seed_*.nc"))}
     rows, times, first = [], [], set(deposits_made)
+    throughput = member_throughput(cfg, members[0]) if todo else None
     for i, m in enumerate(members):
         makes = states[i] == "new" and m.replicate not in first
         if states[i] == "new":
             first.add(m.replicate)
-        p = member_prediction(cfg, protocol, m, makes)
+        p = member_prediction(cfg, protocol, m, makes, throughput)
         t = 0.0 if states[i] == "done" else p["total"]
         times.append(t)
         rows.append(f"  {i:3d} {m.name:<22s} N = {m.n_particles:6d}  seed {m.deposit_seed:4d}  "
@@ -286,8 +316,9 @@ def drive(cfg: PaperConfig, task_overrides, hydra_overrides) -> int:
           f"({len(todo)} to run) in {folder}", flush=True)
     print("\n".join(rows), flush=True)
     print(f"paper: predicted {duration_text(sum(times))} of CPU, {duration_text(wall)} of wall "
-          f"time with {jobs} job(s) at {PREDICTED_PARTICLE_STEPS_PER_SECOND / 1e6:g} M "
-          f"particle-steps/s per job, the run analysis included", flush=True)
+          f"time with {jobs} job(s) at "
+          f"{throughput.text() if throughput is not None else 'nothing left to run'}"
+          f" (per job), the run analysis included", flush=True)
     if cfg.dry_run:
         return 0
     write_plan(folder, plan_record(cfg, protocol))

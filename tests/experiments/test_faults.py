@@ -305,6 +305,43 @@ def test_6_the_prediction_is_stated_before_the_run_and_the_bound_is_configurable
     assert len(line) == 1 and "M per CPU-second" in line[0] and "left at that rate" in line[0]
 
 
+def test_6_the_prediction_is_measured_on_a_copy_that_leaves_the_run_untouched(
+        tmp_path, reference, monkeypatch, caplog):
+    """The start-up probe times steps of a throw-away test: the run is the one without it."""
+    from _config import Throughput
+
+    with caplog.at_level("INFO", logger="biaxial"):
+        biaxial.run_experiment(small_cfg(), tmp_path / "probed")
+    status = json.loads((tmp_path / "probed" / "status.json").read_text())
+    assert "measured over" in caplog.text and "at start-up" in caplog.text
+    assert status["predicted_time"] > 0.0 and status["predicted_cpu_time"] > 0.0
+    assert_same_run(reference[0], tmp_path / "probed")
+
+    built = []
+    monkeypatch.setattr(biaxial, "measure_throughput",
+                        lambda *a, **k: built.append(a) or Throughput(200, 10, 1e-3, 1e-3))
+    biaxial.run_experiment(small_cfg(), tmp_path / "unprobed")
+    assert len(built) == 1
+    status = json.loads((tmp_path / "unprobed" / "status.json").read_text())
+    assert status["predicted_time"] == pytest.approx(status["predicted_steps"] * 1e-3)
+    assert_same_run(tmp_path / "probed", tmp_path / "unprobed")
+
+
+def test_6_a_measured_step_cost_scales_its_per_particle_part_with_the_number():
+    from _config import PREDICTED_SECONDS_PER_STEP, Throughput, predicted_seconds
+
+    t = Throughput(1000, 100, wall=2e-3, cpu=1e-3)
+    fixed = PREDICTED_SECONDS_PER_STEP
+    assert t.per_step(1000) == pytest.approx((2e-3, 1e-3))
+    assert t.per_step(4000)[0] == pytest.approx(fixed + 4 * (2e-3 - fixed))
+    assert t.per_step(4000)[1] == pytest.approx(fixed + 4 * (1e-3 - fixed))
+    assert predicted_seconds(4000, 10, t) == pytest.approx(10 * t.per_step(4000)[0])
+    # a step cheaper than the assumed fixed part: half of it is taken as fixed
+    tiny = Throughput(10, 100, wall=1e-4, cpu=1e-4)
+    assert tiny.per_step(20)[0] == pytest.approx(5e-5 + 2 * 5e-5)
+    assert "M particle-steps/s" in t.text() and "100 steps" in t.text()
+
+
 # --------------------------------------------------------------------------- 7 Hydra's record
 
 def _cli(*args, cwd=None, timeout=300):
