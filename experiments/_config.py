@@ -321,16 +321,20 @@ def _same(a, b) -> bool:
 
 @dataclass(frozen=True)
 class Throughput:
-    """What one step of a scene cost, measured at start-up (:func:`biaxial.measure_throughput`).
+    """What a scene's steps and frames cost, measured at start-up (:func:`biaxial.measure_throughput`).
 
     ``wall`` and ``cpu`` are seconds per step of ``n_particles`` particles,
-    averaged over ``steps`` steps after a warm-up.
+    averaged over ``steps`` steps after a warm-up; ``frame_wall`` and
+    ``frame_cpu`` the seconds of measuring one stored frame (its writing is not
+    included: milliseconds).
     """
 
     n_particles: int
     steps: int
     wall: float
     cpu: float
+    frame_wall: float = 0.0
+    frame_cpu: float = 0.0
 
     def per_step(self, n_particles: int) -> tuple[float, float]:
         """(wall, CPU) seconds of one step of ``n_particles``: the fixed part of a step
@@ -340,29 +344,35 @@ class Throughput:
             return fixed + (t - fixed) * n_particles / self.n_particles
         return scaled(self.wall), scaled(self.cpu)
 
+    def seconds(self, n_particles: int, n_steps: int, n_frames: int = 0) -> tuple[float, float]:
+        """(wall, CPU) seconds of ``n_steps`` steps and ``n_frames`` frames of ``n_particles``."""
+        wall, cpu = self.per_step(n_particles)
+        scale = n_frames * n_particles / self.n_particles
+        return n_steps * wall + scale * self.frame_wall, n_steps * cpu + scale * self.frame_cpu
+
     def text(self) -> str:
         return (f"{self.n_particles / self.wall / 1e6:.3g} M particle-steps/s "
-                f"({self.n_particles / self.cpu / 1e6:.3g} M per CPU-second) measured over "
-                f"{self.steps} steps at start-up")
+                f"({self.n_particles / self.cpu / 1e6:.3g} M per CPU-second) and "
+                f"{self.frame_wall:.2g} s a frame, measured over {self.steps} steps at start-up")
 
 
-def predicted_seconds(n_particles: int, n_steps: int,
-                      throughput: Throughput | None = None) -> float:
-    """Predicted wall time (s) of ``n_steps`` steps of ``n_particles``.
+def predicted_seconds(n_particles: int, n_steps: int, throughput: Throughput | None = None,
+                      n_frames: int = 0) -> float:
+    """Predicted wall time (s) of ``n_steps`` steps (and ``n_frames`` frames) of ``n_particles``.
 
     From a ``throughput`` measured on this machine when given; otherwise the
     first estimate of the constants, for checks made before the scene exists.
     """
     if throughput is not None:
-        return n_steps * throughput.per_step(n_particles)[0]
+        return throughput.seconds(n_particles, n_steps, n_frames)[0]
     return n_steps * (PREDICTED_SECONDS_PER_STEP
                       + n_particles / PREDICTED_PARTICLE_STEPS_PER_SECOND)
 
 
 def check_predicted_time(cfg: BiaxialConfig, n_particles: int, n_steps: int,
-                         throughput: Throughput | None = None) -> str:
+                         throughput: Throughput | None = None, n_frames: int = 0) -> str:
     """The prediction as a sentence; ConfigError if it exceeds ``max_predicted_days``."""
-    t = predicted_seconds(n_particles, n_steps, throughput)
+    t = predicted_seconds(n_particles, n_steps, throughput, n_frames)
     rate = throughput.text() if throughput is not None else \
         f"{PREDICTED_PARTICLE_STEPS_PER_SECOND / 1e6:g} M particle-steps/s (assumed)"
     text = f"{n_steps} steps of {n_particles} particles, predicted {duration_text(t)} at {rate}"

@@ -60,7 +60,7 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
 from _config import (MIN_STEPS_PER_FRAME, BiaxialConfig, ConfigError, Throughput,  # noqa: E402
                      check_predicted_time, check_ranges, check_time_step, duration_text,
-                     predicted_seconds, register, resolve_specimen, to_config)
+                     register, resolve_specimen, to_config)
 
 from dembench import __version__  # noqa: E402
 from dembench.io import (RunFileError, RunLock, SeriesWriter, TrajectoryWriter,  # noqa: E402
@@ -251,25 +251,29 @@ def validate(cfg: BiaxialConfig, factory=None, loaded=None) -> float:
 #: the start-up measurement of the step's cost: steps not timed (compilation, first
 #: neighbour list), then at least this many timed steps and this many wall seconds
 PROBE_WARMUP_STEPS = 20
-PROBE_MIN_STEPS = 50
-PROBE_SECONDS = 1.0
+PROBE_MIN_STEPS = 100
+PROBE_SECONDS = 3.0
 #: ... but never more than this fraction of the run (short runs stay short)
 PROBE_MAX_FRACTION = 0.02
 
 
 def measure_throughput(factory, cfg: BiaxialConfig, specimen, dt: float | None,
                        n_steps: int) -> Throughput:
-    """Time the first steps of a throw-away copy of the test (the run is not advanced).
+    """Time the first steps and a frame of a throw-away copy of the test.
 
     The copy is built by ``factory.build`` from the same specimen and settings,
     so it costs what the run's own steps cost on this machine, under its present
     load; the run itself starts from its untouched state, so its numbers do not
     depend on the measurement. ``n_steps``: the run's steps, which bound the
-    probe's (:data:`PROBE_MAX_FRACTION`).
+    probe's (:data:`PROBE_MAX_FRACTION`). The machine's speed drifts by ~10 %
+    over minutes (measured 2026-12-21), which bounds what a probe can foresee.
     """
     probe = factory.build(cfg, specimen, dt)
     limit = max(10, int(PROBE_MAX_FRACTION * n_steps))
     probe.run(min(PROBE_WARMUP_STEPS, limit), progress=False)
+    static = probe.static()
+    reference = Reference.from_frame(probe.frame(), static)
+    global_measures(probe.frame(), static, reference)      # compiled (or loaded) here
     steps, chunk = 0, 10
     wall0, cpu0 = time.perf_counter(), time.process_time()
     while steps < limit and (steps < PROBE_MIN_STEPS
@@ -279,7 +283,11 @@ def measure_throughput(factory, cfg: BiaxialConfig, specimen, dt: float | None,
         steps += n
         chunk = min(2 * chunk, 200)
     wall, cpu = time.perf_counter() - wall0, time.process_time() - cpu0
-    return Throughput(int(specimen.n), steps, max(wall, 1e-9) / steps, max(cpu, 1e-9) / steps)
+    frame_wall, frame_cpu = time.perf_counter(), time.process_time()
+    global_measures(probe.frame(), static, reference)
+    frame_wall, frame_cpu = time.perf_counter() - frame_wall, time.process_time() - frame_cpu
+    return Throughput(int(specimen.n), steps, max(wall, 1e-9) / steps, max(cpu, 1e-9) / steps,
+                      frame_wall, frame_cpu)
 
 
 def _differences(stored_text: str, text: str) -> str:
@@ -360,7 +368,7 @@ class _Run:
         frame_every, n_frames, total = _schedule(cfg, test)
         throughput = measure_throughput(self.factory, cfg, specimen, dt if cfg.loading.time_step
                                         is not None else None, total)
-        prediction = check_predicted_time(cfg, specimen.n, total, throughput)
+        prediction = check_predicted_time(cfg, specimen.n, total, throughput, n_frames)
 
         # nothing was written before this point
         if cfg.overwrite:
@@ -379,8 +387,8 @@ class _Run:
                            frame_every=frame_every, n_frames=n_frames,
                            n_particles=int(specimen.n), dt=float(test.sim.dt),
                            predicted_steps=int(total),
-                           predicted_time=predicted_seconds(specimen.n, total, throughput),
-                           predicted_cpu_time=total * throughput.cpu,
+                           predicted_time=throughput.seconds(specimen.n, total, n_frames)[0],
+                           predicted_cpu_time=throughput.seconds(specimen.n, total, n_frames)[1],
                            version=__version__, done=False)
         self.wall_before = self.cpu_before = 0.0
         self.t_start, self.cpu_start = time.perf_counter(), time.process_time()

@@ -154,7 +154,8 @@ def member_prediction(cfg: PaperConfig, protocol, member, makes_deposit: bool,
     con = min(PREDICTED_CONSOLIDATION_STEPS, int(protocol.consolidation.get("max_steps", 2e6)))
     t_dep = predicted_seconds(n_dep, dep, throughput) if makes_deposit else 0.0
     t_spec = predicted_seconds(member.n_particles, con, throughput)
-    t_test = predicted_seconds(member.n_particles, shear_steps, throughput)
+    t_test = predicted_seconds(member.n_particles, shear_steps, throughput,
+                               bcfg.output.n_frames + 1)
     rate = PREDICTED_PARTICLE_STEPS_PER_SECOND if throughput is None else \
         throughput.n_particles / throughput.wall
     t_analysis = ((ANALYSIS_SECONDS_PER_MEMBER + ANALYSIS_SECONDS_PER_PARTICLE_FRAME

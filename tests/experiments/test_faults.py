@@ -336,6 +336,10 @@ def test_6_a_measured_step_cost_scales_its_per_particle_part_with_the_number():
     assert t.per_step(4000)[0] == pytest.approx(fixed + 4 * (2e-3 - fixed))
     assert t.per_step(4000)[1] == pytest.approx(fixed + 4 * (1e-3 - fixed))
     assert predicted_seconds(4000, 10, t) == pytest.approx(10 * t.per_step(4000)[0])
+    framed = Throughput(1000, 100, wall=2e-3, cpu=1e-3, frame_wall=0.1, frame_cpu=0.05)
+    assert framed.seconds(2000, 10, n_frames=3) == pytest.approx(
+        (10 * framed.per_step(2000)[0] + 3 * 2 * 0.1, 10 * framed.per_step(2000)[1] + 3 * 2 * 0.05))
+    assert predicted_seconds(2000, 10, framed, 3) == framed.seconds(2000, 10, 3)[0]
     # a step cheaper than the assumed fixed part: half of it is taken as fixed
     tiny = Throughput(10, 100, wall=1e-4, cpu=1e-4)
     assert tiny.per_step(20)[0] == pytest.approx(5e-5 + 2 * 5e-5)
