@@ -124,17 +124,24 @@ def member_throughput(cfg: PaperConfig, member) -> Throughput:
     """The cost of a biaxial step on this machine now, measured with the member's settings.
 
     A throw-away test on the shipped specimen (:data:`PROBE_SPECIMEN`, 1500
-    pentagons) under the member's material and loading: its specimens do not
-    exist yet. Deposition and consolidation are predicted at the same cost per
-    particle-step.
+    pentagons) under the member's material and loading, on the job's
+    ``launch.threads_per_job`` numba threads: its specimens do not exist yet.
+    Deposition and consolidation are predicted at the same cost per particle-step.
     """
+    import numba
+
     import biaxial
     from dembench.specimen import Specimen
 
     bcfg = member_config(cfg, member, None)
     factory = biaxial.LoadingFactory()
     specimen = factory.specimen(bcfg, Specimen.load(PROBE_SPECIMEN))
-    return biaxial.measure_throughput(factory, bcfg, specimen, None, n_steps=10 ** 9)
+    before = numba.get_num_threads()
+    numba.set_num_threads(max(1, min(cfg.launch.threads_per_job, numba.config.NUMBA_NUM_THREADS)))
+    try:
+        return biaxial.measure_throughput(factory, bcfg, specimen, None, n_steps=10 ** 9)
+    finally:
+        numba.set_num_threads(before)
 
 
 def member_prediction(cfg: PaperConfig, protocol, member, makes_deposit: bool,
