@@ -84,7 +84,13 @@ class Protocol:
     seed : the deposit of replicate r is pluviated with seed ``seed + r``
     height_to_width : H/W of every specimen
     sigma0 : consolidation stress, Pa
-    consolidation_friction : interparticle friction while consolidating (sets e0)
+    consolidation_friction : interparticle friction while consolidating (sets e0); with
+        ``target_void_ratio``, the first friction the search tries
+    target_void_ratio : the initial void ratio every specimen is consolidated to
+        (``dembench.specimen.consolidate_to_void_ratio``: the friction is searched,
+        2-8 consolidations per specimen), or None for one consolidation at
+        ``consolidation_friction``
+    void_ratio_tolerance : accepted |e0 - target_void_ratio|
     normal_stiffness : k_n of the consolidation, Pa (the biaxial test's)
     pluviation : further keyword arguments of ``dembench.specimen.pluviate``
         (shapes, deposition stiffness, max_steps...)
@@ -102,6 +108,8 @@ class Protocol:
     sigma0: float = 100e3
     consolidation_friction: float = 0.03
     normal_stiffness: float = 3e9
+    target_void_ratio: float | None = None
+    void_ratio_tolerance: float = 0.005
     pluviation: dict = field(default_factory=dict)
     consolidation: dict = field(default_factory=dict)
 
@@ -116,6 +124,12 @@ class Protocol:
         if int(self.replicates) < 1:
             raise ValueError(f"replicates = {self.replicates!r}: allowed range >= 1")
         self.replicates = int(self.replicates)
+        if self.target_void_ratio is not None and not 0.0 < self.target_void_ratio < 2.0:
+            raise ValueError(f"target_void_ratio = {self.target_void_ratio!r}: allowed range "
+                             f"(0, 2), or None to consolidate at consolidation_friction")
+        if not 0.0 < self.void_ratio_tolerance < 0.5:
+            raise ValueError(f"void_ratio_tolerance = {self.void_ratio_tolerance!r}: allowed "
+                             f"range (0, 0.5)")
         if self.kind == "size_effect":
             if any(not f.is_integer() or f < 10 for f in self.factors):
                 raise ValueError(f"factors = {list(self.factors)}: numbers of particles, "
@@ -169,6 +183,8 @@ class Protocol:
         """sha256 of the settings that fix the specimens (checked when a cached file is used)."""
         d = asdict(self)
         d["factors"] = list(d["factors"])
+        if d["target_void_ratio"] is None:     # the digests of experiments made before the key
+            del d["target_void_ratio"], d["void_ratio_tolerance"]
         return hashlib.sha256(json.dumps(d, sort_keys=True, default=float).encode()).hexdigest()
 
     def deposit_digest(self) -> str:
@@ -249,16 +265,21 @@ def member_specimen(protocol: Protocol, member: Member, folder, progress=None) -
     seed) and the long-axis fabric after consolidation (``delta_measured`` in
     degrees, nearest to the nominal delta, and ``anisotropy``).
     """
-    from .specimen import consolidate
+    from .specimen import consolidate, consolidate_to_void_ratio
 
     path = Path(folder) / "specimens" / member.specimen_name
 
     def make():
         dep = deposit(protocol, member.replicate, folder, progress)
         cut = trimmed_specimen(protocol, member, dep)
-        sp = consolidate(cut, protocol.sigma0, protocol.consolidation_friction,
-                         normal_stiffness=protocol.normal_stiffness, progress=progress,
-                         **protocol.consolidation)
+        kw = dict(normal_stiffness=protocol.normal_stiffness, progress=progress,
+                  **protocol.consolidation)
+        if protocol.target_void_ratio is None:
+            sp = consolidate(cut, protocol.sigma0, protocol.consolidation_friction, **kw)
+        else:
+            sp = consolidate_to_void_ratio(cut, protocol.target_void_ratio, protocol.sigma0,
+                                           protocol.void_ratio_tolerance,
+                                           protocol.consolidation_friction, **kw)
         # consolidate measured the fabric; the direction is written next to the nominal delta
         sp.attrs.update(experiment=member.kind, factor=float(member.factor),
                         replicate=int(member.replicate), deposit_seed=int(member.deposit_seed),

@@ -442,6 +442,139 @@ def _servo_compress(specimen: Specimen, sigma0, kn, friction, tolerance, kinetic
     return out, attrs
 
 
+def initial_void_ratio(specimen: Specimen) -> float:
+    """The void ratio a biaxial test of ``specimen`` starts from: global.nc's first ``void_ratio``.
+
+    The area inside the membrane outline through the outermost vertices and
+    between the platens, over the solid area inside it (``dembench.measure``);
+    the box's void ratio (``Specimen.void_ratio``) counts the voids along the
+    walls too and is larger. Builds the test without advancing it.
+    """
+    from .loading import BiaxialTest
+    from .measure.global_measures import Reference, global_measures
+
+    test = BiaxialTest(specimen, sigma3=float(specimen.attrs.get("sigma0", 100e3)),
+                       normal_stiffness=float(specimen.attrs.get("normal_stiffness", 1e9)))
+    frame, static = test.frame(), test.static()
+    return float(global_measures(frame, static, Reference.from_frame(frame, static))["void_ratio"])
+
+
+def consolidate_to_void_ratio(specimen: Specimen, target: float, sigma0: float = 100e3,
+                              void_ratio_tolerance: float = 0.005, friction: float = 0.03,
+                              max_friction: float = 1.0, max_trials: int = 8,
+                              **consolidation) -> Specimen:
+    """Consolidate at the interparticle friction that gives the initial void ratio ``target``.
+
+    The friction while compacting sets the density (0: the densest state), so
+    the friction is searched: a first consolidation at ``friction``, then
+    bracketing (towards 0, or doubling up to ``max_friction``) and regula falsi
+    (Illinois) on the friction until :func:`initial_void_ratio` is within
+    ``void_ratio_tolerance`` of ``target``. Every trial starts from ``specimen``, so the
+    result is deterministic. The void ratio is not strictly monotonic in the
+    friction at a few hundred particles; the search keeps a bracket either way.
+
+    Parameters
+    ----------
+    target : the void ratio wanted, > 0 (the paper: 0.173)
+    void_ratio_tolerance : > 0, accepted |e0 - target|
+    friction, max_friction : the first trial and the largest friction tried
+    max_trials : consolidations at most, >= 1
+    **consolidation : further keyword arguments of :func:`consolidate`
+
+    Returns
+    -------
+    Specimen
+        The trial nearest to ``target``. Its attributes add ``target_void_ratio``,
+        ``initial_void_ratio`` (e0 by :func:`initial_void_ratio`),
+        ``void_ratio_reached`` (1 if within the tolerance), ``trial_frictions``,
+        ``trial_void_ratios`` and ``trial_steps``.
+
+    Raises
+    ------
+    ValueError
+        For arguments out of range, or when ``target`` lies below e0 at friction
+        0 (the densest this specimen gets by consolidation) or above e0 at
+        ``max_friction`` by more than the tolerance: the message gives both.
+    """
+    target = _check("target", target, 0.0, low_open=True)
+    tolerance = _check("void_ratio_tolerance", void_ratio_tolerance, 0.0, low_open=True)
+    friction = _check("friction", friction, 0.0)
+    max_friction = _check("max_friction", max_friction, friction, low_open=friction > 0)
+    if int(max_trials) < 1:
+        raise ValueError(f"max_trials = {max_trials!r}: allowed range >= 1")
+    max_trials = int(max_trials)
+    trials = []
+
+    def trial(f):
+        sp = consolidate(specimen, sigma0, f, **consolidation)
+        e = initial_void_ratio(sp)
+        trials.append((f, e, sp))
+        return e - target
+
+    def finish(reached):
+        f, e, sp = min(trials, key=lambda t: abs(t[1] - target))
+        sp.attrs.update(target_void_ratio=target, initial_void_ratio=e,
+                        void_ratio_reached=int(reached), void_ratio_tolerance=tolerance,
+                        trial_frictions=np.array([t[0] for t in trials]),
+                        trial_void_ratios=np.array([t[1] for t in trials]),
+                        trial_steps=np.array([t[2].attrs["consolidation_steps"] for t in trials]))
+        return sp
+
+    r = trial(friction)
+    if abs(r) <= tolerance:
+        return finish(True)
+    if r > 0:                            # too loose: towards the densest state
+        hi = (friction, r)
+        if friction > 0.0 and len(trials) >= max_trials:
+            return finish(False)
+        r0 = r if friction == 0.0 else trial(0.0)
+        if abs(r0) <= tolerance:
+            return finish(True)
+        if r0 > 0:
+            raise ValueError(f"target = {target:g}: below the densest state of this specimen "
+                             f"(e0 = {target + r0:.4f} at friction 0, tolerance {tolerance:g}); "
+                             f"lower the target or make a denser deposit")
+        lo = (0.0, r0)
+    else:                                # too dense: more friction, doubled until looser
+        lo, f = (friction, r), max(2.0 * friction, 0.05)
+        while True:
+            if len(trials) >= max_trials:
+                return finish(False)
+            f = min(f, max_friction)
+            rf = trial(f)
+            if abs(rf) <= tolerance:
+                return finish(True)
+            if rf > 0:
+                hi = (f, rf)
+                break
+            lo = (f, rf)
+            if f >= max_friction:
+                raise ValueError(f"target = {target:g}: above e0 = {target + rf:.4f} at "
+                                 f"max_friction = {max_friction:g} (tolerance {tolerance:g}); "
+                                 f"raise max_friction or lower the target")
+            f *= 2.0
+    side = 0                             # Illinois: halve the residual of an end kept twice
+    while len(trials) < max_trials:
+        (f0, r0), (f1, r1) = lo, hi
+        f = f0 - r0 * (f1 - f0) / (r1 - r0)
+        if not f0 < f < f1:
+            f = 0.5 * (f0 + f1)
+        rf = trial(f)
+        if abs(rf) <= tolerance:
+            return finish(True)
+        if rf < 0:
+            lo = (f, rf)
+            if side == -1:
+                hi = (hi[0], 0.5 * hi[1])
+            side = -1
+        else:
+            hi = (f, rf)
+            if side == 1:
+                lo = (lo[0], 0.5 * lo[1])
+            side = 1
+    return finish(False)
+
+
 def fabricate(n_particles: int, delta: float = 0.0, height_to_width: float = 2.2,
               sigma0: float = 100e3, consolidation_friction: float = 0.03, seed: int = 0,
               progress: bool | None = None, rotation: str = "free", **pluviation) -> Specimen:

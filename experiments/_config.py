@@ -480,7 +480,9 @@ class ExperimentConfig:
     delta: float = 0.0                  # size effect: the bedding angle, deg
     seed: int = 0                       # replicate r's deposit is pluviated with seed + r
     height_to_width: float = 2.2
-    consolidation_friction: float = 0.03
+    consolidation_friction: float = 0.03   # with target_void_ratio: the search's first trial
+    target_void_ratio: Optional[float] = None   # e0 every specimen is consolidated to; null: off
+    void_ratio_tolerance: float = 0.005
     spread: float = 10.0                # deposition: long-axis spread, deg
     mean_size: float = 1e-3             # m
     size_range: List[float] = field(default_factory=lambda: [0.6, 1.4])

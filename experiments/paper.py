@@ -89,6 +89,8 @@ def protocol_of(cfg: PaperConfig):
                         n_particles=s.n_particles, delta=e.delta, seed=e.seed,
                         height_to_width=e.height_to_width, sigma0=cfg.loading.sigma3,
                         consolidation_friction=e.consolidation_friction,
+                        target_void_ratio=e.target_void_ratio,
+                        void_ratio_tolerance=e.void_ratio_tolerance,
                         normal_stiffness=cfg.material.normal_stiffness,
                         pluviation=pluviation, consolidation=dict(s.consolidation))
     except ValueError as exc:

@@ -8,6 +8,10 @@
 #            the issue's time target; ~10 diameters wide)
 #   smoke    100 pentagons, 0 / 45 / 90 deg, 2 replicates, to 2 % (the test suite)
 kind: bedding_sweep
+# experiment.target_void_ratio=0.173 consolidates every specimen to the paper's e0 (within
+# void_ratio_tolerance, on global.nc's definition) by searching the consolidation friction:
+# 2-8 consolidations per specimen instead of one (docs/experiments.md); null: one at 0.03
+target_void_ratio: null
 seed: 100
 scales:
   full:

@@ -8,6 +8,10 @@
 #            issue's time target; the smallest are only ~10 diameters wide)
 #   smoke    200 / 100 / 50, 2 replicates, to 2 %, shortened fabrication (the test suite)
 kind: size_effect
+# experiment.target_void_ratio=0.173 consolidates every specimen to the paper's e0 (within
+# void_ratio_tolerance, on global.nc's definition) by searching the consolidation friction:
+# 2-8 consolidations per specimen instead of one (docs/experiments.md); null: one at 0.03
+target_void_ratio: null
 delta: 0.0
 seed: 0
 scales:

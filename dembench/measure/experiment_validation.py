@@ -54,6 +54,13 @@ the nominal delta, the anisotropy of its long-axis fabric within 10 % of the exp
 (one fabric intensity for every specimen), and the paper's initial void ratio 0.173 within 0.005
 (on global.nc's definition, its first frame)."""
 
+BOUNDARY_CRITERIA = {"sigma3_rms": 0.02, "sigma1_agreement": 0.03, "steady_from": 0.5}
+"""What the membrane must do (issue 14): the lateral stress the specimen carries (its Love-Weber
+sigma3) within 2 % RMS of the membrane pressure over the test (every frame after the first), and
+the platen stress within 3 % of the Love-Weber sigma1 in the steady state, here the frames from
+``steady_from`` x the run's last axial strain on (the global curves' steady states start at
+5-10 % of 24 %)."""
+
 PLACEMENT_FAMILY = [{"edge_margin": em, "crossing_margin": cm}
                     for em in (0.5, 1.5, 2.5) for cm in (0.0, 1.0)]
 """Mask placements whose spread of e_s is the measurement's systematic error: the distance kept
@@ -467,6 +474,7 @@ def validate(ds, placements: dict | None = None, *, margin: float = 0.01, alpha:
 
     used = int(complete.sum())
     specimens = specimen_fitness(ds)
+    boundary = boundary_fitness(ds)
     report = {
         "experiment": str(ds.attrs.get("experiment", "")), "factor": factor, "factor_values": _jsonable(fvals),
         "replicates": int(nR), "members_total": int(nF * nR), "members_used": used,
@@ -484,6 +492,7 @@ def validate(ds, placements: dict | None = None, *, margin: float = 0.01, alpha:
                      "paper": {k: list(v) if isinstance(v, tuple) else v for k, v in PAPER.items()}},
         "runs": runs,
         "specimens": specimens,
+        "boundary": boundary,
     }
 
     # ---------------------------------------------------------------- 2. global across the factor
@@ -702,6 +711,55 @@ def specimen_fitness(ds) -> dict:
             if finite(e0).size else [float("nan")] * 2}
 
 
+def boundary_fitness(ds) -> dict:
+    """Per run: how well the membrane held sigma3 and how the platen stress agrees with the
+    Love-Weber stress, against :data:`BOUNDARY_CRITERIA`; and how many runs meet each.
+
+    ``sigma3_rms``: RMS over the test of sigma3_love_weber / sigma3_boundary - 1 (the applied
+    pressure); ``sigma1_agreement`` and ``sigma3_agreement``: the means over the steady frames of
+    (Love-Weber - boundary) / boundary, global.nc's variables of those names. Runs without the
+    variables or the frames are not counted.
+    """
+    c = BOUNDARY_CRITERIA
+    factor = factor_name(ds)
+    fvals = np.asarray(ds[factor].values)
+    reps = np.asarray(ds["replicate"].values)
+    need = ("sigma3_love_weber", "sigma3_boundary", "sigma1_agreement", "sigma3_agreement")
+    eps = np.asarray(ds["axial_strain"].values, dtype=np.float64)
+    rows = []
+    for f in range(fvals.size):
+        for r in range(reps.size):
+            row = {"factor": _jsonable(fvals[f]), "replicate": int(reps[r]), "sigma3_rms": float("nan"),
+                   "sigma1_agreement": float("nan"), "sigma3_agreement": float("nan"), "frames": 0}
+            if all(v in ds for v in need):
+                pick = {factor: ds[factor].values[f], "replicate": reps[r]}
+                lw, applied, a1, a3 = (np.asarray(ds[v].sel(pick).values, dtype=np.float64) for v in need)
+                ok = np.isfinite(lw) & np.isfinite(applied) & (applied > 0)
+                ok[:1] = False
+                if ok.sum() >= 2:
+                    last = float(eps[ok].max())
+                    steady = ok & (eps >= c["steady_from"] * last) & np.isfinite(a1)
+                    row.update(sigma3_rms=float(np.sqrt(np.mean((lw[ok] / applied[ok] - 1.0) ** 2))),
+                               frames=int(ok.sum()), steady_frames=int(steady.sum()),
+                               sigma1_agreement=float(np.mean(a1[steady])) if steady.any() else float("nan"),
+                               sigma3_agreement=float(np.mean(a3[steady])) if steady.any() else float("nan"))
+            row["sigma3_ok"] = bool(row["sigma3_rms"] <= c["sigma3_rms"])
+            row["sigma1_ok"] = bool(abs(row["sigma1_agreement"]) <= c["sigma1_agreement"])
+            rows.append(row)
+    summary = {k: {"n": int(sum(np.isfinite(x[v]) for x in rows)),
+                   "met": int(sum(x[k] for x in rows if np.isfinite(x[v])))}
+               for k, v in (("sigma3_ok", "sigma3_rms"), ("sigma1_ok", "sigma1_agreement"))}
+
+    def span(key):
+        v = np.array([x[key] for x in rows], dtype=np.float64)
+        v = v[np.isfinite(v)]
+        return [float(v.min()), float(v.max())] if v.size else [float("nan")] * 2
+
+    return {"criteria": dict(c), "rows": rows, "summary": summary, "sigma3_rms_range": span("sigma3_rms"),
+            "sigma1_agreement_range": span("sigma1_agreement"),
+            "sigma3_agreement_range": span("sigma3_agreement")}
+
+
 def _claims(rep, factor, alpha) -> list[dict]:
     """The paper's claims with a verdict each: holds, does not hold, or inconclusive."""
     out = []
@@ -727,6 +785,26 @@ def _claims(rep, factor, alpha) -> list[dict]:
                     "evidence": "initial void ratio (global.nc, first frame) "
                                 f"{_fmtp(sp['initial_void_ratio_range'][0], '.4f')}-"
                                 f"{_fmtp(sp['initial_void_ratio_range'][1], '.4f')}"})
+    bd = rep.get("boundary")
+    if bd is not None:
+        c, sm = bd["criteria"], bd["summary"]
+
+        def held(key):
+            n, met = sm[key]["n"], sm[key]["met"]
+            return "inconclusive (not recorded)" if not n else "holds" if met == n else \
+                f"does not hold ({n - met} of {n} outside)"
+
+        out.append({"claim": f"The membrane holds sigma3 within {c['sigma3_rms']:.0%} RMS over every test",
+                    "verdict": held("sigma3_ok"),
+                    "evidence": "RMS of Love-Weber sigma3 / applied - 1: "
+                                f"{_fmtp(bd['sigma3_rms_range'][0], '.2%')}-{_fmtp(bd['sigma3_rms_range'][1], '.2%')}"})
+        out.append({"claim": f"Platen and Love-Weber sigma1 agree within {c['sigma1_agreement']:.0%} in the "
+                             "steady state", "verdict": held("sigma1_ok"),
+                    "evidence": f"mean (Love-Weber - platen) / platen from {c['steady_from']:g} x the last "
+                                f"strain: {_fmtp(bd['sigma1_agreement_range'][0], '+.2%')} to "
+                                f"{_fmtp(bd['sigma1_agreement_range'][1], '+.2%')} (sigma3: "
+                                f"{_fmtp(bd['sigma3_agreement_range'][0], '+.2%')} to "
+                                f"{_fmtp(bd['sigma3_agreement_range'][1], '+.2%')})"})
     g = rep.get("global", {})
     fv = rep["factor_values"]
     if "volumetric_strain" in g:
@@ -963,6 +1041,15 @@ def markdown_report(rep: dict, title: str = "Validation") -> str:
                      f"{_fmtp(r['delta_measured'], '.2f')} | {_fmtp(r['delta_deviation'], '+.2f')} | "
                      f"{_fmtp(r['anisotropy'], '.3f')} | {_fmtp(r['anisotropy_relative'], '+.1%')} | "
                      f"{_fmtp(r['initial_void_ratio'], '.4f')} |")
+        L.append("")
+    if rep.get("boundary"):
+        bd = rep["boundary"]
+        L += ["## The membrane and the platens", "",
+              f"| {f} | replicate | sigma3 RMS | sigma1 LW vs platen (steady) | sigma3 LW vs membrane (steady) |",
+              "|---:|---:|---:|---:|---:|"]
+        for r in bd["rows"]:
+            L.append(f"| {r['factor']} | {r['replicate']} | {_fmtp(r['sigma3_rms'], '.2%')} | "
+                     f"{_fmtp(r['sigma1_agreement'], '+.2%')} | {_fmtp(r['sigma3_agreement'], '+.2%')} |")
         L.append("")
     L += ["## Runs", "",
           f"| {f} | replicate | e_v steady from | e_v | e steady | e_s steady from | e_s | e_s steady? | g(e_s) |",

@@ -327,6 +327,14 @@ def test_6_the_prediction_is_measured_on_a_copy_that_leaves_the_run_untouched(
     assert_same_run(tmp_path / "probed", tmp_path / "unprobed")
 
 
+def test_initial_void_ratio_of_a_specimen_is_the_runs_first_void_ratio(reference):
+    from dembench.specimen import Specimen, initial_void_ratio
+
+    with open_series(reference[0] / "global.nc") as ds:
+        e0 = float(ds["void_ratio"].values[0])
+    assert initial_void_ratio(Specimen.load(SPECIMEN_200)) == pytest.approx(e0, rel=1e-12)
+
+
 def test_6_a_measured_step_cost_scales_its_per_particle_part_with_the_number():
     from _config import PREDICTED_SECONDS_PER_STEP, Throughput, predicted_seconds
 

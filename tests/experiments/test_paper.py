@@ -58,6 +58,10 @@ def test_size_effect_deposit_is_fabricates_and_the_sweeps_holds_every_turned_spe
     (dict(kind="bedding_sweep", factors=(0, 180), replicates=1, n_particles=100), r"\[0, 180\)"),
     (dict(kind="bedding_sweep", factors=(0,), replicates=1), "n_particles"),
     (dict(kind="biaxial", factors=(0,), replicates=1), "kind"),
+    (dict(kind="size_effect", factors=(100,), replicates=1, target_void_ratio=0.0),
+     r"target_void_ratio = 0.0: allowed range \(0, 2\)"),
+    (dict(kind="size_effect", factors=(100,), replicates=1, void_ratio_tolerance=0.0),
+     "void_ratio_tolerance"),
 ])
 def test_protocol_refuses_what_cannot_be_an_experiment(kw, match):
     with pytest.raises(ValueError, match=match):
@@ -69,8 +73,13 @@ def test_digest_changes_with_any_setting_of_the_specimens():
     assert a.digest() == Protocol("size_effect", (200, 100), 2).digest()
     for other in (Protocol("size_effect", (200, 100), 2, consolidation_friction=0.1),
                   Protocol("size_effect", (200, 100), 2, pluviation={"max_steps": 10}),
-                  Protocol("size_effect", (200, 50), 2)):
+                  Protocol("size_effect", (200, 50), 2),
+                  Protocol("size_effect", (200, 100), 2, target_void_ratio=0.173),
+                  Protocol("size_effect", (200, 100), 2, target_void_ratio=0.173,
+                           void_ratio_tolerance=0.01)):
         assert other.digest() != a.digest()
+    assert len({Protocol("size_effect", (200, 100), 2, target_void_ratio=t).digest()
+                for t in (0.17, 0.173)}) == 2
 
 
 def test_nearest_angle_writes_a_direction_next_to_the_nominal_one():

@@ -259,3 +259,41 @@ def test_specimen_fitness_against_the_issues_criteria():
     sp = ev.specimen_fitness(sizes)
     assert sp["summary"]["delta_ok"] == {"n": 0, "met": 0}
     assert claim(ev.validate(sizes), "Every specimen carries")["verdict"] == "inconclusive (not recorded)"
+
+
+def test_boundary_fitness_against_the_issues_criteria():
+    ds = synthetic_combined("bedding_sweep", n_replicates=2, n_frames=41, seed=4)
+    shape = (ds.sizes["delta"], ds.sizes["replicate"], ds.sizes["axial_strain"])
+    eps = ds["axial_strain"].values
+    applied = np.full(shape, 1e5)
+    k = np.arange(shape[2])
+    wave = np.where(k % 2 == 0, 1.0, -1.0)                          # +-a around the pressure: RMS a
+    amp = np.full(shape[:2], 0.01)
+    amp[1, 0] = 0.03
+    lw = applied * (1.0 + amp[:, :, None] * wave)
+    lw[:, :, 0] = 0.5e5                                             # the first frame is not the test
+    a1 = np.full(shape, 0.01)
+    a1[2, 1, eps >= 0.5 * eps.max()] = -0.04                        # outside only in the steady half
+    a1[3, 0, eps < 0.5 * eps.max()] = 0.2                           # outside only before it
+    vars3 = (("delta", "replicate", "axial_strain"))
+    ds["sigma3_boundary"] = (vars3, applied)
+    ds["sigma3_love_weber"] = (vars3, lw)
+    ds["sigma1_agreement"] = (vars3, a1)
+    ds["sigma3_agreement"] = (vars3, lw / applied - 1.0)
+    bd = ev.boundary_fitness(ds)
+    rows = {(r["factor"], r["replicate"]): r for r in bd["rows"]}
+    assert rows[(0.0, 0)]["sigma3_rms"] == pytest.approx(0.01, rel=1e-9) and rows[(0.0, 0)]["sigma3_ok"]
+    assert rows[(30.0, 0)]["sigma3_rms"] == pytest.approx(0.03, rel=1e-9) and not rows[(30.0, 0)]["sigma3_ok"]
+    assert rows[(60.0, 1)]["sigma1_agreement"] == pytest.approx(-0.04) and not rows[(60.0, 1)]["sigma1_ok"]
+    assert rows[(90.0, 0)]["sigma1_agreement"] == pytest.approx(0.01) and rows[(90.0, 0)]["sigma1_ok"]
+    assert bd["summary"] == {"sigma3_ok": {"n": 8, "met": 7}, "sigma1_ok": {"n": 8, "met": 7}}
+    rep = ev.validate(ds)
+    assert claim(rep, "The membrane holds sigma3")["verdict"] == "does not hold (1 of 8 outside)"
+    assert claim(rep, "Platen and Love-Weber sigma1")["verdict"] == "does not hold (1 of 8 outside)"
+    md = ev.markdown_report(rep)
+    assert "## The membrane and the platens" in md and "| 30.0 | 0 | 3.00% |" in md
+    # without the stress series nothing is judged
+    bare = synthetic_combined(n_replicates=2, n_frames=41)
+    bare = bare.drop_vars([v for v in ("sigma3_love_weber", "sigma1_agreement") if v in bare])
+    assert ev.boundary_fitness(bare)["summary"]["sigma3_ok"] == {"n": 0, "met": 0}
+    assert claim(ev.validate(bare), "The membrane holds")["verdict"] == "inconclusive (not recorded)"

@@ -3,7 +3,8 @@ import pytest
 
 from dembench.engine import ContactLaw, Scene, Simulation
 from dembench.geometry import ShapeTable
-from dembench.specimen import (Specimen, consolidate, orientation_of, pentagon_shape_table,
+from dembench.specimen import (Specimen, consolidate, consolidate_to_void_ratio,
+                               initial_void_ratio, orientation_of, pentagon_shape_table,
                                pluviate, rotate, trim)
 
 
@@ -139,3 +140,31 @@ def test_restrained_consolidation_keeps_the_bedding_that_free_consolidation_turn
         consolidate(cut, rotation="locked")
     with pytest.raises(ValueError, match="restraint_stiffness"):
         consolidate(cut, rotation="restrained", restraint_stiffness=0.0)
+
+
+@pytest.mark.heavy
+def test_consolidation_to_a_target_void_ratio_searches_the_friction(deposit):
+    # measured (seed 4, 60 of 120, the short consolidation): e0 0.185 / 0.200 / 0.209 / 0.241 /
+    # 0.320 at friction 0 / 0.03 / 0.1 / 0.3 / 1
+    cut = trim(deposit, 60, 2.2)
+    kw = dict(tolerance=0.05, kinetic_tolerance=1e-3, max_steps=30000)
+    sp = consolidate_to_void_ratio(cut, 0.23, 1e5, void_ratio_tolerance=0.005, **kw)
+    a = sp.attrs
+    assert a["void_ratio_reached"] == 1 and abs(a["initial_void_ratio"] - 0.23) <= 0.005
+    assert initial_void_ratio(sp) == a["initial_void_ratio"]
+    assert 0.1 < a["consolidation_friction"] < 0.3          # between the measured neighbours
+    assert a["consolidation_friction"] == a["trial_frictions"][-1]
+    assert a["trial_frictions"][0] == 0.03 and 2 <= len(a["trial_frictions"]) <= 8
+    # every trial is a consolidation of the same specimen: the chosen one is reproduced
+    again = consolidate(cut, 1e5, a["consolidation_friction"], **kw)
+    np.testing.assert_array_equal(again.positions, sp.positions)
+    with pytest.raises(ValueError, match=r"target = 0.1: below the densest state .* friction 0"):
+        consolidate_to_void_ratio(cut, 0.1, 1e5, **kw)
+    with pytest.raises(ValueError, match=r"above e0 = 0\.2\d+ at max_friction = 0.1"):
+        consolidate_to_void_ratio(cut, 0.5, 1e5, max_friction=0.1, **kw)
+    short = consolidate_to_void_ratio(cut, 0.3, 1e5, max_trials=1, **kw)
+    assert short.attrs["void_ratio_reached"] == 0 and len(short.attrs["trial_frictions"]) == 1
+    for bad, match in (({"target": 0.0}, "target = 0.0"), ({"void_ratio_tolerance": -1.0}, "void_ratio_tolerance"),
+                       ({"max_trials": 0}, "max_trials = 0")):
+        with pytest.raises(ValueError, match=match):
+            consolidate_to_void_ratio(cut, **dict(dict(target=0.2), **bad))
