@@ -760,6 +760,13 @@ def boundary_fitness(ds) -> dict:
             "sigma3_agreement_range": span("sigma3_agreement")}
 
 
+def _count_verdict(counts: dict) -> str:
+    """The verdict of "every member meets it" from {"n": judged, "met": meeting}."""
+    n, met = counts["n"], counts["met"]
+    return "inconclusive (not recorded)" if not n else "holds" if met == n else \
+        f"does not hold ({n - met} of {n} outside)"
+
+
 def _claims(rep, factor, alpha) -> list[dict]:
     """The paper's claims with a verdict each: holds, does not hold, or inconclusive."""
     out = []
@@ -768,9 +775,7 @@ def _claims(rep, factor, alpha) -> list[dict]:
         c, sm = sp["criteria"], sp["summary"]
 
         def verdict(key):
-            n, met = sm[key]["n"], sm[key]["met"]
-            return "inconclusive (not recorded)" if not n else "holds" if met == n else \
-                f"does not hold ({n - met} of {n} outside)"
+            return _count_verdict(sm[key])
 
         out.append({"claim": f"Every specimen carries its bedding angle within {c['delta_tolerance']:g} deg "
                              "after consolidation", "verdict": verdict("delta_ok"),
@@ -790,9 +795,7 @@ def _claims(rep, factor, alpha) -> list[dict]:
         c, sm = bd["criteria"], bd["summary"]
 
         def held(key):
-            n, met = sm[key]["n"], sm[key]["met"]
-            return "inconclusive (not recorded)" if not n else "holds" if met == n else \
-                f"does not hold ({n - met} of {n} outside)"
+            return _count_verdict(sm[key])
 
         out.append({"claim": f"The membrane holds sigma3 within {c['sigma3_rms']:.0%} RMS over every test",
                     "verdict": held("sigma3_ok"),
