@@ -52,6 +52,9 @@ PREDICTED_CONSOLIDATION_STEPS = 200_000
 #: CPU seconds of the run analysis (local.nc): per member and per particle and stored frame, on
 #: the reduced runs' machine (1-3 s per member at 200-800 pentagons and 121 frames, once 12 s
 #: with the compilation), at ANALYSIS_STEP_RATE; scaled with the measured step rate
+#: consolidations a specimen takes with experiment.target_void_ratio (the friction search):
+#: 1-3, mean 2, for the reduced size effect's replicate 0 at 0.173 (2026-12-21)
+PREDICTED_SEARCH_TRIALS = 2
 ANALYSIS_SECONDS_PER_MEMBER = 1.0
 ANALYSIS_SECONDS_PER_PARTICLE_FRAME = 1.5e-5
 ANALYSIS_STEP_RATE = 0.6e6
@@ -94,8 +97,9 @@ def protocol_of(cfg: PaperConfig):
                         normal_stiffness=cfg.material.normal_stiffness,
                         pluviation=pluviation, consolidation=dict(s.consolidation))
     except ValueError as exc:
-        raise ConfigError(f"invalid configuration:\n  experiment.scales.{cfg.scale}."
-                          f"{exc}") from None
+        where = "experiment." if str(exc).startswith(("target_void_ratio", "void_ratio_tolerance")) \
+            else f"experiment.scales.{cfg.scale}."
+        raise ConfigError(f"invalid configuration:\n  {where}{exc}") from None
 
 
 def member_config(cfg: PaperConfig, member, specimen_file) -> BiaxialConfig:
@@ -162,7 +166,8 @@ def member_prediction(cfg: PaperConfig, protocol, member, makes_deposit: bool,
     dep = min(PREDICTED_DEPOSITION_STEPS, int(protocol.pluviation.get("max_steps", 4e5)))
     con = min(PREDICTED_CONSOLIDATION_STEPS, int(protocol.consolidation.get("max_steps", 2e6)))
     t_dep = predicted_seconds(n_dep, dep, throughput) if makes_deposit else 0.0
-    t_spec = predicted_seconds(member.n_particles, con, throughput)
+    trials = PREDICTED_SEARCH_TRIALS if cfg.experiment.target_void_ratio is not None else 1
+    t_spec = trials * predicted_seconds(member.n_particles, con, throughput)
     t_test = predicted_seconds(member.n_particles, shear_steps, throughput,
                                bcfg.output.n_frames + 1)
     rate = PREDICTED_PARTICLE_STEPS_PER_SECOND if throughput is None else \

@@ -249,6 +249,29 @@ def test_slurm_launcher_config_composes_single_threaded_jobs():
     assert cfg.material.normal_stiffness == 3e9 and cfg.loading.axial_strain_rate == 1.25
 
 
+def test_target_void_ratio_reaches_the_protocol_and_a_bad_one_names_its_key():
+    from hydra import compose, initialize_config_dir
+    from omegaconf import OmegaConf
+
+    import _config
+    import paper
+
+    _config.register()
+    _config.register_paper()
+    paper._register_resolvers()
+
+    def protocol(*overrides):
+        with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
+            cfg = compose("paper", overrides=["experiment=size_effect", "scale=reduced", *overrides])
+        return paper.protocol_of(OmegaConf.to_object(cfg))
+
+    assert protocol().target_void_ratio is None
+    p = protocol("experiment.target_void_ratio=0.173", "experiment.void_ratio_tolerance=0.004")
+    assert (p.target_void_ratio, p.void_ratio_tolerance) == (0.173, 0.004)
+    with pytest.raises(_config.ConfigError, match=r"  experiment\.target_void_ratio = 3\.0: allowed"):
+        protocol("experiment.target_void_ratio=3")
+
+
 def test_dry_run_prints_every_member_and_the_predicted_time(tmp_path):
     r = subprocess.run([sys.executable, str(PAPER), "experiment=bedding_sweep", "scale=reduced",
                         f"dir={tmp_path / 'x'}", "dry_run=true"], capture_output=True, text=True,
