@@ -61,6 +61,8 @@ the platen stress within 3 % of the Love-Weber sigma1 in the steady state, here 
 ``steady_from`` x the run's last axial strain on (the global curves' steady states start at
 5-10 % of 24 %)."""
 
+VIRIAL_VARIABLES = ("sigma1_boundary", "sigma1_boundary_virial", "sigma1_love_weber_all")
+
 PLACEMENT_FAMILY = [{"edge_margin": em, "crossing_margin": cm}
                     for em in (0.5, 1.5, 2.5) for cm in (0.0, 1.0)]
 """Mask placements whose spread of e_s is the measurement's systematic error: the distance kept
@@ -717,8 +719,13 @@ def boundary_fitness(ds) -> dict:
 
     ``sigma3_rms``: RMS over the test of sigma3_love_weber / sigma3_boundary - 1 (the applied
     pressure); ``sigma1_agreement`` and ``sigma3_agreement``: the means over the steady frames of
-    (Love-Weber - boundary) / boundary, global.nc's variables of those names. Runs without the
-    variables or the frames are not counted.
+    (Love-Weber - boundary) / boundary, global.nc's variables of those names. Two means over the
+    steady frames split the sigma1 difference: ``membrane_share``, the boundary virial's sigma1
+    (platens and membrane, ``sigma1_boundary_virial``) over the platen stress - 1, i.e. the
+    vertical load the membrane carries on a bulged outline, which the platen stress leaves out;
+    and ``virial_agreement``, sigma1_love_weber_all over that virial - 1, which only the
+    particles' inertia separates (the numerics' check). Runs without the variables or the
+    frames are not counted.
     """
     c = BOUNDARY_CRITERIA
     factor = factor_name(ds)
@@ -730,7 +737,8 @@ def boundary_fitness(ds) -> dict:
     for f in range(fvals.size):
         for r in range(reps.size):
             row = {"factor": _jsonable(fvals[f]), "replicate": int(reps[r]), "sigma3_rms": float("nan"),
-                   "sigma1_agreement": float("nan"), "sigma3_agreement": float("nan"), "frames": 0}
+                   "sigma1_agreement": float("nan"), "sigma3_agreement": float("nan"), "frames": 0,
+                   "membrane_share": float("nan"), "virial_agreement": float("nan")}
             if all(v in ds for v in need):
                 pick = {factor: ds[factor].values[f], "replicate": reps[r]}
                 lw, applied, a1, a3 = (np.asarray(ds[v].sel(pick).values, dtype=np.float64) for v in need)
@@ -743,6 +751,11 @@ def boundary_fitness(ds) -> dict:
                                frames=int(ok.sum()), steady_frames=int(steady.sum()),
                                sigma1_agreement=float(np.mean(a1[steady])) if steady.any() else float("nan"),
                                sigma3_agreement=float(np.mean(a3[steady])) if steady.any() else float("nan"))
+                    if steady.any() and all(v in ds for v in VIRIAL_VARIABLES):
+                        platen, virial, lw_all = (np.asarray(ds[v].sel(pick).values, dtype=np.float64)[steady]
+                                                  for v in VIRIAL_VARIABLES)
+                        row.update(membrane_share=float(np.mean(virial / platen - 1.0)),
+                                   virial_agreement=float(np.mean(lw_all / virial - 1.0)))
             row["sigma3_ok"] = bool(row["sigma3_rms"] <= c["sigma3_rms"])
             row["sigma1_ok"] = bool(abs(row["sigma1_agreement"]) <= c["sigma1_agreement"])
             rows.append(row)
@@ -757,7 +770,8 @@ def boundary_fitness(ds) -> dict:
 
     return {"criteria": dict(c), "rows": rows, "summary": summary, "sigma3_rms_range": span("sigma3_rms"),
             "sigma1_agreement_range": span("sigma1_agreement"),
-            "sigma3_agreement_range": span("sigma3_agreement")}
+            "sigma3_agreement_range": span("sigma3_agreement"),
+            "membrane_share_range": span("membrane_share"), "virial_agreement_range": span("virial_agreement")}
 
 
 def _count_verdict(counts: dict) -> str:
@@ -807,7 +821,13 @@ def _claims(rep, factor, alpha) -> list[dict]:
                                 f"strain: {_fmtp(bd['sigma1_agreement_range'][0], '+.2%')} to "
                                 f"{_fmtp(bd['sigma1_agreement_range'][1], '+.2%')} (sigma3: "
                                 f"{_fmtp(bd['sigma3_agreement_range'][0], '+.2%')} to "
-                                f"{_fmtp(bd['sigma3_agreement_range'][1], '+.2%')})"})
+                                f"{_fmtp(bd['sigma3_agreement_range'][1], '+.2%')}); of it the membrane's "
+                                f"vertical share on the bulged outline "
+                                f"{_fmtp(bd['membrane_share_range'][0], '+.2%')} to "
+                                f"{_fmtp(bd['membrane_share_range'][1], '+.2%')}, while all forces' "
+                                f"Love-Weber sigma1 meets the boundary virial within "
+                                f"{_fmtp(bd['virial_agreement_range'][0], '+.2%')} to "
+                                f"{_fmtp(bd['virial_agreement_range'][1], '+.2%')}"})
     g = rep.get("global", {})
     fv = rep["factor_values"]
     if "volumetric_strain" in g:
@@ -1048,11 +1068,13 @@ def markdown_report(rep: dict, title: str = "Validation") -> str:
     if rep.get("boundary"):
         bd = rep["boundary"]
         L += ["## The membrane and the platens", "",
-              f"| {f} | replicate | sigma3 RMS | sigma1 LW vs platen (steady) | sigma3 LW vs membrane (steady) |",
-              "|---:|---:|---:|---:|---:|"]
+              f"| {f} | replicate | sigma3 RMS | sigma1 LW vs platen (steady) | sigma3 LW vs membrane (steady) "
+              "| membrane's sigma1 share | LW (all forces) vs boundary virial |",
+              "|---:|---:|---:|---:|---:|---:|---:|"]
         for r in bd["rows"]:
             L.append(f"| {r['factor']} | {r['replicate']} | {_fmtp(r['sigma3_rms'], '.2%')} | "
-                     f"{_fmtp(r['sigma1_agreement'], '+.2%')} | {_fmtp(r['sigma3_agreement'], '+.2%')} |")
+                     f"{_fmtp(r['sigma1_agreement'], '+.2%')} | {_fmtp(r['sigma3_agreement'], '+.2%')} | "
+                     f"{_fmtp(r.get('membrane_share'), '+.2%')} | {_fmtp(r.get('virial_agreement'), '+.2%')} |")
         L.append("")
     L += ["## Runs", "",
           f"| {f} | replicate | e_v steady from | e_v | e steady | e_s steady from | e_s | e_s steady? | g(e_s) |",

@@ -280,6 +280,13 @@ def test_boundary_fitness_against_the_issues_criteria():
     ds["sigma3_love_weber"] = (vars3, lw)
     ds["sigma1_agreement"] = (vars3, a1)
     ds["sigma3_agreement"] = (vars3, lw / applied - 1.0)
+    platen = np.full(shape, 2.5e5)
+    virial = platen * 1.05                                          # the membrane carries 5 %
+    lw_all = virial * (1.0 + 0.002 * wave)
+    lw_all[0, 1, eps >= 0.5 * eps.max()] = virial[0, 1, 0] * 1.04    # one run's numerics off by 4 %
+    ds["sigma1_boundary"] = (vars3, platen)
+    ds["sigma1_boundary_virial"] = (vars3, virial)
+    ds["sigma1_love_weber_all"] = (vars3, lw_all)
     bd = ev.boundary_fitness(ds)
     rows = {(r["factor"], r["replicate"]): r for r in bd["rows"]}
     assert rows[(0.0, 0)]["sigma3_rms"] == pytest.approx(0.01, rel=1e-9) and rows[(0.0, 0)]["sigma3_ok"]
@@ -287,6 +294,10 @@ def test_boundary_fitness_against_the_issues_criteria():
     assert rows[(60.0, 1)]["sigma1_agreement"] == pytest.approx(-0.04) and not rows[(60.0, 1)]["sigma1_ok"]
     assert rows[(90.0, 0)]["sigma1_agreement"] == pytest.approx(0.01) and rows[(90.0, 0)]["sigma1_ok"]
     assert bd["summary"] == {"sigma3_ok": {"n": 8, "met": 7}, "sigma1_ok": {"n": 8, "met": 7}}
+    assert all(r["membrane_share"] == pytest.approx(0.05) for r in bd["rows"])
+    assert rows[(0.0, 1)]["virial_agreement"] == pytest.approx(0.04)
+    assert abs(rows[(30.0, 1)]["virial_agreement"]) < 0.002
+    assert bd["virial_agreement_range"][1] == pytest.approx(0.04)
     rep = ev.validate(ds)
     assert claim(rep, "The membrane holds sigma3")["verdict"] == "does not hold (1 of 8 outside)"
     assert claim(rep, "Platen and Love-Weber sigma1")["verdict"] == "does not hold (1 of 8 outside)"
