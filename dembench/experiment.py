@@ -23,6 +23,7 @@ import hashlib
 import json
 import math
 import time
+import warnings
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -88,7 +89,7 @@ class Protocol:
         ``target_void_ratio``, the first friction the search tries
     target_void_ratio : the initial void ratio every specimen is consolidated to
         (``dembench.specimen.consolidate_to_void_ratio``: the friction is searched,
-        2-8 consolidations per specimen), or None for one consolidation at
+        1-8 consolidations per specimen, 1-3 measured), or None for one consolidation at
         ``consolidation_friction``
     void_ratio_tolerance : accepted |e0 - target_void_ratio|
     normal_stiffness : k_n of the consolidation, Pa (the biaxial test's)
@@ -130,6 +131,10 @@ class Protocol:
         if not 0.0 < self.void_ratio_tolerance < 0.5:
             raise ValueError(f"void_ratio_tolerance = {self.void_ratio_tolerance!r}: allowed "
                              f"range (0, 0.5)")
+        if self.target_void_ratio is not None and not 0.0 <= self.consolidation_friction < 1.0:
+            raise ValueError(f"consolidation_friction = {self.consolidation_friction!r}: allowed "
+                             f"range [0, 1) with a target_void_ratio (the search's first trial; "
+                             f"it tries frictions up to 1)")
         if self.kind == "size_effect":
             if any(not f.is_integer() or f < 10 for f in self.factors):
                 raise ValueError(f"factors = {list(self.factors)}: numbers of particles, "
@@ -277,9 +282,19 @@ def member_specimen(protocol: Protocol, member: Member, folder, progress=None) -
         if protocol.target_void_ratio is None:
             sp = consolidate(cut, protocol.sigma0, protocol.consolidation_friction, **kw)
         else:
-            sp = consolidate_to_void_ratio(cut, protocol.target_void_ratio, protocol.sigma0,
-                                           protocol.void_ratio_tolerance,
-                                           protocol.consolidation_friction, **kw)
+            try:
+                sp = consolidate_to_void_ratio(cut, protocol.target_void_ratio, protocol.sigma0,
+                                               protocol.void_ratio_tolerance,
+                                               protocol.consolidation_friction, **kw)
+            except ValueError as exc:
+                raise ValueError(f"{member.specimen_name}: target_void_ratio "
+                                 f"{protocol.target_void_ratio:g} out of reach: {exc}") from None
+            if not sp.attrs["void_ratio_reached"]:
+                warnings.warn(f"{member.specimen_name}: e0 = {sp.attrs['initial_void_ratio']:.4f}"
+                              f" after {len(sp.attrs['trial_frictions'].split(','))} "
+                              f"consolidations, not within {protocol.void_ratio_tolerance:g} of "
+                              f"target_void_ratio {protocol.target_void_ratio:g}; the nearest is "
+                              f"used (attribute void_ratio_reached = 0)", stacklevel=2)
         # consolidate measured the fabric; the direction is written next to the nominal delta
         sp.attrs.update(experiment=member.kind, factor=float(member.factor),
                         replicate=int(member.replicate), deposit_seed=int(member.deposit_seed),

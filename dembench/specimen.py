@@ -486,8 +486,8 @@ def consolidate_to_void_ratio(specimen: Specimen, target: float, sigma0: float =
     Specimen
         The trial nearest to ``target``. Its attributes add ``target_void_ratio``,
         ``initial_void_ratio`` (e0 by :func:`initial_void_ratio`),
-        ``void_ratio_reached`` (1 if within the tolerance), ``trial_frictions``,
-        ``trial_void_ratios`` and ``trial_steps``.
+        ``void_ratio_reached`` (1 if within the tolerance), and the trials in order as
+        comma-separated numbers: ``trial_frictions``, ``trial_void_ratios``, ``trial_steps``.
 
     Raises
     ------
@@ -499,7 +499,7 @@ def consolidate_to_void_ratio(specimen: Specimen, target: float, sigma0: float =
     target = _check("target", target, 0.0, low_open=True)
     tolerance = _check("void_ratio_tolerance", void_ratio_tolerance, 0.0, low_open=True)
     friction = _check("friction", friction, 0.0)
-    max_friction = _check("max_friction", max_friction, friction, low_open=friction > 0)
+    max_friction = _check("max_friction", max_friction, friction, low_open=True)
     if int(max_trials) < 1:
         raise ValueError(f"max_trials = {max_trials!r}: allowed range >= 1")
     max_trials = int(max_trials)
@@ -513,11 +513,13 @@ def consolidate_to_void_ratio(specimen: Specimen, target: float, sigma0: float =
 
     def finish(reached):
         f, e, sp = min(trials, key=lambda t: abs(t[1] - target))
+        # comma-separated: a specimen's attributes stay scalars (files, combine, run records)
         sp.attrs.update(target_void_ratio=target, initial_void_ratio=e,
                         void_ratio_reached=int(reached), void_ratio_tolerance=tolerance,
-                        trial_frictions=np.array([t[0] for t in trials]),
-                        trial_void_ratios=np.array([t[1] for t in trials]),
-                        trial_steps=np.array([t[2].attrs["consolidation_steps"] for t in trials]))
+                        trial_frictions=",".join(repr(float(t[0])) for t in trials),
+                        trial_void_ratios=",".join(repr(float(t[1])) for t in trials),
+                        trial_steps=",".join(str(int(t[2].attrs["consolidation_steps"]))
+                                             for t in trials))
         return sp
 
     r = trial(friction)

@@ -97,7 +97,8 @@ def protocol_of(cfg: PaperConfig):
                         normal_stiffness=cfg.material.normal_stiffness,
                         pluviation=pluviation, consolidation=dict(s.consolidation))
     except ValueError as exc:
-        where = "experiment." if str(exc).startswith(("target_void_ratio", "void_ratio_tolerance")) \
+        where = "experiment." if str(exc).startswith(("target_void_ratio", "void_ratio_tolerance",
+                                                      "consolidation_friction")) \
             else f"experiment.scales.{cfg.scale}."
         raise ConfigError(f"invalid configuration:\n  {where}{exc}") from None
 

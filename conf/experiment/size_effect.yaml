@@ -10,7 +10,7 @@
 kind: size_effect
 # experiment.target_void_ratio=0.173 consolidates every specimen to the paper's e0 (within
 # void_ratio_tolerance, on global.nc's definition) by searching the consolidation friction:
-# 2-8 consolidations per specimen instead of one (docs/experiments.md); null: one at 0.03
+# 1-8 consolidations per specimen instead of one (1-3 measured) (docs/experiments.md); null: one at 0.03
 target_void_ratio: null
 delta: 0.0
 seed: 0

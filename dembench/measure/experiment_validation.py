@@ -713,13 +713,20 @@ def specimen_fitness(ds) -> dict:
             if finite(e0).size else [float("nan")] * 2}
 
 
+def _finite_mean(x) -> float:
+    x = np.asarray(x, dtype=np.float64)
+    x = x[np.isfinite(x)]
+    return float(np.mean(x)) if x.size else float("nan")
+
+
 def boundary_fitness(ds) -> dict:
     """Per run: how well the membrane held sigma3 and how the platen stress agrees with the
     Love-Weber stress, against :data:`BOUNDARY_CRITERIA`; and how many runs meet each.
 
     ``sigma3_rms``: RMS over the test of sigma3_love_weber / sigma3_boundary - 1 (the applied
     pressure); ``sigma1_agreement`` and ``sigma3_agreement``: the means over the steady frames of
-    (Love-Weber - boundary) / boundary, global.nc's variables of those names. Two means over the
+    (Love-Weber - boundary) / boundary, global.nc's variables of those names (a bias: the
+    frame-to-frame scatter is what ``sigma3_rms`` judges). Two means over the
     steady frames split the sigma1 difference: ``membrane_share``, the boundary virial's sigma1
     (platens and membrane, ``sigma1_boundary_virial``) over the platen stress - 1, i.e. the
     vertical load the membrane carries on a bulged outline, which the platen stress leaves out;
@@ -745,17 +752,17 @@ def boundary_fitness(ds) -> dict:
                 ok = np.isfinite(lw) & np.isfinite(applied) & (applied > 0)
                 ok[:1] = False
                 if ok.sum() >= 2:
-                    last = float(eps[ok].max())
-                    steady = ok & (eps >= c["steady_from"] * last) & np.isfinite(a1)
+                    steady = ok & (eps >= c["steady_from"] * float(eps[ok].max()))
                     row.update(sigma3_rms=float(np.sqrt(np.mean((lw[ok] / applied[ok] - 1.0) ** 2))),
                                frames=int(ok.sum()), steady_frames=int(steady.sum()),
-                               sigma1_agreement=float(np.mean(a1[steady])) if steady.any() else float("nan"),
-                               sigma3_agreement=float(np.mean(a3[steady])) if steady.any() else float("nan"))
-                    if steady.any() and all(v in ds for v in VIRIAL_VARIABLES):
+                               sigma1_agreement=_finite_mean(a1[steady]),
+                               sigma3_agreement=_finite_mean(a3[steady]))
+                    if all(v in ds for v in VIRIAL_VARIABLES):
                         platen, virial, lw_all = (np.asarray(ds[v].sel(pick).values, dtype=np.float64)[steady]
                                                   for v in VIRIAL_VARIABLES)
-                        row.update(membrane_share=float(np.mean(virial / platen - 1.0)),
-                                   virial_agreement=float(np.mean(lw_all / virial - 1.0)))
+                        with np.errstate(divide="ignore", invalid="ignore"):
+                            row.update(membrane_share=_finite_mean(virial / platen - 1.0),
+                                       virial_agreement=_finite_mean(lw_all / virial - 1.0))
             row["sigma3_ok"] = bool(row["sigma3_rms"] <= c["sigma3_rms"])
             row["sigma1_ok"] = bool(abs(row["sigma1_agreement"]) <= c["sigma1_agreement"])
             rows.append(row)

@@ -62,6 +62,8 @@ def test_size_effect_deposit_is_fabricates_and_the_sweeps_holds_every_turned_spe
      r"target_void_ratio = 0.0: allowed range \(0, 2\)"),
     (dict(kind="size_effect", factors=(100,), replicates=1, void_ratio_tolerance=0.0),
      "void_ratio_tolerance"),
+    (dict(kind="size_effect", factors=(100,), replicates=1, target_void_ratio=0.17,
+          consolidation_friction=1.0), r"consolidation_friction = 1.0: allowed range \[0, 1\)"),
 ])
 def test_protocol_refuses_what_cannot_be_an_experiment(kw, match):
     with pytest.raises(ValueError, match=match):
@@ -78,8 +80,9 @@ def test_digest_changes_with_any_setting_of_the_specimens():
                   Protocol("size_effect", (200, 100), 2, target_void_ratio=0.173,
                            void_ratio_tolerance=0.01)):
         assert other.digest() != a.digest()
-    assert len({Protocol("size_effect", (200, 100), 2, target_void_ratio=t).digest()
-                for t in (0.17, 0.173)}) == 2
+    assert len({Protocol("size_effect", (200, 100), 2, target_void_ratio=t,
+                         void_ratio_tolerance=tol).digest()
+                for t in (0.17, 0.173) for tol in (0.005, 0.01)}) == 4
 
 
 def test_nearest_angle_writes_a_direction_next_to_the_nominal_one():

@@ -143,18 +143,22 @@ def test_restrained_consolidation_keeps_the_bedding_that_free_consolidation_turn
 
 
 @pytest.mark.heavy
-def test_consolidation_to_a_target_void_ratio_searches_the_friction(deposit):
+def test_consolidation_to_a_target_void_ratio_searches_the_friction(deposit, tmp_path):
     # measured (seed 4, 60 of 120, the short consolidation): e0 0.185 / 0.200 / 0.209 / 0.241 /
     # 0.320 at friction 0 / 0.03 / 0.1 / 0.3 / 1
     cut = trim(deposit, 60, 2.2)
     kw = dict(tolerance=0.05, kinetic_tolerance=1e-3, max_steps=30000)
     sp = consolidate_to_void_ratio(cut, 0.23, 1e5, void_ratio_tolerance=0.005, **kw)
     a = sp.attrs
+    frictions = [float(x) for x in a["trial_frictions"].split(",")]
     assert a["void_ratio_reached"] == 1 and abs(a["initial_void_ratio"] - 0.23) <= 0.005
     assert initial_void_ratio(sp) == a["initial_void_ratio"]
     assert 0.1 < a["consolidation_friction"] < 0.3          # between the measured neighbours
-    assert a["consolidation_friction"] == a["trial_frictions"][-1]
-    assert a["trial_frictions"][0] == 0.03 and 2 <= len(a["trial_frictions"]) <= 8
+    assert a["consolidation_friction"] == frictions[-1]
+    assert frictions[0] == 0.03 and 2 <= len(frictions) <= 8
+    assert float(a["trial_void_ratios"].split(",")[-1]) == a["initial_void_ratio"]
+    sp.save(tmp_path / "searched.nc")                       # the experiments cache it so
+    assert Specimen.load(tmp_path / "searched.nc").attrs["trial_frictions"] == a["trial_frictions"]
     # every trial is a consolidation of the same specimen: the chosen one is reproduced
     again = consolidate(cut, 1e5, a["consolidation_friction"], **kw)
     np.testing.assert_array_equal(again.positions, sp.positions)
@@ -163,8 +167,9 @@ def test_consolidation_to_a_target_void_ratio_searches_the_friction(deposit):
     with pytest.raises(ValueError, match=r"above e0 = 0\.2\d+ at max_friction = 0.1"):
         consolidate_to_void_ratio(cut, 0.5, 1e5, max_friction=0.1, **kw)
     short = consolidate_to_void_ratio(cut, 0.3, 1e5, max_trials=1, **kw)
-    assert short.attrs["void_ratio_reached"] == 0 and len(short.attrs["trial_frictions"]) == 1
+    assert short.attrs["void_ratio_reached"] == 0 and short.attrs["trial_frictions"] == "0.03"
     for bad, match in (({"target": 0.0}, "target = 0.0"), ({"void_ratio_tolerance": -1.0}, "void_ratio_tolerance"),
-                       ({"max_trials": 0}, "max_trials = 0")):
+                       ({"max_trials": 0}, "max_trials = 0"),
+                       ({"friction": 0.2, "max_friction": 0.2}, "max_friction = 0.2: allowed range > 0.2")):
         with pytest.raises(ValueError, match=match):
             consolidate_to_void_ratio(cut, **dict(dict(target=0.2), **bad))
