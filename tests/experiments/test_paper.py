@@ -397,3 +397,30 @@ def test_bedding_sweep_smoke_through_submitits_local_executor(tmp_path):
     # one deposit for every angle of the replicate
     assert len(list((folder / "deposits").glob("*.nc"))) == 1
     assert ds["band"].size >= 0 and "stress_ratio" in ds
+
+
+@pytest.mark.heavy
+def test_a_member_specimen_consolidated_to_a_target_void_ratio_is_cached_and_loads(tmp_path):
+    from dembench.experiment import member_specimen
+    from dembench.specimen import Specimen, initial_void_ratio
+
+    short = dict(tolerance=0.05, kinetic_tolerance=1e-3, max_steps=30000)
+    # e0 = 0.2296 at the first trial (friction 0.03): 0.26 needs a search
+    protocol = Protocol("size_effect", (60,), 1, seed=4, target_void_ratio=0.26,
+                        pluviation={"gravity": 5000.0, "max_steps": 60000},
+                        consolidation=short)
+    member = protocol.members()[0]
+    path = member_specimen(protocol, member, tmp_path)
+    sp = Specimen.load(path)                         # what the member's biaxial run reads
+    assert sp.attrs["void_ratio_reached"] == 1
+    assert abs(sp.attrs["initial_void_ratio"] - 0.26) <= protocol.void_ratio_tolerance
+    assert initial_void_ratio(sp) == pytest.approx(sp.attrs["initial_void_ratio"], rel=1e-12)
+    assert sp.attrs["protocol_sha256"] == protocol.digest()
+    assert len(sp.attrs["trial_frictions"].split(",")) >= 2
+    # out of reach: the member's specimen and the key are named, nothing is cached
+    dense = Protocol("size_effect", (60,), 1, seed=4, target_void_ratio=0.05,
+                     pluviation={"gravity": 5000.0, "max_steps": 60000}, consolidation=short)
+    with pytest.raises(ValueError, match=r"size_60_rep_0\.nc: target_void_ratio 0\.05 out of "
+                                         r"reach: target = 0\.05: below the densest state"):
+        member_specimen(dense, dense.members()[0], tmp_path / "dense")
+    assert not (tmp_path / "dense" / "specimens" / "size_60_rep_0.nc").exists()
