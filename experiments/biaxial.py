@@ -364,11 +364,12 @@ class _Run:
         self.cfg = cfg
         self.progress = cfg.output.progress if self.progress_arg is None else self.progress_arg
         specimen = self.factory.specimen(cfg, loaded, self.progress)
-        test = self.factory.build(cfg, specimen, dt if cfg.loading.time_step is not None else None)
+        step = dt if cfg.loading.time_step is not None else None
+        test = self.factory.build(cfg, specimen, step)
         frame_every, n_frames, total = _schedule(cfg, test)
-        throughput = measure_throughput(self.factory, cfg, specimen, dt if cfg.loading.time_step
-                                        is not None else None, total)
+        throughput = measure_throughput(self.factory, cfg, specimen, step, total)
         prediction = check_predicted_time(cfg, specimen.n, total, throughput, n_frames)
+        predicted_wall, predicted_cpu = throughput.seconds(specimen.n, total, n_frames)
 
         # nothing was written before this point
         if cfg.overwrite:
@@ -387,8 +388,7 @@ class _Run:
                            frame_every=frame_every, n_frames=n_frames,
                            n_particles=int(specimen.n), dt=float(test.sim.dt),
                            predicted_steps=int(total),
-                           predicted_time=throughput.seconds(specimen.n, total, n_frames)[0],
-                           predicted_cpu_time=throughput.seconds(specimen.n, total, n_frames)[1],
+                           predicted_time=predicted_wall, predicted_cpu_time=predicted_cpu,
                            version=__version__, done=False)
         self.wall_before = self.cpu_before = 0.0
         self.t_start, self.cpu_start = time.perf_counter(), time.process_time()
