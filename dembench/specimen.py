@@ -500,9 +500,9 @@ def consolidate_to_void_ratio(specimen: Specimen, target: float, sigma0: float =
     tolerance = _check("void_ratio_tolerance", void_ratio_tolerance, 0.0, low_open=True)
     friction = _check("friction", friction, 0.0)
     max_friction = _check("max_friction", max_friction, friction, low_open=True)
-    if int(max_trials) < 1:
-        raise ValueError(f"max_trials = {max_trials!r}: allowed range >= 1")
     max_trials = int(max_trials)
+    if max_trials < 1:
+        raise ValueError(f"max_trials = {max_trials!r}: allowed range >= 1")
     trials = []
 
     def trial(f):

@@ -291,6 +291,7 @@ def cost_quantities(run_dir: Path) -> dict:
     status = json.loads((run_dir / "status.json").read_text())
     summary = status.get("summary", {})
     n = int(status["n_particles"])
+    calibrated = "predicted_cpu_time" in status
     # the last frame runs to the final strain exactly: the steps are those of the last checkpoint
     steps = int(status["checkpoint_step"]) - int(status.get("step0", 0))
     eta = math.nan
@@ -302,9 +303,9 @@ def cost_quantities(run_dir: Path) -> dict:
     return dict(wall_time=float(summary.get("wall_time_total", status.get("wall_time"))),
                 cpu_time=float(summary.get("cpu_time_total", math.nan)),
                 steps=steps, particle_steps=n * steps, n_particles=n, dt=float(status["dt"]),
-                predicted_time=float(status.get("predicted_cpu_time")
-                                     or predicted_seconds(n, int(status["predicted_steps"]))),
-                calibrated="predicted_cpu_time" in status,
+                predicted_time=float(status["predicted_cpu_time"]) if calibrated
+                else predicted_seconds(n, int(status["predicted_steps"])),
+                calibrated=calibrated,
                 eta_time=eta, inertial_number=float(summary.get("inertial_number", math.nan)))
 
 

@@ -271,9 +271,9 @@ def measure_throughput(factory, cfg: BiaxialConfig, specimen, dt: float | None,
     probe = factory.build(cfg, specimen, dt)
     limit = max(10, int(PROBE_MAX_FRACTION * n_steps))
     probe.run(min(PROBE_WARMUP_STEPS, limit), progress=False)
-    static = probe.static()
-    reference = Reference.from_frame(probe.frame(), static)
-    global_measures(probe.frame(), static, reference)      # compiled (or loaded) here
+    static, frame = probe.static(), probe.frame()
+    reference = Reference.from_frame(frame, static)
+    global_measures(frame, static, reference)              # compiled (or loaded) here
     steps, chunk = 0, 10
     wall0, cpu0 = time.perf_counter(), time.process_time()
     while steps < limit and (steps < PROBE_MIN_STEPS

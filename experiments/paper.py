@@ -30,17 +30,20 @@ import math
 import os
 import subprocess
 import sys
+from dataclasses import fields
 from pathlib import Path
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
 from _config import (FABRICATION_DEFAULTS, PREDICTED_PARTICLE_STEPS_PER_SECOND,  # noqa: E402
-                     BiaxialConfig, ConfigError, PaperConfig, Throughput, duration_text,
+                     BiaxialConfig, ConfigError, PaperConfig, ScaleConfig, Throughput,
+                     duration_text,
                      predicted_seconds, register, register_paper)
 
 log = logging.getLogger("paper")
 ROOT = Path(__file__).resolve().parents[1]
 LAUNCHERS = ("joblib", "submitit_local", "slurm")
+SCALE_KEYS = {f.name for f in fields(ScaleConfig)}
 
 #: steps of a pluviation and of a consolidation assumed for the predicted time, as steps at the
 #: biaxial test's measured cost per particle-step: the reduced runs of 2026-12-21 (tests at
@@ -49,12 +52,12 @@ LAUNCHERS = ("joblib", "submitit_local", "slurm")
 #: bounded by the scale's max_steps
 PREDICTED_DEPOSITION_STEPS = 200_000
 PREDICTED_CONSOLIDATION_STEPS = 200_000
-#: CPU seconds of the run analysis (local.nc): per member and per particle and stored frame, on
-#: the reduced runs' machine (1-3 s per member at 200-800 pentagons and 121 frames, once 12 s
-#: with the compilation), at ANALYSIS_STEP_RATE; scaled with the measured step rate
 #: consolidations a specimen takes with experiment.target_void_ratio (the friction search):
 #: 1-3, mean 2, for the reduced size effect's replicate 0 at 0.173 (2026-12-21)
 PREDICTED_SEARCH_TRIALS = 2
+#: CPU seconds of the run analysis (local.nc): per member and per particle and stored frame, on
+#: the reduced runs' machine (1-3 s per member at 200-800 pentagons and 121 frames, once 12 s
+#: with the compilation), at ANALYSIS_STEP_RATE; scaled with the measured step rate
 ANALYSIS_SECONDS_PER_MEMBER = 1.0
 ANALYSIS_SECONDS_PER_PARTICLE_FRAME = 1.5e-5
 ANALYSIS_STEP_RATE = 0.6e6
@@ -97,9 +100,9 @@ def protocol_of(cfg: PaperConfig):
                         normal_stiffness=cfg.material.normal_stiffness,
                         pluviation=pluviation, consolidation=dict(s.consolidation))
     except ValueError as exc:
-        where = "experiment." if str(exc).startswith(("target_void_ratio", "void_ratio_tolerance",
-                                                      "consolidation_friction")) \
-            else f"experiment.scales.{cfg.scale}."
+        # Protocol's messages start with the key: a scale's own, or the experiment's
+        key = str(exc).split(" ", 1)[0].rstrip(":")
+        where = f"experiment.scales.{cfg.scale}." if key in SCALE_KEYS else "experiment."
         raise ConfigError(f"invalid configuration:\n  {where}{exc}") from None
 
 
