@@ -202,9 +202,21 @@ class BiaxialTest:
         c = sim.contacts()
         wall = c["contact_j"] < 0
         s = np.einsum("ci,cj->ij", c["contact_force"][wall], c["contact_point"][wall])
-        if self.lateral == "membrane":
-            pts, f, _ = sim.effect(MembranePressure).point_loads(sim)
-            s -= np.einsum("ci,cj->ij", f, pts)
+        s = 0.5 * (s + s.T) / self.specimen_area()
+        membrane = self.membrane_stress_tensor()
+        return s if membrane is None else s + membrane
+
+    def membrane_stress_tensor(self) -> np.ndarray | None:
+        """Average stress (2, 2) from the membrane loads alone, Pa, compression +; None with walls.
+
+        Its xx component is the confinement the membrane holds: sigma3 for any
+        outline closed by horizontal platens (the pressure's virial is p times
+        the enclosed area), up to the discretisation of the loads.
+        """
+        if self.lateral != "membrane":
+            return None
+        pts, f, _ = self.sim.effect(MembranePressure).point_loads(self.sim)
+        s = -np.einsum("ci,cj->ij", f, pts)
         return 0.5 * (s + s.T) / self.specimen_area()
 
     # ------------------------------------------------------------------ frames
@@ -228,6 +240,7 @@ class BiaxialTest:
                    sigma1_boundary=s1, sigma3_boundary=s3,
                    love_weber_stress=self.love_weber_stress(),
                    boundary_stress=self.boundary_stress_tensor(),
+                   membrane_stress=self.membrane_stress_tensor(),
                    inertial_number=self.inertial_number, energy=sim.energy())
         out.update(sim.contacts())
         return out

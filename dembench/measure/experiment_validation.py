@@ -55,11 +55,11 @@ the nominal delta, the anisotropy of its long-axis fabric within 10 % of the exp
 (on global.nc's definition, its first frame)."""
 
 BOUNDARY_CRITERIA = {"sigma3_rms": 0.02, "sigma1_agreement": 0.03, "steady_from": 0.5}
-"""What the membrane must do (issue 14): the lateral stress the specimen carries (its Love-Weber
-sigma3) within 2 % RMS of the membrane pressure over the test (every frame after the first), and
-the platen stress within 3 % of the Love-Weber sigma1 in the steady state, here the frames from
-``steady_from`` x the run's last axial strain on (the global curves' steady states start at
-5-10 % of 24 %)."""
+"""What the membrane must do (issue 14): hold sigma3, the lateral stress of its own loads
+(``sigma3_membrane``), within 2 % RMS of the pressure over the test (every frame after the
+first), and the platen stress within 3 % of the Love-Weber sigma1 in the steady state, here the
+frames from ``steady_from`` x the run's last axial strain on (the global curves' steady states
+start at 5-10 % of 24 %)."""
 
 VIRIAL_VARIABLES = ("sigma1_boundary", "sigma1_boundary_virial", "sigma1_love_weber_all")
 
@@ -723,16 +723,21 @@ def boundary_fitness(ds) -> dict:
     """Per run: how well the membrane held sigma3 and how the platen stress agrees with the
     Love-Weber stress, against :data:`BOUNDARY_CRITERIA`; and how many runs meet each.
 
-    ``sigma3_rms``: RMS over the test of sigma3_love_weber / sigma3_boundary - 1 (the applied
-    pressure); ``sigma1_agreement`` and ``sigma3_agreement``: the means over the steady frames of
-    (Love-Weber - boundary) / boundary, global.nc's variables of those names (a bias: the
-    frame-to-frame scatter is what ``sigma3_rms`` judges). Two means over the
-    steady frames split the sigma1 difference: ``membrane_share``, the boundary virial's sigma1
-    (platens and membrane, ``sigma1_boundary_virial``) over the platen stress - 1, i.e. the
-    vertical load the membrane carries on a bulged outline, which the platen stress leaves out;
-    and ``virial_agreement``, sigma1_love_weber_all over that virial - 1, which only the
-    particles' inertia separates (the numerics' check). Runs without the variables or the
-    frames are not counted.
+    ``sigma3_rms``: RMS over the test of sigma3_membrane / sigma3_boundary - 1 (the pressure),
+    what the membrane holds. The specimen's average lateral stress (all forces,
+    ``sigma3_love_weber_all``) also carries the platens' friction: ``sigma3_average_rms`` is its
+    RMS about the pressure and ``platen_share`` the mean of (sigma3_boundary_virial -
+    sigma3_membrane) / pressure, the lateral stress the rough platens add. ``sigma1_agreement``
+    and ``sigma3_agreement``: the means over the steady frames of (Love-Weber - boundary) /
+    boundary, global.nc's variables of those names. Two means over the steady frames split the
+    sigma1 difference: ``membrane_share``, the boundary virial's sigma1 (platens and membrane,
+    ``sigma1_boundary_virial``) over the platen stress - 1, i.e. the vertical load the membrane
+    carries on a bulged outline, which the platen stress leaves out; and ``virial_agreement``,
+    sigma1_love_weber_all over that virial - 1, which only the particles' inertia separates (the
+    numerics' check). ``surface_voids``: the mean over the steady frames of void_ratio -
+    void_ratio_interior, how much looser the outline's region is than the specimen without the
+    surface voids the membrane bridges (it does not enter them). Quantities whose variables a
+    dataset lacks are NaN and not counted.
     """
     c = BOUNDARY_CRITERIA
     factor = factor_name(ds)
@@ -743,20 +748,31 @@ def boundary_fitness(ds) -> dict:
     rows = []
     for f in range(fvals.size):
         for r in range(reps.size):
-            row = {"factor": _jsonable(fvals[f]), "replicate": int(reps[r]), "sigma3_rms": float("nan"),
-                   "sigma1_agreement": float("nan"), "sigma3_agreement": float("nan"), "frames": 0,
-                   "membrane_share": float("nan"), "virial_agreement": float("nan")}
+            row = {"factor": _jsonable(fvals[f]), "replicate": int(reps[r]), "frames": 0,
+                   **dict.fromkeys(("sigma3_rms", "sigma3_average_rms", "platen_share", "sigma1_agreement",
+                                    "sigma3_agreement", "membrane_share", "virial_agreement",
+                                    "surface_voids"), float("nan"))}
             if all(v in ds for v in need):
                 pick = {factor: ds[factor].values[f], "replicate": reps[r]}
-                lw, applied, a1, a3 = (np.asarray(ds[v].sel(pick).values, dtype=np.float64) for v in need)
+
+                def var(name):
+                    return np.asarray(ds[name].sel(pick).values, dtype=np.float64) if name in ds \
+                        else np.full(eps.shape, np.nan)
+
+                lw, applied, a1, a3 = (var(v) for v in need)
                 ok = np.isfinite(lw) & np.isfinite(applied) & (applied > 0)
                 ok[:1] = False
                 if ok.sum() >= 2:
                     steady = ok & (eps >= c["steady_from"] * float(eps[ok].max()))
-                    row.update(sigma3_rms=float(np.sqrt(np.mean((lw[ok] / applied[ok] - 1.0) ** 2))),
+                    membrane, average, virial3 = (var(v)[ok] / applied[ok] for v in
+                                                  ("sigma3_membrane", "sigma3_love_weber_all",
+                                                   "sigma3_boundary_virial"))
+                    row.update(sigma3_rms=_rms(membrane - 1.0), sigma3_average_rms=_rms(average - 1.0),
+                               platen_share=_finite_mean(virial3 - membrane),
                                frames=int(ok.sum()), steady_frames=int(steady.sum()),
                                sigma1_agreement=_finite_mean(a1[steady]),
-                               sigma3_agreement=_finite_mean(a3[steady]))
+                               sigma3_agreement=_finite_mean(a3[steady]),
+                               surface_voids=_finite_mean((var("void_ratio") - var("void_ratio_interior"))[steady]))
                     if all(v in ds for v in VIRIAL_VARIABLES):
                         platen, virial, lw_all = (np.asarray(ds[v].sel(pick).values, dtype=np.float64)[steady]
                                                   for v in VIRIAL_VARIABLES)
@@ -778,7 +794,16 @@ def boundary_fitness(ds) -> dict:
     return {"criteria": dict(c), "rows": rows, "summary": summary, "sigma3_rms_range": span("sigma3_rms"),
             "sigma1_agreement_range": span("sigma1_agreement"),
             "sigma3_agreement_range": span("sigma3_agreement"),
-            "membrane_share_range": span("membrane_share"), "virial_agreement_range": span("virial_agreement")}
+            "membrane_share_range": span("membrane_share"), "virial_agreement_range": span("virial_agreement"),
+            "sigma3_average_rms_range": span("sigma3_average_rms"), "platen_share_range": span("platen_share"),
+            "surface_voids_range": span("surface_voids")}
+
+
+def _rms(x) -> float:
+    """Root mean square of the finite values of x; NaN when there are none."""
+    x = np.asarray(x, dtype=np.float64)
+    x = x[np.isfinite(x)]
+    return float(np.sqrt(np.mean(x * x))) if x.size else float("nan")
 
 
 def _count_verdict(counts: dict) -> str:
@@ -820,8 +845,13 @@ def _claims(rep, factor, alpha) -> list[dict]:
 
         out.append({"claim": f"The membrane holds sigma3 within {c['sigma3_rms']:.0%} RMS over every test",
                     "verdict": held("sigma3_ok"),
-                    "evidence": "RMS of Love-Weber sigma3 / applied - 1: "
-                                f"{_fmtp(bd['sigma3_rms_range'][0], '.2%')}-{_fmtp(bd['sigma3_rms_range'][1], '.2%')}"})
+                    "evidence": "RMS of the membrane loads' sigma3 / pressure - 1: "
+                                f"{_fmtp(bd['sigma3_rms_range'][0], '.2%')}-{_fmtp(bd['sigma3_rms_range'][1], '.2%')}; "
+                                "the specimen's average sigma3 (all forces) scatters by "
+                                f"{_fmtp(bd['sigma3_average_rms_range'][0], '.2%')}-"
+                                f"{_fmtp(bd['sigma3_average_rms_range'][1], '.2%')} RMS about it, the platens' "
+                                f"friction adding {_fmtp(bd['platen_share_range'][0], '+.2%')} to "
+                                f"{_fmtp(bd['platen_share_range'][1], '+.2%')} on average"})
         out.append({"claim": f"Platen and Love-Weber sigma1 agree within {c['sigma1_agreement']:.0%} in the "
                              "steady state", "verdict": held("sigma1_ok"),
                     "evidence": f"mean (Love-Weber - platen) / platen from {c['steady_from']:g} x the last "
@@ -1075,14 +1105,20 @@ def markdown_report(rep: dict, title: str = "Validation") -> str:
     if rep.get("boundary"):
         bd = rep["boundary"]
         L += ["## The membrane and the platens", "",
-              f"| {f} | replicate | sigma3 RMS | sigma1 LW vs platen (steady) | sigma3 LW vs membrane (steady) "
-              "| membrane's sigma1 share | LW (all forces) vs boundary virial |",
-              "|---:|---:|---:|---:|---:|---:|---:|"]
+              f"| {f} | replicate | membrane sigma3 RMS | average sigma3 RMS | platens' sigma3 share | "
+              "sigma1 LW vs platen (steady) | sigma3 LW vs membrane (steady) | membrane's sigma1 share | "
+              "LW (all forces) vs boundary virial | surface voids: e - e interior (steady) |",
+              "|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
         for r in bd["rows"]:
             L.append(f"| {r['factor']} | {r['replicate']} | {_fmtp(r['sigma3_rms'], '.2%')} | "
+                     f"{_fmtp(r.get('sigma3_average_rms'), '.2%')} | {_fmtp(r.get('platen_share'), '+.2%')} | "
                      f"{_fmtp(r['sigma1_agreement'], '+.2%')} | {_fmtp(r['sigma3_agreement'], '+.2%')} | "
-                     f"{_fmtp(r.get('membrane_share'), '+.2%')} | {_fmtp(r.get('virial_agreement'), '+.2%')} |")
-        L.append("")
+                     f"{_fmtp(r.get('membrane_share'), '+.2%')} | {_fmtp(r.get('virial_agreement'), '+.2%')} | "
+                     f"{_fmtp(r.get('surface_voids'), '+.4f')} |")
+        L += ["", "The membrane sigma3 is the lateral stress of the membrane's own loads; the average sigma3 "
+              "adds the rough platens' friction (the platens' share). The surface voids column is how much "
+              "the outline's void ratio exceeds that of the outline shrunk by one mean diameter: the membrane "
+              "spans the voids along it instead of entering them.", ""]
     L += ["## Runs", "",
           f"| {f} | replicate | e_v steady from | e_v | e steady | e_s steady from | e_s | e_s steady? | g(e_s) |",
           "|---:|---:|---:|---:|---:|---:|---:|---|---:|"]

@@ -97,6 +97,9 @@ UNITS = {
     "sigma1_boundary_virial": ("Pa", "axial (yy) average stress of the boundary loads alone "
                                      "(platens and membrane, (1/A) sum x (x) f), from the loading"),
     "sigma3_boundary_virial": ("Pa", "lateral (xx) average stress of the boundary loads alone"),
+    "sigma3_membrane": ("Pa", "lateral (xx) average stress of the membrane loads alone: the "
+                              "confinement the membrane holds (the rest of the boundary "
+                              "virial is the platens' friction)"),
     "inertia_residual": ("1", "largest |sigma_all - sigma_boundary_virial| component over the "
                               "mean boundary stress: the particles' inertia (0 in static "
                               "equilibrium)"),
@@ -110,6 +113,9 @@ UNITS = {
                         "the outline, A_s the particle area clipped to it (overlaps once); "
                         "the region local.nc uses"),
     "solid_area_in_outline": ("m2", "particle area inside the outline (overlaps counted once)"),
+    "void_ratio_interior": ("1", "void ratio of the outline shrunk by one mean equivalent "
+                                 "diameter: the specimen without the surface voids the "
+                                 "membrane bridges"),
     "void_ratio_eq3": ("1", "global void ratio (1 + e0)(1 - eps_v) - 1, paper eq. (3)"),
     "void_ratio_direct": ("1", "global void ratio (V - V_s) / V_s from the areas"),
     "void_ratio_difference": ("1", "void_ratio_direct - void_ratio_eq3"),
@@ -157,8 +163,31 @@ def outline_solid_area(static, frame) -> float:
     The overlaps are the frame's ``contact_overlap`` (the engine's exact overlap
     areas) when it has them, else found and intersected with shapely.
     """
+    return _clipper(static, frame).solid(_outline_region(frame))
+
+
+def interior_region(frame, static):
+    """The frame's outline shrunk by one mean equivalent particle diameter (a shapely geometry).
+
+    Along the outline the membrane spans the surface voids from vertex to vertex instead of
+    entering them, so the layer within about a particle of it is looser than the bulk;
+    this region leaves that layer out.
+    """
+    si = np.asarray(static["shape_index"], dtype=np.int64)
+    d_mean = float(np.mean(np.sqrt(4.0 / np.pi * np.asarray(static["shape_area"],
+                                                             dtype=np.float64)[si])))
+    return _outline_region(frame).buffer(-d_mean)
+
+
+def _outline_region(frame):
     import shapely
 
+    region = shapely.Polygon(np.asarray(frame["boundary"], dtype=np.float64))
+    return region if region.is_valid else shapely.make_valid(region)
+
+
+def _clipper(static, frame):
+    """The frame's particles as an ExactClipper (engine overlaps when the frame has them)."""
     from ..geometry import world_vertices
     from .voids import ExactClipper
 
@@ -167,16 +196,13 @@ def outline_solid_area(static, frame) -> float:
     verts = world_vertices(np.asarray(static["local_vertices"], dtype=np.float64), nv, si,
                            np.asarray(frame["position"], dtype=np.float64),
                            np.asarray(frame["angle"], dtype=np.float64))
-    region = shapely.Polygon(np.asarray(frame["boundary"], dtype=np.float64))
-    if not region.is_valid:
-        region = shapely.make_valid(region)
     areas = np.asarray(static["shape_area"], dtype=np.float64)[si]
     pairs = None
     if frame.get("contact_overlap") is not None:
         cj = np.asarray(frame["contact_j"], dtype=np.int64)
         pp = cj >= 0
         pairs = (np.asarray(frame["contact_i"])[pp], cj[pp], np.asarray(frame["contact_overlap"])[pp])
-    return ExactClipper(verts, nv[si], areas, pairs=pairs).solid(region)
+    return ExactClipper(verts, nv[si], areas, pairs=pairs)
 
 
 @dataclass
@@ -309,14 +335,22 @@ def global_measures(frame: dict, static: dict, reference: Reference) -> dict:
             sv = np.asarray(frame["boundary_stress"], dtype=np.float64).reshape(2, 2)
             out["sigma1_boundary_virial"] = float(sv[1, 1])
             out["sigma3_boundary_virial"] = float(sv[0, 0])
+            if frame.get("membrane_stress") is not None:
+                out["sigma3_membrane"] = float(np.asarray(frame["membrane_stress"],
+                                                          dtype=np.float64).reshape(2, 2)[0, 0])
             out["inertia_residual"] = _ratio(float(np.max(np.abs(0.5 * (sa + sa.T) - sv))),
                                              0.5 * float(np.trace(sv)))
     for k, sb in (("1", s1), ("3", s3)):
         for suffix in ("", "_walls", "_all"):
             out[f"sigma{k}_agreement{suffix}"] = _ratio(out[f"sigma{k}_love_weber{suffix}"] - sb, sb)
 
-    out["solid_area_in_outline"] = outline_solid_area(static, frame)
+    clipper = _clipper(static, frame)
+    out["solid_area_in_outline"] = clipper.solid(_outline_region(frame))
     out["void_ratio"] = (area - out["solid_area_in_outline"]) / out["solid_area_in_outline"]
+    interior = interior_region(frame, static)
+    if interior.area > 0.0:
+        solid = clipper.solid(interior)
+        out["void_ratio_interior"] = (interior.area - solid) / solid
     vs = solid_area(static, frame)
     out["solid_area"] = vs
     out["void_ratio_direct"] = (area - vs) / vs

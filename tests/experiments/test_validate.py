@@ -287,8 +287,14 @@ def test_boundary_fitness_against_the_issues_criteria():
     ds["sigma1_boundary"] = (vars3, platen)
     ds["sigma1_boundary_virial"] = (vars3, virial)
     ds["sigma1_love_weber_all"] = (vars3, lw_all)
+    ds["sigma3_membrane"] = (vars3, lw)                             # what the membrane holds
+    ds["sigma3_boundary_virial"] = (vars3, lw + 0.05 * applied)     # the platens add 5 %
+    ds["sigma3_love_weber_all"] = (vars3, 1.06 * applied)
+    ds["void_ratio_interior"] = ds["void_ratio"] - 0.01
     bd = ev.boundary_fitness(ds)
     rows = {(r["factor"], r["replicate"]): r for r in bd["rows"]}
+    assert all(r["platen_share"] == pytest.approx(0.05) and r["sigma3_average_rms"] == pytest.approx(0.06)
+               and r["surface_voids"] == pytest.approx(0.01) for r in bd["rows"])
     assert rows[(0.0, 0)]["sigma3_rms"] == pytest.approx(0.01, rel=1e-9) and rows[(0.0, 0)]["sigma3_ok"]
     assert rows[(30.0, 0)]["sigma3_rms"] == pytest.approx(0.03, rel=1e-9) and not rows[(30.0, 0)]["sigma3_ok"]
     assert rows[(60.0, 1)]["sigma1_agreement"] == pytest.approx(-0.04) and not rows[(60.0, 1)]["sigma1_ok"]

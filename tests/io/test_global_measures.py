@@ -78,6 +78,22 @@ def test_void_ratio_coordination_fabric_on_two_particles():
     assert np.isnan(m["orientation_anisotropy"])  # squares have no long axis
 
 
+def test_interior_void_ratio_leaves_out_one_mean_diameter_along_the_outline():
+    """One square in a square outline of side L: the interior is the square of side L - 2 d."""
+    static, frame = _column()
+    L = 10 * D
+    frame = dict(frame, position=np.array([[0.0, 5 * D], [0.0, 6 * D]]),
+                 boundary=np.array([[-5 * D, 0], [5 * D, 0], [5 * D, L], [-5 * D, L]]))
+    m = global_measures(frame, static, Reference.from_frame(frame, static))
+    d = np.sqrt(4.0 / np.pi) * D                       # equivalent diameter of the squares
+    solid = 2 * D * D - 0.01 * D * D                   # both inside, their lens once
+    assert m["void_ratio_interior"] == pytest.approx(((L - 2 * d) ** 2 - solid) / solid, rel=1e-9)
+    assert m["void_ratio"] == pytest.approx((L * L - solid) / solid, rel=1e-9)
+    # a specimen narrower than two diameters has no interior
+    static, frame = _column()
+    assert np.isnan(global_measures(frame, static, Reference.from_frame(frame, static))["void_ratio_interior"])
+
+
 def test_kinetic_energy_from_velocities_when_the_frame_has_no_energy():
     static, frame = _column()
     frame["velocity"] = np.array([[1.0, 0.0], [0.0, 0.0]])

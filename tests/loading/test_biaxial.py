@@ -95,6 +95,23 @@ def test_love_weber_equals_boundary_virial_plus_inertia_while_shearing(specimen,
     assert f["specimen_area"] == pytest.approx(shapely.Polygon(f["boundary"]).area, rel=1e-12)
 
 
+def test_the_membrane_holds_sigma3_and_the_platens_friction_adds_to_it(specimen):
+    """The pressure's virial over an outline closed by horizontal platens is p times its area."""
+    rough = BiaxialTest(specimen, sigma3=1e5, inertial_number=1e-3)
+    smooth = BiaxialTest(specimen, sigma3=1e5, inertial_number=1e-3, platen_friction=0.0)
+    for bt in (rough, smooth):
+        bt.run(1500)
+        membrane = bt.membrane_stress_tensor()
+        # short by the loads on the end points at the platens, which act on no particle:
+        # measured -0.10 % on the shipped specimen at the start and 0.08-0.28 % RMS over 8 %
+        assert membrane[0, 0] == pytest.approx(1e5, rel=5e-3)
+        platens = bt.boundary_stress_tensor() - membrane
+        assert platens[0, 0] == pytest.approx(0.0, abs=1e-9 * 1e5) if bt is smooth \
+            else abs(platens[0, 0]) > 1e-4 * 1e5
+    walls = BiaxialTest(specimen, sigma3=1e5, inertial_number=1e-3, lateral="walls")
+    assert walls.membrane_stress_tensor() is None and walls.frame()["membrane_stress"] is None
+
+
 def test_rigid_side_walls_baseline(specimen):
     bt = BiaxialTest(specimen, sigma3=1e5, inertial_number=1e-3, lateral="walls")
     bt.run(2000)
