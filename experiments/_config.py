@@ -469,6 +469,7 @@ class ScaleConfig:
     n_frames: int = 120
     pluviation: Dict[str, Any] = field(default_factory=dict)     # dembench.specimen.pluviate
     consolidation: Dict[str, Any] = field(default_factory=dict)  # dembench.specimen.consolidate
+    void_ratio_search: bool = True      # false: one consolidation even with a target_void_ratio
 
 
 @dataclass
@@ -481,7 +482,7 @@ class ExperimentConfig:
     seed: int = 0                       # replicate r's deposit is pluviated with seed + r
     height_to_width: float = 2.2
     consolidation_friction: float = 0.03   # with target_void_ratio: the search's first trial
-    target_void_ratio: Optional[float] = None   # e0 every specimen is consolidated to; null: off
+    target_void_ratio: Optional[float] = 0.173  # e0 every specimen is consolidated to; null: off
     void_ratio_tolerance: float = 0.005
     spread: float = 10.0                # deposition: long-axis spread, deg
     mean_size: float = 1e-3             # m

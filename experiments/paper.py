@@ -95,7 +95,7 @@ def protocol_of(cfg: PaperConfig):
                         n_particles=s.n_particles, delta=e.delta, seed=e.seed,
                         height_to_width=e.height_to_width, sigma0=cfg.loading.sigma3,
                         consolidation_friction=e.consolidation_friction,
-                        target_void_ratio=e.target_void_ratio,
+                        target_void_ratio=e.target_void_ratio if s.void_ratio_search else None,
                         void_ratio_tolerance=e.void_ratio_tolerance,
                         normal_stiffness=cfg.material.normal_stiffness,
                         pluviation=pluviation, consolidation=dict(s.consolidation))
@@ -170,7 +170,7 @@ def member_prediction(cfg: PaperConfig, protocol, member, makes_deposit: bool,
     dep = min(PREDICTED_DEPOSITION_STEPS, int(protocol.pluviation.get("max_steps", 4e5)))
     con = min(PREDICTED_CONSOLIDATION_STEPS, int(protocol.consolidation.get("max_steps", 2e6)))
     t_dep = predicted_seconds(n_dep, dep, throughput) if makes_deposit else 0.0
-    trials = PREDICTED_SEARCH_TRIALS if cfg.experiment.target_void_ratio is not None else 1
+    trials = PREDICTED_SEARCH_TRIALS if protocol.target_void_ratio is not None else 1
     t_spec = trials * predicted_seconds(member.n_particles, con, throughput)
     t_test = predicted_seconds(member.n_particles, shear_steps, throughput,
                                bcfg.output.n_frames + 1)

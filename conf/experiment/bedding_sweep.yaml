@@ -1,5 +1,5 @@
 # Example II of the seed paper: one deposit per replicate, turned by the bedding angle delta,
-# trimmed to H/W 2.2 and consolidated to sigma0 = loading.sigma3 (100 kPa) with friction 0.03,
+# trimmed to H/W 2.2 and consolidated at sigma0 = loading.sigma3 (100 kPa) to e0 = 0.173,
 # then compressed at sigma3 = 100 kPa; otherwise identical. Replicates are independent
 # deposits (replicate r: seed + r). Scales (scale=...):
 #   full     4500 pentagons per specimen (the paper's smallest), 7 angles, to 24 %
@@ -8,10 +8,11 @@
 #            the issue's time target; ~10 diameters wide)
 #   smoke    100 pentagons, 0 / 45 / 90 deg, 2 replicates, to 2 % (the test suite)
 kind: bedding_sweep
-# experiment.target_void_ratio=0.173 consolidates every specimen to the paper's e0 (within
-# void_ratio_tolerance, on global.nc's definition) by searching the consolidation friction:
-# 1-8 consolidations per specimen instead of one (1-3 measured) (docs/experiments.md); null: one at 0.03
-target_void_ratio: null
+# Every specimen is consolidated to the paper's e0 = 0.173 (within void_ratio_tolerance, on
+# global.nc's definition) by searching the consolidation friction: 1-3 consolidations per
+# specimen measured instead of one (docs/experiments.md). null: one consolidation at
+# consolidation_friction, whatever e0 it gives (0.159-0.172 at the medium scale).
+target_void_ratio: 0.173
 seed: 100
 scales:
   full:
@@ -34,6 +35,7 @@ scales:
     n_frames: 120
   smoke:
     factors: [0, 45, 90]
+    void_ratio_search: false   # one consolidation: the test suite's budget
     n_particles: 100
     replicates: 2
     final_axial_strain: 0.02

@@ -1,6 +1,6 @@
 # Example I of the seed paper: specimen A pluviated with horizontal bedding, B and C trimmed
-# out of A's centre (H/W 2.2), each consolidated to sigma0 = loading.sigma3 (100 kPa) with
-# friction 0.03, then compressed at the same strain rate at sigma3 = 100 kPa.
+# out of A's centre (H/W 2.2), each consolidated at sigma0 = loading.sigma3 (100 kPa) to
+# e0 = 0.173, then compressed at the same strain rate at sigma3 = 100 kPa.
 # Replicates are independent deposits (replicate r: seed + r). Scales (scale=...):
 #   full     18000 / 9000 / 4500 to 24 % (the paper)
 #   medium   2000 / 1000 / 500, 3 replicates, to 24 % (a band fits: W ~ 30 diameters at 2000)
@@ -8,10 +8,11 @@
 #            issue's time target; the smallest are only ~10 diameters wide)
 #   smoke    200 / 100 / 50, 2 replicates, to 2 %, shortened fabrication (the test suite)
 kind: size_effect
-# experiment.target_void_ratio=0.173 consolidates every specimen to the paper's e0 (within
-# void_ratio_tolerance, on global.nc's definition) by searching the consolidation friction:
-# 1-8 consolidations per specimen instead of one (1-3 measured) (docs/experiments.md); null: one at 0.03
-target_void_ratio: null
+# Every specimen is consolidated to the paper's e0 = 0.173 (within void_ratio_tolerance, on
+# global.nc's definition) by searching the consolidation friction: 1-3 consolidations per
+# specimen measured instead of one (docs/experiments.md). null: one consolidation at
+# consolidation_friction, whatever e0 it gives (0.159-0.172 at the medium scale).
+target_void_ratio: 0.173
 delta: 0.0
 seed: 0
 scales:
@@ -32,6 +33,7 @@ scales:
     n_frames: 120
   smoke:
     factors: [200, 100, 50]
+    void_ratio_search: false   # one consolidation: the test suite's budget
     replicates: 2
     final_axial_strain: 0.02
     n_frames: 8

@@ -268,9 +268,11 @@ def test_target_void_ratio_reaches_the_protocol_and_a_bad_one_names_its_key():
             cfg = compose("paper", overrides=["experiment=size_effect", "scale=reduced", *overrides])
         return paper.protocol_of(OmegaConf.to_object(cfg))
 
-    assert protocol().target_void_ratio is None
-    p = protocol("experiment.target_void_ratio=0.173", "experiment.void_ratio_tolerance=0.004")
-    assert (p.target_void_ratio, p.void_ratio_tolerance) == (0.173, 0.004)
+    assert protocol().target_void_ratio == 0.173                    # the paper's e0 by default
+    assert protocol("experiment.target_void_ratio=null").target_void_ratio is None
+    assert protocol("scale=smoke").target_void_ratio is None         # the smoke scale: one consolidation
+    p = protocol("experiment.target_void_ratio=0.18", "experiment.void_ratio_tolerance=0.004")
+    assert (p.target_void_ratio, p.void_ratio_tolerance) == (0.18, 0.004)
     with pytest.raises(_config.ConfigError, match=r"  experiment\.target_void_ratio = 3\.0: allowed"):
         protocol("experiment.target_void_ratio=3")
 
