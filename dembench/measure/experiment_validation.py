@@ -734,10 +734,10 @@ def boundary_fitness(ds) -> dict:
     ``sigma1_boundary_virial``) over the platen stress - 1, i.e. the vertical load the membrane
     carries on a bulged outline, which the platen stress leaves out; and ``virial_agreement``,
     sigma1_love_weber_all over that virial - 1, which only the particles' inertia separates (the
-    numerics' check). ``surface_voids``: the mean over the steady frames of void_ratio -
-    void_ratio_interior, how much looser the outline's region is than the specimen without the
-    surface voids the membrane bridges (it does not enter them). Quantities whose variables a
-    dataset lacks are NaN and not counted.
+    numerics' check). ``surface_voids``: void_ratio - void_ratio_interior at the first frame, how
+    much looser the outline's region is than the specimen without the surface voids the membrane
+    bridges (it does not enter them); taken before shearing, since later the bands, which cross
+    the interior, dilate it. Quantities whose variables a dataset lacks are NaN and not counted.
     """
     c = BOUNDARY_CRITERIA
     factor = factor_name(ds)
@@ -772,7 +772,7 @@ def boundary_fitness(ds) -> dict:
                                frames=int(ok.sum()), steady_frames=int(steady.sum()),
                                sigma1_agreement=_finite_mean(a1[steady]),
                                sigma3_agreement=_finite_mean(a3[steady]),
-                               surface_voids=_finite_mean((var("void_ratio") - var("void_ratio_interior"))[steady]))
+                               surface_voids=float((var("void_ratio") - var("void_ratio_interior"))[0]))
                     if all(v in ds for v in VIRIAL_VARIABLES):
                         platen, virial, lw_all = (np.asarray(ds[v].sel(pick).values, dtype=np.float64)[steady]
                                                   for v in VIRIAL_VARIABLES)
@@ -1107,7 +1107,7 @@ def markdown_report(rep: dict, title: str = "Validation") -> str:
         L += ["## The membrane and the platens", "",
               f"| {f} | replicate | membrane sigma3 RMS | average sigma3 RMS | platens' sigma3 share | "
               "sigma1 LW vs platen (steady) | sigma3 LW vs membrane (steady) | membrane's sigma1 share | "
-              "LW (all forces) vs boundary virial | surface voids: e - e interior (steady) |",
+              "LW (all forces) vs boundary virial | surface voids: e - e interior (start) |",
               "|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
         for r in bd["rows"]:
             L.append(f"| {r['factor']} | {r['replicate']} | {_fmtp(r['sigma3_rms'], '.2%')} | "
@@ -1117,8 +1117,8 @@ def markdown_report(rep: dict, title: str = "Validation") -> str:
                      f"{_fmtp(r.get('surface_voids'), '+.4f')} |")
         L += ["", "The membrane sigma3 is the lateral stress of the membrane's own loads; the average sigma3 "
               "adds the rough platens' friction (the platens' share). The surface voids column is how much "
-              "the outline's void ratio exceeds that of the outline shrunk by one mean diameter: the membrane "
-              "spans the voids along it instead of entering them.", ""]
+              "the outline's void ratio exceeds that of the outline shrunk by one mean diameter before "
+              "shearing: the membrane spans the voids along it instead of entering them.", ""]
     L += ["## Runs", "",
           f"| {f} | replicate | e_v steady from | e_v | e steady | e_s steady from | e_s | e_s steady? | g(e_s) |",
           "|---:|---:|---:|---:|---:|---:|---:|---|---:|"]

@@ -103,7 +103,7 @@ def test_the_membrane_holds_sigma3_and_the_platens_friction_adds_to_it(specimen)
         bt.run(1500)
         membrane = bt.membrane_stress_tensor()
         # short by the loads on the end points at the platens, which act on no particle:
-        # measured -0.10 % on the shipped specimen at the start and 0.08-0.28 % RMS over 8 %
+        # measured -0.10 % on the shipped specimen at the start and 0.08-0.30 % RMS over 8 %
         assert membrane[0, 0] == pytest.approx(1e5, rel=5e-3)
         platens = bt.boundary_stress_tensor() - membrane
         assert platens[0, 0] == pytest.approx(0.0, abs=1e-9 * 1e5) if bt is smooth \
