@@ -22,7 +22,9 @@ Conventions
   specimen region"), so global and local void ratios compare directly. The
   membrane outline runs through the outermost vertex of each bin, so about
   2 % of the particle area lies outside it; ``void_ratio_direct`` counts all of
-  it and is lower by 0.02-0.03 on the shipped specimen.
+  it and is lower by 0.02-0.03 on the shipped specimen. ``void_ratio_interior`` is the same
+  for the outline shrunk by one mean equivalent diameter: the membrane spans the surface
+  voids instead of entering them, and the difference is that layer's share.
 * Void ratio from eq. (3), ``e = (1 + e0) (1 - eps_v) - 1``, exact (not a
   small-strain form) when the solid area is constant, since V = V_s (1 + e).
   ``e0`` is the direct void ratio of the reference frame unless given.
@@ -48,7 +50,8 @@ Conventions
   boundary scalars are not the boundary's average stress: platen friction
   carries lateral load and a bulging membrane axial load. When the frame also
   carries ``boundary_stress`` (the virial of the boundary loads) it is reported
-  as ``*_boundary_virial``, and ``inertia_residual`` (the largest component of
+  as ``*_boundary_virial`` (``sigma3_membrane``: the membrane's loads alone, from
+  ``membrane_stress``), and ``inertia_residual`` (the largest component of
   their difference over the mean stress) measures the particles' inertia alone.
   Agreement is reported as ``(love_weber - boundary) / boundary``.
 * Fabric: normalised tensors and anisotropy ``a = 2 (f1 - f2)`` with the major
