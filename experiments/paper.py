@@ -159,6 +159,8 @@ def member_prediction(cfg: PaperConfig, protocol, member, makes_deposit: bool,
     """Predicted seconds of the member's specimen and test, from the cost model (_config).
 
     At ``throughput`` (:func:`member_throughput`) when given, else at the assumed constants.
+    Wall seconds of ``deposit``, ``specimen``, ``test``, ``analysis`` and their ``total``, the
+    total's CPU seconds (``cpu``) and the test's ``steps``.
     """
     import biaxial
 
@@ -179,8 +181,12 @@ def member_prediction(cfg: PaperConfig, protocol, member, makes_deposit: bool,
     t_analysis = ((ANALYSIS_SECONDS_PER_MEMBER + ANALYSIS_SECONDS_PER_PARTICLE_FRAME
                    * member.n_particles * (bcfg.output.n_frames + 1)) * ANALYSIS_STEP_RATE
                   / rate) if bcfg.output.analysis else 0.0
+    total = t_dep + t_spec + t_test + t_analysis
+    # one-thread jobs on free cores take their CPU time; on a loaded machine the probe's
+    # wall time per step is longer by its wait, which CPU time leaves out
+    cpu = total if throughput is None else total * throughput.cpu / throughput.wall
     return dict(deposit=t_dep, specimen=t_spec, test=t_test, analysis=t_analysis,
-                steps=shear_steps, total=t_dep + t_spec + t_test + t_analysis)
+                steps=shear_steps, total=total, cpu=cpu)
 
 
 def schedule(times: list[float], jobs: int) -> float:
@@ -316,7 +322,7 @@ def drive(cfg: PaperConfig, task_overrides, hydra_overrides) -> int:
     todo = [i for i, st in enumerate(states) if st != "done"]
     deposits_made = {r for r in range(protocol.replicates)
                      if any((folder / "deposits").glob(f"deposit_rep_{r}_seed_*.nc"))}
-    rows, times, first = [], [], set(deposits_made)
+    rows, times, cpu, first = [], [], 0.0, set(deposits_made)
     throughput = member_throughput(cfg, members[0]) if todo else None
     for i, m in enumerate(members):
         makes = states[i] == "new" and m.replicate not in first
@@ -325,6 +331,7 @@ def drive(cfg: PaperConfig, task_overrides, hydra_overrides) -> int:
         p = member_prediction(cfg, protocol, m, makes, throughput)
         t = 0.0 if states[i] == "done" else p["total"]
         times.append(t)
+        cpu += 0.0 if states[i] == "done" else p["cpu"]
         rows.append(f"  {i:3d} {m.name:<22s} N = {m.n_particles:6d}  seed {m.deposit_seed:4d}  "
                     f"{states[i]:<8s} {p['steps']:8d} steps  predicted "
                     f"{duration_text(p['total'])}"
@@ -334,7 +341,7 @@ def drive(cfg: PaperConfig, task_overrides, hydra_overrides) -> int:
     print(f"paper: {cfg.experiment.kind} at scale {cfg.scale}: {len(members)} members "
           f"({len(todo)} to run) in {folder}", flush=True)
     print("\n".join(rows), flush=True)
-    print(f"paper: predicted {duration_text(sum(times))} of CPU, {duration_text(wall)} of wall "
+    print(f"paper: predicted {duration_text(cpu)} of CPU, {duration_text(wall)} of wall "
           f"time with {jobs} job(s) at "
           f"{throughput.text() if throughput is not None else 'nothing left to run'}"
           f" (per job), the run analysis included", flush=True)

@@ -277,6 +277,28 @@ def test_target_void_ratio_reaches_the_protocol_and_a_bad_one_names_its_key():
         protocol("experiment.target_void_ratio=3")
 
 
+def test_the_plans_cpu_time_leaves_out_the_probes_wait():
+    """On a loaded machine a step's wall time includes waiting for a core; its CPU time does not."""
+    from hydra import compose, initialize_config_dir
+    from omegaconf import OmegaConf
+
+    import _config
+    import paper
+
+    _config.register()
+    _config.register_paper()
+    paper._register_resolvers()
+    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
+        cfg = OmegaConf.to_object(compose("paper", overrides=["experiment=size_effect", "scale=reduced"]))
+    protocol = paper.protocol_of(cfg)
+    member = protocol.members()[0]
+    quiet = _config.Throughput(n_particles=1500, steps=100, wall=1e-3, cpu=1e-3)
+    loaded = _config.Throughput(n_particles=1500, steps=100, wall=2e-3, cpu=1e-3)
+    p, q = (paper.member_prediction(cfg, protocol, member, True, t) for t in (quiet, loaded))
+    assert p["cpu"] == pytest.approx(p["total"]) and q["total"] > 1.5 * p["total"]
+    assert q["cpu"] == pytest.approx(0.5 * q["total"])
+
+
 def test_dry_run_prints_every_member_and_the_predicted_time(tmp_path):
     r = subprocess.run([sys.executable, str(PAPER), "experiment=bedding_sweep", "scale=reduced",
                         f"dir={tmp_path / 'x'}", "dry_run=true"], capture_output=True, text=True,
