@@ -169,17 +169,18 @@ def outline_solid_area(static, frame) -> float:
     return _clipper(static, frame).solid(_outline_region(frame))
 
 
-def interior_region(frame, static):
-    """The frame's outline shrunk by one mean equivalent particle diameter (a shapely geometry).
+def interior_region(static, region):
+    """``region`` (the outline, a shapely geometry) shrunk by one mean equivalent diameter.
 
     Along the outline the membrane spans the surface voids from vertex to vertex instead of
     entering them, so the layer within about a particle of it is looser than the bulk;
     this region leaves that layer out.
     """
-    si = np.asarray(static["shape_index"], dtype=np.int64)
-    d_mean = float(np.mean(np.sqrt(4.0 / np.pi * np.asarray(static["shape_area"],
-                                                             dtype=np.float64)[si])))
-    return _outline_region(frame).buffer(-d_mean)
+    from .voids import _mean_diameter
+
+    return region.buffer(-_mean_diameter(np.asarray(static["local_vertices"], dtype=np.float64),
+                                         np.asarray(static["n_vertices"], dtype=np.int64),
+                                         np.asarray(static["shape_index"], dtype=np.int64)))
 
 
 def _outline_region(frame):
@@ -347,10 +348,10 @@ def global_measures(frame: dict, static: dict, reference: Reference) -> dict:
         for suffix in ("", "_walls", "_all"):
             out[f"sigma{k}_agreement{suffix}"] = _ratio(out[f"sigma{k}_love_weber{suffix}"] - sb, sb)
 
-    clipper = _clipper(static, frame)
-    out["solid_area_in_outline"] = clipper.solid(_outline_region(frame))
+    clipper, region = _clipper(static, frame), _outline_region(frame)
+    out["solid_area_in_outline"] = clipper.solid(region)
     out["void_ratio"] = (area - out["solid_area_in_outline"]) / out["solid_area_in_outline"]
-    interior = interior_region(frame, static)
+    interior = interior_region(static, region)
     if interior.area > 0.0:
         solid = clipper.solid(interior)
         out["void_ratio_interior"] = (interior.area - solid) / solid
