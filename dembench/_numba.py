@@ -128,6 +128,10 @@ _CacheImpl._locator_classes[:] = [PackageDigestLocator] + [
 njit = numba.njit(**JIT)
 """Decorator for serial kernels and the helpers they call."""
 
+njit_inline = numba.njit(**JIT, inline="always")
+"""``njit`` for helpers inlined into their callers before LLVM sees them, so that a caller's
+constant arguments (a loop count) reach the helper's loops and let them be unrolled."""
+
 prange = numba.prange
 
 

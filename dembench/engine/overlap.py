@@ -20,13 +20,20 @@ half-planes) and their shoelace terms summed, which gives area and centroid of t
 overlap without building the overlap polygon. Points exactly on the other boundary
 count as inside for P's edges and as outside for Q's, so a shared collinear edge is
 counted once.
+
+Each vertex is tested against each plane of the other polygon once, and the results
+kept as bits: an edge with both ends outside one plane is rejected without
+arithmetic, and only the planes that one end is outside of can cut it. The clip of a
+segment does not depend on the order of its planes (the interval is the largest
+entering and the smallest leaving parameter), so this gives bitwise the values of
+clipping every edge against every plane.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from .._numba import njit
+from .._numba import njit, njit_inline
 
 ROUNDING = 1e-14
 """Relative size of a plane-test value below which a point is on the line."""
@@ -50,58 +57,78 @@ def edge_planes(verts, nv, normals, offsets):
         offsets[k] = nx * verts[k, 0] + ny * verts[k, 1]
 
 
-@njit
-def _clip_edge(ax, ay, bx, by, normals, offsets, n_planes, closed):
-    """Parameter interval [t0, t1] of segment a-b inside a convex region.
+@njit_inline
+def _vertex_outside_bits(x, y, normals, offsets, n_planes, closed):
+    """Bit k set when point (x, y) is outside plane k of a convex region (int64).
 
-    Returns (t0, t1, inside). A point within rounding error of a boundary line
-    is *on* it; ``closed`` decides whether such points count as inside. Without
-    that tolerance an edge lying on the other polygon's edge would be cut at a
-    parameter made of rounding noise.
+    Polygons have at most ``geometry.MAX_VERTICES`` (12) edges, so the bits fit.
+
+    A point within rounding error of a boundary line is *on* it; ``closed`` decides
+    whether such points count as inside. Without that tolerance an edge lying on the
+    other polygon's edge would be cut at a parameter made of rounding noise. The bits
+    are or-ed in without a branch: which side a vertex lies on is not predictable.
     """
-    t0 = 0.0
-    t1 = 1.0
+    bits = 0
     for k in range(n_planes):
         nx = normals[k, 0]
         ny = normals[k, 1]
         h = offsets[k]
-        pa = nx * ax + ny * ay
-        pb = nx * bx + ny * by
-        fa = pa - h
-        fb = pb - h
-        tol_a = ROUNDING * (abs(nx * ax) + abs(ny * ay) + abs(h))
-        tol_b = ROUNDING * (abs(nx * bx) + abs(ny * by) + abs(h))
-        if closed:
-            out_a = fa > tol_a
-            out_b = fb > tol_b
-        else:
-            out_a = fa >= -tol_a
-            out_b = fb >= -tol_b
-        if out_a and out_b:
-            return 0.0, 0.0, False
-        if out_a:
-            t = fa / (fa - fb) if fa != fb else 0.0
-            if t > t0:
-                t0 = t
-        elif out_b:
-            t = fa / (fa - fb) if fa != fb else 1.0
-            if t < t1:
-                t1 = t
-        if t0 >= t1:
-            return 0.0, 0.0, False
-    return t0, t1, True
+        f = (nx * x + ny * y) - h
+        tol = ROUNDING * (abs(nx * x) + abs(ny * y) + abs(h))
+        out = (f > tol) if closed else (f >= -tol)
+        bits |= np.int64(out) << k
+    return bits
+
+
+@njit_inline
+def _outside_bits(v, i, normals, offsets, n_planes, closed):
+    """``_vertex_outside_bits`` of vertex i of polygon v."""
+    if n_planes == 5:
+        # the paper's pentagons: the same tests in a loop the compiler unrolls
+        return _vertex_outside_bits(v[i, 0], v[i, 1], normals, offsets, 5, closed)
+    return _vertex_outside_bits(v[i, 0], v[i, 1], normals, offsets, n_planes, closed)
 
 
 @njit
-def _clip_polygon_edge(v, a, nv, normals, offsets, n_planes, closed):
-    """Edge a of polygon v clipped to a convex region: (inside, t0, t1, p1x, p1y, p2x, p2y)."""
+def _clip_polygon_edge(v, a, nv, out_a, out_b, normals, offsets):
+    """Edge a of polygon v clipped to a convex region: (inside, t0, t1, p1x, p1y, p2x, p2y).
+
+    ``out_a``, ``out_b``: the ``_outside_bits`` of the edge's ends. Only planes that
+    one end is outside of can cut the edge; [t0, t1] is the parameter interval inside.
+    """
     b = a + 1 if a + 1 < nv else 0
     ax = v[a, 0]
     ay = v[a, 1]
-    dx = v[b, 0] - ax
-    dy = v[b, 1] - ay
-    t0, t1, ins = _clip_edge(ax, ay, v[b, 0], v[b, 1], normals, offsets, n_planes, closed)
-    return ins, t0, t1, ax + t0 * dx, ay + t0 * dy, ax + t1 * dx, ay + t1 * dy
+    bx = v[b, 0]
+    by = v[b, 1]
+    if out_a & out_b:
+        return False, 0.0, 0.0, ax, ay, ax, ay
+    t0 = 0.0
+    t1 = 1.0
+    cut = out_a | out_b
+    k = 0
+    while cut:
+        if cut & 1:
+            nx = normals[k, 0]
+            ny = normals[k, 1]
+            h = offsets[k]
+            fa = (nx * ax + ny * ay) - h
+            fb = (nx * bx + ny * by) - h
+            if out_a & (1 << k):
+                t = fa / (fa - fb) if fa != fb else 0.0
+                if t > t0:
+                    t0 = t
+            else:
+                t = fa / (fa - fb) if fa != fb else 1.0
+                if t < t1:
+                    t1 = t
+        cut >>= 1
+        k += 1
+    if t0 >= t1:
+        return False, 0.0, 0.0, ax, ay, ax, ay
+    dx = bx - ax
+    dy = by - ay
+    return True, t0, t1, ax + t0 * dx, ay + t0 * dy, ax + t1 * dx, ay + t1 * dy
 
 
 @njit
@@ -192,13 +219,21 @@ def polygon_overlap(vp, nvp, np_normals, np_offsets, vq, nvq, nq_normals, nq_off
     # Chain(s) of P inside Q. The previous edge's state tells whether a segment
     # starting at a vertex continues a chain or starts one, so the last edge is
     # clipped once ahead of the loop.
-    ins, t0, t1, _, _, _, _ = _clip_polygon_edge(vp, nvp - 1, nvp, nq_normals, nq_offsets, nvq,
-                                                 True)
+    out_first = _outside_bits(vp, 0, nq_normals, nq_offsets, nvq, True)
+    out_a = _outside_bits(vp, nvp - 1, nq_normals, nq_offsets, nvq, True)
+    ins, t0, t1, _, _, _, _ = _clip_polygon_edge(vp, nvp - 1, nvp, out_a, out_first,
+                                                 nq_normals, nq_offsets)
     prev_ends_at_vertex = ins and t1 >= 1.0
     all_inside = True
+    beyond = out_first
+    out_a = out_first
     for a in range(nvp):
-        ins, t0, t1, p1x, p1y, p2x, p2y = _clip_polygon_edge(vp, a, nvp, nq_normals, nq_offsets,
+        out_b = out_first if a + 1 == nvp else _outside_bits(vp, a + 1, nq_normals, nq_offsets,
                                                              nvq, True)
+        beyond &= out_b
+        ins, t0, t1, p1x, p1y, p2x, p2y = _clip_polygon_edge(vp, a, nvp, out_a, out_b,
+                                                             nq_normals, nq_offsets)
+        out_a = out_b
         if ins:
             cr, cx, cy = _shoelace_terms(p1x, p1y, p2x, p2y, ox, oy)
             area2 += cr
@@ -213,13 +248,22 @@ def polygon_overlap(vp, nvp, np_normals, np_offsets, vq, nvq, nq_normals, nq_off
         else:
             prev_ends_at_vertex = False
             all_inside = False
+    if beyond != 0:
+        # P lies beyond one of Q's planes by more than the tolerance, so no point of
+        # Q's boundary is inside P either
+        return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0
     n_cross = int(c[2])
     if all_inside:
         n_cross = 0
     # Chains of Q inside P: only their area and centroid terms are needed.
+    out_first = _outside_bits(vq, 0, np_normals, np_offsets, nvp, False)
+    out_a = out_first
     for a in range(nvq):
-        ins, t0, t1, p1x, p1y, p2x, p2y = _clip_polygon_edge(vq, a, nvq, np_normals, np_offsets,
+        out_b = out_first if a + 1 == nvq else _outside_bits(vq, a + 1, np_normals, np_offsets,
                                                              nvp, False)
+        ins, t0, t1, p1x, p1y, p2x, p2y = _clip_polygon_edge(vq, a, nvq, out_a, out_b,
+                                                             np_normals, np_offsets)
+        out_a = out_b
         if ins:
             cr, cx, cy = _shoelace_terms(p1x, p1y, p2x, p2y, ox, oy)
             area2 += cr

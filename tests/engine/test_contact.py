@@ -2,13 +2,14 @@
 import numpy as np
 import pytest
 import shapely.geometry as sg
+from scipy.spatial import ConvexHull, QhullError
 from hypothesis import assume, given, settings, strategies as st
 
 from dembench.engine import ContactLaw, LineWall, Particles, Scene, Simulation, overlap
 from dembench.engine.overlap import overlap_area_gradient
 from dembench.geometry import ShapeTable, polygon_centroid, validate_polygon
-from dembench.validation.reference import (area_gradient_fd, moved_area, random_convex_polygon,
-                                           shapely_overlap)
+from dembench.validation.reference import (area_gradient_fd, clipped_overlap, moved_area,
+                                           random_convex_polygon, shapely_overlap)
 
 
 def convex_polygons():
@@ -33,6 +34,34 @@ def test_overlap_matches_shapely(p, q):
     # both centroids carry rounding of the coordinates amplified by scale^2 / area
     tol = 1e-9 * np.sqrt(area) + 1e-13 * scale2 / np.sqrt(area)
     assert np.hypot(*(o["centroid"] - c)) <= tol
+
+
+
+def _snapped(poly, grid):
+    """The convex hull (CCW) of ``poly`` snapped to a grid, or None when it degenerates."""
+    pts = np.unique(np.round(poly / grid) * grid, axis=0)
+    try:
+        return pts[ConvexHull(pts).vertices]
+    except (QhullError, ValueError):
+        return None
+
+
+@settings(max_examples=300, deadline=None)
+@given(convex_polygons(), convex_polygons(), st.sampled_from([0.0, 0.25, 0.5]))
+def test_overlap_is_bitwise_the_clip_of_every_edge_by_every_plane(p, q, grid):
+    """The engine skips plane tests it can prove unneeded; the values must not move a bit.
+
+    ``grid`` > 0 snaps both polygons to a grid, which gives shared vertices and collinear
+    edges: the cases the points-on-a-line rule decides.
+    """
+    if grid:
+        p, q = _snapped(p, grid), _snapped(q, grid)
+        assume(p is not None and q is not None)
+    for a, b in ((p, q), (q, p)):
+        o, ref = overlap(a, b), clipped_overlap(a, b)
+        assert o["n_cross"] == ref["n_cross"]
+        for key in ("area", "centroid", "chord", "point"):
+            assert np.array_equal(o[key], ref[key]), key
 
 
 @settings(max_examples=150, deadline=None)
