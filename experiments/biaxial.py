@@ -777,7 +777,8 @@ def _summary(out, n, wall, wall_total, steps, loop_time):
         ea = gs["axial_strain"].values
         ratio = gs["stress_ratio"].values
         ev = gs["volumetric_strain"].values
-        e = gs["void_ratio_direct"].values
+        # the specimen region's: the definition the e0 search and the band comparison use
+        e = gs["void_ratio"].values
         inertial = gs["inertial_number"].values
     ok = np.isfinite(ratio)
     steady = ea >= 0.8 * float(np.nanmax(ea)) if ea.size else ok
