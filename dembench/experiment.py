@@ -282,19 +282,22 @@ def member_specimen(protocol: Protocol, member: Member, folder, progress=None) -
         if protocol.target_void_ratio is None:
             sp = consolidate(cut, protocol.sigma0, protocol.consolidation_friction, **kw)
         else:
-            try:
-                sp = consolidate_to_void_ratio(cut, protocol.target_void_ratio, protocol.sigma0,
-                                               protocol.void_ratio_tolerance,
-                                               protocol.consolidation_friction, **kw)
-            except ValueError as exc:
-                raise ValueError(f"{member.specimen_name}: target_void_ratio "
-                                 f"{protocol.target_void_ratio:g} out of reach: {exc}") from None
+            # A small specimen may stay looser than the target even at friction 0: one
+            # member must not stop the experiment; the validation reports its e0.
+            sp = consolidate_to_void_ratio(cut, protocol.target_void_ratio, protocol.sigma0,
+                                           protocol.void_ratio_tolerance,
+                                           protocol.consolidation_friction,
+                                           out_of_reach="nearest", **kw)
             if not sp.attrs["void_ratio_reached"]:
+                f = float(sp.attrs["consolidation_friction"])
+                why = (" (friction 0: the densest this specimen gets by consolidation)"
+                       if f == 0.0 else "")
                 warnings.warn(f"{member.specimen_name}: e0 = {sp.attrs['initial_void_ratio']:.4f}"
                               f" after {len(sp.attrs['trial_frictions'].split(','))} "
                               f"consolidations, not within {protocol.void_ratio_tolerance:g} of "
-                              f"target_void_ratio {protocol.target_void_ratio:g}; the nearest is "
-                              f"used (attribute void_ratio_reached = 0)", stacklevel=2)
+                              f"target_void_ratio {protocol.target_void_ratio:g}; the nearest, at "
+                              f"friction {f:g}{why}, is used (attribute void_ratio_reached = 0)",
+                              stacklevel=2)
         # consolidate measured the fabric; the direction is written next to the nominal delta
         sp.attrs.update(experiment=member.kind, factor=float(member.factor),
                         replicate=int(member.replicate), deposit_seed=int(member.deposit_seed),

@@ -462,7 +462,7 @@ def initial_void_ratio(specimen: Specimen) -> float:
 def consolidate_to_void_ratio(specimen: Specimen, target: float, sigma0: float = 100e3,
                               void_ratio_tolerance: float = 0.005, friction: float = 0.03,
                               max_friction: float = 1.0, max_trials: int = 8,
-                              **consolidation) -> Specimen:
+                              out_of_reach: str = "raise", **consolidation) -> Specimen:
     """Consolidate at the interparticle friction that gives the initial void ratio ``target``.
 
     The friction while compacting sets the density (0: the densest state), so
@@ -479,6 +479,9 @@ def consolidate_to_void_ratio(specimen: Specimen, target: float, sigma0: float =
     void_ratio_tolerance : > 0, accepted |e0 - target|
     friction, max_friction : the first trial and the largest friction tried
     max_trials : consolidations at most, >= 1
+    out_of_reach : "raise" (ValueError) or "nearest" (the trial nearest to ``target``, with
+        ``void_ratio_reached = 0``) when ``target`` lies beyond what friction 0 or
+        ``max_friction`` gives
     **consolidation : further keyword arguments of :func:`consolidate`
 
     Returns
@@ -492,9 +495,9 @@ def consolidate_to_void_ratio(specimen: Specimen, target: float, sigma0: float =
     Raises
     ------
     ValueError
-        For arguments out of range, or when ``target`` lies below e0 at friction
-        0 (the densest this specimen gets by consolidation) or above e0 at
-        ``max_friction`` by more than the tolerance: the message gives both.
+        For arguments out of range, or (``out_of_reach="raise"``) when ``target`` lies
+        below e0 at friction 0 (the densest this specimen gets by consolidation) or above
+        e0 at ``max_friction`` by more than the tolerance: the message gives both.
     """
     target = _check("target", target, 0.0, low_open=True)
     tolerance = _check("void_ratio_tolerance", void_ratio_tolerance, 0.0, low_open=True)
@@ -503,6 +506,8 @@ def consolidate_to_void_ratio(specimen: Specimen, target: float, sigma0: float =
     max_trials = int(max_trials)
     if max_trials < 1:
         raise ValueError(f"max_trials = {max_trials!r}: allowed range >= 1")
+    if out_of_reach not in ("raise", "nearest"):
+        raise ValueError(f"out_of_reach = {out_of_reach!r}: allowed 'raise' or 'nearest'")
     trials = []
 
     def trial(f):
@@ -533,6 +538,8 @@ def consolidate_to_void_ratio(specimen: Specimen, target: float, sigma0: float =
         if abs(r0) <= tolerance:
             return finish(True)
         if r0 > 0:
+            if out_of_reach == "nearest":
+                return finish(False)
             raise ValueError(f"target = {target:g}: below the densest state of this specimen "
                              f"(e0 = {target + r0:.4f} at friction 0, tolerance {tolerance:g}); "
                              f"lower the target or make a denser deposit")
@@ -551,6 +558,8 @@ def consolidate_to_void_ratio(specimen: Specimen, target: float, sigma0: float =
                 break
             lo = (f, rf)
             if f >= max_friction:
+                if out_of_reach == "nearest":
+                    return finish(False)
                 raise ValueError(f"target = {target:g}: above e0 = {target + rf:.4f} at "
                                  f"max_friction = {max_friction:g} (tolerance {tolerance:g}); "
                                  f"raise max_friction or lower the target")

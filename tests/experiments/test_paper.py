@@ -441,10 +441,14 @@ def test_a_member_specimen_consolidated_to_a_target_void_ratio_is_cached_and_loa
     assert initial_void_ratio(sp) == pytest.approx(sp.attrs["initial_void_ratio"], rel=1e-12)
     assert sp.attrs["protocol_sha256"] == protocol.digest()
     assert len(sp.attrs["trial_frictions"].split(",")) >= 2
-    # out of reach: the member's specimen and the key are named, nothing is cached
+    # out of reach (denser than friction 0 gives): the member still gets its specimen, the
+    # densest, and a warning naming it, the key and why; the validation reports its e0
     dense = Protocol("size_effect", (60,), 1, seed=4, target_void_ratio=0.05,
                      pluviation={"gravity": 5000.0, "max_steps": 60000}, consolidation=short)
-    with pytest.raises(ValueError, match=r"size_60_rep_0\.nc: target_void_ratio 0\.05 out of "
-                                         r"reach: target = 0\.05: below the densest state"):
-        member_specimen(dense, dense.members()[0], tmp_path / "dense")
-    assert not (tmp_path / "dense" / "specimens" / "size_60_rep_0.nc").exists()
+    with pytest.warns(UserWarning, match=r"size_60_rep_0\.nc: e0 = 0\.\d+ .* target_void_ratio "
+                                         r"0\.05; the nearest, at friction 0 \(friction 0: the "
+                                         r"densest"):
+        path = member_specimen(dense, dense.members()[0], tmp_path / "dense")
+    a = Specimen.load(path).attrs
+    assert a["void_ratio_reached"] == 0 and a["consolidation_friction"] == 0.0
+    assert a["trial_frictions"] == "0.03,0.0"

@@ -166,6 +166,12 @@ def test_consolidation_to_a_target_void_ratio_searches_the_friction(deposit, tmp
         consolidate_to_void_ratio(cut, 0.1, 1e5, **kw)
     with pytest.raises(ValueError, match=r"above e0 = 0\.2\d+ at max_friction = 0.1"):
         consolidate_to_void_ratio(cut, 0.5, 1e5, max_friction=0.1, **kw)
+    # or the nearest, the densest (friction 0) and the loosest (max_friction) state
+    for target, kw_more, f in ((0.1, {}, 0.0), (0.5, dict(max_friction=0.1), 0.1)):
+        near = consolidate_to_void_ratio(cut, target, 1e5, out_of_reach="nearest", **kw_more, **kw)
+        assert near.attrs["void_ratio_reached"] == 0 and near.attrs["consolidation_friction"] == f
+    with pytest.raises(ValueError, match="out_of_reach = 'clip': allowed 'raise' or 'nearest'"):
+        consolidate_to_void_ratio(cut, 0.2, out_of_reach="clip")
     short = consolidate_to_void_ratio(cut, 0.3, 1e5, max_trials=1, **kw)
     assert short.attrs["void_ratio_reached"] == 0 and short.attrs["trial_frictions"] == "0.03"
     for bad, match in (({"target": 0.0}, "target = 0.0"), ({"void_ratio_tolerance": -1.0}, "void_ratio_tolerance"),
