@@ -290,7 +290,7 @@ def member_specimen(protocol: Protocol, member: Member, folder, progress=None) -
                                            out_of_reach="nearest", **kw)
             if not sp.attrs["void_ratio_reached"]:
                 f = float(sp.attrs["consolidation_friction"])
-                why = (" (friction 0: the densest this specimen gets by consolidation)"
+                why = (" (the densest this specimen gets by consolidation)"
                        if f == 0.0 else "")
                 warnings.warn(f"{member.specimen_name}: e0 = {sp.attrs['initial_void_ratio']:.4f}"
                               f" after {len(sp.attrs['trial_frictions'].split(','))} "
