@@ -203,14 +203,18 @@ class Protocol:
 # --------------------------------------------------------------------------- the specimens
 
 def cached_specimen(path, make, digest: str):
-    """The Specimen in ``path``, made by ``make()`` first if it does not exist.
+    """The Specimen in ``path``, made by ``make(progress_folder)`` first if it does not exist.
 
     One process makes it, under an exclusive lock on ``<path>.lock``; the others
     wait for the lock and load the file. ``Specimen.save`` writes a temporary name
-    and renames it, so a killed maker leaves no partial file. A file made with
-    other settings (its attribute ``protocol_sha256`` differs from ``digest``) is
-    refused (ValueError) rather than used.
+    and renames it, so a killed maker leaves no partial file; ``make`` keeps its
+    checkpoints in ``<path>.progress/``, so that the next maker resumes where a
+    killed one stopped, and the folder is removed once the file is written. A
+    file made with other settings (its attribute ``protocol_sha256`` differs
+    from ``digest``) is refused (ValueError) rather than used.
     """
+    import shutil
+
     from filelock import FileLock
 
     from .specimen import Specimen
@@ -227,10 +231,14 @@ def cached_specimen(path, make, digest: str):
                                  f"another folder")
             return sp
         t0, c0 = time.perf_counter(), time.process_time()
-        sp = make()
+        progress = path.with_name(path.name + ".progress")
+        resumed = progress.exists()
+        sp = make(progress)
+        # times of this process only: made_resumed = 1 says a killed maker's took part
         sp.attrs.update(protocol_sha256=digest, made_wall_time_s=time.perf_counter() - t0,
-                        made_cpu_time_s=time.process_time() - c0)
+                        made_cpu_time_s=time.process_time() - c0, made_resumed=int(resumed))
         sp.save(path)
+        shutil.rmtree(progress, ignore_errors=True)
         return sp
 
 
@@ -241,8 +249,9 @@ def deposit(protocol: Protocol, replicate: int, folder, progress=None):
     n, aspect = protocol.deposit_size()
     seed = protocol.seed + int(replicate)
     path = Path(folder) / "deposits" / f"deposit_rep_{replicate}_seed_{seed}.nc"
-    return cached_specimen(path, lambda: pluviate(n, height_to_width=aspect, seed=seed,
-                                                  progress=progress, **protocol.pluviation),
+    return cached_specimen(path, lambda work: pluviate(n, height_to_width=aspect, seed=seed,
+                                                       progress=progress, checkpoint_dir=work,
+                                                       **protocol.pluviation),
                            protocol.deposit_digest())
 
 
@@ -274,20 +283,21 @@ def member_specimen(protocol: Protocol, member: Member, folder, progress=None) -
 
     path = Path(folder) / "specimens" / member.specimen_name
 
-    def make():
+    def make(work):
         dep = deposit(protocol, member.replicate, folder, progress)
         cut = trimmed_specimen(protocol, member, dep)
         kw = dict(normal_stiffness=protocol.normal_stiffness, progress=progress,
                   **protocol.consolidation)
         if protocol.target_void_ratio is None:
-            sp = consolidate(cut, protocol.sigma0, protocol.consolidation_friction, **kw)
+            sp = consolidate(cut, protocol.sigma0, protocol.consolidation_friction,
+                             checkpoint_dir=work, **kw)
         else:
             # A small specimen may stay looser than the target even at friction 0: one
             # member must not stop the experiment; the validation reports its e0.
             sp = consolidate_to_void_ratio(cut, protocol.target_void_ratio, protocol.sigma0,
                                            protocol.void_ratio_tolerance,
                                            protocol.consolidation_friction,
-                                           out_of_reach="nearest", **kw)
+                                           out_of_reach="nearest", checkpoint_dir=work, **kw)
             if not sp.attrs["void_ratio_reached"]:
                 f = float(sp.attrs["consolidation_friction"])
                 why = (" (the densest this specimen gets by consolidation)"

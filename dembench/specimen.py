@@ -15,6 +15,8 @@ to sigma0 with a lowered friction, which sets the density.
 
 from __future__ import annotations
 
+import hashlib
+import json
 import os
 from dataclasses import dataclass, field
 
@@ -24,6 +26,7 @@ from . import __version__
 from .engine import (ContactDamping, ContactFriction, ContactLaw, Gravity, LineWall, LocalDamping,
                      Particles, RotationRestraint, Scene, Simulation, WallServo)
 from .geometry import ShapeTable, pentagon_shape_table
+from .io.checkpoint import StageCheckpoint
 
 WALL_NAMES = ("bottom", "right", "top", "left")
 
@@ -197,12 +200,28 @@ def _check(name, value, low=None, high=None, low_open=False):
     return value
 
 
+def _stage(folder, every, what: str, arrays=(), **params) -> StageCheckpoint | None:
+    """The checkpoint of a preparation stage in ``folder``, keyed by its input (None: no folder)."""
+    if folder is None:
+        return None
+    digest = hashlib.sha256(json.dumps([what, params], sort_keys=True, default=repr).encode())
+    for a in arrays:
+        digest.update(np.ascontiguousarray(a).tobytes())
+    return StageCheckpoint(folder, digest.hexdigest(), every)
+
+
+def _specimen_arrays(specimen: "Specimen"):
+    return (specimen.positions, specimen.angles, specimen.shape_index, specimen.density,
+            specimen.box, specimen.shapes.local_vertices)
+
+
 def pluviate(n_particles: int, width: float | None = None, height_to_width: float = 2.2,
              spread: float = 10.0, mean_size: float = 1e-3, size_range=(0.6, 1.4),
              aspect_ratio: float = 1.4, density: float = 2650.0,
              normal_stiffness: float = 1e9, friction: float = 0.5, gravity: float = 500.0,
              restitution: float = 0.2, seed: int = 0, max_steps: int = 400_000,
-             settle_tolerance: float = 1e-4, progress: bool | None = None) -> Specimen:
+             settle_tolerance: float = 1e-4, progress: bool | None = None,
+             checkpoint_dir=None, checkpoint_every: float = 300.0) -> Specimen:
     """Rain pentagons into a container, layer by layer, with horizontal bedding.
 
     Particles start on a loose lattice, one row per layer, long axes at 0 deg
@@ -220,6 +239,10 @@ def pluviate(n_particles: int, width: float | None = None, height_to_width: floa
         is kept, so its magnitude only sets how quickly particles rain
     restitution : contact damping while raining
     seed : shapes, positions and orientations are drawn from it
+    checkpoint_dir : folder that keeps the deposition's progress, written every
+        ``checkpoint_every`` seconds of wall time; called again with the same
+        arguments after a kill, pluviate resumes there and returns exactly what an
+        unbroken call returns. None: no checkpoints. Delete the folder afterwards.
 
     Returns
     -------
@@ -259,17 +282,30 @@ def pluviate(n_particles: int, width: float | None = None, height_to_width: floa
     walls = Specimen(shapes, shape_index, particles.positions, angles, particles.density,
                      box).walls()
     walls = [w for w in walls if w.name != "top"]
-    sim = Simulation(Scene(particles, ContactLaw(normal_stiffness), walls,
-                           [Gravity((0.0, -gravity)), ContactFriction(friction),
-                            ContactDamping(restitution)]),
-                     domain=(-width, -height, 2 * width, 2 * height))
-    eg0 = sim.energy()["gravitational"]
-    while sim.step < max_steps:
+    stage = _stage(checkpoint_dir, checkpoint_every, "pluviate", n_particles=n_particles,
+                   width=width, height_to_width=height_to_width, spread=spread,
+                   mean_size=mean_size, size_range=list(size_range), aspect_ratio=aspect_ratio,
+                   density=density, normal_stiffness=normal_stiffness, friction=friction,
+                   gravity=gravity, restitution=restitution, seed=seed, max_steps=max_steps,
+                   settle_tolerance=settle_tolerance)
+    sim, record = stage.resume() if stage is not None else (None, None)
+    if sim is None:
+        sim = Simulation(Scene(particles, ContactLaw(normal_stiffness), walls,
+                               [Gravity((0.0, -gravity)), ContactFriction(friction),
+                                ContactDamping(restitution)]),
+                         domain=(-width, -height, 2 * width, 2 * height))
+        record = dict(released=sim.energy()["gravitational"], done=False)
+    eg0 = record["released"]
+    done = record["done"]
+    while not done and sim.step < max_steps:
         sim.run(2000, progress=progress)
         e = sim.energy()
-        if e["kinetic"] < settle_tolerance * max(eg0 - e["gravitational"], 1e-300) \
-                and sim.step > 4000:
-            break
+        done = bool(e["kinetic"] < settle_tolerance * max(eg0 - e["gravitational"], 1e-300)
+                    and sim.step > 4000)
+        if stage is not None:
+            stage.save(sim, released=eg0)
+    if stage is not None and not record["done"]:
+        stage.save(sim, done=True, released=eg0)
     top = float(np.max(sim.pos[:, 1] + sim.radius))
     attrs = dict(spread=float(spread), seed=int(seed), aspect_ratio=float(aspect_ratio),
                  size_min=float(size_range[0]), size_max=float(size_range[1]),
@@ -334,7 +370,8 @@ def consolidate(specimen: Specimen, sigma0: float = 100e3, friction: float = 0.1
                 normal_stiffness: float | None = None, tolerance: float = 0.01,
                 kinetic_tolerance: float = 1e-6, max_steps: int = 2_000_000,
                 progress: bool | None = None, rotation: str = "free",
-                restraint_stiffness: float = 0.01, release_friction: float = 0.5) -> Specimen:
+                restraint_stiffness: float = 0.01, release_friction: float = 0.5,
+                checkpoint_dir=None, checkpoint_every: float = 300.0) -> Specimen:
     """Isotropic compression to ``sigma0`` by four servo-controlled walls, gravity off.
 
     Each wall carries sigma0 times the current length of the specimen side it
@@ -359,6 +396,8 @@ def consolidate(specimen: Specimen, sigma0: float = 100e3, friction: float = 0.1
         pentagons (benchmarks/specimen_fabric.py) 0.5 moved the direction by
         0.4-1.0 deg and the anisotropy by 3-5 %, the consolidation's 0.03 by 1.8-3.1 deg
         and 9-26 %.
+    checkpoint_dir, checkpoint_every : as in :func:`pluviate`: a consolidation called
+        again after a kill resumes from its newest checkpoint, bit for bit
 
     Returns
     -------
@@ -380,19 +419,30 @@ def consolidate(specimen: Specimen, sigma0: float = 100e3, friction: float = 0.1
     before = specimen.orientation_fabric()
     run = dict(sigma0=sigma0, kn=kn, tolerance=tolerance, kinetic_tolerance=kinetic_tolerance,
                max_steps=max_steps, progress=progress)
+    stage = _stage(checkpoint_dir, checkpoint_every, "consolidate", _specimen_arrays(specimen),
+                   friction=friction, rotation=rotation, restraint_stiffness=restraint_stiffness,
+                   release_friction=release_friction,
+                   **{k: v for k, v in run.items() if k != "progress"})
+
+    def sub(name):
+        return None if stage is None else \
+            StageCheckpoint(stage.folder / name, f"{stage.key}/{name}", stage.every)
+
     extra = {}
     if rotation == "restrained":
         spring = RotationRestraint(restraint_stiffness * kn * specimen.mean_size ** 2)
-        held, held_attrs = _servo_compress(specimen, friction=friction, effects=[spring], **run)
+        held, held_attrs = _servo_compress(specimen, friction=friction, effects=[spring],
+                                           stage=sub("restrained"), **run)
         fab = held.orientation_fabric()
         extra = dict(restrained_delta=fab[0], restrained_anisotropy=fab[1],
                      restraint_stiffness=spring.stiffness,
                      restrained_steps=held_attrs["consolidation_steps"],
                      restrained_converged=held_attrs["converged"], release_friction=release_friction)
-        out, attrs = _servo_compress(held, friction=release_friction, **run)
+        out, attrs = _servo_compress(held, friction=release_friction, stage=sub("released"),
+                                     **run)
         attrs["consolidation_steps"] += extra["restrained_steps"]
     else:
-        out, attrs = _servo_compress(specimen, friction=friction, **run)
+        out, attrs = _servo_compress(specimen, friction=friction, stage=stage, **run)
     delta, anisotropy = out.orientation_fabric()
     turn = np.degrees(np.abs(out.angles - specimen.angles))
     out.attrs = dict(specimen.attrs, stage="consolidated", sigma0=sigma0,
@@ -405,21 +455,23 @@ def consolidate(specimen: Specimen, sigma0: float = 100e3, friction: float = 0.1
 
 
 def _servo_compress(specimen: Specimen, sigma0, kn, friction, tolerance, kinetic_tolerance,
-                    max_steps, progress, effects=()):
+                    max_steps, progress, effects=(), stage: StageCheckpoint | None = None):
     """One servo stage of ``consolidate``: (the specimen at its end, the stage's attributes)."""
-    particles = specimen.particles()
-    walls = specimen.walls(friction=0.0)
-    probe = Simulation(Scene(particles, ContactLaw(kn), walls, []))
-    size = specimen.mean_size
-    max_speed = 1e-4 * size / probe.dt
-    x0, y0, x1, y1 = specimen.box
-    lengths = {"bottom": x1 - x0, "top": x1 - x0, "left": y1 - y0, "right": y1 - y0}
-    servos = [WallServo(name, sigma0 * lengths[name], max_speed / (sigma0 * lengths[name]),
-                        max_speed) for name in WALL_NAMES]
-    sim = Simulation(Scene(particles, ContactLaw(kn), walls,
-                           [ContactFriction(friction), LocalDamping(0.7), *effects] + servos))
-    stresses = {}
-    while sim.step < max_steps:
+    sim, record = stage.resume() if stage is not None else (None, None)
+    if sim is None:
+        particles = specimen.particles()
+        walls = specimen.walls(friction=0.0)
+        probe = Simulation(Scene(particles, ContactLaw(kn), walls, []))
+        max_speed = 1e-4 * specimen.mean_size / probe.dt
+        x0, y0, x1, y1 = specimen.box
+        lengths = {"bottom": x1 - x0, "top": x1 - x0, "left": y1 - y0, "right": y1 - y0}
+        servos = [WallServo(name, sigma0 * lengths[name], max_speed / (sigma0 * lengths[name]),
+                            max_speed) for name in WALL_NAMES]
+        sim = Simulation(Scene(particles, ContactLaw(kn), walls,
+                               [ContactFriction(friction), LocalDamping(0.7), *effects] + servos))
+        record = dict(stresses={}, done=False)
+    stresses, done = dict(record["stresses"]), record["done"]
+    while not done and sim.step < max_steps:
         sim.run(1000, progress=progress)
         p = sim.wall_point
         w, h = p[1, 0] - p[3, 0], p[2, 1] - p[0, 1]
@@ -429,9 +481,12 @@ def _servo_compress(specimen: Specimen, sigma0, kn, friction, tolerance, kinetic
             f = sim.wall_force(name)
             stresses[name] = float(abs(f @ sim.wall_normal[sim.wall_index(name)])) / length
         e = sim.energy()
-        if (all(abs(v / sigma0 - 1.0) < tolerance for v in stresses.values())
-                and e["kinetic"] < kinetic_tolerance * e["elastic"]):
-            break
+        done = bool(all(abs(v / sigma0 - 1.0) < tolerance for v in stresses.values())
+                    and e["kinetic"] < kinetic_tolerance * e["elastic"])
+        if stage is not None:
+            stage.save(sim, stresses=stresses)
+    if stage is not None and not record["done"]:
+        stage.save(sim, done=True, stresses=stresses)
     p = sim.wall_point
     box = np.array([p[3, 0], p[0, 1], p[1, 0], p[2, 1]])
     attrs = dict(consolidation_steps=int(sim.step),
@@ -462,7 +517,8 @@ def initial_void_ratio(specimen: Specimen) -> float:
 def consolidate_to_void_ratio(specimen: Specimen, target: float, sigma0: float = 100e3,
                               void_ratio_tolerance: float = 0.005, friction: float = 0.03,
                               max_friction: float = 1.0, max_trials: int = 8,
-                              out_of_reach: str = "raise", **consolidation) -> Specimen:
+                              out_of_reach: str = "raise", checkpoint_dir=None,
+                              **consolidation) -> Specimen:
     """Consolidate at the interparticle friction that gives the initial void ratio ``target``.
 
     The friction while compacting sets the density (0: the densest state), so
@@ -482,6 +538,9 @@ def consolidate_to_void_ratio(specimen: Specimen, target: float, sigma0: float =
     out_of_reach : "raise" (ValueError) or "nearest" (the trial nearest to ``target``, with
         ``void_ratio_reached = 0``) when ``target`` lies beyond what friction 0 or
         ``max_friction`` gives
+    checkpoint_dir : folder whose subfolder ``trial_<k>`` keeps the k-th consolidation's
+        progress (:func:`consolidate`); a search called again after a kill finds the
+        finished trials at their last checkpoints and resumes the one it was in
     **consolidation : further keyword arguments of :func:`consolidate`
 
     Returns
@@ -511,7 +570,9 @@ def consolidate_to_void_ratio(specimen: Specimen, target: float, sigma0: float =
     trials = []
 
     def trial(f):
-        sp = consolidate(specimen, sigma0, f, **consolidation)
+        folder = None if checkpoint_dir is None else \
+            os.path.join(os.fspath(checkpoint_dir), f"trial_{len(trials)}")
+        sp = consolidate(specimen, sigma0, f, checkpoint_dir=folder, **consolidation)
         e = initial_void_ratio(sp)
         trials.append((f, e, sp))
         return e - target

@@ -27,6 +27,7 @@ from __future__ import annotations
 import io
 import json
 import os
+import time
 import zipfile
 from pathlib import Path
 
@@ -196,3 +197,63 @@ def checkpoints(folder) -> list:
             bad.append((p, None, exc.what))
     good.sort(key=lambda c: -int(c[1].get("frame", -1)))
     return good + bad
+
+
+# --------------------------------------------------------------------------- stage checkpoints
+
+class StageCheckpoint:
+    """A preparation stage's progress (a pluviation, a consolidation) in a folder of its own.
+
+    The stage writes its simulation every ``every`` seconds of wall time at a
+    boundary of its loop, and once more when it ends (``done``); a stage killed
+    in between resumes from the newest complete checkpoint and, since a
+    checkpoint continues bit for bit, ends with exactly the numbers of an
+    unbroken stage. The folder is written by :func:`write_checkpoint` (the
+    previous checkpoint is kept until the new one has been read back).
+
+    Parameters
+    ----------
+    folder : path of the stage's folder (created on the first save)
+    key : what the stage was started from (a digest of its input and arguments);
+        a folder written for another key is refused rather than resumed
+    every : seconds of wall time between checkpoints, >= 0 (0: at every boundary)
+    """
+
+    def __init__(self, folder, key: str, every: float = 300.0):
+        if not (np.isfinite(every) and every >= 0.0):
+            raise ValueError(f"every = {every!r} s: allowed range >= 0")
+        self.folder, self.key, self.every = Path(folder), str(key), float(every)
+        self._last = None
+
+    def resume(self):
+        """(simulation, record) of the newest usable checkpoint, or (None, None) if there is none.
+
+        Raises ValueError when the folder's checkpoints were made for another key.
+        """
+        from ..engine import Simulation
+
+        self._last = time.monotonic()
+        usable = [c for c in checkpoints(self.folder) if c[1] is not None]
+        if not usable:
+            return None, None
+        path, record, _ = usable[0]
+        if record.get("key") != self.key:
+            raise ValueError(f"{self.folder}: holds the progress of another stage (key "
+                             f"{record.get('key')!r}, expected {self.key!r}); delete the folder "
+                             f"to start this stage afresh")
+        return Simulation.from_checkpoint(path), record
+
+    def save(self, sim, done: bool = False, **record):
+        """Checkpoint ``sim`` if ``every`` seconds have passed (always when ``done``).
+
+        ``record`` (JSON-serialisable) is stored with it and returned by :meth:`resume`.
+        """
+        now = time.monotonic()
+        if self._last is None:
+            self._last = now
+        if not done and now - self._last < self.every:
+            return
+        self.folder.mkdir(parents=True, exist_ok=True)
+        write_checkpoint(sim.save_checkpoint, self.folder,
+                         dict(record, key=self.key, frame=int(sim.step), done=bool(done)))
+        self._last = time.monotonic()

@@ -96,7 +96,7 @@ def test_nearest_angle_writes_a_direction_next_to_the_nominal_one():
 def _make_slowly(path, digest, marker):
     from dembench.specimen import Specimen
 
-    def make():
+    def make(progress_folder):
         with open(marker, "a") as fh:
             fh.write("made\n")
         time.sleep(1.0)
@@ -115,7 +115,29 @@ def test_cached_specimen_is_made_once_by_concurrent_jobs_and_refused_with_other_
     assert marker.read_text().count("made") == 1
     assert not list(path.parent.glob("*.tmp"))
     with pytest.raises(ValueError, match="other settings"):
-        cached_specimen(path, lambda: None, "d2")
+        cached_specimen(path, lambda progress_folder: None, "d2")
+
+
+def test_cached_specimen_gives_a_killed_makers_progress_to_the_next_and_then_removes_it(tmp_path):
+    from dembench.specimen import Specimen
+
+    path, seen = tmp_path / "a.nc", []
+
+    def make(progress_folder):
+        seen.append(progress_folder.exists())
+        progress_folder.mkdir(exist_ok=True)
+        (progress_folder / "checkpoint.npz").write_bytes(b"stage")
+        if len(seen) == 1:
+            raise KeyboardInterrupt          # killed while making
+        return Specimen.load(DATA / "specimen_200.nc")
+
+    with pytest.raises(KeyboardInterrupt):
+        cached_specimen(path, make, "d1")
+    assert not path.exists() and (tmp_path / "a.nc.progress" / "checkpoint.npz").exists()
+    sp = cached_specimen(path, make, "d1")
+    assert seen == [False, True] and sp.attrs["made_resumed"] == 1
+    assert not (tmp_path / "a.nc.progress").exists()
+    assert Specimen.load(path).attrs["made_resumed"] == 1
 
 
 # --------------------------------------------------------------------------- combine
@@ -367,6 +389,7 @@ def test_size_effect_smoke_runs_resumes_a_killed_member_and_combines(tmp_path):
         assert "resumed" in (folder / k / "biaxial.log").read_text()
     for k, data in finished.items():          # the finished members were not run again
         assert (folder / k / "global.nc").read_bytes() == data
+    assert not list(folder.glob("*/*.progress"))     # the specimens' checkpoints are gone
     ds = open_experiment(folder)
     assert ds.sizes["size"] == 3 and ds.sizes["replicate"] == 2
     assert bool(ds["complete"].all())
