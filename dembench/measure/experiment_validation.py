@@ -157,8 +157,27 @@ def _fold(incl):
 # --------------------------------------------------------------------------- placements
 
 def placement_key(run_dir, frames: int, options: dict) -> str:
-    return json.dumps({"run": str(Path(run_dir).resolve()), "frames": int(frames),
+    """The cache key of one analysis: the run's member name, its frames and the options.
+
+    The member name is the folder's last two components (``size_800/rep_0``), so a
+    cache stays valid when the experiment folder is moved or shipped without its runs.
+    """
+    member = "/".join(Path(run_dir).resolve().parts[-2:])
+    return json.dumps({"run": member, "frames": int(frames),
                        "options": dict(sorted(options.items()))}, sort_keys=True)
+
+
+def _cached_rows(cache: dict, run_dir, family) -> list | None:
+    """The family's rows for a run folder that is not there, from the cache (None: not all cached)."""
+    rows = []
+    for place in family:
+        options = dict(PLACEMENT_BASE, **place)
+        found = [v for k, v in cache.items()
+                 if json.loads(k) | {"frames": 0} == json.loads(placement_key(run_dir, 0, options))]
+        if len(found) != 1:
+            return None
+        rows.append(dict(found[0], options=place))
+    return rows
 
 
 def placement_family(run_dirs, cache_path=None, family=None, log=print) -> dict:
@@ -170,7 +189,9 @@ def placement_family(run_dirs, cache_path=None, family=None, log=print) -> dict:
         Run folders (trajectory.nc and global.nc).
     cache_path : path, optional
         JSON cache of the analyses (written after each, through a temporary
-        name); an analysis already there is not repeated.
+        name), keyed by :func:`placement_key`; an analysis already there is not
+        repeated, and a run folder that is not there (a shipped dataset) is
+        answered from it.
     family : list of dict
         RunAnalysis placement options (default :data:`PLACEMENT_FAMILY`).
 
@@ -189,7 +210,10 @@ def placement_family(run_dirs, cache_path=None, family=None, log=print) -> dict:
     for run_dir in run_dirs:
         rd = Path(run_dir)
         if not (rd / "trajectory.nc").exists() or not (rd / "global.nc").exists():
-            out[str(run_dir)] = {"error": f"no trajectory.nc / global.nc in {rd}"}
+            rows = _cached_rows(cache, rd, family)
+            out[str(run_dir)] = {"error": f"no trajectory.nc / global.nc in {rd}, and not all "
+                                          f"its placements in the cache"} \
+                if rows is None else {"placements": rows}
             continue
         from ..io import open_series, open_trajectory
         from .analysis import RunAnalysis

@@ -181,6 +181,12 @@ def test_placement_family_reanalyses_the_run_folder_and_caches_it(x_run, tmp_pat
     assert rows[1]["union_particles"] < rows[0]["union_particles"]
     again = ev.placement_family([x_run], cache, family, log=logged.append)
     assert len(logged) == 2 and again[str(x_run)] == out[str(x_run)]
+    # the experiment folder moved, or shipped without its runs: the cache answers by member name
+    moved = tmp_path / "moved" / x_run.parent.name / x_run.name
+    shipped = ev.placement_family([moved], cache, family, log=logged.append)
+    assert len(logged) == 2 and shipped[str(moved)] == out[str(x_run)]
+    assert "error" in ev.placement_family([moved], cache, family + [{"edge_margin": 9.0}],
+                                          log=logged.append)[str(moved)]
 
 
 def test_validate_runs_as_a_command_from_another_folder(tmp_path):
