@@ -249,10 +249,21 @@ def deposit(protocol: Protocol, replicate: int, folder, progress=None):
     n, aspect = protocol.deposit_size()
     seed = protocol.seed + int(replicate)
     path = Path(folder) / "deposits" / f"deposit_rep_{replicate}_seed_{seed}.nc"
-    return cached_specimen(path, lambda work: pluviate(n, height_to_width=aspect, seed=seed,
-                                                       progress=progress, checkpoint_dir=work,
-                                                       **protocol.pluviation),
-                           protocol.deposit_digest())
+    def make(work):
+        with warnings.catch_warnings():
+            # a cut-short rain the scale asks for (max_steps given) warns; the default refuses
+            if "max_steps" not in protocol.pluviation:
+                warnings.simplefilter("ignore", UserWarning)
+            dep = pluviate(n, height_to_width=aspect, seed=seed, progress=progress,
+                           checkpoint_dir=work, **protocol.pluviation)
+        if not dep.attrs["deposit_settled"] and "max_steps" not in protocol.pluviation:
+            raise ValueError(f"{path.name}: the rain of {n} pentagons had not settled after "
+                             f"{dep.attrs['deposition_steps']} steps; raise "
+                             f"experiment.scales.<scale>.pluviation.max_steps and run the same "
+                             f"command again (it goes on from {work})")
+        return dep
+
+    return cached_specimen(path, make, protocol.deposit_digest())
 
 
 def trimmed_specimen(protocol: Protocol, member: Member, dep):

@@ -18,6 +18,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -215,40 +216,15 @@ def _specimen_arrays(specimen: "Specimen"):
             specimen.box, specimen.shapes.local_vertices)
 
 
-def pluviate(n_particles: int, width: float | None = None, height_to_width: float = 2.2,
-             spread: float = 10.0, mean_size: float = 1e-3, size_range=(0.6, 1.4),
-             aspect_ratio: float = 1.4, density: float = 2650.0,
-             normal_stiffness: float = 1e9, friction: float = 0.5, gravity: float = 500.0,
-             restitution: float = 0.2, seed: int = 0, max_steps: int = 400_000,
-             settle_tolerance: float = 1e-4, progress: bool | None = None,
-             checkpoint_dir=None, checkpoint_every: float = 300.0) -> Specimen:
-    """Rain pentagons into a container, layer by layer, with horizontal bedding.
+RAIN_DEFAULTS = dict(width=None, height_to_width=2.2, spread=10.0, mean_size=1e-3,
+                     size_range=(0.6, 1.4), aspect_ratio=1.4, density=2650.0,
+                     normal_stiffness=1e9, friction=0.5, gravity=500.0, restitution=0.2, seed=0)
+"""The rain's settings (``pluviate``'s defaults), shared with :func:`fall_steps`."""
 
-    Particles start on a loose lattice, one row per layer, long axes at 0 deg
-    with a normal spread, and fall under gravity onto those already deposited.
 
-    Parameters
-    ----------
-    n_particles : >= 10
-    width : container width, m; default from ``height_to_width`` for a packing
-        of solid fraction ~0.82
-    spread : standard deviation of the long-axis angles, degrees, >= 0
-    mean_size, size_range, aspect_ratio : particle shapes (see pentagon_shape_table)
-    density : kg/m^3; normal_stiffness : Pa; friction : during deposition
-    gravity : m/s^2 of the (scaled) deposition gravity; only the deposited fabric
-        is kept, so its magnitude only sets how quickly particles rain
-    restitution : contact damping while raining
-    seed : shapes, positions and orientations are drawn from it
-    checkpoint_dir : folder that keeps the deposition's progress, written every
-        ``checkpoint_every`` seconds of wall time; called again with the same
-        arguments after a kill, pluviate resumes there and returns exactly what an
-        unbroken call returns. None: no checkpoints. Delete the folder afterwards.
-
-    Returns
-    -------
-    Specimen settled (kinetic energy < settle_tolerance of the gravitational
-    energy released) in a box whose top is the highest particle.
-    """
+def _rain(n_particles, width, height_to_width, spread, mean_size, size_range, aspect_ratio,
+          density, normal_stiffness, friction, gravity, restitution, seed):
+    """The pluviation at its start: (simulation, particles, width, fall height in m)."""
     n_particles = int(n_particles)
     if n_particles < 10:
         raise ValueError(f"n_particles = {n_particles}: allowed range >= 10")
@@ -282,38 +258,127 @@ def pluviate(n_particles: int, width: float | None = None, height_to_width: floa
     walls = Specimen(shapes, shape_index, particles.positions, angles, particles.density,
                      box).walls()
     walls = [w for w in walls if w.name != "top"]
+    sim = Simulation(Scene(particles, ContactLaw(normal_stiffness), walls,
+                           [Gravity((0.0, -gravity)), ContactFriction(friction),
+                            ContactDamping(restitution)]),
+                     domain=(-width, -height, 2 * width, 2 * height))
+    # the top row falls from the lattice's top onto a bed of solid fraction ~0.82
+    fall = max(height - area / 0.82 / width, 0.0)
+    return sim, particles, width, fall
+
+
+def _fall_steps(sim, fall, gravity) -> int:
+    return int(np.ceil(np.sqrt(2.0 * fall / gravity) / sim.dt))
+
+
+def fall_steps(n_particles: int, **rain) -> int:
+    """Steps the top row of :func:`pluviate`'s lattice takes to fall onto the bed, free fall.
+
+    Deposits settled in 1.0-1.4 times this (625-2320 pentagons, 2026-12-21), so it sets
+    ``pluviate``'s default ``max_steps`` and the experiments' predicted deposition time.
+    The lattice is as tall as the specimen times ~3.7, so the steps grow as sqrt(N):
+    ~190,000 for 625 pentagons, ~540,000 for 20,720 at the default settings.
+
+    Parameters
+    ----------
+    n_particles : >= 10
+    **rain : :func:`pluviate`'s shape, material and rain arguments (RAIN_DEFAULTS)
+    """
+    unknown = set(rain) - set(RAIN_DEFAULTS)
+    if unknown:
+        raise TypeError(f"fall_steps: unknown arguments {sorted(unknown)}; allowed "
+                        f"{sorted(RAIN_DEFAULTS)}")
+    args = dict(RAIN_DEFAULTS, **rain)
+    sim, _, _, fall = _rain(n_particles, **args)
+    return _fall_steps(sim, fall, args["gravity"])
+
+
+def pluviate(n_particles: int, width: float | None = None, height_to_width: float = 2.2,
+             spread: float = 10.0, mean_size: float = 1e-3, size_range=(0.6, 1.4),
+             aspect_ratio: float = 1.4, density: float = 2650.0,
+             normal_stiffness: float = 1e9, friction: float = 0.5, gravity: float = 500.0,
+             restitution: float = 0.2, seed: int = 0, max_steps: int | None = None,
+             settle_tolerance: float = 1e-4, progress: bool | None = None,
+             checkpoint_dir=None, checkpoint_every: float = 300.0) -> Specimen:
+    """Rain pentagons into a container, layer by layer, with horizontal bedding.
+
+    Particles start on a loose lattice, one row per layer, long axes at 0 deg
+    with a normal spread, and fall under gravity onto those already deposited.
+
+    Parameters
+    ----------
+    n_particles : >= 10
+    width : container width, m; default from ``height_to_width`` for a packing
+        of solid fraction ~0.82
+    spread : standard deviation of the long-axis angles, degrees, >= 0
+    mean_size, size_range, aspect_ratio : particle shapes (see pentagon_shape_table)
+    density : kg/m^3; normal_stiffness : Pa; friction : during deposition
+    gravity : m/s^2 of the (scaled) deposition gravity; only the deposited fabric
+        is kept, so its magnitude only sets how quickly particles rain
+    restitution : contact damping while raining
+    seed : shapes, positions and orientations are drawn from it
+    max_steps : the rain stops here if it has not settled (attribute
+        ``deposit_settled = 0``, and a warning); default the larger of 400,000 and
+        3 x :func:`fall_steps`
+    checkpoint_dir : folder that keeps the deposition's progress, written every
+        ``checkpoint_every`` seconds of wall time; called again with the same
+        arguments after a kill, pluviate resumes there and returns exactly what an
+        unbroken call returns. None: no checkpoints. Delete the folder afterwards.
+        ``max_steps`` may differ between the calls: a rain stopped unsettled goes on
+        to the new one.
+
+    Returns
+    -------
+    Specimen settled (kinetic energy < settle_tolerance of the gravitational
+    energy released) in a box whose top is the highest particle.
+    """
+    sim, particles, width, fall = _rain(n_particles, width, height_to_width, spread, mean_size,
+                                        size_range, aspect_ratio, density, normal_stiffness,
+                                        friction, gravity, restitution, seed)
+    n_particles = int(n_particles)
+    if max_steps is None:
+        max_steps = max(400_000, 3 * _fall_steps(sim, fall, gravity))
+    max_steps = int(_check("max_steps", max_steps, 1))
+    # max_steps is left out: it only says where an unsettled rain stops
     stage = _stage(checkpoint_dir, checkpoint_every, "pluviate", n_particles=n_particles,
                    width=width, height_to_width=height_to_width, spread=spread,
                    mean_size=mean_size, size_range=list(size_range), aspect_ratio=aspect_ratio,
                    density=density, normal_stiffness=normal_stiffness, friction=friction,
-                   gravity=gravity, restitution=restitution, seed=seed, max_steps=max_steps,
+                   gravity=gravity, restitution=restitution, seed=seed,
                    settle_tolerance=settle_tolerance)
-    sim, record = stage.resume() if stage is not None else (None, None)
-    if sim is None:
-        sim = Simulation(Scene(particles, ContactLaw(normal_stiffness), walls,
-                               [Gravity((0.0, -gravity)), ContactFriction(friction),
-                                ContactDamping(restitution)]),
-                         domain=(-width, -height, 2 * width, 2 * height))
-        record = dict(released=sim.energy()["gravitational"], done=False)
-    eg0 = record["released"]
-    done = record["done"]
-    while not done and sim.step < max_steps:
+    record = None
+    if stage is not None:
+        resumed, record = stage.resume()
+        sim = sim if resumed is None else resumed
+    if record is None:
+        record = dict(released=sim.energy()["gravitational"], settled=False)
+    eg0, settled = record["released"], record["settled"]
+    while not settled and sim.step < max_steps:
         sim.run(2000, progress=progress)
         e = sim.energy()
-        done = bool(e["kinetic"] < settle_tolerance * max(eg0 - e["gravitational"], 1e-300)
-                    and sim.step > 4000)
+        settled = bool(e["kinetic"] < settle_tolerance * max(eg0 - e["gravitational"], 1e-300)
+                       and sim.step > 4000)
         if stage is not None:
-            stage.save(sim, released=eg0)
-    if stage is not None and not record["done"]:
-        stage.save(sim, done=True, released=eg0)
+            stage.save(sim, released=eg0, settled=settled)
+    if stage is not None:
+        stage.save(sim, done=True, released=eg0, settled=settled)
+    if not settled:
+        e = sim.energy()
+        warnings.warn(f"pluviate: not settled after max_steps = {max_steps} steps (kinetic "
+                      f"energy {e['kinetic'] / max(eg0 - e['gravitational'], 1e-300):.3g} of the "
+                      f"released, settle_tolerance {settle_tolerance:g}); the deposit has "
+                      f"particles in flight (attribute deposit_settled = 0): raise max_steps",
+                      stacklevel=2)
     top = float(np.max(sim.pos[:, 1] + sim.radius))
     attrs = dict(spread=float(spread), seed=int(seed), aspect_ratio=float(aspect_ratio),
                  size_min=float(size_range[0]), size_max=float(size_range[1]),
                  mean_size=float(mean_size), deposition_friction=float(friction),
                  deposition_gravity=float(gravity), normal_stiffness=float(normal_stiffness),
-                 stage="pluviated", deposition_steps=int(sim.step), delta=0.0)
-    return Specimen(shapes, shape_index, sim.pos.copy(), sim.ang.copy(), particles.density,
-                    np.array([0.0, 0.0, width, top]), attrs)
+                 stage="pluviated", deposition_steps=int(sim.step),
+                 deposit_settled=int(settled),
+                 delta=0.0)
+    return Specimen(particles.shapes, particles.shape_index, sim.pos.copy(), sim.ang.copy(),
+                    particles.density, np.array([0.0, 0.0, width, top]), attrs)
 
 
 def rotate(specimen: Specimen, delta: float) -> Specimen:

@@ -45,12 +45,13 @@ ROOT = Path(__file__).resolve().parents[1]
 LAUNCHERS = ("joblib", "submitit_local", "slurm")
 SCALE_KEYS = {f.name for f in fields(ScaleConfig)}
 
-#: steps of a pluviation and of a consolidation assumed for the predicted time, as steps at the
-#: biaxial test's measured cost per particle-step: the reduced runs of 2026-12-21 (tests at
-#: 0.6-0.7 M particle-steps per CPU-second) took 0.31-0.34 CPU-s per particle for a deposit
-#: (~200,000 such steps) and 0.2 (size effect) to 0.47 (bedding sweep) for a consolidation;
+#: the time of a pluviation and of a consolidation, as steps at the biaxial test's measured
+#: cost per particle-step: the reduced runs of 2026-12-21 (tests at 0.6-0.7 M particle-steps
+#: per CPU-second) took 0.31-0.34 CPU-s per particle for a deposit of 940 pentagons (~200,000
+#: such steps, 0.85 of its lattice's fall_steps: the rain took 1.0-1.4 fall_steps at ~0.65 of
+#: a test's cost per step) and 0.2 (size effect) to 0.47 (bedding sweep) for a consolidation;
 #: bounded by the scale's max_steps
-PREDICTED_DEPOSITION_STEPS = 200_000
+PREDICTED_DEPOSITION_STEPS_PER_FALL = 0.85
 PREDICTED_CONSOLIDATION_STEPS = 200_000
 #: consolidations a specimen takes with experiment.target_void_ratio (the friction search):
 #: 1-3, mean 2, for the reduced size effect's replicate 0 at 0.173 (2026-12-21)
@@ -168,8 +169,15 @@ def member_prediction(cfg: PaperConfig, protocol, member, makes_deposit: bool,
     dt = biaxial.validate(bcfg) * NETWORK_STEP_FACTOR     # checks ranges, step and time too
     shear_steps = math.ceil(bcfg.loading.final_axial_strain
                             / (bcfg.loading.axial_strain_rate * dt))
-    n_dep, _ = protocol.deposit_size()
-    dep = min(PREDICTED_DEPOSITION_STEPS, int(protocol.pluviation.get("max_steps", 4e5)))
+    n_dep, aspect = protocol.deposit_size()
+    dep = 0
+    if makes_deposit:
+        from dembench.specimen import RAIN_DEFAULTS, fall_steps
+
+        rain = {k: v for k, v in protocol.pluviation.items() if k in RAIN_DEFAULTS}
+        fall = fall_steps(n_dep, height_to_width=aspect, seed=member.deposit_seed, **rain)
+        dep = PREDICTED_DEPOSITION_STEPS_PER_FALL * fall
+        dep = min(dep, int(protocol.pluviation.get("max_steps", max(4e5, 3 * fall))))
     con = min(PREDICTED_CONSOLIDATION_STEPS, int(protocol.consolidation.get("max_steps", 2e6)))
     t_dep = predicted_seconds(n_dep, dep, throughput) if makes_deposit else 0.0
     trials = PREDICTED_SEARCH_TRIALS if protocol.target_void_ratio is not None else 1

@@ -6,9 +6,12 @@ import numpy as np
 import pytest
 
 from dembench.engine import Simulation
-from dembench.specimen import Specimen, consolidate, consolidate_to_void_ratio, pluviate, trim
+from dembench.specimen import (Specimen, consolidate, consolidate_to_void_ratio, fall_steps,
+                               pluviate, trim)
 
 DATA = Path(__file__).resolve().parents[1] / "data"
+# the rains here are cut short on purpose; the warning has its own test
+pytestmark = pytest.mark.filterwarnings("ignore:pluviate. not settled:UserWarning")
 
 
 class Killed(Exception):
@@ -65,6 +68,26 @@ def test_a_killed_pluviation_resumes_bitwise_and_refuses_another_ones_folder(dep
     assert_same(again, deposit)
     with pytest.raises(ValueError, match="holds the progress of another stage.*delete the folder"):
         pluviate(40, seed=4, max_steps=8000, checkpoint_dir=folder)
+
+
+def test_a_rain_stopped_unsettled_warns_and_goes_on_to_a_raised_max_steps(deposit, tmp_path):
+    with pytest.warns(UserWarning, match="not settled after max_steps = 4000 .* raise max_steps"):
+        early = pluviate(40, seed=3, max_steps=4000, checkpoint_dir=tmp_path)
+    assert early.attrs["deposit_settled"] == 0 and early.attrs["deposition_steps"] == 4000
+    with pytest.warns(UserWarning, match="max_steps = 8000"):
+        on = pluviate(40, seed=3, max_steps=8000, checkpoint_dir=tmp_path)
+    assert_same(on, deposit)
+
+
+def test_the_default_step_cap_is_three_free_falls_of_the_lattice_top():
+    # free fall of the top row onto the bed: sqrt(2 h / g) over the step; h grows as sqrt(N)
+    small, large = fall_steps(625, height_to_width=1.0), fall_steps(20720)
+    assert 150_000 < small < 230_000 and 450_000 < large < 650_000
+    assert fall_steps(20720, gravity=2000.0) == pytest.approx(large / 2, rel=0.01)
+    with pytest.raises(TypeError, match=r"unknown arguments \['max_steps'\]"):
+        fall_steps(100, max_steps=10)
+    with pytest.raises(ValueError, match="max_steps = 0"):
+        pluviate(40, max_steps=0)
 
 
 def test_a_restrained_consolidation_killed_in_its_release_resumes_bitwise(cut, tmp_path,
