@@ -53,6 +53,9 @@ SCALE_KEYS = {f.name for f in fields(ScaleConfig)}
 #: bounded by the scale's max_steps
 PREDICTED_DEPOSITION_STEPS_PER_FALL = 0.85
 PREDICTED_CONSOLIDATION_STEPS = 200_000
+#: a restrained consolidation's steps over a free one's: 325-353 k against 188-233 k at 200
+#: pentagons from a deposit made at friction 0 (benchmarks/specimen_fabric.py, 2026-12-21)
+PREDICTED_RESTRAINED_FACTOR = 1.6
 #: consolidations a specimen takes with experiment.target_void_ratio (the friction search):
 #: 1-3, mean 2, for the reduced size effect's replicate 0 at 0.173 (2026-12-21)
 PREDICTED_SEARCH_TRIALS = 2
@@ -87,10 +90,16 @@ def protocol_of(cfg: PaperConfig):
         raise ConfigError(f"invalid configuration:\n  scale = {cfg.scale!r}: allowed values "
                           f"{sorted(e.scales)} (experiment.scales)")
     s = e.scales[cfg.scale]
+    from dembench.specimen import ROTATION_MODES
+
+    if e.consolidation_rotation not in ROTATION_MODES:
+        raise ConfigError(f"invalid configuration:\n  experiment.consolidation_rotation = "
+                          f"{e.consolidation_rotation!r}: allowed values {ROTATION_MODES}")
     pluviation = dict(spread=e.spread, mean_size=e.mean_size, size_range=tuple(e.size_range),
                       aspect_ratio=e.aspect_ratio, normal_stiffness=e.deposit_normal_stiffness,
-                      density=cfg.material.density)
+                      density=cfg.material.density, friction=e.deposition_friction)
     pluviation.update(dict(s.pluviation))
+    consolidation = dict(rotation=e.consolidation_rotation, **dict(s.consolidation))
     try:
         return Protocol(kind=e.kind, factors=tuple(s.factors), replicates=s.replicates,
                         n_particles=s.n_particles, delta=e.delta, seed=e.seed,
@@ -99,7 +108,7 @@ def protocol_of(cfg: PaperConfig):
                         target_void_ratio=e.target_void_ratio if s.void_ratio_search else None,
                         void_ratio_tolerance=e.void_ratio_tolerance,
                         normal_stiffness=cfg.material.normal_stiffness,
-                        pluviation=pluviation, consolidation=dict(s.consolidation))
+                        pluviation=pluviation, consolidation=consolidation)
     except ValueError as exc:
         # Protocol's messages start with the key: a scale's own, or the experiment's
         key = str(exc).split(" ", 1)[0].rstrip(":")
@@ -179,6 +188,8 @@ def member_prediction(cfg: PaperConfig, protocol, member, makes_deposit: bool,
         dep = PREDICTED_DEPOSITION_STEPS_PER_FALL * fall
         dep = min(dep, int(protocol.pluviation.get("max_steps", max(4e5, 3 * fall))))
     con = min(PREDICTED_CONSOLIDATION_STEPS, int(protocol.consolidation.get("max_steps", 2e6)))
+    if protocol.consolidation.get("rotation") == "restrained":      # two servo stages
+        con *= PREDICTED_RESTRAINED_FACTOR
     t_dep = predicted_seconds(n_dep, dep, throughput) if makes_deposit else 0.0
     trials = PREDICTED_SEARCH_TRIALS if protocol.target_void_ratio is not None else 1
     t_spec = trials * predicted_seconds(member.n_particles, con, throughput)

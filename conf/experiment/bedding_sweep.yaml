@@ -13,6 +13,14 @@ kind: bedding_sweep
 # specimen measured instead of one (docs/experiments.md). null: one consolidation at
 # consolidation_friction, whatever e0 it gives (0.159-0.172 at the medium scale).
 target_void_ratio: 0.173
+# The bedding through consolidation: the deposit rains at friction 0 (dense, bedding kept),
+# then each specimen is compacted with its particles held at their deposit angles by
+# torsional springs and released at friction 0.5 (rotation restrained): at 200 pentagons the
+# long axes moved by <= 1.1 deg and the anisotropy by <= 4 %, e0 0.174-0.186; the former
+# protocol (deposit at 0.5, free) moved them by up to 13 deg and 18-43 % (docs/experiments.md).
+deposition_friction: 0.0
+consolidation_rotation: restrained
+consolidation_friction: 0.0   # the search's first trial: the densest a restrained stage gets
 seed: 100
 scales:
   full:
