@@ -18,7 +18,8 @@ at its full size, on one thread as the experiment's jobs do, and the whole is pr
   the projection takes the larger of it and the consolidation's cost per particle-step.
 
 The steps a deposit and a consolidation take at 18000 were not measured; the projection
-uses the plan's (``paper.PREDICTED_DEPOSITION_STEPS``, ``PREDICTED_CONSOLIDATION_STEPS``).
+uses the plan's (``paper.PREDICTED_DEPOSITION_STEPS_PER_FALL`` x ``specimen.fall_steps``,
+``PREDICTED_CONSOLIDATION_STEPS``, x ``PREDICTED_RESTRAINED_FACTOR`` when restrained).
 CPU times: run on a loaded machine, the CPU cost per step is what stays comparable.
 """
 
@@ -62,7 +63,9 @@ def measure(steps: int) -> dict:
     import paper
     from engine import biaxial_specimen
 
-    from dembench.specimen import consolidate, pluviate
+    import warnings
+
+    from dembench.specimen import RAIN_DEFAULTS, consolidate, fall_steps, pluviate
 
     cfg = _paper_config()
     protocol = paper.protocol_of(cfg)
@@ -79,18 +82,26 @@ def measure(steps: int) -> dict:
     sp, wall, cpu = _timed(lambda: consolidate(specimen, protocol.sigma0,
                                                protocol.consolidation_friction,
                                                normal_stiffness=protocol.normal_stiffness,
-                                               max_steps=steps, tolerance=1e-12))
+                                               max_steps=steps, tolerance=1e-12,
+                                               rotation=protocol.consolidation.get("rotation",
+                                                                                   "free")))
     out["consolidation"] = dict(n=specimen.n, steps=int(sp.attrs["consolidation_steps"]),
                                 wall=wall, cpu=cpu)
     n_dep, aspect = protocol.deposit_size()
-    _, wall, cpu = _timed(lambda: pluviate(n_dep, height_to_width=aspect, seed=protocol.seed,
-                                           max_steps=steps, **protocol.pluviation))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)       # not settled: cut short on purpose
+        _, wall, cpu = _timed(lambda: pluviate(n_dep, height_to_width=aspect, seed=protocol.seed,
+                                               max_steps=steps, **protocol.pluviation))
     out["deposit"] = dict(n=n_dep, steps=steps, wall=wall, cpu=cpu)
     for row in out.values():
         row["cpu_per_particle_step"] = row["cpu"] / (row["n"] * row["steps"])
     out["plan"] = dict(test_steps=paper.member_prediction(cfg, protocol, member, True)["steps"],
-                       deposition_steps=paper.PREDICTED_DEPOSITION_STEPS,
-                       consolidation_steps=paper.PREDICTED_CONSOLIDATION_STEPS,
+                       deposition_steps=round(paper.PREDICTED_DEPOSITION_STEPS_PER_FALL * fall_steps(
+                           n_dep, height_to_width=aspect, seed=protocol.seed,
+                           **{k: v for k, v in protocol.pluviation.items() if k in RAIN_DEFAULTS})),
+                       consolidation_steps=round(paper.PREDICTED_CONSOLIDATION_STEPS * (
+                           paper.PREDICTED_RESTRAINED_FACTOR
+                           if protocol.consolidation.get("rotation") == "restrained" else 1.0)),
                        sizes=[m.n_particles for m in protocol.members()], deposit=n_dep)
     return out
 
