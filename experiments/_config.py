@@ -481,9 +481,9 @@ class ExperimentConfig:
     delta: float = 0.0                  # size effect: the bedding angle, deg
     seed: int = 0                       # replicate r's deposit is pluviated with seed + r
     height_to_width: float = 2.2
-    consolidation_friction: float = 0.0    # with target_void_ratio: the search's first trial
-    consolidation_rotation: str = "restrained"  # free | restrained (dembench.specimen.consolidate)
-    deposition_friction: float = 0.0    # interparticle friction while pluviating
+    consolidation_friction: float = 0.03   # with target_void_ratio: the search's first trial
+    consolidation_rotation: str = "free"   # free | restrained (dembench.specimen.consolidate)
+    deposition_friction: float = 0.5    # interparticle friction while pluviating
     target_void_ratio: Optional[float] = 0.173  # e0 every specimen is consolidated to; null: off
     void_ratio_tolerance: float = 0.005
     spread: float = 10.0                # deposition: long-axis spread, deg

@@ -54,8 +54,8 @@ SCALE_KEYS = {f.name for f in fields(ScaleConfig)}
 PREDICTED_DEPOSITION_STEPS_PER_FALL = 0.85
 PREDICTED_CONSOLIDATION_STEPS = 200_000
 #: a restrained consolidation's steps over a free one's: 325-353 k against 188-233 k at 200
-#: pentagons from a deposit made at friction 0 (benchmarks/specimen_fabric.py, 2026-12-21)
-PREDICTED_RESTRAINED_FACTOR = 1.6
+#: pentagons (benchmarks/specimen_fabric.py), 368-809 k in the reduced sweep (2026-12-21)
+PREDICTED_RESTRAINED_FACTOR = 2.5
 #: consolidations a specimen takes with experiment.target_void_ratio (the friction search):
 #: 1-3, mean 2, for the reduced size effect's replicate 0 at 0.173 (2026-12-21)
 PREDICTED_SEARCH_TRIALS = 2
@@ -90,16 +90,22 @@ def protocol_of(cfg: PaperConfig):
         raise ConfigError(f"invalid configuration:\n  scale = {cfg.scale!r}: allowed values "
                           f"{sorted(e.scales)} (experiment.scales)")
     s = e.scales[cfg.scale]
-    from dembench.specimen import ROTATION_MODES
+    from dembench.specimen import RAIN_DEFAULTS, ROTATION_MODES
 
     if e.consolidation_rotation not in ROTATION_MODES:
         raise ConfigError(f"invalid configuration:\n  experiment.consolidation_rotation = "
                           f"{e.consolidation_rotation!r}: allowed values {ROTATION_MODES}")
     pluviation = dict(spread=e.spread, mean_size=e.mean_size, size_range=tuple(e.size_range),
                       aspect_ratio=e.aspect_ratio, normal_stiffness=e.deposit_normal_stiffness,
-                      density=cfg.material.density, friction=e.deposition_friction)
+                      density=cfg.material.density)
+    consolidation = dict(s.consolidation)
+    # only when not the library's defaults: the protocols (and digests) of the experiment
+    # folders made before these keys existed stay as they were
+    if e.deposition_friction != RAIN_DEFAULTS["friction"]:
+        pluviation["friction"] = e.deposition_friction
+    if e.consolidation_rotation != "free":
+        consolidation["rotation"] = e.consolidation_rotation
     pluviation.update(dict(s.pluviation))
-    consolidation = dict(rotation=e.consolidation_rotation, **dict(s.consolidation))
     try:
         return Protocol(kind=e.kind, factors=tuple(s.factors), replicates=s.replicates,
                         n_particles=s.n_particles, delta=e.delta, seed=e.seed,

@@ -11,16 +11,18 @@ kind: size_effect
 # Every specimen is consolidated to the paper's e0 = 0.173 (within void_ratio_tolerance, on
 # global.nc's definition) by searching the consolidation friction: 1-3 consolidations per
 # specimen measured instead of one (docs/experiments.md). null: one consolidation at
-# consolidation_friction, whatever e0 it gives (0.159-0.172 at the medium scale).
+# consolidation_friction, whatever e0 it gives. A specimen still looser than the target at
+# friction 0 is used as it is, with a warning (void_ratio_reached = 0).
 target_void_ratio: 0.173
-# The bedding through consolidation: the deposit rains at friction 0 (dense, bedding kept),
-# then each specimen is compacted with its particles held at their deposit angles by
-# torsional springs and released at friction 0.5 (rotation restrained): at 200 pentagons the
-# long axes moved by <= 1.1 deg and the anisotropy by <= 4 %, e0 0.174-0.186; the former
-# protocol (deposit at 0.5, free) moved them by up to 13 deg and 18-43 % (docs/experiments.md).
-deposition_friction: 0.0
-consolidation_rotation: restrained
-consolidation_friction: 0.0   # the search's first trial: the densest a restrained stage gets
+# How the specimens are made (docs/experiments.md, "Keeping the bedding"): the deposit rains at
+# deposition_friction; consolidation_rotation free lets the particles turn while compacting
+# (it reaches e0, but at 200 pentagons moved the long axes by up to 13 deg and cut the
+# anisotropy by 18-43 %); restrained holds them by springs and releases at friction 0.5 (with
+# deposition_friction 0 and consolidation_friction 0 it kept the bedding within 1.1 deg and
+# 4 %, but left e0 at 0.19-0.20 in the reduced sweep and made its specimens ~2 x dearer).
+deposition_friction: 0.5
+consolidation_rotation: free
+consolidation_friction: 0.03   # the search's first trial
 delta: 0.0
 seed: 0
 scales:

@@ -297,6 +297,16 @@ def test_target_void_ratio_reaches_the_protocol_and_a_bad_one_names_its_key():
     assert (p.target_void_ratio, p.void_ratio_tolerance) == (0.18, 0.004)
     with pytest.raises(_config.ConfigError, match=r"  experiment\.target_void_ratio = 3\.0: allowed"):
         protocol("experiment.target_void_ratio=3")
+    # the fabric options reach pluviate and consolidate; at their defaults they stay out of
+    # the protocol, so folders made before they existed keep their digest
+    default = protocol()
+    assert "friction" not in default.pluviation and "rotation" not in default.consolidation
+    dense = protocol("experiment.deposition_friction=0", "experiment.consolidation_rotation=restrained")
+    assert dense.pluviation["friction"] == 0.0 and dense.consolidation["rotation"] == "restrained"
+    assert dense.deposit_digest() != default.deposit_digest() and dense.digest() != default.digest()
+    with pytest.raises(_config.ConfigError, match=r"experiment\.consolidation_rotation = 'locked': "
+                                                  r"allowed values \('free', 'restrained'\)"):
+        protocol("experiment.consolidation_rotation=locked")
 
 
 def test_the_plans_cpu_time_leaves_out_the_probes_wait():
