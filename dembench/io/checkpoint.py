@@ -223,7 +223,7 @@ class StageCheckpoint:
         if not (np.isfinite(every) and every >= 0.0):
             raise ValueError(f"every = {every!r} s: allowed range >= 0")
         self.folder, self.key, self.every = Path(folder), str(key), float(every)
-        self._last = None
+        self._last = time.monotonic()
 
     def resume(self):
         """(simulation, record) of the newest usable checkpoint, or (None, None) if there is none.
@@ -232,7 +232,6 @@ class StageCheckpoint:
         """
         from ..engine import Simulation
 
-        self._last = time.monotonic()
         usable = [c for c in checkpoints(self.folder) if c[1] is not None]
         if not usable:
             return None, None
@@ -244,13 +243,12 @@ class StageCheckpoint:
         return Simulation.from_checkpoint(path), record
 
     def save(self, sim, done: bool = False, **record):
-        """Checkpoint ``sim`` if ``every`` seconds have passed (always when ``done``).
+        """Checkpoint ``sim`` if ``every`` seconds have passed since the last one or since this
+        object was made (always when ``done``).
 
         ``record`` (JSON-serialisable) is stored with it and returned by :meth:`resume`.
         """
         now = time.monotonic()
-        if self._last is None:
-            self._last = now
         if not done and now - self._last < self.every:
             return
         self.folder.mkdir(parents=True, exist_ok=True)
