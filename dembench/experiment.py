@@ -249,6 +249,7 @@ def deposit(protocol: Protocol, replicate: int, folder, progress=None):
     n, aspect = protocol.deposit_size()
     seed = protocol.seed + int(replicate)
     path = Path(folder) / "deposits" / f"deposit_rep_{replicate}_seed_{seed}.nc"
+
     def make(work):
         with warnings.catch_warnings():
             # a cut-short rain the scale asks for (max_steps given) warns; the default refuses
