@@ -250,14 +250,16 @@ def deposit(protocol: Protocol, replicate: int, folder, progress=None):
     seed = protocol.seed + int(replicate)
     path = Path(folder) / "deposits" / f"deposit_rep_{replicate}_seed_{seed}.nc"
 
+    # a rain the scale cuts short on purpose (max_steps given) warns; the default cap refuses
+    cut_short = "max_steps" in protocol.pluviation
+
     def make(work):
         with warnings.catch_warnings():
-            # a cut-short rain the scale asks for (max_steps given) warns; the default refuses
-            if "max_steps" not in protocol.pluviation:
+            if not cut_short:
                 warnings.simplefilter("ignore", UserWarning)
             dep = pluviate(n, height_to_width=aspect, seed=seed, progress=progress,
                            checkpoint_dir=work, **protocol.pluviation)
-        if not dep.attrs["deposit_settled"] and "max_steps" not in protocol.pluviation:
+        if not dep.attrs["deposit_settled"] and not cut_short:
             raise ValueError(f"{path.name}: the rain of {n} pentagons had not settled after "
                              f"{dep.attrs['deposition_steps']} steps; raise "
                              f"experiment.scales.<scale>.pluviation.max_steps and run the same "
