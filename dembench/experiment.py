@@ -29,11 +29,15 @@ from pathlib import Path
 
 import numpy as np
 
+from .geometry import nearest_angle
+
 KINDS = ("size_effect", "bedding_sweep")
 #: the factor dimension of each experiment (docs/experiments.md)
 FACTOR = {"size_effect": "size", "bedding_sweep": "delta"}
 #: margin of the deposit over the area the specimens need (dembench.specimen.fabricate's)
 DEPOSIT_MARGIN = 1.15
+#: largest correction of the turn (deg) with Protocol.align_bedding (the deposit holds it)
+MAX_BEDDING_CORRECTION = 10.0
 
 
 @dataclass(frozen=True)
@@ -97,6 +101,9 @@ class Protocol:
         (shapes, deposition stiffness, max_steps...)
     consolidation : further keyword arguments of ``dembench.specimen.consolidate``
         (tolerance, max_steps...)
+    align_bedding : cut the specimen out of the deposit (A for the size effect) with
+        ``dembench.specimen.trim_at_bedding``, so that its long axes point at delta
+        before consolidation, rather than turning the deposit by delta exactly
     """
 
     kind: str
@@ -113,6 +120,7 @@ class Protocol:
     void_ratio_tolerance: float = 0.005
     pluviation: dict = field(default_factory=dict)
     consolidation: dict = field(default_factory=dict)
+    align_bedding: bool = False
 
     def __post_init__(self):
         if self.kind not in KINDS:
@@ -173,10 +181,14 @@ class Protocol:
 
         A W x H specimen turned by delta needs a box of (W cos + H sin) x (W sin +
         H cos); the deposit covers the largest of these over the angles, with the
-        margin of ``fabricate`` (for delta = 0 alone this is fabricate's deposit).
+        margin of ``fabricate`` (for delta = 0 alone this is fabricate's deposit);
+        with ``align_bedding``, over every turn within MAX_BEDDING_CORRECTION of them.
         """
         h = float(self.height_to_width)
         deltas = [self.delta] if self.kind == "size_effect" else list(self.factors)
+        if self.align_bedding:
+            deltas = np.concatenate([np.linspace(d - MAX_BEDDING_CORRECTION,
+                                                 d + MAX_BEDDING_CORRECTION, 81) for d in deltas])
         n = max(int(f) for f in self.factors) if self.kind == "size_effect" \
             else self.n_particles
         d = np.radians(np.asarray(deltas) % 180.0)
@@ -188,8 +200,11 @@ class Protocol:
         """sha256 of the settings that fix the specimens (checked when a cached file is used)."""
         d = asdict(self)
         d["factors"] = list(d["factors"])
-        if d["target_void_ratio"] is None:     # the digests of experiments made before the key
+        # keys at their off values are left out: the digests of experiments made before them
+        if d["target_void_ratio"] is None:
             del d["target_void_ratio"], d["void_ratio_tolerance"]
+        if not d["align_bedding"]:
+            del d["align_bedding"]
         return hashlib.sha256(json.dumps(d, sort_keys=True, default=float).encode()).hexdigest()
 
     def deposit_digest(self) -> str:
@@ -273,16 +288,22 @@ def trimmed_specimen(protocol: Protocol, member: Member, dep):
     """The member's specimen cut out of the deposit ``dep``, before consolidation.
 
     Size effect: A (the largest size) is trimmed out of the deposit, every other
-    size out of A. Bedding sweep: the deposit is turned by delta and trimmed.
+    size out of A. Bedding sweep: the deposit is turned by delta and trimmed. With
+    ``align_bedding`` the turn is delta plus the correction of
+    ``dembench.specimen.trim_at_bedding``.
     """
-    from .specimen import rotate, trim
+    from .specimen import rotate, trim, trim_at_bedding
 
     h = protocol.height_to_width
     if protocol.kind == "size_effect":
         big = max(int(f) for f in protocol.factors)
-        turned = rotate(dep, protocol.delta) if protocol.delta else dep
-        a = trim(turned, big, h)
+        if protocol.align_bedding:
+            a = trim_at_bedding(dep, protocol.delta, big, h, MAX_BEDDING_CORRECTION)
+        else:
+            a = trim(rotate(dep, protocol.delta) if protocol.delta else dep, big, h)
         return a if member.n_particles == big else trim(a, member.n_particles, h)
+    if protocol.align_bedding:
+        return trim_at_bedding(dep, member.delta, member.n_particles, h, MAX_BEDDING_CORRECTION)
     return trim(rotate(dep, member.delta), member.n_particles, h)
 
 
@@ -331,8 +352,3 @@ def member_specimen(protocol: Protocol, member: Member, folder, progress=None) -
 
     cached_specimen(path, make, protocol.digest())
     return path
-
-
-def nearest_angle(angle: float, nominal: float) -> float:
-    """The direction ``angle`` (deg, mod 180) written as the value nearest to ``nominal``."""
-    return float(nominal + (angle - nominal + 90.0) % 180.0 - 90.0)

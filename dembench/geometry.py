@@ -28,6 +28,11 @@ class GeometryError(ValueError):
     """A vertex table that does not describe a valid convex polygon."""
 
 
+def nearest_angle(angle: float, nominal: float) -> float:
+    """The direction ``angle`` (deg, mod 180) written as the value nearest to ``nominal``."""
+    return float(nominal + (angle - nominal + 90.0) % 180.0 - 90.0)
+
+
 def signed_area(vertices: np.ndarray) -> float:
     """Signed area of a simple polygon (positive when counter-clockwise).
 

@@ -26,7 +26,7 @@ import numpy as np
 from . import __version__
 from .engine import (ContactDamping, ContactFriction, ContactLaw, Gravity, LineWall, LocalDamping,
                      Particles, RotationRestraint, Scene, Simulation, WallServo)
-from .geometry import ShapeTable, pentagon_shape_table
+from .geometry import ShapeTable, nearest_angle, pentagon_shape_table
 from .io.checkpoint import StageCheckpoint
 
 WALL_NAMES = ("bottom", "right", "top", "left")
@@ -427,6 +427,55 @@ def trim(specimen: Specimen, n_particles: int, height_to_width: float = 2.2,
                     np.array([lo[0], lo[1], hi[0], hi[1]]), attrs)
 
 
+def trim_at_bedding(deposit: Specimen, delta: float, n_particles: int,
+                    height_to_width: float = 2.2, max_correction: float = 10.0,
+                    resolution: float = 0.25, tolerance: float = 0.25) -> Specimen:
+    """Turn the deposit so that the trimmed specimen's long axes point at ``delta``; trim it.
+
+    ``trim(rotate(deposit, delta), ...)`` cuts a sample of the deposit whose mean
+    long-axis direction is off delta by the deposit's local variation of its
+    bedding: a few degrees at a few hundred pentagons (-7 to +3 deg in the reduced
+    bedding sweep's 200-pentagon specimens, 2026-12-22). The paper characterises a
+    specimen's delta by its predominant particle orientation, so this turns the
+    deposit by delta + c instead, trying every c in [-max_correction,
+    max_correction] in steps of ``resolution`` (deg), and keeps the c nearest 0
+    among those whose specimen points within ``tolerance`` (deg) of delta, or the
+    nearest direction if none does. The result is deterministic. (The fixed
+    point c <- c - deviation oscillates: the trimmed set changes with the turn.)
+
+    Parameters
+    ----------
+    deposit : the bedded assembly to cut from
+    delta : bedding angle, deg
+    n_particles, height_to_width : as ``trim``
+    max_correction, resolution, tolerance : deg, > 0
+
+    Returns
+    -------
+    Specimen
+        As ``trim``, with attributes ``delta`` (nominal) and ``bedding_correction``
+        (c, deg); ``consolidate`` records its direction as ``before_delta``.
+    """
+    delta = _check("delta", delta)
+    _check("max_correction", max_correction, 0.0)
+    _check("resolution", resolution, 0.0, low_open=True)
+    _check("tolerance", tolerance, 0.0, low_open=True)
+    steps = int(round(max_correction / resolution))
+    # nearest 0 first, so that the first within tolerance is the one kept
+    corrections = sorted((resolution * k for k in range(-steps, steps + 1)), key=lambda c: (abs(c), c))
+    best = None
+    for c in corrections:
+        cut = trim(rotate(deposit, delta + c), n_particles, height_to_width)
+        direction = nearest_angle(cut.orientation_fabric()[0], delta)
+        if best is None or abs(direction - delta) < abs(best[2] - delta):
+            best = (cut, c, direction)
+        if abs(direction - delta) <= tolerance:
+            break
+    cut, c, direction = best
+    cut.attrs.update(delta=float(delta % 180.0), bedding_correction=float(c))
+    return cut
+
+
 ROTATION_MODES = ("free", "restrained")
 """How ``consolidate`` lets the particles turn while the walls compact the specimen."""
 
@@ -583,7 +632,7 @@ def consolidate_to_void_ratio(specimen: Specimen, target: float, sigma0: float =
                               void_ratio_tolerance: float = 0.005, friction: float = 0.03,
                               max_friction: float = 1.0, max_trials: int = 8,
                               out_of_reach: str = "raise", checkpoint_dir=None,
-                              **consolidation) -> Specimen:
+                              searched: str = "friction", **consolidation) -> Specimen:
     """Consolidate at the interparticle friction that gives the initial void ratio ``target``.
 
     The friction while compacting sets the density (0: the densest state), so
@@ -598,7 +647,9 @@ def consolidate_to_void_ratio(specimen: Specimen, target: float, sigma0: float =
     ----------
     target : the void ratio wanted, > 0 (the paper: 0.173)
     void_ratio_tolerance : > 0, accepted |e0 - target|
-    friction, max_friction : the first trial and the largest friction tried
+    friction : the compaction's friction, and the search's first trial unless ``searched``
+        says otherwise
+    max_friction : the largest friction tried
     max_trials : consolidations at most, >= 1
     out_of_reach : "raise" (ValueError) or "nearest" (the trial nearest to ``target``, with
         ``void_ratio_reached = 0``) when ``target`` lies beyond what friction 0 or
@@ -606,6 +657,13 @@ def consolidate_to_void_ratio(specimen: Specimen, target: float, sigma0: float =
     checkpoint_dir : folder whose subfolder ``trial_<k>`` keeps the k-th consolidation's
         progress (:func:`consolidate`); a search called again after a kill finds the
         finished trials at their last checkpoints and resumes the one it was in
+    searched : ``"friction"`` (the compaction's, from ``friction`` on), or
+        ``"release_friction"`` for a restrained consolidation (``rotation="restrained"``
+        in ``consolidation``; ``friction`` is the spring stage's, and the search starts
+        at consolidation's ``release_friction``, default 0.5): the springs keep the
+        bedding but also the looseness, and the friction of the release, free to turn,
+        sets e0 (at 200 pentagons from a deposit rained at friction 0: 0.153-0.167 at
+        0.05, 0.172-0.178 at 0.2, 0.195-0.200 at 0.5)
     **consolidation : further keyword arguments of :func:`consolidate`
 
     Returns
@@ -626,7 +684,15 @@ def consolidate_to_void_ratio(specimen: Specimen, target: float, sigma0: float =
     target = _check("target", target, 0.0, low_open=True)
     tolerance = _check("void_ratio_tolerance", void_ratio_tolerance, 0.0, low_open=True)
     friction = _check("friction", friction, 0.0)
-    max_friction = _check("max_friction", max_friction, friction, low_open=True)
+    if searched not in ("friction", "release_friction"):
+        raise ValueError(f"searched = {searched!r}: allowed 'friction' or 'release_friction'")
+    first = friction
+    if searched == "release_friction":
+        if consolidation.get("rotation") != "restrained":
+            raise ValueError("searched = 'release_friction': only a restrained consolidation "
+                             "has a release (give rotation='restrained')")
+        first = _check("release_friction", consolidation.pop("release_friction", 0.5), 0.0)
+    max_friction = _check("max_friction", max_friction, first, low_open=True)
     max_trials = int(max_trials)
     if max_trials < 1:
         raise ValueError(f"max_trials = {max_trials!r}: allowed range >= 1")
@@ -637,7 +703,8 @@ def consolidate_to_void_ratio(specimen: Specimen, target: float, sigma0: float =
     def trial(f):
         folder = None if checkpoint_dir is None else \
             os.path.join(os.fspath(checkpoint_dir), f"trial_{len(trials)}")
-        sp = consolidate(specimen, sigma0, f, checkpoint_dir=folder, **consolidation)
+        sp = consolidate(specimen, sigma0, checkpoint_dir=folder,
+                         **{**consolidation, "friction": friction, searched: f})
         e = initial_void_ratio(sp)
         trials.append((f, e, sp))
         return e - target
@@ -647,31 +714,32 @@ def consolidate_to_void_ratio(specimen: Specimen, target: float, sigma0: float =
         # comma-separated: a specimen's attributes stay scalars (files, combine, run records)
         sp.attrs.update(target_void_ratio=target, initial_void_ratio=e,
                         void_ratio_reached=int(reached), void_ratio_tolerance=tolerance,
+                        searched_friction=searched,
                         trial_frictions=",".join(repr(float(t[0])) for t in trials),
                         trial_void_ratios=",".join(repr(float(t[1])) for t in trials),
                         trial_steps=",".join(str(int(t[2].attrs["consolidation_steps"]))
                                              for t in trials))
         return sp
 
-    r = trial(friction)
+    r = trial(first)
     if abs(r) <= tolerance:
         return finish(True)
     if r > 0:                            # too loose: towards the densest state
-        hi = (friction, r)
-        if friction > 0.0 and len(trials) >= max_trials:
+        hi = (first, r)
+        if first > 0.0 and len(trials) >= max_trials:
             return finish(False)
-        r0 = r if friction == 0.0 else trial(0.0)
+        r0 = r if first == 0.0 else trial(0.0)
         if abs(r0) <= tolerance:
             return finish(True)
         if r0 > 0:
             if out_of_reach == "nearest":
                 return finish(False)
             raise ValueError(f"target = {target:g}: below the densest state of this specimen "
-                             f"(e0 = {target + r0:.4f} at friction 0, tolerance {tolerance:g}); "
+                             f"(e0 = {target + r0:.4f} at {searched} 0, tolerance {tolerance:g}); "
                              f"lower the target or make a denser deposit")
         lo = (0.0, r0)
     else:                                # too dense: more friction, doubled until looser
-        lo, f = (friction, r), max(2.0 * friction, 0.05)
+        lo, f = (first, r), max(2.0 * first, 0.05)
         while True:
             if len(trials) >= max_trials:
                 return finish(False)
@@ -687,7 +755,8 @@ def consolidate_to_void_ratio(specimen: Specimen, target: float, sigma0: float =
                 if out_of_reach == "nearest":
                     return finish(False)
                 raise ValueError(f"target = {target:g}: above e0 = {target + rf:.4f} at "
-                                 f"max_friction = {max_friction:g} (tolerance {tolerance:g}); "
+                                 f"max_friction = {max_friction:g} ({searched}, tolerance "
+                                 f"{tolerance:g}); "
                                  f"raise max_friction or lower the target")
             f *= 2.0
     side = 0                             # Illinois: halve the residual of an end kept twice

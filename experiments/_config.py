@@ -484,6 +484,7 @@ class ExperimentConfig:
     consolidation_friction: float = 0.03   # with target_void_ratio: the search's first trial
     consolidation_rotation: str = "free"   # free | restrained (dembench.specimen.consolidate)
     deposition_friction: float = 0.5    # interparticle friction while pluviating
+    align_bedding: bool = False         # turn so the trimmed fabric points at delta (trim_at_bedding)
     target_void_ratio: Optional[float] = 0.173  # e0 every specimen is consolidated to; null: off
     void_ratio_tolerance: float = 0.005
     spread: float = 10.0                # deposition: long-axis spread, deg

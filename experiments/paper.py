@@ -114,7 +114,8 @@ def protocol_of(cfg: PaperConfig):
                         target_void_ratio=e.target_void_ratio if s.void_ratio_search else None,
                         void_ratio_tolerance=e.void_ratio_tolerance,
                         normal_stiffness=cfg.material.normal_stiffness,
-                        pluviation=pluviation, consolidation=consolidation)
+                        pluviation=pluviation, consolidation=consolidation,
+                        align_bedding=bool(e.align_bedding))
     except ValueError as exc:
         # Protocol's messages start with the key: a scale's own, or the experiment's
         key = str(exc).split(" ", 1)[0].rstrip(":")

@@ -26,6 +26,7 @@ import numpy as np
 import xarray as xr
 
 from .. import __version__
+from ..geometry import nearest_angle
 
 COMBINED = "combined.nc"
 #: per-frame variables of local.nc that repeat global.nc's (kept once, from global.nc)
@@ -183,6 +184,15 @@ def combine(members, kind: str, out=None, attrs: dict | None = None) -> xr.Datas
         "delta_measured": (per_member(np.nan, np.float64, spec("delta_measured")),
                            dict(units="degree", long_name="long-axis fabric direction after "
                                 "consolidation, from the bedding plane's zero")),
+        "delta_trimmed": (per_member(np.nan, np.float64, lambda m, d, v: None if v is None
+                                     else nearest_angle(v["specimen"].get("before_delta", np.nan), m.delta)),
+                          dict(units="degree", long_name="long-axis fabric direction of the "
+                               "trimmed specimen, before consolidation")),
+        "bedding_correction": (per_member(np.nan, np.float64, lambda m, d, v: None if v is None
+                                          else v["specimen"].get("bedding_correction", 0.0)),
+                               dict(units="degree", long_name="turn of the deposit beyond delta "
+                                    "that aligned the trimmed fabric with delta (0: turned by "
+                                    "delta)")),
         "anisotropy": (per_member(np.nan, np.float64, spec("anisotropy")),
                        dict(units="1", long_name="anisotropy of the long-axis fabric after "
                             "consolidation (eigenvalue difference / sum)")),

@@ -50,6 +50,14 @@ def test_size_effect_deposit_is_fabricates_and_the_sweeps_holds_every_turned_spe
     bw, bh = np.max(spans, axis=0)
     assert aspect == pytest.approx(bh / bw)
     assert n == int(np.ceil(1.15 * bw * bh / 2.2 * 1000)) + 20
+    # aligning the bedding turns by up to 10 deg more: the deposit holds those turns too
+    n_al, _ = Protocol("bedding_sweep", deltas, 1, n_particles=1000, align_bedding=True).deposit_size()
+    n_se, aspect_se = Protocol("size_effect", (1000,), 1, align_bedding=True).deposit_size()
+    d = np.radians(10.0)
+    assert n_se == int(np.ceil(1.15 * (np.cos(d) + 2.2 * np.sin(d))
+                               * (np.sin(d) + 2.2 * np.cos(d)) / 2.2 * 1000)) + 20
+    assert aspect_se == pytest.approx((np.sin(d) + 2.2 * np.cos(d)) / (np.cos(d) + 2.2 * np.sin(d)))
+    assert n <= n_al < 1.05 * n
 
 
 @pytest.mark.parametrize("kw, match", [
@@ -78,11 +86,35 @@ def test_digest_changes_with_any_setting_of_the_specimens():
                   Protocol("size_effect", (200, 50), 2),
                   Protocol("size_effect", (200, 100), 2, target_void_ratio=0.173),
                   Protocol("size_effect", (200, 100), 2, target_void_ratio=0.173,
-                           void_ratio_tolerance=0.01)):
+                           void_ratio_tolerance=0.01),
+                  Protocol("size_effect", (200, 100), 2, align_bedding=True)):
         assert other.digest() != a.digest()
+    # left out at its default, so that folders made before the key keep their digest
+    assert a.digest() == Protocol("size_effect", (200, 100), 2, align_bedding=False).digest()
     assert len({Protocol("size_effect", (200, 100), 2, target_void_ratio=t,
                          void_ratio_tolerance=tol).digest()
                 for t in (0.17, 0.173) for tol in (0.005, 0.01)}) == 4
+
+
+def test_the_trimmed_specimen_is_turned_by_delta_or_aligned_with_it():
+    from dembench.experiment import MAX_BEDDING_CORRECTION, trimmed_specimen
+    from dembench.specimen import Specimen, rotate, trim, trim_at_bedding
+
+    dep = Specimen.load(DATA / "specimen_200.nc")
+    for align in (False, True):
+        sweep = Protocol("bedding_sweep", (0, 60), 1, n_particles=80, align_bedding=align)
+        size = Protocol("size_effect", (120, 60), 1, align_bedding=align)
+        for member in sweep.members():
+            expected = (trim_at_bedding(dep, member.delta, 80, 2.2, MAX_BEDDING_CORRECTION)
+                        if align else trim(rotate(dep, member.delta), 80, 2.2))
+            np.testing.assert_array_equal(trimmed_specimen(sweep, member, dep).positions,
+                                          expected.positions)
+        a = trim_at_bedding(dep, 0.0, 120, 2.2, MAX_BEDDING_CORRECTION) if align \
+            else trim(dep, 120, 2.2)
+        big, small = size.members()
+        np.testing.assert_array_equal(trimmed_specimen(size, big, dep).positions, a.positions)
+        np.testing.assert_array_equal(trimmed_specimen(size, small, dep).positions,
+                                      trim(a, 60, 2.2).positions)       # B out of A, as before
 
 
 def test_nearest_angle_writes_a_direction_next_to_the_nominal_one():
@@ -301,6 +333,7 @@ def test_target_void_ratio_reaches_the_protocol_and_a_bad_one_names_its_key():
     # the protocol, so folders made before they existed keep their digest
     default = protocol()
     assert "friction" not in default.pluviation and "rotation" not in default.consolidation
+    assert not default.align_bedding and protocol("experiment.align_bedding=true").align_bedding
     dense = protocol("experiment.deposition_friction=0", "experiment.consolidation_rotation=restrained")
     assert dense.pluviation["friction"] == 0.0 and dense.consolidation["rotation"] == "restrained"
     assert dense.deposit_digest() != default.deposit_digest() and dense.digest() != default.digest()

@@ -5,7 +5,8 @@ from dembench.engine import ContactLaw, Scene, Simulation
 from dembench.geometry import ShapeTable
 from dembench.specimen import (Specimen, consolidate, consolidate_to_void_ratio,
                                initial_void_ratio, orientation_of, pentagon_shape_table,
-                               pluviate, rotate, trim)
+                               pluviate, rotate, trim, trim_at_bedding)
+from dembench.geometry import nearest_angle
 
 
 @pytest.fixture(scope="module")
@@ -66,6 +67,59 @@ def test_trim_keeps_count_and_aspect(deposit):
     assert len(np.unique(cut.positions, axis=0)) == 50
     with pytest.raises(ValueError, match="n_particles = 500: allowed range 10..120"):
         trim(deposit, 500)
+
+
+def _bedded_assembly(n_side=30, spacing=1.2e-3, seed=0):
+    """A lattice of elongated pentagons whose bedding turns across the assembly (no contacts needed)."""
+    rng = np.random.default_rng(seed)
+    shapes = pentagon_shape_table(16, aspect_ratio=1.5, rng=rng)
+    i, j = np.meshgrid(np.arange(n_side), np.arange(n_side))
+    pos = spacing * np.column_stack([i.ravel(), j.ravel()]).astype(float)
+    # long axes tilted by 6 deg at the centre, less outwards: the centre's bedding is not the whole's
+    r2 = np.sum((pos - pos.mean(axis=0)) ** 2, axis=1) / (0.3 * n_side * spacing) ** 2
+    tilt = np.radians(6.0) * np.exp(-0.5 * r2)
+    angles = tilt + np.radians(8.0) * rng.standard_normal(len(pos))
+    # each shape's long axis is its body x axis to ~2 deg: take it out so the angle is the axis
+    axes = np.array([orientation_of(shapes, [k], [0.0])[0] for k in range(16)])
+    idx = np.arange(len(pos)) % 16
+    angles = angles - np.radians(axes[idx])
+    box = np.array([-spacing, -spacing, n_side * spacing, n_side * spacing])
+    return Specimen(shapes, idx, pos, angles, np.full(len(pos), 2650.0), box, {})
+
+
+@pytest.mark.parametrize("delta", [0.0, 30.0, 90.0, 135.0])
+def test_trim_at_bedding_takes_the_smallest_correction_that_aligns_the_fabric(delta):
+    dep = _bedded_assembly()
+    n, tol, res = 120, 0.25, 0.25
+
+    def direction(turn):        # naive reference: turn, trim, measure
+        return nearest_angle(trim(rotate(dep, turn), n, 2.2).orientation_fabric()[0], delta)
+
+    assert abs(direction(delta) - delta) > 1.0          # the plain cut misses: a case to fix
+    cut = trim_at_bedding(dep, delta, n, 2.2, max_correction=10.0, resolution=res,
+                          tolerance=tol)
+    c = cut.attrs["bedding_correction"]
+    assert cut.attrs["delta"] == delta % 180.0
+    np.testing.assert_array_equal(cut.positions, trim(rotate(dep, delta + c), n, 2.2).positions)
+    assert abs(nearest_angle(cut.orientation_fabric()[0], delta) - delta) <= tol
+    # no smaller correction on the grid aligns it
+    smaller = [res * k for k in range(-40, 41) if abs(res * k) < abs(c)]
+    assert all(abs(direction(delta + s) - delta) > tol for s in smaller)
+
+
+def test_trim_at_bedding_keeps_the_nearest_when_nothing_aligns_and_checks_its_arguments():
+    dep = _bedded_assembly()
+    # a correction range too short to reach the tolerance: the nearest direction is kept
+    cut = trim_at_bedding(dep, 30.0, 120, max_correction=0.5, resolution=0.25, tolerance=0.01)
+    grid = (-0.5, -0.25, 0.0, 0.25, 0.5)
+    misses = [abs(nearest_angle(trim(rotate(dep, 30.0 + c), 120).orientation_fabric()[0], 30.0)
+                  - 30.0) for c in grid]
+    assert min(misses) > 0.01
+    assert cut.attrs["bedding_correction"] == grid[int(np.argmin(misses))]
+    with pytest.raises(ValueError, match=r"resolution = 0.0: allowed range > 0.0"):
+        trim_at_bedding(dep, 30.0, 120, resolution=0.0)
+    with pytest.raises(ValueError, match=r"max_correction = -1.0: allowed range >= 0.0"):
+        trim_at_bedding(dep, 30.0, 120, max_correction=-1.0)
 
 
 @pytest.mark.heavy
@@ -140,6 +194,29 @@ def test_restrained_consolidation_keeps_the_bedding_that_free_consolidation_turn
         consolidate(cut, rotation="locked")
     with pytest.raises(ValueError, match="restraint_stiffness"):
         consolidate(cut, rotation="restrained", restraint_stiffness=0.0)
+
+
+@pytest.mark.heavy
+def test_restrained_consolidation_to_a_target_void_ratio_searches_the_release_friction(deposit):
+    # measured (seed 4, 60 of 120, the short consolidation, spring stage at friction 0): e0
+    # 0.189 / 0.203 / 0.232 / 0.269 at release friction 0 / 0.1 / 0.2 / 0.5
+    cut = trim(deposit, 60, 2.2)
+    kw = dict(tolerance=0.05, kinetic_tolerance=1e-3, max_steps=30000, rotation="restrained")
+    sp = consolidate_to_void_ratio(cut, 0.22, 1e5, void_ratio_tolerance=0.005, friction=0.0,
+                                   searched="release_friction", release_friction=0.2, **kw)
+    a = sp.attrs
+    releases = [float(x) for x in a["trial_frictions"].split(",")]
+    assert a["void_ratio_reached"] == 1 and abs(a["initial_void_ratio"] - 0.22) <= 0.005
+    assert a["searched_friction"] == "release_friction" and releases[:2] == [0.2, 0.0]
+    assert a["consolidation_friction"] == 0.0 and 0.1 < a["release_friction"] < 0.2
+    assert a["release_friction"] == releases[-1] and a["rotation"] == "restrained"
+    # the chosen trial is that consolidation, reproduced
+    again = consolidate(cut, 1e5, 0.0, release_friction=a["release_friction"], **kw)
+    np.testing.assert_array_equal(again.positions, sp.positions)
+    with pytest.raises(ValueError, match="only a restrained consolidation has a release"):
+        consolidate_to_void_ratio(cut, 0.22, searched="release_friction")
+    with pytest.raises(ValueError, match="searched = 'spring': allowed"):
+        consolidate_to_void_ratio(cut, 0.22, searched="spring")
 
 
 @pytest.mark.heavy
