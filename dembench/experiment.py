@@ -329,19 +329,24 @@ def member_specimen(protocol: Protocol, member: Member, folder, progress=None) -
         else:
             # A small specimen may stay looser than the target even at friction 0: one
             # member must not stop the experiment; the validation reports its e0.
+            # a restrained consolidation keeps the bedding through its spring stage, and
+            # its release sets e0 (dembench.specimen.consolidate_to_void_ratio)
+            searched = ("release_friction" if kw.get("rotation") == "restrained"
+                        else "friction")
             sp = consolidate_to_void_ratio(cut, protocol.target_void_ratio, protocol.sigma0,
                                            protocol.void_ratio_tolerance,
                                            protocol.consolidation_friction,
-                                           out_of_reach="nearest", checkpoint_dir=work, **kw)
+                                           out_of_reach="nearest", checkpoint_dir=work,
+                                           searched=searched, **kw)
             if not sp.attrs["void_ratio_reached"]:
-                f = float(sp.attrs["consolidation_friction"])
+                f = float(sp.attrs[searched])
                 why = (" (the densest this specimen gets by consolidation)"
                        if f == 0.0 else "")
                 warnings.warn(f"{member.specimen_name}: e0 = {sp.attrs['initial_void_ratio']:.4f}"
                               f" after {len(sp.attrs['trial_frictions'].split(','))} "
                               f"consolidations, not within {protocol.void_ratio_tolerance:g} of "
                               f"target_void_ratio {protocol.target_void_ratio:g}; the nearest, at "
-                              f"friction {f:g}{why}, is used (attribute void_ratio_reached = 0)",
+                              f"{searched} {f:g}{why}, is used (attribute void_ratio_reached = 0)",
                               stacklevel=2)
         # consolidate measured the fabric; the direction is written next to the nominal delta
         sp.attrs.update(experiment=member.kind, factor=float(member.factor),

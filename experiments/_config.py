@@ -483,6 +483,7 @@ class ExperimentConfig:
     height_to_width: float = 2.2
     consolidation_friction: float = 0.03   # with target_void_ratio: the search's first trial
     consolidation_rotation: str = "free"   # free | restrained (dembench.specimen.consolidate)
+    release_friction: float = 0.5       # restrained: the release's friction (the e0 search's first)
     deposition_friction: float = 0.5    # interparticle friction while pluviating
     align_bedding: bool = False         # turn so the trimmed fabric points at delta (trim_at_bedding)
     target_void_ratio: Optional[float] = 0.173  # e0 every specimen is consolidated to; null: off

@@ -104,7 +104,8 @@ def protocol_of(cfg: PaperConfig):
     if e.deposition_friction != RAIN_DEFAULTS["friction"]:
         pluviation["friction"] = e.deposition_friction
     if e.consolidation_rotation != "free":
-        consolidation["rotation"] = e.consolidation_rotation
+        consolidation.update(rotation=e.consolidation_rotation,
+                             release_friction=e.release_friction)
     pluviation.update(dict(s.pluviation))
     try:
         return Protocol(kind=e.kind, factors=tuple(s.factors), replicates=s.replicates,

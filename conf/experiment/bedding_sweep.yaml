@@ -8,21 +8,26 @@
 #            the issue's time target; ~10 diameters wide)
 #   smoke    100 pentagons, 0 / 45 / 90 deg, 2 replicates, to 2 % (the test suite)
 kind: bedding_sweep
-# Every specimen is consolidated to the paper's e0 = 0.173 (within void_ratio_tolerance, on
-# global.nc's definition) by searching the consolidation friction: 1-3 consolidations per
-# specimen measured instead of one (docs/experiments.md). null: one consolidation at
-# consolidation_friction, whatever e0 it gives. A specimen still looser than the target at
-# friction 0 is used as it is, with a warning (void_ratio_reached = 0).
-target_void_ratio: 0.173
 # How the specimens are made (docs/experiments.md, "Keeping the bedding"): the deposit rains at
-# deposition_friction; consolidation_rotation free lets the particles turn while compacting
-# (it reaches e0, but at 200 pentagons moved the long axes by up to 13 deg and cut the
-# anisotropy by 18-43 %); restrained holds them by springs and releases at friction 0.5 (with
-# deposition_friction 0 and consolidation_friction 0 it kept the bedding within 1.1 deg and
-# 4 %, but left e0 at 0.19-0.20 in the reduced sweep and made its specimens ~2 x dearer).
-deposition_friction: 0.5
-consolidation_rotation: free
-consolidation_friction: 0.03   # the search's first trial
+# deposition_friction (0: dense, with its bedding); align_bedding turns it by delta plus the
+# smallest correction (within 10 deg) that points the trimmed specimen's long axes at delta
+# (dembench.specimen.trim_at_bedding: a cut of a few hundred pentagons is otherwise off by
+# up to 9 deg); consolidation_rotation restrained compacts with a torsional spring on every
+# particle at consolidation_friction, then releases the springs at release_friction.
+# Every specimen is consolidated to the paper's e0 = 0.173 (within void_ratio_tolerance, on
+# global.nc's definition) by searching the friction that sets it: the release's for a
+# restrained consolidation (from release_friction on), else the compaction's (from
+# consolidation_friction on). null: one consolidation, whatever e0 it gives. A specimen that
+# misses the target is used as it is, with a warning (void_ratio_reached = 0).
+# The former protocol (deposition_friction 0.5, align_bedding false, rotation free,
+# consolidation_friction 0.03) reached e0 but left 19 of the reduced sweep's 21 specimens
+# more than 2 deg off delta.
+target_void_ratio: 0.173
+deposition_friction: 0.0
+align_bedding: true
+consolidation_rotation: restrained
+consolidation_friction: 0.0    # the spring stage's
+release_friction: 0.2          # the e0 search's first trial
 seed: 100
 scales:
   full:
