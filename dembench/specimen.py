@@ -485,7 +485,8 @@ def consolidate(specimen: Specimen, sigma0: float = 100e3, friction: float = 0.1
                 kinetic_tolerance: float = 1e-6, max_steps: int = 2_000_000,
                 progress: bool | None = None, rotation: str = "free",
                 restraint_stiffness: float = 0.01, release_friction: float = 0.5,
-                checkpoint_dir=None, checkpoint_every: float = 300.0) -> Specimen:
+                checkpoint_dir=None, checkpoint_every: float = 300.0,
+                _spring_stage: dict | None = None) -> Specimen:
     """Isotropic compression to ``sigma0`` by four servo-controlled walls, gravity off.
 
     Each wall carries sigma0 times the current length of the specimen side it
@@ -544,14 +545,22 @@ def consolidate(specimen: Specimen, sigma0: float = 100e3, friction: float = 0.1
 
     extra = {}
     if rotation == "restrained":
-        spring = RotationRestraint(restraint_stiffness * kn * specimen.mean_size ** 2)
-        held, held_attrs = _servo_compress(specimen, friction=friction, effects=[spring],
-                                           stage=sub("restrained"), **run)
-        fab = held.orientation_fabric()
-        extra = dict(restrained_delta=fab[0], restrained_anisotropy=fab[1],
-                     restraint_stiffness=spring.stiffness,
-                     restrained_steps=held_attrs["consolidation_steps"],
-                     restrained_converged=held_attrs["converged"], release_friction=release_friction)
+        # _spring_stage: consolidate_to_void_ratio's trials share the spring stage, which
+        # only their release differs after (held specimen and its attributes, once made)
+        if _spring_stage is None or "held" not in _spring_stage:
+            spring = RotationRestraint(restraint_stiffness * kn * specimen.mean_size ** 2)
+            held, held_attrs = _servo_compress(specimen, friction=friction, effects=[spring],
+                                               stage=sub("restrained"), **run)
+            fab = held.orientation_fabric()
+            spring_attrs = dict(restrained_delta=fab[0], restrained_anisotropy=fab[1],
+                                restraint_stiffness=spring.stiffness,
+                                restrained_steps=held_attrs["consolidation_steps"],
+                                restrained_converged=held_attrs["converged"])
+            if _spring_stage is not None:
+                _spring_stage.update(held=held, attrs=spring_attrs)
+        else:
+            held, spring_attrs = _spring_stage["held"], _spring_stage["attrs"]
+        extra = dict(spring_attrs, release_friction=release_friction)
         out, attrs = _servo_compress(held, friction=release_friction, stage=sub("released"),
                                      **run)
         attrs["consolidation_steps"] += extra["restrained_steps"]
@@ -699,11 +708,13 @@ def consolidate_to_void_ratio(specimen: Specimen, target: float, sigma0: float =
     if out_of_reach not in ("raise", "nearest"):
         raise ValueError(f"out_of_reach = {out_of_reach!r}: allowed 'raise' or 'nearest'")
     trials = []
+    # the trials of a release search differ after the spring stage only: it runs once
+    shared = dict(_spring_stage={}) if searched == "release_friction" else {}
 
     def trial(f):
         folder = None if checkpoint_dir is None else \
             os.path.join(os.fspath(checkpoint_dir), f"trial_{len(trials)}")
-        sp = consolidate(specimen, sigma0, checkpoint_dir=folder,
+        sp = consolidate(specimen, sigma0, checkpoint_dir=folder, **shared,
                          **{**consolidation, "friction": friction, searched: f})
         e = initial_void_ratio(sp)
         trials.append((f, e, sp))

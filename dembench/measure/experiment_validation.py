@@ -708,6 +708,8 @@ def specimen_fitness(ds) -> dict:
         return np.asarray(ds[name].transpose(factor, "replicate").values, dtype=np.float64)
 
     measured, aniso, e0 = grid("delta_measured"), grid("anisotropy"), grid("initial_void_ratio")
+    # where a deviation comes from: the cut (before consolidation) and the turn's correction
+    trimmed, correction = grid("delta_trimmed"), grid("bedding_correction")
     nominal = (np.broadcast_to(fvals.astype(np.float64)[:, None], measured.shape) if factor == "delta"
                else np.full(measured.shape, float(ds.attrs.get("delta", 0.0))))
     deviation = (measured - nominal + 90.0) % 180.0 - 90.0
@@ -718,7 +720,11 @@ def specimen_fitness(ds) -> dict:
         for r in range(reps.size):
             rows.append({"factor": _jsonable(fvals[f]), "replicate": int(reps[r]),
                          "delta_nominal": float(nominal[f, r]), "delta_measured": float(measured[f, r]),
-                         "delta_deviation": float(deviation[f, r]), "anisotropy": float(aniso[f, r]),
+                         "delta_deviation": float(deviation[f, r]),
+                         "trimmed_deviation": float((trimmed[f, r] - nominal[f, r] + 90.0) % 180.0
+                                                    - 90.0),
+                         "bedding_correction": float(correction[f, r]),
+                         "anisotropy": float(aniso[f, r]),
                          "anisotropy_relative": float(relative[f, r]),
                          "initial_void_ratio": float(e0[f, r]),
                          "delta_ok": bool(abs(deviation[f, r]) <= c["delta_tolerance"]),
@@ -1118,11 +1124,14 @@ def markdown_report(rep: dict, title: str = "Validation") -> str:
     if rep.get("specimens"):
         sp = rep["specimens"]
         L += ["## Specimens after consolidation", "",
-              f"| {f} | replicate | delta nominal | delta measured | deviation (deg) | anisotropy | "
-              "vs median | initial e |", "|---:|---:|---:|---:|---:|---:|---:|---:|"]
+              f"| {f} | replicate | delta nominal | delta measured | deviation (deg) | "
+              "trimmed: deviation (deg) | turn's correction (deg) | anisotropy | vs median | "
+              "initial e |", "|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
         for r in sp["rows"]:
             L.append(f"| {r['factor']} | {r['replicate']} | {_fmtp(r['delta_nominal'], '.1f')} | "
                      f"{_fmtp(r['delta_measured'], '.2f')} | {_fmtp(r['delta_deviation'], '+.2f')} | "
+                     f"{_fmtp(r.get('trimmed_deviation'), '+.2f')} | "
+                     f"{_fmtp(r.get('bedding_correction'), '+.2f')} | "
                      f"{_fmtp(r['anisotropy'], '.3f')} | {_fmtp(r['anisotropy_relative'], '+.1%')} | "
                      f"{_fmtp(r['initial_void_ratio'], '.4f')} |")
         L.append("")

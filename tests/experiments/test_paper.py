@@ -223,6 +223,8 @@ def test_combine_holds_every_members_own_values_and_nan_for_an_unfinished_one(sm
         assert bool(ds["complete"].sel(sel))
         assert ds["run_dir"].sel(sel).item() == str(run)
         assert ds["deposit_seed"].sel(sel) == m.deposit_seed
+        # specimens made before these attributes: the cut's fabric unknown, the turn delta's own
+        assert np.isnan(ds["delta_trimmed"].sel(sel)) and ds["bedding_correction"].sel(sel) == 0.0
     # the frames of one protocol: the coordinate is their median, members agree closely
     eps = np.stack([ds["member_axial_strain"].sel(size=m.factor, replicate=m.replicate).values
                     for m, _ in small_members[:3]])
@@ -476,6 +478,8 @@ def test_size_effect_smoke_runs_resumes_a_killed_member_and_combines(tmp_path):
 
 @pytest.mark.heavy
 def test_bedding_sweep_smoke_through_submitits_local_executor(tmp_path):
+    from dembench.specimen import Specimen
+
     folder = tmp_path / "bs"
     r = _run([sys.executable, str(PAPER), "experiment=bedding_sweep", "scale=smoke",
               f"dir={folder}", "launch.launcher=submitit_local",
@@ -487,6 +491,12 @@ def test_bedding_sweep_smoke_through_submitits_local_executor(tmp_path):
     # one deposit for every angle of the replicate
     assert len(list((folder / "deposits").glob("*.nc"))) == 1
     assert ds["band"].size >= 0 and "stress_ratio" in ds
+    # the sweep's protocol: each cut turned so that its long axes point at delta (within
+    # trim_at_bedding's 0.25 deg where the 10 deg of correction reach it), then restrained
+    assert np.all(np.isfinite(ds["bedding_correction"])) and np.all(abs(ds["bedding_correction"]) <= 10)
+    assert float(abs(ds["delta_trimmed"] - ds["delta"]).max()) <= 0.25
+    for sp in (folder / "specimens").glob("*.nc"):
+        assert Specimen.load(sp).attrs["rotation"] == "restrained"
 
 
 @pytest.mark.heavy

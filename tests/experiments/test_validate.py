@@ -246,9 +246,13 @@ def test_specimen_fitness_against_the_issues_criteria():
     ds["delta_measured"] = (("delta", "replicate"), measured)
     ds["anisotropy"] = (("delta", "replicate"), aniso)
     ds["initial_void_ratio"] = (("delta", "replicate"), e0)
+    ds["delta_trimmed"] = (("delta", "replicate"), nominal + 0.1 * dev)
+    ds["bedding_correction"] = (("delta", "replicate"), np.full((4, 2), -3.25))
     sp = ev.specimen_fitness(ds)
     rows = {(r["factor"], r["replicate"]): r for r in sp["rows"]}
     assert rows[(0.0, 0)]["delta_deviation"] == pytest.approx(1.0)
+    assert rows[(30.0, 1)]["trimmed_deviation"] == pytest.approx(0.25)
+    assert rows[(30.0, 1)]["bedding_correction"] == -3.25
     assert rows[(30.0, 1)]["delta_deviation"] == pytest.approx(2.5) and not rows[(30.0, 1)]["delta_ok"]
     assert rows[(60.0, 1)]["anisotropy_relative"] == pytest.approx(0.15) and not rows[(60.0, 1)]["anisotropy_ok"]
     assert not rows[(90.0, 0)]["void_ratio_ok"] and rows[(90.0, 1)]["void_ratio_ok"]
@@ -259,7 +263,7 @@ def test_specimen_fitness_against_the_issues_criteria():
     assert claim(rep, "Every specimen carries its bedding")["verdict"] == "does not hold (1 of 8 outside)"
     assert claim(rep, "Every specimen starts at")["verdict"] == "does not hold (1 of 8 outside)"
     md = ev.markdown_report(rep)
-    assert "## Specimens after consolidation" in md and "| 30.0 | 1 | 30.0 | 32.50 | +2.50 |" in md
+    assert "## Specimens after consolidation" in md and "| 30.0 | 1 | 30.0 | 32.50 | +2.50 | +0.25 | -3.25 |" in md
     # the size effect's nominal delta is 0 (no attribute); unrecorded fabric is not judged
     sizes = synthetic_combined(n_replicates=2, n_frames=41)
     sp = ev.specimen_fitness(sizes)
