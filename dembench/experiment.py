@@ -89,8 +89,10 @@ class Protocol:
     seed : the deposit of replicate r is pluviated with seed ``seed + r``
     height_to_width : H/W of every specimen
     sigma0 : consolidation stress, Pa
-    consolidation_friction : interparticle friction while consolidating (sets e0); with
-        ``target_void_ratio``, the first friction the search tries
+    consolidation_friction : interparticle friction while consolidating (sets e0; the spring
+        stage's for a restrained consolidation); with ``target_void_ratio`` and a free
+        consolidation, the first friction the search tries (a restrained one searches
+        ``consolidation["release_friction"]``, from its value on: :attr:`searched_friction`)
     target_void_ratio : the initial void ratio every specimen is consolidated to
         (``dembench.specimen.consolidate_to_void_ratio``: the friction is searched,
         1-8 consolidations per specimen, 1-3 measured), or None for one consolidation at
@@ -139,10 +141,16 @@ class Protocol:
         if not 0.0 < self.void_ratio_tolerance < 0.5:
             raise ValueError(f"void_ratio_tolerance = {self.void_ratio_tolerance!r}: allowed "
                              f"range (0, 0.5)")
-        if self.target_void_ratio is not None and not 0.0 <= self.consolidation_friction < 1.0:
-            raise ValueError(f"consolidation_friction = {self.consolidation_friction!r}: allowed "
-                             f"range [0, 1) with a target_void_ratio (the search's first trial; "
-                             f"it tries frictions up to 1)")
+        if self.target_void_ratio is not None:
+            # the friction the search starts from: it tries frictions up to 1
+            key = self.searched_friction
+            first = self.consolidation_friction if key == "friction" \
+                else self.consolidation.get("release_friction", 0.5)
+            name = "consolidation_friction" if key == "friction" else "release_friction"
+            if not 0.0 <= first < 1.0:
+                raise ValueError(f"{name} = {first!r}: allowed range [0, 1) with a "
+                                 f"target_void_ratio (the search's first trial; it tries "
+                                 f"frictions up to 1)")
         if self.kind == "size_effect":
             if any(not f.is_integer() or f < 10 for f in self.factors):
                 raise ValueError(f"factors = {list(self.factors)}: numbers of particles, "
@@ -158,6 +166,16 @@ class Protocol:
                 raise ValueError(f"n_particles = {self.n_particles!r}: the bedding sweep's "
                                  f"specimen size, allowed range >= 10")
             self.n_particles = int(self.n_particles)
+
+    @property
+    def searched_friction(self) -> str:
+        """The friction a target_void_ratio is searched on (consolidate_to_void_ratio's ``searched``).
+
+        A restrained consolidation keeps the bedding through its spring stage, and
+        its release sets e0; a free one's compaction does.
+        """
+        return "release_friction" if self.consolidation.get("rotation") == "restrained" \
+            else "friction"
 
     # ------------------------------------------------------------------ members
 
@@ -205,6 +223,8 @@ class Protocol:
             del d["target_void_ratio"], d["void_ratio_tolerance"]
         if not d["align_bedding"]:
             del d["align_bedding"]
+        if d.get("target_void_ratio") is not None and self.searched_friction != "friction":
+            d["searched_friction"] = self.searched_friction
         return hashlib.sha256(json.dumps(d, sort_keys=True, default=float).encode()).hexdigest()
 
     def deposit_digest(self) -> str:
@@ -329,19 +349,16 @@ def member_specimen(protocol: Protocol, member: Member, folder, progress=None) -
         else:
             # A small specimen may stay looser than the target even at friction 0: one
             # member must not stop the experiment; the validation reports its e0.
-            # a restrained consolidation keeps the bedding through its spring stage, and
-            # its release sets e0 (dembench.specimen.consolidate_to_void_ratio)
-            searched = ("release_friction" if kw.get("rotation") == "restrained"
-                        else "friction")
+            searched = protocol.searched_friction
             sp = consolidate_to_void_ratio(cut, protocol.target_void_ratio, protocol.sigma0,
                                            protocol.void_ratio_tolerance,
                                            protocol.consolidation_friction,
                                            out_of_reach="nearest", checkpoint_dir=work,
                                            searched=searched, **kw)
             if not sp.attrs["void_ratio_reached"]:
-                f = float(sp.attrs[searched])
-                why = (" (the densest this specimen gets by consolidation)"
-                       if f == 0.0 else "")
+                f = float(sp.attrs["consolidation_friction" if searched == "friction"
+                                   else searched])
+                why = (" (the densest this protocol gets)" if f == 0.0 else "")
                 warnings.warn(f"{member.specimen_name}: e0 = {sp.attrs['initial_void_ratio']:.4f}"
                               f" after {len(sp.attrs['trial_frictions'].split(','))} "
                               f"consolidations, not within {protocol.void_ratio_tolerance:g} of "

@@ -434,7 +434,7 @@ def trim_at_bedding(deposit: Specimen, delta: float, n_particles: int,
 
     ``trim(rotate(deposit, delta), ...)`` cuts a sample of the deposit whose mean
     long-axis direction is off delta by the deposit's local variation of its
-    bedding: a few degrees at a few hundred pentagons (-7 to +3 deg in the reduced
+    bedding: a few degrees at a few hundred pentagons (-8.8 to +2.6 deg in the reduced
     bedding sweep's 200-pentagon specimens, 2026-12-22). The paper characterises a
     specimen's delta by its predominant particle orientation, so this turns the
     deposit by delta + c instead, trying every c in [-max_correction,
@@ -448,7 +448,8 @@ def trim_at_bedding(deposit: Specimen, delta: float, n_particles: int,
     deposit : the bedded assembly to cut from
     delta : bedding angle, deg
     n_particles, height_to_width : as ``trim``
-    max_correction, resolution, tolerance : deg, > 0
+    max_correction : deg, >= 0
+    resolution, tolerance : deg, > 0
 
     Returns
     -------
@@ -460,7 +461,7 @@ def trim_at_bedding(deposit: Specimen, delta: float, n_particles: int,
     _check("max_correction", max_correction, 0.0)
     _check("resolution", resolution, 0.0, low_open=True)
     _check("tolerance", tolerance, 0.0, low_open=True)
-    steps = int(round(max_correction / resolution))
+    steps = int(np.floor(max_correction / resolution + 1e-9))     # never beyond max_correction
     # nearest 0 first, so that the first within tolerance is the one kept
     corrections = sorted((resolution * k for k in range(-steps, steps + 1)), key=lambda c: (abs(c), c))
     best = None
@@ -547,6 +548,9 @@ def consolidate(specimen: Specimen, sigma0: float = 100e3, friction: float = 0.1
     if rotation == "restrained":
         # _spring_stage: consolidate_to_void_ratio's trials share the spring stage, which
         # only their release differs after (held specimen and its attributes, once made)
+        spring_key = (id(specimen), friction, restraint_stiffness, repr(sorted(run.items())))
+        if _spring_stage and _spring_stage["key"] != spring_key:
+            raise ValueError("_spring_stage: made for another specimen or other settings")
         if _spring_stage is None or "held" not in _spring_stage:
             spring = RotationRestraint(restraint_stiffness * kn * specimen.mean_size ** 2)
             held, held_attrs = _servo_compress(specimen, friction=friction, effects=[spring],
@@ -557,7 +561,7 @@ def consolidate(specimen: Specimen, sigma0: float = 100e3, friction: float = 0.1
                                 restrained_steps=held_attrs["consolidation_steps"],
                                 restrained_converged=held_attrs["converged"])
             if _spring_stage is not None:
-                _spring_stage.update(held=held, attrs=spring_attrs)
+                _spring_stage.update(key=spring_key, held=held, attrs=spring_attrs)
         else:
             held, spring_attrs = _spring_stage["held"], _spring_stage["attrs"]
         extra = dict(spring_attrs, release_friction=release_friction)
@@ -681,7 +685,9 @@ def consolidate_to_void_ratio(specimen: Specimen, target: float, sigma0: float =
         The trial nearest to ``target``. Its attributes add ``target_void_ratio``,
         ``initial_void_ratio`` (e0 by :func:`initial_void_ratio`),
         ``void_ratio_reached`` (1 if within the tolerance), and the trials in order as
-        comma-separated numbers: ``trial_frictions``, ``trial_void_ratios``, ``trial_steps``.
+        comma-separated numbers: ``trial_frictions`` (of ``searched_friction``),
+        ``trial_void_ratios``, ``trial_steps`` (each trial's consolidation, the spring stage
+        included, which a release search runs once for all).
 
     Raises
     ------

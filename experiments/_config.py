@@ -481,7 +481,7 @@ class ExperimentConfig:
     delta: float = 0.0                  # size effect: the bedding angle, deg
     seed: int = 0                       # replicate r's deposit is pluviated with seed + r
     height_to_width: float = 2.2
-    consolidation_friction: float = 0.03   # with target_void_ratio: the search's first trial
+    consolidation_friction: float = 0.03   # free: the e0 search's first trial; restrained: the spring stage's
     consolidation_rotation: str = "free"   # free | restrained (dembench.specimen.consolidate)
     release_friction: float = 0.5       # restrained: the release's friction (the e0 search's first)
     deposition_friction: float = 0.5    # interparticle friction while pluviating

@@ -56,6 +56,9 @@ PREDICTED_CONSOLIDATION_STEPS = 200_000
 #: a restrained consolidation's steps over a free one's: 325-353 k against 188-233 k at 200
 #: pentagons (benchmarks/specimen_fabric.py), 368-809 k in the reduced sweep (2026-12-21)
 PREDICTED_RESTRAINED_FACTOR = 2.5
+#: the spring stage's share of them (65-70 % in the reduced sweep's trial, 2026-12-21): a
+#: release-friction search runs it once and only the release per trial
+PREDICTED_SPRING_SHARE = 0.67
 #: consolidations a specimen takes with experiment.target_void_ratio (the friction search):
 #: 1-3, mean 2, for the reduced size effect's replicate 0 at 0.173 (2026-12-21)
 PREDICTED_SEARCH_TRIALS = 2
@@ -90,7 +93,11 @@ def protocol_of(cfg: PaperConfig):
         raise ConfigError(f"invalid configuration:\n  scale = {cfg.scale!r}: allowed values "
                           f"{sorted(e.scales)} (experiment.scales)")
     s = e.scales[cfg.scale]
-    from dembench.specimen import RAIN_DEFAULTS, ROTATION_MODES
+    import inspect
+
+    from dembench.specimen import RAIN_DEFAULTS, ROTATION_MODES, consolidate
+
+    release_default = inspect.signature(consolidate).parameters["release_friction"].default
 
     if e.consolidation_rotation not in ROTATION_MODES:
         raise ConfigError(f"invalid configuration:\n  experiment.consolidation_rotation = "
@@ -98,15 +105,17 @@ def protocol_of(cfg: PaperConfig):
     pluviation = dict(spread=e.spread, mean_size=e.mean_size, size_range=tuple(e.size_range),
                       aspect_ratio=e.aspect_ratio, normal_stiffness=e.deposit_normal_stiffness,
                       density=cfg.material.density)
-    consolidation = dict(s.consolidation)
+    consolidation = {}
     # only when not the library's defaults: the protocols (and digests) of the experiment
     # folders made before these keys existed stay as they were
     if e.deposition_friction != RAIN_DEFAULTS["friction"]:
         pluviation["friction"] = e.deposition_friction
     if e.consolidation_rotation != "free":
-        consolidation.update(rotation=e.consolidation_rotation,
-                             release_friction=e.release_friction)
-    pluviation.update(dict(s.pluviation))
+        consolidation["rotation"] = e.consolidation_rotation
+        if e.release_friction != release_default:
+            consolidation["release_friction"] = e.release_friction
+    pluviation.update(dict(s.pluviation))          # a scale's own keys win
+    consolidation.update(dict(s.consolidation))
     try:
         return Protocol(kind=e.kind, factors=tuple(s.factors), replicates=s.replicates,
                         n_particles=s.n_particles, delta=e.delta, seed=e.seed,
@@ -196,10 +205,12 @@ def member_prediction(cfg: PaperConfig, protocol, member, makes_deposit: bool,
         dep = PREDICTED_DEPOSITION_STEPS_PER_FALL * fall
         dep = min(dep, int(protocol.pluviation.get("max_steps", max(4e5, 3 * fall))))
     con = min(PREDICTED_CONSOLIDATION_STEPS, int(protocol.consolidation.get("max_steps", 2e6)))
+    trials = PREDICTED_SEARCH_TRIALS if protocol.target_void_ratio is not None else 1
     if protocol.consolidation.get("rotation") == "restrained":      # two servo stages
         con *= PREDICTED_RESTRAINED_FACTOR
+        if protocol.target_void_ratio is not None:                  # one spring stage for all
+            con *= (PREDICTED_SPRING_SHARE + trials * (1.0 - PREDICTED_SPRING_SHARE)) / trials
     t_dep = predicted_seconds(n_dep, dep, throughput) if makes_deposit else 0.0
-    trials = PREDICTED_SEARCH_TRIALS if protocol.target_void_ratio is not None else 1
     t_spec = trials * predicted_seconds(member.n_particles, con, throughput)
     t_test = predicted_seconds(member.n_particles, shear_steps, throughput,
                                bcfg.output.n_frames + 1)

@@ -1,5 +1,7 @@
 """The paper's experiments: protocol, specimen cache, combine (on small real runs), smoke runs."""
 
+import dataclasses
+import hashlib
 import json
 import multiprocessing
 import os
@@ -72,6 +74,9 @@ def test_size_effect_deposit_is_fabricates_and_the_sweeps_holds_every_turned_spe
      "void_ratio_tolerance"),
     (dict(kind="size_effect", factors=(100,), replicates=1, target_void_ratio=0.17,
           consolidation_friction=1.0), r"consolidation_friction = 1.0: allowed range \[0, 1\)"),
+    (dict(kind="size_effect", factors=(100,), replicates=1, target_void_ratio=0.17,
+          consolidation=dict(rotation="restrained", release_friction=-0.1)),
+     r"release_friction = -0.1: allowed range \[0, 1\)"),
 ])
 def test_protocol_refuses_what_cannot_be_an_experiment(kw, match):
     with pytest.raises(ValueError, match=match):
@@ -91,6 +96,16 @@ def test_digest_changes_with_any_setting_of_the_specimens():
         assert other.digest() != a.digest()
     # left out at its default, so that folders made before the key keep their digest
     assert a.digest() == Protocol("size_effect", (200, 100), 2, align_bedding=False).digest()
+    # a restrained consolidation searches e0 on its release friction, which the digest says
+    held = Protocol("size_effect", (200,), 1, target_void_ratio=0.17,
+                    consolidation={"rotation": "restrained"})
+    assert held.searched_friction == "release_friction" and a.searched_friction == "friction"
+    d = json.loads(json.dumps(dataclasses.asdict(held), default=float))
+    d["factors"] = list(d["factors"])
+    del d["align_bedding"]
+    assert held.digest() != hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()
+    d["searched_friction"] = "release_friction"
+    assert held.digest() == hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()
     assert len({Protocol("size_effect", (200, 100), 2, target_void_ratio=t,
                          void_ratio_tolerance=tol).digest()
                 for t in (0.17, 0.173) for tol in (0.005, 0.01)}) == 4
@@ -336,6 +351,16 @@ def test_target_void_ratio_reaches_the_protocol_and_a_bad_one_names_its_key():
     default = protocol()
     assert "friction" not in default.pluviation and "rotation" not in default.consolidation
     assert not default.align_bedding and protocol("experiment.align_bedding=true").align_bedding
+    # release_friction joins a restrained protocol when it is not consolidate's 0.5; a scale's
+    # own consolidation keys win over the experiment's
+    held = protocol("experiment.consolidation_rotation=restrained")
+    assert held.consolidation == {"rotation": "restrained"}
+    assert protocol("experiment.consolidation_rotation=restrained", "experiment.release_friction=0.2",
+                    "+experiment.scales.reduced.consolidation.release_friction=0.3"
+                    ).consolidation["release_friction"] == 0.3
+    with pytest.raises(_config.ConfigError, match=r"  experiment\.release_friction = 1\.5: allowed "
+                                                  r"range \[0, 1\)"):
+        protocol("experiment.consolidation_rotation=restrained", "experiment.release_friction=1.5")
     dense = protocol("experiment.deposition_friction=0", "experiment.consolidation_rotation=restrained")
     assert dense.pluviation["friction"] == 0.0 and dense.consolidation["rotation"] == "restrained"
     assert dense.deposit_digest() != default.deposit_digest() and dense.digest() != default.digest()

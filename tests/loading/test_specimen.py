@@ -197,22 +197,31 @@ def test_restrained_consolidation_keeps_the_bedding_that_free_consolidation_turn
 
 
 @pytest.mark.heavy
-def test_restrained_consolidation_to_a_target_void_ratio_searches_the_release_friction(deposit):
+def test_restrained_consolidation_to_a_target_void_ratio_searches_the_release_friction(deposit,
+                                                                                     tmp_path):
     # measured (seed 4, 60 of 120, the short consolidation, spring stage at friction 0): e0
     # 0.189 / 0.203 / 0.232 / 0.269 at release friction 0 / 0.1 / 0.2 / 0.5
     cut = trim(deposit, 60, 2.2)
     kw = dict(tolerance=0.05, kinetic_tolerance=1e-3, max_steps=30000, rotation="restrained")
-    sp = consolidate_to_void_ratio(cut, 0.22, 1e5, void_ratio_tolerance=0.005, friction=0.0,
-                                   searched="release_friction", release_friction=0.2, **kw)
+    search = dict(void_ratio_tolerance=0.005, friction=0.0, searched="release_friction",
+                  release_friction=0.2, checkpoint_dir=tmp_path, **kw)
+    sp = consolidate_to_void_ratio(cut, 0.22, 1e5, **search)
     a = sp.attrs
     releases = [float(x) for x in a["trial_frictions"].split(",")]
     assert a["void_ratio_reached"] == 1 and abs(a["initial_void_ratio"] - 0.22) <= 0.005
     assert a["searched_friction"] == "release_friction" and releases[:2] == [0.2, 0.0]
     assert a["consolidation_friction"] == 0.0 and 0.1 < a["release_friction"] < 0.2
     assert a["release_friction"] == releases[-1] and a["rotation"] == "restrained"
-    # the chosen trial is that consolidation, reproduced
+    # the chosen trial is that consolidation, reproduced (its trials shared one spring stage)
     again = consolidate(cut, 1e5, 0.0, release_friction=a["release_friction"], **kw)
     np.testing.assert_array_equal(again.positions, sp.positions)
+    # called again, the search finds its trials finished in their checkpoints: the same result
+    resumed = consolidate_to_void_ratio(cut, 0.22, 1e5, **search)
+    np.testing.assert_array_equal(resumed.positions, sp.positions)
+    assert resumed.attrs["trial_frictions"] == a["trial_frictions"]
+    with pytest.raises(ValueError, match="_spring_stage: made for another specimen"):
+        consolidate(trim(deposit, 50, 2.2), 1e5, 0.0, _spring_stage=dict(key=None, held=cut),
+                    **kw)
     with pytest.raises(ValueError, match="only a restrained consolidation has a release"):
         consolidate_to_void_ratio(cut, 0.22, searched="release_friction")
     with pytest.raises(ValueError, match="searched = 'spring': allowed"):
