@@ -12,10 +12,11 @@ membrane_share = importlib.util.module_from_spec(_spec)
 _spec.loader.exec_module(membrane_share)
 
 
-def _bulged(w, h, b, zigzag=0.0, n=41):
-    """Counter-clockwise outline: platens of width w at y = 0 and h, sides bulged by b at mid-height."""
+def _bulged(w, h, b, zigzag=0.0, n=41, power=1):
+    """Counter-clockwise outline: platens of width w at y = 0 and h, sides bulged by b at
+    mid-height, straight to it (power 1: a hexagon) or as a parabola (power 2)."""
     y = np.linspace(0.0, h, n)
-    x = 0.5 * w + b * (1.0 - np.abs(2.0 * y / h - 1.0))
+    x = 0.5 * w + b * (1.0 - np.abs(2.0 * y / h - 1.0) ** power)
     x[1:-1] += zigzag * (-1.0) ** np.arange(1, n - 1)
     right = np.column_stack([x, y])
     left = np.column_stack([-x, y])[::-1]
@@ -34,12 +35,14 @@ def test_a_rectangle_adds_nothing_and_a_bulge_adds_p_b_over_mean_width():
 
 def test_smoothing_removes_a_zigzag_and_keeps_the_bulge_and_the_platens():
     p, w, h, b = 1e5, 1.0, 2.2, 0.1
-    rough = _bulged(w, h, b, zigzag=0.01, n=81)
+    rough = _bulged(w, h, b, zigzag=0.01, n=81, power=2)
     smooth = membrane_share.smoothed(rough, window=6.5 * h / 80)      # 7 points
     # the platens' corners stay where they were
     np.testing.assert_array_equal(smooth[np.isin(np.abs(rough[:, 1]), (0.0, h))][:, 1],
                                   rough[np.isin(np.abs(rough[:, 1]), (0.0, h))][:, 1])
     inner = (rough[:, 1] > 0.1 * h) & (rough[:, 1] < 0.9 * h)
-    target = _bulged(w, h, b, n=81)
+    target = _bulged(w, h, b, n=81, power=2)
     assert np.max(np.abs(smooth[inner, 0] - target[inner, 0])) < 0.2 * np.max(
         np.abs(rough[inner, 0] - target[inner, 0]))
+    assert membrane_share.membrane_share(smooth, p) == pytest.approx(
+        membrane_share.membrane_share(target, p), rel=0.02)
