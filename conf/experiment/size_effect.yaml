@@ -17,9 +17,11 @@ target_void_ratio: 0.173
 # How the specimens are made (docs/experiments.md, "Keeping the bedding"): the deposit rains at
 # deposition_friction; consolidation_rotation free lets the particles turn while compacting
 # (it reaches e0, but at 200 pentagons moved the long axes by up to 13 deg and cut the
-# anisotropy by 18-43 %); restrained holds them by springs and releases at friction 0.5 (with
-# deposition_friction 0 and consolidation_friction 0 it kept the bedding within 1.1 deg and
-# 4 %, but left e0 at 0.19-0.20 in the reduced sweep and made its specimens ~2 x dearer).
+# anisotropy by 18-43 %); restrained holds them by springs at consolidation_friction and
+# searches e0 on the release's friction (from release_friction), as the bedding sweep does
+# since 2026-12-22 with deposition_friction 0 and align_bedding. The size effect keeps the
+# former protocol: its full run is under way, and B and C are cut out of A's centre, so
+# align_bedding (which turns the deposit for A) would not align them.
 deposition_friction: 0.5
 consolidation_rotation: free
 consolidation_friction: 0.03   # the search's first trial
