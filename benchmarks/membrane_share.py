@@ -22,6 +22,12 @@ from pathlib import Path
 import numpy as np
 
 
+def _platens(outline: np.ndarray) -> np.ndarray:
+    """(M,) bool: which segments (point k to k + 1) are the platens, the long horizontal ones."""
+    a, b = outline, np.roll(outline, -1, axis=0)
+    return (a[:, 1] == b[:, 1]) & (np.abs(b[:, 0] - a[:, 0]) > 0.3 * np.ptp(outline[:, 0]))
+
+
 def membrane_share(outline: np.ndarray, pressure: float) -> float:
     """sigma_yy (Pa, compression positive) that ``pressure`` on the outline's sides adds.
 
@@ -32,7 +38,7 @@ def membrane_share(outline: np.ndarray, pressure: float) -> float:
     t, mid = b - a, 0.5 * (a + b)
     x, y = outline[:, 0], outline[:, 1]
     area = 0.5 * abs(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y))
-    platen = (a[:, 1] == b[:, 1]) & (np.abs(t[:, 0]) > 0.3 * np.ptp(x))
+    platen = _platens(outline)
     yc = 0.5 * (a[platen, 1].min() + a[platen, 1].max())
     # force on a side segment: pressure x length along the inward normal (-t_y, t_x)
     fy = pressure * t[:, 0]
@@ -41,8 +47,7 @@ def membrane_share(outline: np.ndarray, pressure: float) -> float:
 
 def smoothed(outline: np.ndarray, window: float) -> np.ndarray:
     """The outline with each side's x a running mean over ``window`` (m) in y; platens kept."""
-    a, b = outline, np.roll(outline, -1, axis=0)
-    platen = (a[:, 1] == b[:, 1]) & (np.abs(b[:, 0] - a[:, 0]) > 0.3 * np.ptp(outline[:, 0]))
+    platen = _platens(outline)
     corner = np.zeros(len(outline), bool)
     corner[platen] = True
     corner[np.roll(platen, 1)] = True

@@ -38,6 +38,8 @@ FACTOR = {"size_effect": "size", "bedding_sweep": "delta"}
 DEPOSIT_MARGIN = 1.15
 #: largest correction of the turn (deg) with Protocol.align_bedding (the deposit holds it)
 MAX_BEDDING_CORRECTION = 10.0
+#: the specimen attribute (and Protocol setting) of each friction an e0 search can be on
+FRICTION_ATTRIBUTE = {"friction": "consolidation_friction", "release_friction": "release_friction"}
 
 
 @dataclass(frozen=True)
@@ -143,10 +145,11 @@ class Protocol:
                              f"range (0, 0.5)")
         if self.target_void_ratio is not None:
             # the friction the search starts from: it tries frictions up to 1
-            key = self.searched_friction
-            first = self.consolidation_friction if key == "friction" \
-                else self.consolidation.get("release_friction", 0.5)
-            name = "consolidation_friction" if key == "friction" else "release_friction"
+            from .specimen import RELEASE_FRICTION
+
+            name = FRICTION_ATTRIBUTE[self.searched_friction]
+            first = self.consolidation_friction if name == "consolidation_friction" \
+                else self.consolidation.get(name, RELEASE_FRICTION)
             if not 0.0 <= first < 1.0:
                 raise ValueError(f"{name} = {first!r}: allowed range [0, 1) with a "
                                  f"target_void_ratio (the search's first trial; it tries "
@@ -356,8 +359,7 @@ def member_specimen(protocol: Protocol, member: Member, folder, progress=None) -
                                            out_of_reach="nearest", checkpoint_dir=work,
                                            searched=searched, **kw)
             if not sp.attrs["void_ratio_reached"]:
-                f = float(sp.attrs["consolidation_friction" if searched == "friction"
-                                   else searched])
+                f = float(sp.attrs[FRICTION_ATTRIBUTE[searched]])
                 why = (" (the densest this protocol gets)" if f == 0.0 else "")
                 warnings.warn(f"{member.specimen_name}: e0 = {sp.attrs['initial_void_ratio']:.4f}"
                               f" after {len(sp.attrs['trial_frictions'].split(','))} "

@@ -480,12 +480,15 @@ def trim_at_bedding(deposit: Specimen, delta: float, n_particles: int,
 ROTATION_MODES = ("free", "restrained")
 """How ``consolidate`` lets the particles turn while the walls compact the specimen."""
 
+RELEASE_FRICTION = 0.5
+"""``consolidate``'s default friction for the release of a restrained consolidation."""
+
 
 def consolidate(specimen: Specimen, sigma0: float = 100e3, friction: float = 0.1,
                 normal_stiffness: float | None = None, tolerance: float = 0.01,
                 kinetic_tolerance: float = 1e-6, max_steps: int = 2_000_000,
                 progress: bool | None = None, rotation: str = "free",
-                restraint_stiffness: float = 0.01, release_friction: float = 0.5,
+                restraint_stiffness: float = 0.01, release_friction: float = RELEASE_FRICTION,
                 checkpoint_dir=None, checkpoint_every: float = 300.0,
                 _spring_stage: dict | None = None) -> Specimen:
     """Isotropic compression to ``sigma0`` by four servo-controlled walls, gravity off.
@@ -706,7 +709,8 @@ def consolidate_to_void_ratio(specimen: Specimen, target: float, sigma0: float =
         if consolidation.get("rotation") != "restrained":
             raise ValueError("searched = 'release_friction': only a restrained consolidation "
                              "has a release (give rotation='restrained')")
-        first = _check("release_friction", consolidation.pop("release_friction", 0.5), 0.0)
+        first = _check("release_friction",
+                       consolidation.pop("release_friction", RELEASE_FRICTION), 0.0)
     max_friction = _check("max_friction", max_friction, first, low_open=True)
     max_trials = int(max_trials)
     if max_trials < 1:

@@ -93,11 +93,7 @@ def protocol_of(cfg: PaperConfig):
         raise ConfigError(f"invalid configuration:\n  scale = {cfg.scale!r}: allowed values "
                           f"{sorted(e.scales)} (experiment.scales)")
     s = e.scales[cfg.scale]
-    import inspect
-
-    from dembench.specimen import RAIN_DEFAULTS, ROTATION_MODES, consolidate
-
-    release_default = inspect.signature(consolidate).parameters["release_friction"].default
+    from dembench.specimen import RAIN_DEFAULTS, RELEASE_FRICTION, ROTATION_MODES
 
     if e.consolidation_rotation not in ROTATION_MODES:
         raise ConfigError(f"invalid configuration:\n  experiment.consolidation_rotation = "
@@ -112,7 +108,7 @@ def protocol_of(cfg: PaperConfig):
         pluviation["friction"] = e.deposition_friction
     if e.consolidation_rotation != "free":
         consolidation["rotation"] = e.consolidation_rotation
-        if e.release_friction != release_default:
+        if e.release_friction != RELEASE_FRICTION:
             consolidation["release_friction"] = e.release_friction
     pluviation.update(dict(s.pluviation))          # a scale's own keys win
     consolidation.update(dict(s.consolidation))

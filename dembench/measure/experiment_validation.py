@@ -712,7 +712,10 @@ def specimen_fitness(ds) -> dict:
     trimmed, correction = grid("delta_trimmed"), grid("bedding_correction")
     nominal = (np.broadcast_to(fvals.astype(np.float64)[:, None], measured.shape) if factor == "delta"
                else np.full(measured.shape, float(ds.attrs.get("delta", 0.0))))
-    deviation = (measured - nominal + 90.0) % 180.0 - 90.0
+    def off(direction):                       # deg from the nominal delta, in [-90, 90)
+        return (direction - nominal + 90.0) % 180.0 - 90.0
+
+    deviation, trimmed_deviation = off(measured), off(trimmed)
     median = float(np.nanmedian(aniso)) if np.isfinite(aniso).any() else float("nan")
     relative = aniso / median - 1.0
     rows = []
@@ -721,8 +724,7 @@ def specimen_fitness(ds) -> dict:
             rows.append({"factor": _jsonable(fvals[f]), "replicate": int(reps[r]),
                          "delta_nominal": float(nominal[f, r]), "delta_measured": float(measured[f, r]),
                          "delta_deviation": float(deviation[f, r]),
-                         "trimmed_deviation": float((trimmed[f, r] - nominal[f, r] + 90.0) % 180.0
-                                                    - 90.0),
+                         "trimmed_deviation": float(trimmed_deviation[f, r]),
                          "bedding_correction": float(correction[f, r]),
                          "anisotropy": float(aniso[f, r]),
                          "anisotropy_relative": float(relative[f, r]),
