@@ -108,6 +108,12 @@ class Protocol:
     align_bedding : cut the specimen out of the deposit (A for the size effect) with
         ``dembench.specimen.trim_at_bedding``, so that its long axes point at delta
         before consolidation, rather than turning the deposit by delta exactly
+    bedding_tolerance : bedding sweep with ``align_bedding``: deg, > 0, or None. A
+        consolidated specimen whose long axes point further than this from delta is cut
+        again, aimed at delta minus the deviation its consolidation turned it by, and
+        consolidated again, up to ``bedding_attempts`` cuts in all; the first within the
+        tolerance is kept, else the nearest (docs/experiments.md, "Keeping the bedding")
+    bedding_attempts : cuts at most per specimen with ``bedding_tolerance``, >= 1
     """
 
     kind: str
@@ -125,6 +131,8 @@ class Protocol:
     pluviation: dict = field(default_factory=dict)
     consolidation: dict = field(default_factory=dict)
     align_bedding: bool = False
+    bedding_tolerance: float | None = None
+    bedding_attempts: int = 3
 
     def __post_init__(self):
         if self.kind not in KINDS:
@@ -154,6 +162,18 @@ class Protocol:
                 raise ValueError(f"{name} = {first!r}: allowed range [0, 1) with a "
                                  f"target_void_ratio (the search's first trial; it tries "
                                  f"frictions up to 1)")
+        if int(self.bedding_attempts) < 1:
+            raise ValueError(f"bedding_attempts = {self.bedding_attempts!r}: allowed range >= 1")
+        self.bedding_attempts = int(self.bedding_attempts)
+        if self.bedding_tolerance is not None:
+            if not 0.0 < self.bedding_tolerance < 90.0:
+                raise ValueError(f"bedding_tolerance = {self.bedding_tolerance!r}: allowed "
+                                 f"range (0, 90) degrees, or None to keep the first cut")
+            if self.kind != "bedding_sweep" or not self.align_bedding:
+                raise ValueError(f"bedding_tolerance = {self.bedding_tolerance!r}: only the "
+                                 f"bedding sweep with align_bedding cuts again (the size "
+                                 f"effect's B and C are cut from A, which one member cannot "
+                                 f"re-cut); set it to None")
         if self.kind == "size_effect":
             if any(not f.is_integer() or f < 10 for f in self.factors):
                 raise ValueError(f"factors = {list(self.factors)}: numbers of particles, "
@@ -226,6 +246,8 @@ class Protocol:
             del d["target_void_ratio"], d["void_ratio_tolerance"]
         if not d["align_bedding"]:
             del d["align_bedding"]
+        if d["bedding_tolerance"] is None:
+            del d["bedding_tolerance"], d["bedding_attempts"]
         if d.get("target_void_ratio") is not None and self.searched_friction != "friction":
             d["searched_friction"] = self.searched_friction
         return hashlib.sha256(json.dumps(d, sort_keys=True, default=float).encode()).hexdigest()
@@ -307,13 +329,14 @@ def deposit(protocol: Protocol, replicate: int, folder, progress=None):
     return cached_specimen(path, make, protocol.deposit_digest())
 
 
-def trimmed_specimen(protocol: Protocol, member: Member, dep):
+def trimmed_specimen(protocol: Protocol, member: Member, dep, aim: float | None = None):
     """The member's specimen cut out of the deposit ``dep``, before consolidation.
 
     Size effect: A (the largest size) is trimmed out of the deposit, every other
     size out of A. Bedding sweep: the deposit is turned by delta and trimmed. With
     ``align_bedding`` the turn is delta plus the correction of
-    ``dembench.specimen.trim_at_bedding``.
+    ``dembench.specimen.trim_at_bedding``, which points the cut's long axes at
+    ``aim`` (default: delta); ``bedding_correction`` is the turn's excess over delta.
     """
     from .specimen import rotate, trim, trim_at_bedding
 
@@ -326,8 +349,31 @@ def trimmed_specimen(protocol: Protocol, member: Member, dep):
             a = trim(rotate(dep, protocol.delta) if protocol.delta else dep, big, h)
         return a if member.n_particles == big else trim(a, member.n_particles, h)
     if protocol.align_bedding:
-        return trim_at_bedding(dep, member.delta, member.n_particles, h, MAX_BEDDING_CORRECTION)
+        aim = member.delta if aim is None else float(aim)
+        cut = trim_at_bedding(dep, aim, member.n_particles, h, MAX_BEDDING_CORRECTION)
+        cut.attrs.update(delta=float(member.delta % 180.0),
+                         bedding_correction=float(aim - member.delta
+                                                  + cut.attrs["bedding_correction"]))
+        return cut
     return trim(rotate(dep, member.delta), member.n_particles, h)
+
+
+def _consolidated(protocol: Protocol, member: Member, cut, work, progress):
+    """``cut`` consolidated as the protocol says (to target_void_ratio when it has one)."""
+    from .specimen import consolidate, consolidate_to_void_ratio
+
+    kw = dict(normal_stiffness=protocol.normal_stiffness, progress=progress,
+              **protocol.consolidation)
+    if protocol.target_void_ratio is None:
+        return consolidate(cut, protocol.sigma0, protocol.consolidation_friction,
+                           checkpoint_dir=work, **kw)
+    # A small specimen may stay looser than the target even at friction 0: one
+    # member must not stop the experiment; the validation reports its e0.
+    return consolidate_to_void_ratio(cut, protocol.target_void_ratio, protocol.sigma0,
+                                     protocol.void_ratio_tolerance,
+                                     protocol.consolidation_friction, out_of_reach="nearest",
+                                     checkpoint_dir=work, searched=protocol.searched_friction,
+                                     **kw)
 
 
 def member_specimen(protocol: Protocol, member: Member, folder, progress=None) -> Path:
@@ -335,38 +381,50 @@ def member_specimen(protocol: Protocol, member: Member, folder, progress=None) -
 
     Its attributes record the member (experiment, factor, replicate, deposit
     seed) and the long-axis fabric after consolidation (``delta_measured`` in
-    degrees, nearest to the nominal delta, and ``anisotropy``).
+    degrees, nearest to the nominal delta, and ``anisotropy``). With the protocol's
+    ``bedding_tolerance``, also the cuts made: ``bedding_attempts``, and per cut
+    (comma-separated) ``bedding_aims`` and ``bedding_deviations`` (deg).
     """
-    from .specimen import consolidate, consolidate_to_void_ratio
-
     path = Path(folder) / "specimens" / member.specimen_name
+    tolerance = protocol.bedding_tolerance
 
     def make(work):
         dep = deposit(protocol, member.replicate, folder, progress)
-        cut = trimmed_specimen(protocol, member, dep)
-        kw = dict(normal_stiffness=protocol.normal_stiffness, progress=progress,
-                  **protocol.consolidation)
-        if protocol.target_void_ratio is None:
-            sp = consolidate(cut, protocol.sigma0, protocol.consolidation_friction,
-                             checkpoint_dir=work, **kw)
+        if tolerance is None:
+            sp = _consolidated(protocol, member, trimmed_specimen(protocol, member, dep), work,
+                               progress)
         else:
-            # A small specimen may stay looser than the target even at friction 0: one
-            # member must not stop the experiment; the validation reports its e0.
+            # The release turns a specimen by a few degrees; a cut aimed against that turn
+            # mostly turns alike (its particles are nearly the same), so one more usually lands
+            # it within the tolerance. Each cut is deterministic and keeps its own checkpoints.
+            aim, tried = member.delta, []
+            for k in range(protocol.bedding_attempts):
+                cut = trimmed_specimen(protocol, member, dep, aim)
+                one = _consolidated(protocol, member, cut, Path(work) / f"cut_{k}", progress)
+                deviation = nearest_angle(one.attrs["delta_measured"], member.delta) - member.delta
+                tried.append((aim, deviation, one))
+                if abs(deviation) <= tolerance:
+                    break
+                aim -= deviation
+            sp = min(tried, key=lambda t: abs(t[1]))[2]
+            sp.attrs.update(bedding_attempts=len(tried),
+                            bedding_aims=",".join(f"{t[0]:.4f}" for t in tried),
+                            bedding_deviations=",".join(f"{t[1]:.4f}" for t in tried))
+            if min(abs(t[1]) for t in tried) > tolerance:
+                warnings.warn(f"{member.specimen_name}: the long axes point "
+                              f"{min(abs(t[1]) for t in tried):.2f} deg from delta after "
+                              f"{len(tried)} cuts, more than bedding_tolerance {tolerance:g}; "
+                              f"the nearest is used", stacklevel=2)
+        if protocol.target_void_ratio is not None and not sp.attrs["void_ratio_reached"]:
             searched = protocol.searched_friction
-            sp = consolidate_to_void_ratio(cut, protocol.target_void_ratio, protocol.sigma0,
-                                           protocol.void_ratio_tolerance,
-                                           protocol.consolidation_friction,
-                                           out_of_reach="nearest", checkpoint_dir=work,
-                                           searched=searched, **kw)
-            if not sp.attrs["void_ratio_reached"]:
-                f = float(sp.attrs[FRICTION_ATTRIBUTE[searched]])
-                why = (" (the densest this protocol gets)" if f == 0.0 else "")
-                warnings.warn(f"{member.specimen_name}: e0 = {sp.attrs['initial_void_ratio']:.4f}"
-                              f" after {len(sp.attrs['trial_frictions'].split(','))} "
-                              f"consolidations, not within {protocol.void_ratio_tolerance:g} of "
-                              f"target_void_ratio {protocol.target_void_ratio:g}; the nearest, at "
-                              f"{searched} {f:g}{why}, is used (attribute void_ratio_reached = 0)",
-                              stacklevel=2)
+            f = float(sp.attrs[FRICTION_ATTRIBUTE[searched]])
+            why = (" (the densest this protocol gets)" if f == 0.0 else "")
+            warnings.warn(f"{member.specimen_name}: e0 = {sp.attrs['initial_void_ratio']:.4f}"
+                          f" after {len(sp.attrs['trial_frictions'].split(','))} "
+                          f"consolidations, not within {protocol.void_ratio_tolerance:g} of "
+                          f"target_void_ratio {protocol.target_void_ratio:g}; the nearest, at "
+                          f"{searched} {f:g}{why}, is used (attribute void_ratio_reached = 0)",
+                          stacklevel=2)
         # consolidate measured the fabric; the direction is written next to the nominal delta
         sp.attrs.update(experiment=member.kind, factor=float(member.factor),
                         replicate=int(member.replicate), deposit_seed=int(member.deposit_seed),

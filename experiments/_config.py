@@ -470,6 +470,7 @@ class ScaleConfig:
     pluviation: Dict[str, Any] = field(default_factory=dict)     # dembench.specimen.pluviate
     consolidation: Dict[str, Any] = field(default_factory=dict)  # dembench.specimen.consolidate
     void_ratio_search: bool = True      # false: one consolidation even with a target_void_ratio
+    bedding_attempts: Optional[int] = None  # cuts at most per specimen here; null: the experiment's
 
 
 @dataclass
@@ -486,6 +487,8 @@ class ExperimentConfig:
     release_friction: float = 0.5       # restrained: the release's friction (the e0 search's first)
     deposition_friction: float = 0.5    # interparticle friction while pluviating
     align_bedding: bool = False         # turn so the trimmed fabric points at delta (trim_at_bedding)
+    bedding_tolerance: Optional[float] = None  # sweep: cut again when consolidated > this off delta, deg
+    bedding_attempts: int = 3           # cuts at most per specimen with bedding_tolerance
     target_void_ratio: Optional[float] = 0.173  # e0 every specimen is consolidated to; null: off
     void_ratio_tolerance: float = 0.005
     spread: float = 10.0                # deposition: long-axis spread, deg

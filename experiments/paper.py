@@ -45,6 +45,9 @@ ROOT = Path(__file__).resolve().parents[1]
 LAUNCHERS = ("joblib", "submitit_local", "slurm")
 SCALE_KEYS = {f.name for f in fields(ScaleConfig)}
 
+#: specimens cut a second time with experiment.bedding_tolerance, per specimen: 4 of the reduced
+#: sweep's 21 missed 2 deg after one cut (2026-12-22)
+PREDICTED_BEDDING_RECUTS = 0.2
 #: the time of a pluviation and of a consolidation, as steps at the biaxial test's measured
 #: cost per particle-step: the reduced runs of 2026-12-21 (tests at 0.6-0.7 M particle-steps
 #: per CPU-second) took 0.31-0.34 CPU-s per particle for a deposit of 940 pentagons (~200,000
@@ -121,7 +124,10 @@ def protocol_of(cfg: PaperConfig):
                         void_ratio_tolerance=e.void_ratio_tolerance,
                         normal_stiffness=cfg.material.normal_stiffness,
                         pluviation=pluviation, consolidation=consolidation,
-                        align_bedding=bool(e.align_bedding))
+                        align_bedding=bool(e.align_bedding),
+                        bedding_tolerance=e.bedding_tolerance,
+                        bedding_attempts=e.bedding_attempts if s.bedding_attempts is None
+                        else s.bedding_attempts)
     except ValueError as exc:
         # Protocol's messages start with the key: a scale's own, or the experiment's
         key = str(exc).split(" ", 1)[0].rstrip(":")
@@ -208,6 +214,8 @@ def member_prediction(cfg: PaperConfig, protocol, member, makes_deposit: bool,
             con *= (PREDICTED_SPRING_SHARE + trials * (1.0 - PREDICTED_SPRING_SHARE)) / trials
     t_dep = predicted_seconds(n_dep, dep, throughput) if makes_deposit else 0.0
     t_spec = trials * predicted_seconds(member.n_particles, con, throughput)
+    if protocol.bedding_tolerance is not None and protocol.bedding_attempts > 1:
+        t_spec *= 1.0 + PREDICTED_BEDDING_RECUTS
     t_test = predicted_seconds(member.n_particles, shear_steps, throughput,
                                bcfg.output.n_frames + 1)
     rate = PREDICTED_PARTICLE_STEPS_PER_SECOND if throughput is None else \

@@ -25,6 +25,10 @@ kind: bedding_sweep
 target_void_ratio: 0.173
 deposition_friction: 0.0
 align_bedding: true
+# A consolidated specimen more than bedding_tolerance (deg) off delta is cut again, aimed
+# against the turn its consolidation gave it, up to bedding_attempts cuts (the nearest kept)
+bedding_tolerance: 2.0
+bedding_attempts: 3
 consolidation_rotation: restrained
 consolidation_friction: 0.0    # the spring stage's
 release_friction: 0.2          # the e0 search's first trial
@@ -51,6 +55,7 @@ scales:
   smoke:
     factors: [0, 45, 90]
     void_ratio_search: false   # one consolidation: the test suite's budget
+    bedding_attempts: 1        # and one cut
     n_particles: 100
     replicates: 2
     final_axial_strain: 0.02

@@ -50,9 +50,10 @@ either side of 4 %, stated before any run was judged)."""
 SPECIMEN_CRITERIA = {"delta_tolerance": 2.0, "anisotropy_tolerance": 0.10,
                      "initial_void_ratio": 0.173, "void_ratio_tolerance": 0.005}
 """What a specimen must carry after consolidation (issue 14): its bedding angle within 2 deg of
-the nominal delta, the anisotropy of its long-axis fabric within 10 % of the experiment's median
-(one fabric intensity for every specimen), and the paper's initial void ratio 0.173 within 0.005
-(on global.nc's definition, its first frame)."""
+the nominal delta, the anisotropy of its long-axis fabric within 10 % of its trimmed cut's (the
+consolidation keeps the fabric) and of the experiment's median (one fabric intensity for every
+specimen), and the paper's initial void ratio 0.173 within 0.005 (on global.nc's definition, its
+first frame)."""
 
 BOUNDARY_CRITERIA = {"sigma3_rms": 0.02, "sigma1_agreement": 0.03, "steady_from": 0.5}
 """What the membrane must do (issue 14): hold sigma3, the lateral stress of its own loads
@@ -708,6 +709,7 @@ def specimen_fitness(ds) -> dict:
         return np.asarray(ds[name].transpose(factor, "replicate").values, dtype=np.float64)
 
     measured, aniso, e0 = grid("delta_measured"), grid("anisotropy"), grid("initial_void_ratio")
+    aniso_cut, attempts, size = grid("anisotropy_trimmed"), grid("bedding_attempts"), grid("n_particles")
     # where a deviation comes from: the cut (before consolidation) and the turn's correction
     trimmed, correction = grid("delta_trimmed"), grid("bedding_correction")
     nominal = (np.broadcast_to(fvals.astype(np.float64)[:, None], measured.shape) if factor == "delta"
@@ -717,7 +719,14 @@ def specimen_fitness(ds) -> dict:
 
     deviation, trimmed_deviation = off(measured), off(trimmed)
     median = float(np.nanmedian(aniso)) if np.isfinite(aniso).any() else float("nan")
-    relative = aniso / median - 1.0
+    relative, kept = aniso / median - 1.0, aniso / aniso_cut - 1.0
+    # an N-particle sample of one fabric of intensity a scatters by ~sqrt((1/2 - a^2) / N) in a
+    # (the variance of cos 2 theta, its cos 4 theta term neglected): what cuts of a few hundred
+    # pentagons differ by even when the deposit is uniform
+    n_mean = float(np.nanmean(np.where(size > 0, size, np.nan))) if np.isfinite(size).any() \
+        else float("nan")
+    sampling_sd = float(np.sqrt(max(0.5 - median ** 2, 0.0) / n_mean)) / median \
+        if np.isfinite(n_mean) and median > 0 else float("nan")
     rows = []
     for f in range(fvals.size):
         for r in range(reps.size):
@@ -728,17 +737,23 @@ def specimen_fitness(ds) -> dict:
                          "bedding_correction": float(correction[f, r]),
                          "anisotropy": float(aniso[f, r]),
                          "anisotropy_relative": float(relative[f, r]),
+                         "anisotropy_trimmed": float(aniso_cut[f, r]),
+                         "anisotropy_kept": float(kept[f, r]),
+                         "bedding_attempts": int(attempts[f, r]) if attempts[f, r] >= 1 else None,
                          "initial_void_ratio": float(e0[f, r]),
                          "delta_ok": bool(abs(deviation[f, r]) <= c["delta_tolerance"]),
                          "anisotropy_ok": bool(abs(relative[f, r]) <= c["anisotropy_tolerance"]),
+                         "anisotropy_kept_ok": bool(abs(kept[f, r]) <= c["anisotropy_tolerance"]),
                          "void_ratio_ok": bool(abs(e0[f, r] - c["initial_void_ratio"])
                                                <= c["void_ratio_tolerance"])})
     have = {k: [x for x in rows if np.isfinite(x[v])] for k, v in
             (("delta_ok", "delta_deviation"), ("anisotropy_ok", "anisotropy_relative"),
-             ("void_ratio_ok", "initial_void_ratio"))}
+             ("anisotropy_kept_ok", "anisotropy_kept"), ("void_ratio_ok", "initial_void_ratio"))}
     summary = {k: {"n": len(v), "met": sum(x[k] for x in v)} for k, v in have.items()}
     finite = lambda a: a[np.isfinite(a)]                                          # noqa: E731
+    spread = float(np.nanstd(relative, ddof=1)) if np.isfinite(relative).sum() > 1 else float("nan")
     return {"criteria": dict(c), "rows": rows, "summary": summary, "anisotropy_median": median,
+            "anisotropy_relative_sd": spread, "anisotropy_sampling_sd": sampling_sd,
             "largest_delta_deviation": float(np.max(np.abs(finite(deviation)))) if finite(deviation).size
             else float("nan"),
             "initial_void_ratio_range": [float(finite(e0).min()), float(finite(e0).max())]
@@ -859,9 +874,18 @@ def _claims(rep, factor, alpha) -> list[dict]:
                              "after consolidation", "verdict": verdict("delta_ok"),
                     "evidence": f"largest |measured - nominal| {_fmtp(sp['largest_delta_deviation'], '.2f')} deg "
                                 f"over {sm['delta_ok']['n']} specimens"})
+        kept = [x["anisotropy_kept"] for x in sp["rows"] if np.isfinite(x["anisotropy_kept"])]
+        out.append({"claim": f"Consolidation keeps every specimen's fabric intensity (anisotropy "
+                             f"within {c['anisotropy_tolerance']:.0%} of its cut's)",
+                    "verdict": verdict("anisotropy_kept_ok"),
+                    "evidence": (f"change in consolidation {min(kept):+.1%} to {max(kept):+.1%}"
+                                 if kept else "no trimmed anisotropy in the dataset")})
         out.append({"claim": f"Every specimen has one fabric intensity (anisotropy within "
                              f"{c['anisotropy_tolerance']:.0%} of the median)", "verdict": verdict("anisotropy_ok"),
-                    "evidence": f"median {_fmtp(sp['anisotropy_median'], '.3f')}; relative "
+                    "evidence": f"median {_fmtp(sp['anisotropy_median'], '.3f')}, sd across specimens "
+                                f"{_fmtp(sp['anisotropy_relative_sd'], '.1%')} of it, against "
+                                f"{_fmtp(sp['anisotropy_sampling_sd'], '.1%')} expected between samples "
+                                f"of its size from one fabric; relative "
                                 + ", ".join(_fmtp(x['anisotropy_relative'], '+.1%') for x in sp['rows'])})
         out.append({"claim": f"Every specimen starts at the paper's e0 = {c['initial_void_ratio']:g} "
                              f"+- {c['void_ratio_tolerance']:g}", "verdict": verdict("void_ratio_ok"),
@@ -1127,14 +1151,15 @@ def markdown_report(rep: dict, title: str = "Validation") -> str:
         sp = rep["specimens"]
         L += ["## Specimens after consolidation", "",
               f"| {f} | replicate | delta nominal | delta measured | deviation (deg) | "
-              "trimmed: deviation (deg) | turn's correction (deg) | anisotropy | vs median | "
-              "initial e |", "|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+              "trimmed: deviation (deg) | turn's correction (deg) | cuts | anisotropy | vs median | "
+              "vs its cut | initial e |", "|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
         for r in sp["rows"]:
             L.append(f"| {r['factor']} | {r['replicate']} | {_fmtp(r['delta_nominal'], '.1f')} | "
                      f"{_fmtp(r['delta_measured'], '.2f')} | {_fmtp(r['delta_deviation'], '+.2f')} | "
                      f"{_fmtp(r.get('trimmed_deviation'), '+.2f')} | "
-                     f"{_fmtp(r.get('bedding_correction'), '+.2f')} | "
+                     f"{_fmtp(r.get('bedding_correction'), '+.2f')} | {r.get('bedding_attempts') or 'n/a'} | "
                      f"{_fmtp(r['anisotropy'], '.3f')} | {_fmtp(r['anisotropy_relative'], '+.1%')} | "
+                     f"{_fmtp(r.get('anisotropy_kept'), '+.1%')} | "
                      f"{_fmtp(r['initial_void_ratio'], '.4f')} |")
         L.append("")
     if rep.get("boundary"):

@@ -77,6 +77,14 @@ def test_size_effect_deposit_is_fabricates_and_the_sweeps_holds_every_turned_spe
     (dict(kind="size_effect", factors=(100,), replicates=1, target_void_ratio=0.17,
           consolidation=dict(rotation="restrained", release_friction=-0.1)),
      r"release_friction = -0.1: allowed range \[0, 1\)"),
+    (dict(kind="size_effect", factors=(100,), replicates=1, align_bedding=True,
+          bedding_tolerance=2.0), "only the bedding sweep with align_bedding"),
+    (dict(kind="bedding_sweep", factors=(0,), replicates=1, n_particles=100,
+          bedding_tolerance=2.0), "only the bedding sweep with align_bedding"),
+    (dict(kind="bedding_sweep", factors=(0,), replicates=1, n_particles=100, align_bedding=True,
+          bedding_tolerance=0.0), r"bedding_tolerance = 0.0: allowed range \(0, 90\)"),
+    (dict(kind="bedding_sweep", factors=(0,), replicates=1, n_particles=100, align_bedding=True,
+          bedding_tolerance=2.0, bedding_attempts=0), "bedding_attempts = 0: allowed range >= 1"),
 ])
 def test_protocol_refuses_what_cannot_be_an_experiment(kw, match):
     with pytest.raises(ValueError, match=match):
@@ -96,13 +104,18 @@ def test_digest_changes_with_any_setting_of_the_specimens():
         assert other.digest() != a.digest()
     # left out at its default, so that folders made before the key keep their digest
     assert a.digest() == Protocol("size_effect", (200, 100), 2, align_bedding=False).digest()
+    sweep = dict(kind="bedding_sweep", factors=(0, 45), replicates=1, n_particles=100,
+                 align_bedding=True)
+    assert Protocol(**sweep).digest() == Protocol(**sweep, bedding_attempts=5).digest()
+    assert len({Protocol(**sweep).digest(), Protocol(**sweep, bedding_tolerance=2.0).digest(),
+                Protocol(**sweep, bedding_tolerance=2.0, bedding_attempts=2).digest()}) == 3
     # a restrained consolidation searches e0 on its release friction, which the digest says
     held = Protocol("size_effect", (200,), 1, target_void_ratio=0.17,
                     consolidation={"rotation": "restrained"})
     assert held.searched_friction == "release_friction" and a.searched_friction == "friction"
     d = json.loads(json.dumps(dataclasses.asdict(held), default=float))
     d["factors"] = list(d["factors"])
-    del d["align_bedding"]
+    del d["align_bedding"], d["bedding_tolerance"], d["bedding_attempts"]
     assert held.digest() != hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()
     d["searched_friction"] = "release_friction"
     assert held.digest() == hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()
@@ -130,6 +143,56 @@ def test_the_trimmed_specimen_is_turned_by_delta_or_aligned_with_it():
         np.testing.assert_array_equal(trimmed_specimen(size, big, dep).positions, a.positions)
         np.testing.assert_array_equal(trimmed_specimen(size, small, dep).positions,
                                       trim(a, 60, 2.2).positions)       # B out of A, as before
+
+
+def test_a_cut_aimed_off_delta_points_at_its_aim_and_records_its_turn_beyond_delta():
+    from dembench.experiment import trimmed_specimen
+    from dembench.specimen import Specimen, rotate, trim
+
+    dep = Specimen.load(DATA / "specimen_200.nc")
+    sweep = Protocol("bedding_sweep", (30,), 1, n_particles=80, align_bedding=True)
+    member = sweep.members()[0]
+    plain = trimmed_specimen(sweep, member, dep)
+    aimed = trimmed_specimen(sweep, member, dep, aim=33.0)
+    assert aimed.attrs["delta"] == 30.0
+    for cut, aim in ((plain, 30.0), (aimed, 33.0)):
+        direction = nearest_angle(cut.orientation_fabric()[0], aim)
+        # trim_at_bedding: within its 0.25 deg where a turn gives it, else the nearest (80 of
+        # this small deposit's 200 pentagons: 0.27 deg off at 30)
+        assert abs(direction - aim) <= 0.5
+        # the deposit was turned by delta + correction: the correction includes the aim's offset
+        turned = trim(rotate(dep, 30.0 + cut.attrs["bedding_correction"]), 80, 2.2)
+        np.testing.assert_allclose(turned.positions, cut.positions, rtol=0, atol=1e-15)
+    np.testing.assert_array_equal(
+        plain.positions, trimmed_specimen(sweep, member, dep, aim=30.0).positions)
+
+
+def test_a_member_cut_again_after_missing_the_bedding_keeps_the_nearest_and_says_so(tmp_path):
+    from dembench.experiment import member_specimen
+    from dembench.specimen import Specimen
+
+    short = dict(tolerance=0.05, kinetic_tolerance=1e-3, max_steps=30000)
+    # 0.001 deg: no cut meets it, so every attempt is made and the nearest is kept
+    sweep = Protocol("bedding_sweep", (30,), 1, n_particles=60, seed=4, align_bedding=True,
+                     bedding_tolerance=0.001, bedding_attempts=2,
+                     pluviation={"gravity": 5000.0, "max_steps": 60000}, consolidation=short)
+    member = sweep.members()[0]
+    with pytest.warns(UserWarning, match=r"delta_30_rep_0\.nc: the long axes point \d+\.\d+ "
+                                         r"deg from delta after 2 cuts, more than "
+                                         r"bedding_tolerance 0\.001"):
+        sp = Specimen.load(member_specimen(sweep, member, tmp_path))
+    a = sp.attrs
+    aims = [float(x) for x in a["bedding_aims"].split(",")]
+    deviations = [float(x) for x in a["bedding_deviations"].split(",")]
+    assert a["bedding_attempts"] == 2 and aims[0] == 30.0
+    assert aims[1] == pytest.approx(30.0 - deviations[0], abs=1e-4)      # aimed against the turn
+    assert a["delta_measured"] - 30.0 == pytest.approx(min(deviations, key=abs), abs=1e-4)
+    # the first cut is the one a protocol without the tolerance makes, bit for bit
+    once = Protocol("bedding_sweep", (30,), 1, n_particles=60, seed=4, align_bedding=True,
+                    pluviation={"gravity": 5000.0, "max_steps": 60000}, consolidation=short)
+    shutil.copytree(tmp_path / "deposits", tmp_path / "once" / "deposits")   # the same deposit
+    first = Specimen.load(member_specimen(once, once.members()[0], tmp_path / "once")).attrs
+    assert first["delta_measured"] - 30.0 == pytest.approx(deviations[0], abs=1e-4)
 
 
 def test_nearest_angle_writes_a_direction_next_to_the_nominal_one():

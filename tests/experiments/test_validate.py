@@ -248,6 +248,13 @@ def test_specimen_fitness_against_the_issues_criteria():
     ds["initial_void_ratio"] = (("delta", "replicate"), e0)
     ds["delta_trimmed"] = (("delta", "replicate"), nominal + 0.1 * dev)
     ds["bedding_correction"] = (("delta", "replicate"), np.full((4, 2), -3.25))
+    cut = np.full((4, 2), 0.30)
+    cut[1, 0] = 0.36                                               # lost 1/6 in consolidation
+    cut[2, 1] = 0.33                                               # gained 4.5 %
+    ds["anisotropy_trimmed"] = (("delta", "replicate"), cut)
+    attempts = np.ones((4, 2), dtype=np.int64)
+    attempts[1, 1] = 3
+    ds["bedding_attempts"] = (("delta", "replicate"), attempts)
     sp = ev.specimen_fitness(ds)
     rows = {(r["factor"], r["replicate"]): r for r in sp["rows"]}
     assert rows[(0.0, 0)]["delta_deviation"] == pytest.approx(1.0)
@@ -256,14 +263,24 @@ def test_specimen_fitness_against_the_issues_criteria():
     assert rows[(30.0, 1)]["delta_deviation"] == pytest.approx(2.5) and not rows[(30.0, 1)]["delta_ok"]
     assert rows[(60.0, 1)]["anisotropy_relative"] == pytest.approx(0.15) and not rows[(60.0, 1)]["anisotropy_ok"]
     assert not rows[(90.0, 0)]["void_ratio_ok"] and rows[(90.0, 1)]["void_ratio_ok"]
+    assert rows[(30.0, 0)]["anisotropy_kept"] == pytest.approx(-1 / 6)
+    assert not rows[(30.0, 0)]["anisotropy_kept_ok"] and rows[(60.0, 1)]["anisotropy_kept_ok"]
+    assert rows[(30.0, 1)]["bedding_attempts"] == 3
     assert sp["summary"] == {"delta_ok": {"n": 8, "met": 7}, "anisotropy_ok": {"n": 8, "met": 7},
+                             "anisotropy_kept_ok": {"n": 8, "met": 7},
                              "void_ratio_ok": {"n": 8, "met": 7}}
+    # sampling: sqrt((1/2 - a^2) / N) / a at the median a = 0.30 and the members' N
+    n = float(ds["n_particles"].mean())
+    assert sp["anisotropy_sampling_sd"] == pytest.approx(np.sqrt((0.5 - 0.09) / n) / 0.30)
+    assert sp["anisotropy_relative_sd"] == pytest.approx(np.std(aniso / 0.30 - 1.0, ddof=1))
     assert sp["largest_delta_deviation"] == pytest.approx(2.5)
     rep = ev.validate(ds)
     assert claim(rep, "Every specimen carries its bedding")["verdict"] == "does not hold (1 of 8 outside)"
     assert claim(rep, "Every specimen starts at")["verdict"] == "does not hold (1 of 8 outside)"
+    assert claim(rep, "Consolidation keeps")["verdict"] == "does not hold (1 of 8 outside)"
     md = ev.markdown_report(rep)
-    assert "## Specimens after consolidation" in md and "| 30.0 | 1 | 30.0 | 32.50 | +2.50 | +0.25 | -3.25 |" in md
+    assert "## Specimens after consolidation" in md and \
+        "| 30.0 | 1 | 30.0 | 32.50 | +2.50 | +0.25 | -3.25 | 3 | 0.300 |" in md
     # the size effect's nominal delta is 0 (no attribute); unrecorded fabric is not judged
     sizes = synthetic_combined(n_replicates=2, n_frames=41)
     sp = ev.specimen_fitness(sizes)
