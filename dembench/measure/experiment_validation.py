@@ -828,10 +828,12 @@ def boundary_fitness(ds) -> dict:
                                        virial_agreement=_finite_mean(lw_all / virial - 1.0))
             row["sigma3_ok"] = bool(row["sigma3_rms"] <= c["sigma3_rms"])
             row["sigma1_ok"] = bool(abs(row["sigma1_agreement"]) <= c["sigma1_agreement"])
+            row["virial_ok"] = bool(abs(row["virial_agreement"]) <= c["sigma1_agreement"])
             rows.append(row)
     summary = {k: {"n": int(sum(np.isfinite(x[v]) for x in rows)),
                    "met": int(sum(x[k] for x in rows if np.isfinite(x[v])))}
-               for k, v in (("sigma3_ok", "sigma3_rms"), ("sigma1_ok", "sigma1_agreement"))}
+               for k, v in (("sigma3_ok", "sigma3_rms"), ("sigma1_ok", "sigma1_agreement"),
+                            ("virial_ok", "virial_agreement"))}
 
     def span(key):
         v = np.array([x[key] for x in rows], dtype=np.float64)
@@ -919,6 +921,15 @@ def _claims(rep, factor, alpha) -> list[dict]:
                                 f"{_fmtp(bd['membrane_share_range'][0], '+.2%')} to "
                                 f"{_fmtp(bd['membrane_share_range'][1], '+.2%')}, while all forces' "
                                 f"Love-Weber sigma1 meets the boundary virial within "
+                                f"{_fmtp(bd['virial_agreement_range'][0], '+.2%')} to "
+                                f"{_fmtp(bd['virial_agreement_range'][1], '+.2%')}"})
+        # what the platen criterion stands for once the membrane's share is counted: the load on
+        # the whole boundary against the specimen's average stress (docs/experiments.md)
+        out.append({"claim": f"The boundary's load (platens and membrane) and the Love-Weber sigma1 "
+                             f"agree within {c['sigma1_agreement']:.0%} in the steady state",
+                    "verdict": held("virial_ok"),
+                    "evidence": f"mean Love-Weber sigma1 (all forces) / boundary virial - 1 from "
+                                f"{c['steady_from']:g} x the last strain: "
                                 f"{_fmtp(bd['virial_agreement_range'][0], '+.2%')} to "
                                 f"{_fmtp(bd['virial_agreement_range'][1], '+.2%')}"})
     g = rep.get("global", {})

@@ -326,7 +326,9 @@ def test_boundary_fitness_against_the_issues_criteria():
     assert rows[(30.0, 0)]["sigma3_rms"] == pytest.approx(0.03, rel=1e-9) and not rows[(30.0, 0)]["sigma3_ok"]
     assert rows[(60.0, 1)]["sigma1_agreement"] == pytest.approx(-0.04) and not rows[(60.0, 1)]["sigma1_ok"]
     assert rows[(90.0, 0)]["sigma1_agreement"] == pytest.approx(0.01) and rows[(90.0, 0)]["sigma1_ok"]
-    assert bd["summary"] == {"sigma3_ok": {"n": 8, "met": 7}, "sigma1_ok": {"n": 8, "met": 7}}
+    assert bd["summary"] == {"sigma3_ok": {"n": 8, "met": 7}, "sigma1_ok": {"n": 8, "met": 7},
+                             "virial_ok": {"n": 8, "met": 7}}
+    assert not rows[(0.0, 1)]["virial_ok"] and rows[(30.0, 1)]["virial_ok"]
     assert all(r["membrane_share"] == pytest.approx(0.05) for r in bd["rows"])
     assert rows[(0.0, 1)]["virial_agreement"] == pytest.approx(0.04)
     assert abs(rows[(30.0, 1)]["virial_agreement"]) < 0.002
@@ -334,6 +336,7 @@ def test_boundary_fitness_against_the_issues_criteria():
     rep = ev.validate(ds)
     assert claim(rep, "The membrane holds sigma3")["verdict"] == "does not hold (1 of 8 outside)"
     assert claim(rep, "Platen and Love-Weber sigma1")["verdict"] == "does not hold (1 of 8 outside)"
+    assert claim(rep, "The boundary's load")["verdict"] == "does not hold (1 of 8 outside)"
     md = ev.markdown_report(rep)
     assert "## The membrane and the platens" in md and "| 30.0 | 0 | 3.00% |" in md
     # without the stress series nothing is judged
