@@ -109,9 +109,9 @@ class Protocol:
         ``dembench.specimen.trim_at_bedding``, so that its long axes point at delta
         before consolidation, rather than turning the deposit by delta exactly
     bedding_tolerance : bedding sweep with ``align_bedding``: deg, > 0, or None. A
-        consolidated specimen whose long axes point further than this from delta is cut
-        again, aimed at delta minus the deviation its consolidation turned it by, and
-        consolidated again, up to ``bedding_attempts`` cuts in all; the first within the
+        consolidated specimen whose long axes point further than this from delta is
+        replaced by the deposit's next cut at delta (``trim_at_bedding``'s next correction),
+        consolidated in turn, up to ``bedding_attempts`` cuts in all; the first within the
         tolerance is kept, else the nearest (docs/experiments.md, "Keeping the bedding")
     bedding_attempts : cuts at most per specimen with ``bedding_tolerance``, >= 1
     """
@@ -329,14 +329,14 @@ def deposit(protocol: Protocol, replicate: int, folder, progress=None):
     return cached_specimen(path, make, protocol.deposit_digest())
 
 
-def trimmed_specimen(protocol: Protocol, member: Member, dep, aim: float | None = None):
+def trimmed_specimen(protocol: Protocol, member: Member, dep, cut: int = 0):
     """The member's specimen cut out of the deposit ``dep``, before consolidation.
 
     Size effect: A (the largest size) is trimmed out of the deposit, every other
     size out of A. Bedding sweep: the deposit is turned by delta and trimmed. With
     ``align_bedding`` the turn is delta plus the correction of
-    ``dembench.specimen.trim_at_bedding``, which points the cut's long axes at
-    ``aim`` (default: delta); ``bedding_correction`` is the turn's excess over delta.
+    ``dembench.specimen.trim_at_bedding``; ``cut`` = k > 0 takes its k-th next one
+    (another cut at the same bedding, for a specimen rejected after consolidation).
     """
     from .specimen import rotate, trim, trim_at_bedding
 
@@ -349,12 +349,8 @@ def trimmed_specimen(protocol: Protocol, member: Member, dep, aim: float | None 
             a = trim(rotate(dep, protocol.delta) if protocol.delta else dep, big, h)
         return a if member.n_particles == big else trim(a, member.n_particles, h)
     if protocol.align_bedding:
-        aim = member.delta if aim is None else float(aim)
-        cut = trim_at_bedding(dep, aim, member.n_particles, h, MAX_BEDDING_CORRECTION)
-        cut.attrs.update(delta=float(member.delta % 180.0),
-                         bedding_correction=float(aim - member.delta
-                                                  + cut.attrs["bedding_correction"]))
-        return cut
+        return trim_at_bedding(dep, member.delta, member.n_particles, h, MAX_BEDDING_CORRECTION,
+                               skip=cut)
     return trim(rotate(dep, member.delta), member.n_particles, h)
 
 
@@ -383,7 +379,8 @@ def member_specimen(protocol: Protocol, member: Member, folder, progress=None) -
     seed) and the long-axis fabric after consolidation (``delta_measured`` in
     degrees, nearest to the nominal delta, and ``anisotropy``). With the protocol's
     ``bedding_tolerance``, also the cuts made: ``bedding_attempts``, and per cut
-    (comma-separated) ``bedding_aims`` and ``bedding_deviations`` (deg).
+    (comma-separated) ``bedding_cut_corrections`` and ``bedding_deviations`` after
+    consolidation (deg).
     """
     path = Path(folder) / "specimens" / member.specimen_name
     tolerance = protocol.bedding_tolerance
@@ -394,21 +391,22 @@ def member_specimen(protocol: Protocol, member: Member, folder, progress=None) -
             sp = _consolidated(protocol, member, trimmed_specimen(protocol, member, dep), work,
                                progress)
         else:
-            # The release turns a specimen by a few degrees; a cut aimed against that turn
-            # mostly turns alike (its particles are nearly the same), so one more usually lands
-            # it within the tolerance. Each cut is deterministic and keeps its own checkpoints.
-            aim, tried = member.delta, []
+            # The release turns a 200-pentagon specimen by up to ~3 deg, differently for
+            # each cut and release friction (aiming a cut against the last one's turn did not
+            # help: docs/experiments.md), so a specimen that misses is replaced by the next
+            # cut at the same bedding, as a laboratory remakes one that fails its checks.
+            # Each cut is deterministic and keeps its own checkpoints.
+            tried = []
             for k in range(protocol.bedding_attempts):
-                cut = trimmed_specimen(protocol, member, dep, aim)
-                one = _consolidated(protocol, member, cut, Path(work) / f"cut_{k}", progress)
+                one = _consolidated(protocol, member, trimmed_specimen(protocol, member, dep, k),
+                                    Path(work) / f"cut_{k}", progress)
                 deviation = nearest_angle(one.attrs["delta_measured"], member.delta) - member.delta
-                tried.append((aim, deviation, one))
+                tried.append((one.attrs["bedding_correction"], deviation, one))
                 if abs(deviation) <= tolerance:
                     break
-                aim -= deviation
             sp = min(tried, key=lambda t: abs(t[1]))[2]
             sp.attrs.update(bedding_attempts=len(tried),
-                            bedding_aims=",".join(f"{t[0]:.4f}" for t in tried),
+                            bedding_cut_corrections=",".join(f"{t[0]:.4f}" for t in tried),
                             bedding_deviations=",".join(f"{t[1]:.4f}" for t in tried))
             if min(abs(t[1]) for t in tried) > tolerance:
                 warnings.warn(f"{member.specimen_name}: the long axes point "

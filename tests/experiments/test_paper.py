@@ -145,28 +145,26 @@ def test_the_trimmed_specimen_is_turned_by_delta_or_aligned_with_it():
                                       trim(a, 60, 2.2).positions)       # B out of A, as before
 
 
-def test_a_cut_aimed_off_delta_points_at_its_aim_and_records_its_turn_beyond_delta():
+def test_the_next_cut_at_a_bedding_is_another_turn_within_the_tolerance():
     from dembench.experiment import trimmed_specimen
     from dembench.specimen import Specimen, rotate, trim
 
     dep = Specimen.load(DATA / "specimen_200.nc")
-    sweep = Protocol("bedding_sweep", (30,), 1, n_particles=80, align_bedding=True)
+    sweep = Protocol("bedding_sweep", (60,), 1, n_particles=60, align_bedding=True)
     member = sweep.members()[0]
-    plain = trimmed_specimen(sweep, member, dep)
-    aimed = trimmed_specimen(sweep, member, dep, aim=33.0)
-    assert aimed.attrs["delta"] == 30.0
-    for cut, aim in ((plain, 30.0), (aimed, 33.0)):
-        direction = nearest_angle(cut.orientation_fabric()[0], aim)
-        # trim_at_bedding: within its 0.25 deg where a turn gives it, else the nearest (80 of
-        # this small deposit's 200 pentagons: 0.27 deg off at 30)
-        assert abs(direction - aim) <= 0.5
-        # the deposit was turned by delta + correction: the correction includes the aim's offset
-        turned = trim(rotate(dep, 30.0 + cut.attrs["bedding_correction"]), 80, 2.2)
-        np.testing.assert_allclose(turned.positions, cut.positions, rtol=0, atol=1e-15)
-    np.testing.assert_array_equal(
-        plain.positions, trimmed_specimen(sweep, member, dep, aim=30.0).positions)
+    cuts = [trimmed_specimen(sweep, member, dep, k) for k in range(3)]
+    corrections = [c.attrs["bedding_correction"] for c in cuts]
+    assert len(set(corrections)) == 3
+    for cut, c in zip(cuts, corrections):
+        # within trim_at_bedding's 0.25 deg while turns give it (this small deposit has two)
+        assert abs(nearest_angle(cut.orientation_fabric()[0], 60.0) - 60.0) <= 0.3
+        turned = trim(rotate(dep, 60.0 + c), 60, 2.2)            # what the correction says
+        np.testing.assert_array_equal(turned.positions, cut.positions)
+    with pytest.raises(ValueError, match="skip = -1: allowed range >= 0"):
+        trimmed_specimen(sweep, member, dep, -1)
 
 
+@pytest.mark.heavy
 def test_a_member_cut_again_after_missing_the_bedding_keeps_the_nearest_and_says_so(tmp_path):
     from dembench.experiment import member_specimen
     from dembench.specimen import Specimen
@@ -182,11 +180,12 @@ def test_a_member_cut_again_after_missing_the_bedding_keeps_the_nearest_and_says
                                          r"bedding_tolerance 0\.001"):
         sp = Specimen.load(member_specimen(sweep, member, tmp_path))
     a = sp.attrs
-    aims = [float(x) for x in a["bedding_aims"].split(",")]
+    corrections = [float(x) for x in a["bedding_cut_corrections"].split(",")]
     deviations = [float(x) for x in a["bedding_deviations"].split(",")]
-    assert a["bedding_attempts"] == 2 and aims[0] == 30.0
-    assert aims[1] == pytest.approx(30.0 - deviations[0], abs=1e-4)      # aimed against the turn
+    assert a["bedding_attempts"] == 2 and corrections[0] != corrections[1]
     assert a["delta_measured"] - 30.0 == pytest.approx(min(deviations, key=abs), abs=1e-4)
+    assert a["bedding_correction"] == pytest.approx(corrections[int(np.argmin(np.abs(deviations)))],
+                                                    abs=1e-4)
     # the first cut is the one a protocol without the tolerance makes, bit for bit
     once = Protocol("bedding_sweep", (30,), 1, n_particles=60, seed=4, align_bedding=True,
                     pluviation={"gravity": 5000.0, "max_steps": 60000}, consolidation=short)
