@@ -38,6 +38,10 @@ FACTOR = {"size_effect": "size", "bedding_sweep": "delta"}
 DEPOSIT_MARGIN = 1.15
 #: largest correction of the turn (deg) with Protocol.align_bedding (the deposit holds it)
 MAX_BEDDING_CORRECTION = 10.0
+#: with Protocol.bedding_tolerance, the k-th further cut of a specimen is moved across its width
+#: by this fraction of the width, alternately to either side (+1, -1, +2, ... of it), so that
+#: it holds a quarter of its particles anew (the deposit is made to hold the moves)
+RECUT_SHIFT = 0.25
 #: the specimen attribute (and Protocol setting) of each friction an e0 search can be on
 FRICTION_ATTRIBUTE = {"friction": "consolidation_friction", "release_friction": "release_friction"}
 
@@ -110,9 +114,10 @@ class Protocol:
         before consolidation, rather than turning the deposit by delta exactly
     bedding_tolerance : bedding sweep with ``align_bedding``: deg, > 0, or None. A
         consolidated specimen whose long axes point further than this from delta is
-        replaced by the deposit's next cut at delta (``trim_at_bedding``'s next correction),
-        consolidated in turn, up to ``bedding_attempts`` cuts in all; the first within the
-        tolerance is kept, else the nearest (docs/experiments.md, "Keeping the bedding")
+        replaced by another cut of the deposit at delta, moved across its width by
+        RECUT_SHIFT of it (:meth:`recut_shift`), consolidated in turn, up to
+        ``bedding_attempts`` cuts in all; the first within the tolerance is kept, else the
+        nearest (docs/experiments.md, "Keeping the bedding")
     bedding_attempts : cuts at most per specimen with ``bedding_tolerance``, >= 1
     """
 
@@ -162,8 +167,9 @@ class Protocol:
                 raise ValueError(f"{name} = {first!r}: allowed range [0, 1) with a "
                                  f"target_void_ratio (the search's first trial; it tries "
                                  f"frictions up to 1)")
-        if int(self.bedding_attempts) < 1:
-            raise ValueError(f"bedding_attempts = {self.bedding_attempts!r}: allowed range >= 1")
+        if not float(self.bedding_attempts).is_integer() or int(self.bedding_attempts) < 1:
+            raise ValueError(f"bedding_attempts = {self.bedding_attempts!r}: allowed range "
+                             f"integers >= 1")
         self.bedding_attempts = int(self.bedding_attempts)
         if self.bedding_tolerance is not None:
             if not 0.0 < self.bedding_tolerance < 90.0:
@@ -173,7 +179,7 @@ class Protocol:
                 raise ValueError(f"bedding_tolerance = {self.bedding_tolerance!r}: only the "
                                  f"bedding sweep with align_bedding cuts again (the size "
                                  f"effect's B and C are cut from A, which one member cannot "
-                                 f"re-cut); set it to None")
+                                 f"re-cut); set it to None (null in a config)")
         if self.kind == "size_effect":
             if any(not f.is_integer() or f < 10 for f in self.factors):
                 raise ValueError(f"factors = {list(self.factors)}: numbers of particles, "
@@ -217,15 +223,23 @@ class Protocol:
                                   self.seed + r, size, delta))
         return out
 
+    def recut_shift(self, k: int) -> float:
+        """Move of the k-th cut of a specimen across its width, in widths (0 for the first)."""
+        return RECUT_SHIFT * ((k + 1) // 2) * (1 if k % 2 else -1)
+
     def deposit_size(self) -> tuple[int, float]:
         """(particles, H/W) of a deposit that holds every specimen of a replicate.
 
         A W x H specimen turned by delta needs a box of (W cos + H sin) x (W sin +
         H cos); the deposit covers the largest of these over the angles, with the
         margin of ``fabricate`` (for delta = 0 alone this is fabricate's deposit);
-        with ``align_bedding``, over every turn within MAX_BEDDING_CORRECTION of them.
+        with ``align_bedding``, over every turn within MAX_BEDDING_CORRECTION of them; with
+        ``bedding_tolerance``, for a specimen widened by the largest recut moves.
         """
         h = float(self.height_to_width)
+        widen = 1.0
+        if self.bedding_tolerance is not None:
+            widen += 2.0 * max(abs(self.recut_shift(k)) for k in range(self.bedding_attempts))
         deltas = [self.delta] if self.kind == "size_effect" else list(self.factors)
         if self.align_bedding:
             deltas = np.concatenate([np.linspace(d - MAX_BEDDING_CORRECTION,
@@ -234,7 +248,7 @@ class Protocol:
             else self.n_particles
         d = np.radians(np.asarray(deltas) % 180.0)
         c, s = np.abs(np.cos(d)), np.abs(np.sin(d))
-        bw, bh = float(np.max(c + h * s)), float(np.max(s + h * c))
+        bw, bh = float(np.max(widen * c + h * s)), float(np.max(widen * s + h * c))
         return int(math.ceil(DEPOSIT_MARGIN * bw * bh / h * n)) + 20, bh / bw
 
     def digest(self) -> str:
@@ -335,8 +349,9 @@ def trimmed_specimen(protocol: Protocol, member: Member, dep, cut: int = 0):
     Size effect: A (the largest size) is trimmed out of the deposit, every other
     size out of A. Bedding sweep: the deposit is turned by delta and trimmed. With
     ``align_bedding`` the turn is delta plus the correction of
-    ``dembench.specimen.trim_at_bedding``; ``cut`` = k > 0 takes its k-th next one
-    (another cut at the same bedding, for a specimen rejected after consolidation).
+    ``dembench.specimen.trim_at_bedding``; ``cut`` = k > 0 moves the cut across its
+    width by ``protocol.recut_shift(k)`` widths (another specimen at the same bedding,
+    for one rejected after consolidation).
     """
     from .specimen import rotate, trim, trim_at_bedding
 
@@ -349,8 +364,12 @@ def trimmed_specimen(protocol: Protocol, member: Member, dep, cut: int = 0):
             a = trim(rotate(dep, protocol.delta) if protocol.delta else dep, big, h)
         return a if member.n_particles == big else trim(a, member.n_particles, h)
     if protocol.align_bedding:
+        first = trim_at_bedding(dep, member.delta, member.n_particles, h, MAX_BEDDING_CORRECTION)
+        if not cut:
+            return first
+        width = 2.0 * first.attrs["trim_half_width"]
         return trim_at_bedding(dep, member.delta, member.n_particles, h, MAX_BEDDING_CORRECTION,
-                               skip=cut)
+                               offset=protocol.recut_shift(cut) * width)
     return trim(rotate(dep, member.delta), member.n_particles, h)
 
 
@@ -378,9 +397,10 @@ def member_specimen(protocol: Protocol, member: Member, folder, progress=None) -
     Its attributes record the member (experiment, factor, replicate, deposit
     seed) and the long-axis fabric after consolidation (``delta_measured`` in
     degrees, nearest to the nominal delta, and ``anisotropy``). With the protocol's
-    ``bedding_tolerance``, also the cuts made: ``bedding_attempts``, and per cut
-    (comma-separated) ``bedding_cut_corrections`` and ``bedding_deviations`` after
-    consolidation (deg).
+    ``bedding_tolerance``, also the cuts made, ``bedding_cuts``, and each one's
+    |deviation| from delta after consolidation (deg, comma-separated,
+    ``bedding_cut_deviations``); the kept cut's move is ``cut_offset`` (m, absent for the
+    first).
     """
     path = Path(folder) / "specimens" / member.specimen_name
     tolerance = protocol.bedding_tolerance
@@ -392,27 +412,26 @@ def member_specimen(protocol: Protocol, member: Member, folder, progress=None) -
                                progress)
         else:
             # The release turns a 200-pentagon specimen by up to ~3 deg, differently for
-            # each cut and release friction (aiming a cut against the last one's turn did not
-            # help: docs/experiments.md), so a specimen that misses is replaced by the next
-            # cut at the same bedding, as a laboratory remakes one that fails its checks.
-            # Each cut is deterministic and keeps its own checkpoints.
+            # each cut (aiming a cut against the last one's turn did not help:
+            # docs/experiments.md), so a specimen that misses is replaced by another one of
+            # the deposit at the same bedding, a quarter of its particles new, as a laboratory
+            # remakes one that fails its checks. Each cut is deterministic and keeps its own
+            # checkpoints. The bedding alone decides: e0 was searched for every cut.
             tried = []
             for k in range(protocol.bedding_attempts):
                 one = _consolidated(protocol, member, trimmed_specimen(protocol, member, dep, k),
                                     Path(work) / f"cut_{k}", progress)
-                deviation = nearest_angle(one.attrs["delta_measured"], member.delta) - member.delta
-                tried.append((one.attrs["bedding_correction"], deviation, one))
-                if abs(deviation) <= tolerance:
+                off = abs(nearest_angle(one.attrs["delta_measured"], member.delta) - member.delta)
+                tried.append((off if np.isfinite(off) else np.inf, one))
+                if off <= tolerance:
                     break
-            sp = min(tried, key=lambda t: abs(t[1]))[2]
-            sp.attrs.update(bedding_attempts=len(tried),
-                            bedding_cut_corrections=",".join(f"{t[0]:.4f}" for t in tried),
-                            bedding_deviations=",".join(f"{t[1]:.4f}" for t in tried))
-            if min(abs(t[1]) for t in tried) > tolerance:
-                warnings.warn(f"{member.specimen_name}: the long axes point "
-                              f"{min(abs(t[1]) for t in tried):.2f} deg from delta after "
-                              f"{len(tried)} cuts, more than bedding_tolerance {tolerance:g}; "
-                              f"the nearest is used", stacklevel=2)
+            best, sp = min(tried, key=lambda t: t[0])
+            sp.attrs.update(bedding_cuts=len(tried),
+                            bedding_cut_deviations=",".join(f"{t[0]:.4f}" for t in tried))
+            if best > tolerance:
+                warnings.warn(f"{member.specimen_name}: the long axes point {best:.2f} deg from "
+                              f"delta in the nearest of {len(tried)} cut(s), more than "
+                              f"bedding_tolerance {tolerance:g}; it is used", stacklevel=2)
         if protocol.target_void_ratio is not None and not sp.attrs["void_ratio_reached"]:
             searched = protocol.searched_friction
             f = float(sp.attrs[FRICTION_ATTRIBUTE[searched]])

@@ -429,7 +429,7 @@ def trim(specimen: Specimen, n_particles: int, height_to_width: float = 2.2,
 
 def trim_at_bedding(deposit: Specimen, delta: float, n_particles: int,
                     height_to_width: float = 2.2, max_correction: float = 10.0,
-                    resolution: float = 0.25, tolerance: float = 0.25, skip: int = 0) -> Specimen:
+                    resolution: float = 0.25, tolerance: float = 0.25, offset: float = 0.0) -> Specimen:
     """Turn the deposit so that the trimmed specimen's long axes point at ``delta``; trim it.
 
     ``trim(rotate(deposit, delta), ...)`` cuts a sample of the deposit whose mean
@@ -442,8 +442,8 @@ def trim_at_bedding(deposit: Specimen, delta: float, n_particles: int,
     among those whose specimen points within ``tolerance`` (deg) of delta, or the
     nearest direction if none does. The result is deterministic. (The fixed
     point c <- c - deviation oscillates: the trimmed set changes with the turn.)
-    ``skip`` = k passes over the first k corrections within the tolerance, for
-    another cut at the same bedding when one was rejected.
+    ``offset`` moves the cut across its width, for another specimen of the
+    deposit at the same bedding.
 
     Parameters
     ----------
@@ -452,8 +452,8 @@ def trim_at_bedding(deposit: Specimen, delta: float, n_particles: int,
     n_particles, height_to_width : as ``trim``
     max_correction : deg, >= 0
     resolution, tolerance : deg, > 0
-    skip : corrections within the tolerance passed over, >= 0; when fewer are there,
-        the nearest direction among the others
+    offset : m; the cut's centre is the turned deposit's centroid moved by this along the
+        cut's width (the turned frame's x axis)
 
     Returns
     -------
@@ -465,26 +465,24 @@ def trim_at_bedding(deposit: Specimen, delta: float, n_particles: int,
     _check("max_correction", max_correction, 0.0)
     _check("resolution", resolution, 0.0, low_open=True)
     _check("tolerance", tolerance, 0.0, low_open=True)
-    skip = int(skip)
-    if skip < 0:
-        raise ValueError(f"skip = {skip!r}: allowed range >= 0")
+    offset = _check("offset", offset)
     steps = int(np.floor(max_correction / resolution + 1e-9))     # never beyond max_correction
     # nearest 0 first, so that the first within tolerance is the one kept
     corrections = sorted((resolution * k for k in range(-steps, steps + 1)), key=lambda c: (abs(c), c))
-    best, passed = None, 0
+    best = None
     for c in corrections:
-        cut = trim(rotate(deposit, delta + c), n_particles, height_to_width)
+        turned = rotate(deposit, delta + c)
+        centre = turned.positions.mean(axis=0) + np.array([offset, 0.0])
+        cut = trim(turned, n_particles, height_to_width, center=centre)
         direction = nearest_angle(cut.orientation_fabric()[0], delta)
-        within = abs(direction - delta) <= tolerance
-        if within and passed < skip:
-            passed += 1
-            continue
         if best is None or abs(direction - delta) < abs(best[2] - delta):
             best = (cut, c, direction)
-        if within:
+        if abs(direction - delta) <= tolerance:
             break
     cut, c, direction = best
     cut.attrs.update(delta=float(delta % 180.0), bedding_correction=float(c))
+    if offset:
+        cut.attrs["cut_offset"] = offset
     return cut
 
 

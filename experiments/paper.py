@@ -45,9 +45,9 @@ ROOT = Path(__file__).resolve().parents[1]
 LAUNCHERS = ("joblib", "submitit_local", "slurm")
 SCALE_KEYS = {f.name for f in fields(ScaleConfig)}
 
-#: specimens cut a second time with experiment.bedding_tolerance, per specimen: 4 of the reduced
-#: sweep's 21 missed 2 deg after one cut (2026-12-22)
-PREDICTED_BEDDING_RECUTS = 0.2
+#: with experiment.bedding_tolerance, the chance that a cut misses it (and another is made): 4 of
+#: the reduced sweep's 21 missed 2 deg after one cut (2026-12-22)
+PREDICTED_BEDDING_MISS = 4 / 21
 #: the time of a pluviation and of a consolidation, as steps at the biaxial test's measured
 #: cost per particle-step: the reduced runs of 2026-12-21 (tests at 0.6-0.7 M particle-steps
 #: per CPU-second) took 0.31-0.34 CPU-s per particle for a deposit of 940 pentagons (~200,000
@@ -131,7 +131,9 @@ def protocol_of(cfg: PaperConfig):
     except ValueError as exc:
         # Protocol's messages start with the key: a scale's own, or the experiment's
         key = str(exc).split(" ", 1)[0].rstrip(":")
-        where = f"experiment.scales.{cfg.scale}." if key in SCALE_KEYS else "experiment."
+        # (bedding_attempts is both: the scale's when it sets one)
+        in_scale = key in SCALE_KEYS and (not hasattr(e, key) or getattr(s, key) is not None)
+        where = f"experiment.scales.{cfg.scale}." if in_scale else "experiment."
         raise ConfigError(f"invalid configuration:\n  {where}{exc}") from None
 
 
@@ -214,8 +216,8 @@ def member_prediction(cfg: PaperConfig, protocol, member, makes_deposit: bool,
             con *= (PREDICTED_SPRING_SHARE + trials * (1.0 - PREDICTED_SPRING_SHARE)) / trials
     t_dep = predicted_seconds(n_dep, dep, throughput) if makes_deposit else 0.0
     t_spec = trials * predicted_seconds(member.n_particles, con, throughput)
-    if protocol.bedding_tolerance is not None and protocol.bedding_attempts > 1:
-        t_spec *= 1.0 + PREDICTED_BEDDING_RECUTS
+    if protocol.bedding_tolerance is not None:                      # cuts expected
+        t_spec *= sum(PREDICTED_BEDDING_MISS ** k for k in range(protocol.bedding_attempts))
     t_test = predicted_seconds(member.n_particles, shear_steps, throughput,
                                bcfg.output.n_frames + 1)
     rate = PREDICTED_PARTICLE_STEPS_PER_SECOND if throughput is None else \

@@ -25,8 +25,10 @@ kind: bedding_sweep
 target_void_ratio: 0.173
 deposition_friction: 0.0
 align_bedding: true
-# A consolidated specimen more than bedding_tolerance (deg) off delta is cut again, aimed
-# against the turn its consolidation gave it, up to bedding_attempts cuts (the nearest kept)
+# A consolidated specimen more than bedding_tolerance (deg) off delta is replaced by another
+# cut of the deposit (moved across its width by a quarter of it, alternately to either side),
+# up to bedding_attempts cuts; the first within the tolerance is kept, else the nearest.
+# null: the first cut, whatever its bedding (the runs kept before 2026-12-23)
 bedding_tolerance: 2.0
 bedding_attempts: 3
 consolidation_rotation: restrained

@@ -199,10 +199,10 @@ def combine(members, kind: str, out=None, attrs: dict | None = None) -> xr.Datas
         "anisotropy_trimmed": (per_member(np.nan, np.float64, spec("before_anisotropy")),
                                dict(units="1", long_name="anisotropy of the long-axis fabric of "
                                     "the trimmed specimen, before consolidation")),
-        "bedding_attempts": (per_member(-1, np.int64, lambda m, d, v: None if v is None
-                                        else v["specimen"].get("bedding_attempts", 1)),
-                             dict(units="1", long_name="specimens cut for this member until its "
-                                  "consolidated bedding was within tolerance (-1: none)")),
+        "bedding_cuts": (per_member(-1, np.int64, lambda m, d, v: None if v is None
+                                    else v["specimen"].get("bedding_cuts", 1)),
+                         dict(units="1", long_name="specimens cut and consolidated for this "
+                              "member, of which the one nearest its bedding was kept (-1: none)")),
         "initial_void_ratio": (per_member(np.nan, np.float64, lambda m, d, v: None if v is None
                                           else v["frame"].get("void_ratio", [np.nan])[0]),
                                dict(units="1", long_name="global.nc void_ratio at the first "

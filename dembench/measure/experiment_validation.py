@@ -60,7 +60,9 @@ BOUNDARY_CRITERIA = {"sigma3_rms": 0.02, "sigma1_agreement": 0.03, "steady_from"
 (``sigma3_membrane``), within 2 % RMS of the pressure over the test (every frame after the
 first), and the platen stress within 3 % of the Love-Weber sigma1 in the steady state, here the
 frames from ``steady_from`` x the run's last axial strain on (the global curves' steady states
-start at 5-10 % of 24 %)."""
+start at 5-10 % of 24 %). The same 3 % bounds the Love-Weber sigma1 of all forces against the
+boundary virial (platens and membrane), what the platen criterion stands for once the membrane's
+vertical share on a bulged outline is counted."""
 
 VIRIAL_VARIABLES = ("sigma1_boundary", "sigma1_boundary_virial", "sigma1_love_weber_all")
 
@@ -709,7 +711,7 @@ def specimen_fitness(ds) -> dict:
         return np.asarray(ds[name].transpose(factor, "replicate").values, dtype=np.float64)
 
     measured, aniso, e0 = grid("delta_measured"), grid("anisotropy"), grid("initial_void_ratio")
-    aniso_cut, attempts, size = grid("anisotropy_trimmed"), grid("bedding_attempts"), grid("n_particles")
+    aniso_cut, cuts, size = grid("anisotropy_trimmed"), grid("bedding_cuts"), grid("n_particles")
     # where a deviation comes from: the cut (before consolidation) and the turn's correction
     trimmed, correction = grid("delta_trimmed"), grid("bedding_correction")
     nominal = (np.broadcast_to(fvals.astype(np.float64)[:, None], measured.shape) if factor == "delta"
@@ -723,10 +725,10 @@ def specimen_fitness(ds) -> dict:
     # an N-particle sample of one fabric of intensity a scatters by ~sqrt((1/2 - a^2) / N) in a
     # (the variance of cos 2 theta, its cos 4 theta term neglected): what cuts of a few hundred
     # pentagons differ by even when the deposit is uniform
-    n_mean = float(np.nanmean(np.where(size > 0, size, np.nan))) if np.isfinite(size).any() \
-        else float("nan")
-    sampling_sd = float(np.sqrt(max(0.5 - median ** 2, 0.0) / n_mean)) / median \
-        if np.isfinite(n_mean) and median > 0 else float("nan")
+    # (mixed sizes: the mean of 1/N, the variance of a specimen drawn at random among them)
+    inverse_n = np.where(size > 0, 1.0 / np.where(size > 0, size, 1.0), np.nan)
+    sampling_sd = float(np.sqrt(max(0.5 - median ** 2, 0.0) * np.nanmean(inverse_n))) / median \
+        if np.isfinite(inverse_n).any() and median > 0 else float("nan")
     rows = []
     for f in range(fvals.size):
         for r in range(reps.size):
@@ -739,7 +741,7 @@ def specimen_fitness(ds) -> dict:
                          "anisotropy_relative": float(relative[f, r]),
                          "anisotropy_trimmed": float(aniso_cut[f, r]),
                          "anisotropy_kept": float(kept[f, r]),
-                         "bedding_attempts": int(attempts[f, r]) if attempts[f, r] >= 1 else None,
+                         "bedding_cuts": int(cuts[f, r]) if cuts[f, r] >= 1 else None,
                          "initial_void_ratio": float(e0[f, r]),
                          "delta_ok": bool(abs(deviation[f, r]) <= c["delta_tolerance"]),
                          "anisotropy_ok": bool(abs(relative[f, r]) <= c["anisotropy_tolerance"]),
@@ -919,10 +921,7 @@ def _claims(rep, factor, alpha) -> list[dict]:
                                 f"{_fmtp(bd['sigma3_agreement_range'][1], '+.2%')}); of it the membrane's "
                                 f"vertical share on the bulged outline "
                                 f"{_fmtp(bd['membrane_share_range'][0], '+.2%')} to "
-                                f"{_fmtp(bd['membrane_share_range'][1], '+.2%')}, while all forces' "
-                                f"Love-Weber sigma1 meets the boundary virial within "
-                                f"{_fmtp(bd['virial_agreement_range'][0], '+.2%')} to "
-                                f"{_fmtp(bd['virial_agreement_range'][1], '+.2%')}"})
+                                f"{_fmtp(bd['membrane_share_range'][1], '+.2%')} (next claim)"})
         # what the platen criterion stands for once the membrane's share is counted: the load on
         # the whole boundary against the specimen's average stress (docs/experiments.md)
         out.append({"claim": f"The boundary's load (platens and membrane) and the Love-Weber sigma1 "
@@ -1168,7 +1167,7 @@ def markdown_report(rep: dict, title: str = "Validation") -> str:
             L.append(f"| {r['factor']} | {r['replicate']} | {_fmtp(r['delta_nominal'], '.1f')} | "
                      f"{_fmtp(r['delta_measured'], '.2f')} | {_fmtp(r['delta_deviation'], '+.2f')} | "
                      f"{_fmtp(r.get('trimmed_deviation'), '+.2f')} | "
-                     f"{_fmtp(r.get('bedding_correction'), '+.2f')} | {r.get('bedding_attempts') or 'n/a'} | "
+                     f"{_fmtp(r.get('bedding_correction'), '+.2f')} | {r.get('bedding_cuts') or 'n/a'} | "
                      f"{_fmtp(r['anisotropy'], '.3f')} | {_fmtp(r['anisotropy_relative'], '+.1%')} | "
                      f"{_fmtp(r.get('anisotropy_kept'), '+.1%')} | "
                      f"{_fmtp(r['initial_void_ratio'], '.4f')} |")

@@ -84,7 +84,9 @@ def test_size_effect_deposit_is_fabricates_and_the_sweeps_holds_every_turned_spe
     (dict(kind="bedding_sweep", factors=(0,), replicates=1, n_particles=100, align_bedding=True,
           bedding_tolerance=0.0), r"bedding_tolerance = 0.0: allowed range \(0, 90\)"),
     (dict(kind="bedding_sweep", factors=(0,), replicates=1, n_particles=100, align_bedding=True,
-          bedding_tolerance=2.0, bedding_attempts=0), "bedding_attempts = 0: allowed range >= 1"),
+          bedding_tolerance=2.0, bedding_attempts=0), "bedding_attempts = 0: allowed range integers >= 1"),
+    (dict(kind="bedding_sweep", factors=(0,), replicates=1, n_particles=100, align_bedding=True,
+          bedding_tolerance=2.0, bedding_attempts=2.5), "bedding_attempts = 2.5: allowed range integers"),
 ])
 def test_protocol_refuses_what_cannot_be_an_experiment(kw, match):
     with pytest.raises(ValueError, match=match):
@@ -145,53 +147,87 @@ def test_the_trimmed_specimen_is_turned_by_delta_or_aligned_with_it():
                                       trim(a, 60, 2.2).positions)       # B out of A, as before
 
 
-def test_the_next_cut_at_a_bedding_is_another_turn_within_the_tolerance():
-    from dembench.experiment import trimmed_specimen
+def test_a_further_cut_is_another_specimen_of_the_deposit_at_the_same_bedding():
+    from dembench.experiment import RECUT_SHIFT, trimmed_specimen
     from dembench.specimen import Specimen, rotate, trim
 
     dep = Specimen.load(DATA / "specimen_200.nc")
-    sweep = Protocol("bedding_sweep", (60,), 1, n_particles=60, align_bedding=True)
+    sweep = Protocol("bedding_sweep", (60,), 1, n_particles=40, align_bedding=True,
+                     bedding_tolerance=2.0, bedding_attempts=3)
+    assert [sweep.recut_shift(k) for k in range(5)] == \
+        [0.0, RECUT_SHIFT, -RECUT_SHIFT, 2 * RECUT_SHIFT, -2 * RECUT_SHIFT]
     member = sweep.members()[0]
     cuts = [trimmed_specimen(sweep, member, dep, k) for k in range(3)]
-    corrections = [c.attrs["bedding_correction"] for c in cuts]
-    assert len(set(corrections)) == 3
-    for cut, c in zip(cuts, corrections):
-        # within trim_at_bedding's 0.25 deg while turns give it (this small deposit has two)
-        assert abs(nearest_angle(cut.orientation_fabric()[0], 60.0) - 60.0) <= 0.3
-        turned = trim(rotate(dep, 60.0 + c), 60, 2.2)            # what the correction says
-        np.testing.assert_array_equal(turned.positions, cut.positions)
-    with pytest.raises(ValueError, match="skip = -1: allowed range >= 0"):
-        trimmed_specimen(sweep, member, dep, -1)
+    # the first is the one a protocol without the tolerance cuts, bit for bit
+    plain = Protocol("bedding_sweep", (60,), 1, n_particles=40, align_bedding=True)
+    np.testing.assert_array_equal(trimmed_specimen(plain, member, dep).positions, cuts[0].positions)
+    width = 2.0 * cuts[0].attrs["trim_half_width"]
+    for k, cut in enumerate(cuts):
+        # moved across its width (the turned frame's x) by the shift, turned as recorded
+        turned = rotate(dep, 60.0 + cut.attrs["bedding_correction"])
+        centre = turned.positions.mean(axis=0) + [sweep.recut_shift(k) * width, 0.0]
+        np.testing.assert_array_equal(trim(turned, 40, 2.2, center=centre).positions, cut.positions)
+        assert cut.attrs.get("cut_offset", 0.0) == pytest.approx(sweep.recut_shift(k) * width)
+    # other particles: a move of a quarter of the width renews about a quarter of them
+    def keys(cut):
+        return {tuple(np.round(p, 9)) for p in rotate(cut, -60.0 - cut.attrs["bedding_correction"]).positions}
+    for a, b in ((0, 1), (0, 2), (1, 2)):
+        # compare in the deposit's frame: turn each cut back by its own turn
+        shared = len(keys(cuts[a]) & keys(cuts[b])) / 40
+        assert shared < 0.9, (a, b, shared)
 
 
 @pytest.mark.heavy
-def test_a_member_cut_again_after_missing_the_bedding_keeps_the_nearest_and_says_so(tmp_path):
+def test_a_member_cut_again_after_missing_the_bedding_keeps_the_nearest_and_resumes(tmp_path):
+    from dembench import experiment
     from dembench.experiment import member_specimen
     from dembench.specimen import Specimen
 
     short = dict(tolerance=0.05, kinetic_tolerance=1e-3, max_steps=30000)
-    # 0.001 deg: no cut meets it, so every attempt is made and the nearest is kept
+    rain = {"gravity": 5000.0, "max_steps": 60000}
+    # 0.001 deg: no cut meets it, so every cut is made and the nearest is kept
     sweep = Protocol("bedding_sweep", (30,), 1, n_particles=60, seed=4, align_bedding=True,
-                     bedding_tolerance=0.001, bedding_attempts=2,
-                     pluviation={"gravity": 5000.0, "max_steps": 60000}, consolidation=short)
+                     bedding_tolerance=0.001, bedding_attempts=2, pluviation=rain,
+                     consolidation=short)
     member = sweep.members()[0]
-    with pytest.warns(UserWarning, match=r"delta_30_rep_0\.nc: the long axes point \d+\.\d+ "
-                                         r"deg from delta after 2 cuts, more than "
-                                         r"bedding_tolerance 0\.001"):
-        sp = Specimen.load(member_specimen(sweep, member, tmp_path))
-    a = sp.attrs
-    corrections = [float(x) for x in a["bedding_cut_corrections"].split(",")]
-    deviations = [float(x) for x in a["bedding_deviations"].split(",")]
-    assert a["bedding_attempts"] == 2 and corrections[0] != corrections[1]
-    assert a["delta_measured"] - 30.0 == pytest.approx(min(deviations, key=abs), abs=1e-4)
-    assert a["bedding_correction"] == pytest.approx(corrections[int(np.argmin(np.abs(deviations)))],
-                                                    abs=1e-4)
+    # killed in its second cut: the next maker resumes from the first cut's checkpoints
+    real, calls = experiment._consolidated, []
+
+    def dies_in_the_second(protocol, member, cut, work, progress):
+        calls.append(Path(work).name)
+        if Path(work).name == "cut_1" and len(calls) == 2:
+            raise KeyboardInterrupt
+        return real(protocol, member, cut, work, progress)
+
+    experiment._consolidated = dies_in_the_second
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            member_specimen(sweep, member, tmp_path / "killed")
+        with pytest.warns(UserWarning, match=r"delta_30_rep_0\.nc: the long axes point \d+\.\d+ deg "
+                                             r"from delta in the nearest of 2 cut\(s\), more than "
+                                             r"bedding_tolerance 0\.001"):
+            resumed = Specimen.load(member_specimen(sweep, member, tmp_path / "killed"))
+    finally:
+        experiment._consolidated = real
+    shutil.copytree(tmp_path / "killed" / "deposits", tmp_path / "whole" / "deposits")
+    with pytest.warns(UserWarning, match="nearest of 2 cut"):
+        whole = Specimen.load(member_specimen(sweep, member, tmp_path / "whole"))
+    np.testing.assert_array_equal(resumed.positions, whole.positions)
+    np.testing.assert_array_equal(resumed.angles, whole.angles)
+    a = whole.attrs
+    deviations = [float(x) for x in a["bedding_cut_deviations"].split(",")]
+    assert a["bedding_cuts"] == 2 and len(deviations) == 2
+    assert abs(a["delta_measured"] - 30.0) == pytest.approx(min(deviations), abs=1e-4)
+    assert resumed.attrs["bedding_cut_deviations"] == a["bedding_cut_deviations"]
     # the first cut is the one a protocol without the tolerance makes, bit for bit
     once = Protocol("bedding_sweep", (30,), 1, n_particles=60, seed=4, align_bedding=True,
-                    pluviation={"gravity": 5000.0, "max_steps": 60000}, consolidation=short)
-    shutil.copytree(tmp_path / "deposits", tmp_path / "once" / "deposits")   # the same deposit
-    first = Specimen.load(member_specimen(once, once.members()[0], tmp_path / "once")).attrs
-    assert first["delta_measured"] - 30.0 == pytest.approx(deviations[0], abs=1e-4)
+                    pluviation=rain, consolidation=short)
+    assert once.deposit_size() != sweep.deposit_size()             # the sweep's holds the moves
+    first = real(once, member, experiment.trimmed_specimen(sweep, member, Specimen.load(
+        next((tmp_path / "whole" / "deposits").glob("*.nc")))), tmp_path / "first", None)
+    assert abs(first.attrs["delta_measured"] - 30.0) == pytest.approx(deviations[0], abs=1e-4)
+    if deviations[0] <= deviations[1]:
+        np.testing.assert_array_equal(first.positions, whole.positions)
 
 
 def test_nearest_angle_writes_a_direction_next_to_the_nominal_one():
@@ -429,6 +465,21 @@ def test_target_void_ratio_reaches_the_protocol_and_a_bad_one_names_its_key():
     with pytest.raises(_config.ConfigError, match=r"experiment\.consolidation_rotation = 'locked': "
                                                   r"allowed values \('free', 'restrained'\)"):
         protocol("experiment.consolidation_rotation=locked")
+    # the sweep cuts again within 2 deg, up to 3 cuts; its smoke scale once; a bad count names
+    # the key where it was set
+    sweep = protocol("experiment=bedding_sweep")
+    assert (sweep.bedding_tolerance, sweep.bedding_attempts) == (2.0, 3)
+    assert protocol("experiment=bedding_sweep", "scale=smoke").bedding_attempts == 1
+    assert protocol("experiment=bedding_sweep", "experiment.bedding_tolerance=null").digest() != \
+        sweep.digest()
+    with pytest.raises(_config.ConfigError, match=r"  experiment\.bedding_attempts = 0: allowed"):
+        protocol("experiment=bedding_sweep", "experiment.bedding_attempts=0")
+    with pytest.raises(_config.ConfigError, match=r"  experiment\.scales\.smoke\.bedding_attempts = "
+                                                  r"0: allowed range integers >= 1"):
+        protocol("experiment=bedding_sweep", "scale=smoke", "experiment.scales.smoke.bedding_attempts=0")
+    with pytest.raises(_config.ConfigError, match=r"  experiment\.bedding_tolerance = 2\.0: only the "
+                                                  r"bedding sweep with align_bedding"):
+        protocol("experiment=bedding_sweep", "experiment.align_bedding=false")
 
 
 def test_the_plans_cpu_time_leaves_out_the_probes_wait():

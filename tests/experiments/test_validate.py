@@ -252,9 +252,9 @@ def test_specimen_fitness_against_the_issues_criteria():
     cut[1, 0] = 0.36                                               # lost 1/6 in consolidation
     cut[2, 1] = 0.33                                               # gained 4.5 %
     ds["anisotropy_trimmed"] = (("delta", "replicate"), cut)
-    attempts = np.ones((4, 2), dtype=np.int64)
-    attempts[1, 1] = 3
-    ds["bedding_attempts"] = (("delta", "replicate"), attempts)
+    cuts = np.ones((4, 2), dtype=np.int64)
+    cuts[1, 1] = 3
+    ds["bedding_cuts"] = (("delta", "replicate"), cuts)
     sp = ev.specimen_fitness(ds)
     rows = {(r["factor"], r["replicate"]): r for r in sp["rows"]}
     assert rows[(0.0, 0)]["delta_deviation"] == pytest.approx(1.0)
@@ -265,13 +265,13 @@ def test_specimen_fitness_against_the_issues_criteria():
     assert not rows[(90.0, 0)]["void_ratio_ok"] and rows[(90.0, 1)]["void_ratio_ok"]
     assert rows[(30.0, 0)]["anisotropy_kept"] == pytest.approx(-1 / 6)
     assert not rows[(30.0, 0)]["anisotropy_kept_ok"] and rows[(60.0, 1)]["anisotropy_kept_ok"]
-    assert rows[(30.0, 1)]["bedding_attempts"] == 3
+    assert rows[(30.0, 1)]["bedding_cuts"] == 3
     assert sp["summary"] == {"delta_ok": {"n": 8, "met": 7}, "anisotropy_ok": {"n": 8, "met": 7},
                              "anisotropy_kept_ok": {"n": 8, "met": 7},
                              "void_ratio_ok": {"n": 8, "met": 7}}
     # sampling: sqrt((1/2 - a^2) / N) / a at the median a = 0.30 and the members' N
-    n = float(ds["n_particles"].mean())
-    assert sp["anisotropy_sampling_sd"] == pytest.approx(np.sqrt((0.5 - 0.09) / n) / 0.30)
+    n = ds["n_particles"].values
+    assert sp["anisotropy_sampling_sd"] == pytest.approx(np.sqrt((0.5 - 0.09) * np.mean(1.0 / n)) / 0.30)
     assert sp["anisotropy_relative_sd"] == pytest.approx(np.std(aniso / 0.30 - 1.0, ddof=1))
     assert sp["largest_delta_deviation"] == pytest.approx(2.5)
     rep = ev.validate(ds)
