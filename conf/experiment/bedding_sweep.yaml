@@ -20,8 +20,8 @@ kind: bedding_sweep
 # consolidation_friction on). null: one consolidation, whatever e0 it gives. A specimen that
 # misses the target is used as it is, with a warning (void_ratio_reached = 0).
 # The former protocol (deposition_friction 0.5, align_bedding false, rotation free,
-# consolidation_friction 0.03) reached e0 but left 19 of the reduced sweep's 21 specimens
-# more than 2 deg off delta.
+# consolidation_friction 0.03, and bedding_tolerance null) reached e0 but left 19 of the reduced
+# sweep's 21 specimens more than 2 deg off delta.
 target_void_ratio: 0.173
 deposition_friction: 0.0
 align_bedding: true

@@ -20,7 +20,7 @@ target_void_ratio: 0.173
 # anisotropy by 18-43 %); restrained holds them by springs at consolidation_friction and
 # searches e0 on the release's friction (from release_friction), as the bedding sweep does
 # since 2026-12-22 with deposition_friction 0 and align_bedding. The size effect keeps the
-# former protocol: its full run is under way, and B and C are cut out of A's centre, so
+# former protocol: its full run was started on it, and B and C are cut out of A's centre, so
 # align_bedding (which turns the deposit for A) would not align them.
 deposition_friction: 0.5
 consolidation_rotation: free
