@@ -536,6 +536,51 @@ def network_stiffness(pairs, pair_c, pair_chord, pair_point, pair_normal, wall_p
                                wall_normal[p, 1], k_n, kt, k_rock)
 
 
+@njit
+def largest_scaled_eigenvalues(a, inv_mass, inv_inertia, out):
+    """Largest eigenvalue (N,) of M_i^-1/2 A_i M_i^-1/2, A_i the rows (N, 6) of
+    ``network_stiffness`` (upper triangle xx, xy, x-theta, yy, y-theta, theta-theta).
+
+    Cyclic Jacobi rotations on each 3 x 3 matrix, a fixed number of sweeps (quadratic
+    convergence: 3 x 3 matrices are diagonal to rounding after 4-5): +, -, x, / and
+    sqrt only, so that the result is the same bits on every IEEE machine, where
+    LAPACK's ``eigvalsh`` picks kernels by the CPU (an AVX2 and an AVX-512 machine gave
+    time steps differing in the last bits, and trajectories with them).
+    """
+    m = np.empty((3, 3))
+    for i in range(a.shape[0]):
+        sm, sr = np.sqrt(inv_mass[i]), np.sqrt(inv_inertia[i])
+        scale = (sm, sm, sr)
+        m[0, 0], m[0, 1], m[0, 2] = a[i, 0], a[i, 1], a[i, 2]
+        m[1, 1], m[1, 2], m[2, 2] = a[i, 3], a[i, 4], a[i, 5]
+        for r in range(3):
+            for c in range(r, 3):
+                m[r, c] *= scale[r] * scale[c]
+                m[c, r] = m[r, c]
+        for _ in range(8):
+            for p, q in ((0, 1), (0, 2), (1, 2)):
+                apq = m[p, q]
+                if apq == 0.0:
+                    continue
+                theta = (m[q, q] - m[p, p]) / (2.0 * apq)
+                if abs(theta) > 1e150:           # theta^2 would overflow: t ~ 1 / (2 theta)
+                    t = 0.5 / theta
+                else:
+                    t = 1.0 / (abs(theta) + np.sqrt(theta * theta + 1.0))
+                    if theta < 0.0:
+                        t = -t
+                c = 1.0 / np.sqrt(t * t + 1.0)
+                s = t * c
+                m[p, p] -= t * apq
+                m[q, q] += t * apq
+                m[p, q] = m[q, p] = 0.0
+                r = 3 - p - q
+                arp, arq = m[r, p], m[r, q]
+                m[r, p] = m[p, r] = c * arp - s * arq
+                m[r, q] = m[q, r] = s * arp + c * arq
+        out[i] = max(m[0, 0], m[1, 1], m[2, 2])
+
+
 # --------------------------------------------------------------------------- neighbour search
 
 @njit

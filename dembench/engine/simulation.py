@@ -459,16 +459,9 @@ class Simulation:
         K.network_stiffness(nl.pairs, nl.pair_c, pb["chord"], pb["point"], pb["normal"],
                             nl.wall_pairs, wb["chord"], wb["point"], wb["normal"],
                             self.state.positions, b.size, self.kn, self._loaded_kt(), a)
-        sm = np.sqrt(b.inv_mass)
-        sr = np.sqrt(b.inv_inertia)
-        scaled = np.empty((self.n, 3, 3))
-        scaled[:, 0, 0] = a[:, 0] * sm * sm
-        scaled[:, 0, 1] = scaled[:, 1, 0] = a[:, 1] * sm * sm
-        scaled[:, 0, 2] = scaled[:, 2, 0] = a[:, 2] * sm * sr
-        scaled[:, 1, 1] = a[:, 3] * sm * sm
-        scaled[:, 1, 2] = scaled[:, 2, 1] = a[:, 4] * sm * sr
-        scaled[:, 2, 2] = a[:, 5] * sr * sr
-        return np.linalg.eigvalsh(scaled)[:, -1]
+        out = np.empty(self.n)
+        K.largest_scaled_eigenvalues(a, b.inv_mass, b.inv_inertia, out)
+        return out
 
     def _check_time_step(self):
         """Stop the run when the contact network has made the time step unstable.

@@ -101,3 +101,34 @@ def test_contact_damping_shortens_the_critical_step_by_the_leapfrog_factor():
     zeta = damping.damping_ratio
     assert damped.critical_dt == pytest.approx(
         plain.critical_dt * (np.sqrt(1.0 + zeta ** 2) - zeta), rel=1e-12)
+
+
+def test_largest_eigenvalue_kernel_agrees_with_lapack_and_uses_ieee_operations_only():
+    """The network bound's eigenvalues: Jacobi rotations (bitwise the same on every CPU)
+    against numpy's eigvalsh, on random PSD matrices over 12 decades, diagonal, zero and
+    repeated-eigenvalue ones, with the mass scaling M^-1/2 A M^-1/2."""
+    from dembench.engine import kernels as K
+
+    rng = np.random.default_rng(7)
+    n = 3000
+    g = rng.normal(size=(n, 3, 3))
+    a3 = g @ np.transpose(g, (0, 2, 1)) * rng.lognormal(0.0, 6.0, size=(n, 1, 1))
+    a3[:10] = np.diag([1.0, 2.0, 3.0])
+    a3[10:20] = 0.0
+    a3[20:30] = 5.0 * np.eye(3)
+    a3[30:40] = np.diag([4.0, 4.0, 1.0])
+    a3[40:50] = [[1.0, 1e-200, 0.0], [1e-200, 2.0, 0.0], [0.0, 0.0, 0.5]]   # theta huge
+    rows = np.stack([a3[:, 0, 0], a3[:, 0, 1], a3[:, 0, 2], a3[:, 1, 1], a3[:, 1, 2],
+                     a3[:, 2, 2]], axis=1)
+    inv_mass, inv_inertia = rng.lognormal(0.0, 2.0, n), rng.lognormal(0.0, 2.0, n)
+    out = np.empty(n)
+    K.largest_scaled_eigenvalues(rows, inv_mass, inv_inertia, out)
+    d = np.sqrt(np.stack([inv_mass, inv_mass, inv_inertia], axis=1))
+    expected = np.linalg.eigvalsh(a3 * d[:, :, None] * d[:, None, :])[:, -1]
+    scale = np.maximum(np.abs(expected), 1e-300)
+    np.testing.assert_array_less(np.abs(out - expected) / scale, 1e-13)
+    assert np.all(out[10:20] == 0.0)
+    # diag(1, 2, 3) scaled by (1/m, 1/m, 1/I): the largest of 2/m and 3/I (no rotation made;
+    # sqrt(x)^2 is x to a rounding)
+    np.testing.assert_allclose(out[:10], np.maximum(2.0 * inv_mass[:10], 3.0 * inv_inertia[:10]),
+                               rtol=1e-15)

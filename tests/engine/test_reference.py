@@ -17,6 +17,13 @@ experiments use:
 * ``wedge_resumed``: the wedge resumed from the stored checkpoint of step 600,
   which must continue to the same bits as the unbroken run.
 
+``servo_packing``'s entries were made again on 2026-12-23, and only they: its time
+step follows the network bound, whose eigenvalues came from LAPACK's ``eigvalsh``,
+which differs in the last bits between an AVX-512 and an AVX2 machine (the test
+failed from step 550 on the latter). They now come from a Jacobi kernel of IEEE
+operations (``kernels.largest_scaled_eigenvalues``); the other scenes' bits did not
+change.
+
 Every 50 steps a SHA-256 digest of the state is compared; at the end the full
 arrays are compared with ``np.array_equal`` (and their largest difference is
 reported on failure). Regenerate only deliberately:
