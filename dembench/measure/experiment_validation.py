@@ -726,9 +726,9 @@ def specimen_fitness(ds) -> dict:
     # (the variance of cos 2 theta, its cos 4 theta term neglected): what cuts of a few hundred
     # pentagons differ by even when the deposit is uniform
     # (mixed sizes: the mean of 1/N, the variance of a specimen drawn at random among them)
-    inverse_n = np.where(size > 0, 1.0 / np.where(size > 0, size, 1.0), np.nan)
-    sampling_sd = float(np.sqrt(max(0.5 - median ** 2, 0.0) * np.nanmean(inverse_n))) / median \
-        if np.isfinite(inverse_n).any() and median > 0 else float("nan")
+    inverse_n = 1.0 / size[size > 0]                     # members with a size (NaN, -1 left out)
+    sampling_sd = float(np.sqrt(max(0.5 - median ** 2, 0.0) * inverse_n.mean())) / median \
+        if inverse_n.size and median > 0 else float("nan")
     rows = []
     for f in range(fvals.size):
         for r in range(reps.size):
