@@ -108,7 +108,7 @@ class Protocol:
     pluviation : further keyword arguments of ``dembench.specimen.pluviate``
         (shapes, deposition stiffness, max_steps...)
     consolidation : further keyword arguments of ``dembench.specimen.consolidate``
-        (tolerance, max_steps...)
+        (tolerance, max_steps, rattlers...)
     align_bedding : cut the specimen out of the deposit (A for the size effect) with
         ``dembench.specimen.trim_at_bedding``, so that its long axes point at delta
         before consolidation, rather than turning the deposit by delta exactly
@@ -264,6 +264,10 @@ class Protocol:
             del d["bedding_tolerance"], d["bedding_attempts"]
         if d.get("target_void_ratio") is not None and self.searched_friction != "friction":
             d["searched_friction"] = self.searched_friction
+        # consolidate's stop criterion left the rattlers out from 2026-12-23 on: the
+        # specimens made before, with them counted, keep their digests
+        if d["consolidation"].pop("rattlers", "excluded") == "excluded":
+            d["rattlers"] = "excluded"
         return hashlib.sha256(json.dumps(d, sort_keys=True, default=float).encode()).hexdigest()
 
     def deposit_digest(self) -> str:

@@ -488,6 +488,8 @@ def trim_at_bedding(deposit: Specimen, delta: float, n_particles: int,
 
 ROTATION_MODES = ("free", "restrained")
 """How ``consolidate`` lets the particles turn while the walls compact the specimen."""
+RATTLER_MODES = ("excluded", "included")
+"""Whether ``consolidate``'s kinetic stop criterion counts the rattlers."""
 
 RELEASE_FRICTION = 0.5
 """``consolidate``'s default friction for the release of a restrained consolidation."""
@@ -498,7 +500,7 @@ def consolidate(specimen: Specimen, sigma0: float = 100e3, friction: float = 0.1
                 kinetic_tolerance: float = 1e-6, max_steps: int = 2_000_000,
                 progress: bool | None = None, rotation: str = "free",
                 restraint_stiffness: float = 0.01, release_friction: float = RELEASE_FRICTION,
-                checkpoint_dir=None, checkpoint_every: float = 300.0,
+                rattlers: str = "excluded", checkpoint_dir=None, checkpoint_every: float = 300.0,
                 _spring_stage: dict | None = None) -> Specimen:
     """Isotropic compression to ``sigma0`` by four servo-controlled walls, gravity off.
 
@@ -506,8 +508,8 @@ def consolidate(specimen: Specimen, sigma0: float = 100e3, friction: float = 0.1
     faces; local damping removes kinetic energy. The lowered ``friction`` sets
     the density reached (0 gives the densest state; the paper's dense e = 0.173
     needs a low value). Stops when all four wall stresses are within
-    ``tolerance`` of sigma0 and the kinetic energy is below kinetic_tolerance of
-    the elastic energy, or after ``max_steps`` (per stage).
+    ``tolerance`` of sigma0 and the kinetic energy of the particles that carry load
+    is below kinetic_tolerance of the elastic energy, or after ``max_steps`` (per stage).
 
     Parameters
     ----------
@@ -524,6 +526,14 @@ def consolidate(specimen: Specimen, sigma0: float = 100e3, friction: float = 0.1
         pentagons (benchmarks/specimen_fabric.py) 0.5 moved the direction by
         0.4-1.0 deg and the anisotropy by 3-5 %, the consolidation's 0.03 by 1.8-3.1 deg
         and 9-26 %.
+    rattlers : {"excluded", "included"}
+        Whether the kinetic energy the stop criterion counts includes the rattlers
+        (particles with fewer than two contacts). Local damping acts against a
+        particle's force, so a rattler coasts through its pore undamped: at 200
+        pentagons a few of them held the kinetic energy above 1e-6 of the elastic for
+        150,000-250,000 steps after the loaded skeleton had come to rest (then within
+        1e-4 of sigma0; docs/experiments.md, "Consolidation's stop criterion").
+        ``"included"``: the criterion of the specimens made before 2026-12-23.
     checkpoint_dir, checkpoint_every : as in :func:`pluviate`: a consolidation called
         again after a kill resumes from its newest checkpoint, bit for bit
 
@@ -544,9 +554,14 @@ def consolidate(specimen: Specimen, sigma0: float = 100e3, friction: float = 0.1
         raise ValueError(f"rotation = {rotation!r}: allowed values {ROTATION_MODES}")
     restraint_stiffness = _check("restraint_stiffness", restraint_stiffness, 0.0, low_open=True)
     release_friction = _check("release_friction", release_friction, 0.0)
+    if rattlers not in RATTLER_MODES:
+        raise ValueError(f"rattlers = {rattlers!r}: allowed values {RATTLER_MODES}")
     before = specimen.orientation_fabric()
     run = dict(sigma0=sigma0, kn=kn, tolerance=tolerance, kinetic_tolerance=kinetic_tolerance,
                max_steps=max_steps, progress=progress)
+    if rattlers != "included":
+        # left out at its former value: checkpoints made before the option still resume
+        run["rattlers"] = rattlers
     stage = _stage(checkpoint_dir, checkpoint_every, "consolidate", _specimen_arrays(specimen),
                    friction=friction, rotation=rotation, restraint_stiffness=restraint_stiffness,
                    release_friction=release_friction,
@@ -586,6 +601,7 @@ def consolidate(specimen: Specimen, sigma0: float = 100e3, friction: float = 0.1
     turn = np.degrees(np.abs(out.angles - specimen.angles))
     out.attrs = dict(specimen.attrs, stage="consolidated", sigma0=sigma0,
                      consolidation_friction=friction, normal_stiffness=kn, rotation=rotation,
+                     rattlers=rattlers,
                      before_delta=before[0], before_anisotropy=before[1],
                      delta_measured=delta, anisotropy=anisotropy,
                      turn_median=float(np.median(turn)), **extra, **attrs)
@@ -594,7 +610,8 @@ def consolidate(specimen: Specimen, sigma0: float = 100e3, friction: float = 0.1
 
 
 def _servo_compress(specimen: Specimen, sigma0, kn, friction, tolerance, kinetic_tolerance,
-                    max_steps, progress, effects=(), stage: StageCheckpoint | None = None):
+                    max_steps, progress, rattlers="included", effects=(),
+                    stage: StageCheckpoint | None = None):
     """One servo stage of ``consolidate``: (the specimen at its end, the stage's attributes)."""
     sim, record = stage.resume() if stage is not None else (None, None)
     if sim is None:
@@ -620,8 +637,10 @@ def _servo_compress(specimen: Specimen, sigma0, kn, friction, tolerance, kinetic
             f = sim.wall_force(name)
             stresses[name] = float(abs(f @ sim.wall_normal[sim.wall_index(name)])) / length
         e = sim.energy()
+        kinetic = e["kinetic"] if rattlers == "included" else \
+            float(np.sum(sim.kinetic_energies()[sim.neighbours.contact_counts() >= 2]))
         done = bool(all(abs(v / sigma0 - 1.0) < tolerance for v in stresses.values())
-                    and e["kinetic"] < kinetic_tolerance * e["elastic"])
+                    and kinetic < kinetic_tolerance * e["elastic"])
         if stage is not None:
             stage.save(sim, stresses=stresses)
     if stage is not None and not record["done"]:

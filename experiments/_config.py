@@ -485,6 +485,7 @@ class ExperimentConfig:
     consolidation_friction: float = 0.03   # free: the e0 search's first trial; restrained: the spring stage's
     consolidation_rotation: str = "free"   # free | restrained (dembench.specimen.consolidate)
     release_friction: float = 0.5       # restrained: the release's friction (the e0 search's first)
+    consolidation_rattlers: str = "excluded"  # included: consolidation waits for them (before 2026-12-23)
     deposition_friction: float = 0.5    # interparticle friction while pluviating
     align_bedding: bool = False         # turn so the trimmed fabric points at delta (trim_at_bedding)
     bedding_tolerance: Optional[float] = None  # sweep: cut again when consolidated > this off delta, deg

@@ -96,11 +96,13 @@ def protocol_of(cfg: PaperConfig):
         raise ConfigError(f"invalid configuration:\n  scale = {cfg.scale!r}: allowed values "
                           f"{sorted(e.scales)} (experiment.scales)")
     s = e.scales[cfg.scale]
-    from dembench.specimen import RAIN_DEFAULTS, RELEASE_FRICTION, ROTATION_MODES
+    from dembench.specimen import RAIN_DEFAULTS, RATTLER_MODES, RELEASE_FRICTION, ROTATION_MODES
 
-    if e.consolidation_rotation not in ROTATION_MODES:
-        raise ConfigError(f"invalid configuration:\n  experiment.consolidation_rotation = "
-                          f"{e.consolidation_rotation!r}: allowed values {ROTATION_MODES}")
+    for key, allowed in (("consolidation_rotation", ROTATION_MODES),
+                         ("consolidation_rattlers", RATTLER_MODES)):
+        if getattr(e, key) not in allowed:
+            raise ConfigError(f"invalid configuration:\n  experiment.{key} = "
+                              f"{getattr(e, key)!r}: allowed values {allowed}")
     pluviation = dict(spread=e.spread, mean_size=e.mean_size, size_range=tuple(e.size_range),
                       aspect_ratio=e.aspect_ratio, normal_stiffness=e.deposit_normal_stiffness,
                       density=cfg.material.density)
@@ -113,6 +115,8 @@ def protocol_of(cfg: PaperConfig):
         consolidation["rotation"] = e.consolidation_rotation
         if e.release_friction != RELEASE_FRICTION:
             consolidation["release_friction"] = e.release_friction
+    if e.consolidation_rattlers != "excluded":
+        consolidation["rattlers"] = e.consolidation_rattlers
     pluviation.update(dict(s.pluviation))          # a scale's own keys win
     consolidation.update(dict(s.consolidation))
     try:

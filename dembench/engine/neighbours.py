@@ -161,9 +161,13 @@ class NeighbourList:
         """Indices of the pairs in contact at the last evaluation."""
         return np.flatnonzero(self.contacts["overlap"] > 0.0)
 
+    def contact_counts(self) -> np.ndarray:
+        """(N,) number of contacts (particles and walls) of each particle at the last evaluation."""
+        n = self.bodies.n
+        touching = self.pairs[self.contacts["overlap"] > 0.0]
+        on_wall = self.wall_pairs[self.wall_contacts["overlap"] > 0.0, 0]
+        return np.bincount(touching.ravel(), minlength=n) + np.bincount(on_wall, minlength=n)
+
     def contacts_of(self, i) -> int:
         """Number of contacts (particles and walls) of particle i at the last evaluation."""
-        entries = self.csr_entry[self.csr_start[i]:self.csr_start[i + 1]] >> 1
-        return (int(np.count_nonzero(self.contacts["overlap"][entries] > 0.0))
-                + int(np.count_nonzero(self.wall_contacts["overlap"][
-                    self.wall_start[i]:self.wall_start[i + 1]] > 0.0)))
+        return int(self.contact_counts()[i])

@@ -542,6 +542,12 @@ class Simulation:
             contact_overlap=np.concatenate([pb["overlap"][on], wb["overlap"][won]]),
         )
 
+    def kinetic_energies(self) -> np.ndarray:
+        """(N,) kinetic energy of each particle, translation and rotation, J/m."""
+        b, st = self.bodies, self.state
+        return 0.5 * (np.sum(st.velocities ** 2, axis=1) / b.inv_mass
+                      + st.spins ** 2 / b.inv_inertia)
+
     def coordination_number(self) -> float:
         """Mean number of particle-particle contacts per particle."""
         return 2.0 * float(np.count_nonzero(self.neighbours.contacts["overlap"] > 0.0)) / self.n

@@ -67,6 +67,28 @@ def test_the_neighbour_list_reallocates_when_its_capacity_is_exceeded():
     assert not nl.contacts.overflow
 
 
+def test_contact_counts_and_kinetic_energies_agree_with_a_loop_over_the_contacts():
+    sim = _pile()
+    sim.run(4000)                      # settling: still moving, mostly touching
+    nl, st, b = sim.neighbours, sim.state, sim.bodies
+    naive = np.zeros(sim.n, dtype=int)
+    for (i, j), overlap in zip(nl.pairs, nl.contacts["overlap"]):
+        if overlap > 0.0:
+            naive[i] += 1
+            naive[j] += 1
+    for (i, _), overlap in zip(nl.wall_pairs, nl.wall_contacts["overlap"]):
+        naive[i] += overlap > 0.0
+    assert naive.sum() > sim.n          # a pile: most particles touch two or more
+    np.testing.assert_array_equal(nl.contact_counts(), naive)
+    assert [nl.contacts_of(i) for i in range(sim.n)] == list(naive)
+    e = sim.energy()
+    assert e["kinetic"] > 0.0
+    ke = [0.5 * np.dot(v, v) / m + 0.5 * w * w / j
+          for v, w, m, j in zip(st.velocities, st.spins, b.inv_mass, b.inv_inertia)]
+    np.testing.assert_allclose(sim.kinetic_energies(), ke, rtol=1e-14)
+    assert sim.kinetic_energies().sum() == pytest.approx(e["kinetic"], rel=1e-12)
+
+
 def test_effects_are_found_by_name_and_checkpoint_their_current_setting():
     assert {"Gravity", "ContactFriction", "ContactDamping", "LocalDamping", "WallVelocity",
             "WallServo", "MembranePressure"} <= set(effect_types())

@@ -120,7 +120,18 @@ def test_digest_changes_with_any_setting_of_the_specimens():
     del d["align_bedding"], d["bedding_tolerance"], d["bedding_attempts"]
     assert held.digest() != hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()
     d["searched_friction"] = "release_friction"
-    assert held.digest() == hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()
+
+    def sha(d):
+        return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()
+
+    # consolidation counts the rattlers in its stop criterion only when asked: the specimens
+    # made before, which it did for, keep the digest they were made with
+    counted = Protocol("size_effect", (200,), 1, target_void_ratio=0.17,
+                       consolidation={"rotation": "restrained", "rattlers": "included"})
+    assert counted.digest() == sha(d) != held.digest()
+    assert held.digest() == sha(dict(d, rattlers="excluded")) == Protocol(
+        "size_effect", (200,), 1, target_void_ratio=0.17,
+        consolidation={"rotation": "restrained", "rattlers": "excluded"}).digest()
     assert len({Protocol("size_effect", (200, 100), 2, target_void_ratio=t,
                          void_ratio_tolerance=tol).digest()
                 for t in (0.17, 0.173) for tol in (0.005, 0.01)}) == 4
@@ -465,6 +476,13 @@ def test_target_void_ratio_reaches_the_protocol_and_a_bad_one_names_its_key():
     with pytest.raises(_config.ConfigError, match=r"experiment\.consolidation_rotation = 'locked': "
                                                   r"allowed values \('free', 'restrained'\)"):
         protocol("experiment.consolidation_rotation=locked")
+    # rattlers left out of consolidation's stop criterion unless the former one is asked for
+    assert "rattlers" not in default.consolidation
+    assert protocol("experiment.consolidation_rattlers=included").consolidation == \
+        {"rattlers": "included"}
+    with pytest.raises(_config.ConfigError, match=r"experiment\.consolidation_rattlers = 'some': "
+                                                  r"allowed values \('excluded', 'included'\)"):
+        protocol("experiment.consolidation_rattlers=some")
     # the sweep cuts again within 2 deg, up to 3 cuts; its smoke scale once; a bad count names
     # the key where it was set
     sweep = protocol("experiment=bedding_sweep")

@@ -144,6 +144,25 @@ def test_consolidation_reaches_sigma0_and_save_load_round_trip(deposit, tmp_path
     assert back.attrs["sigma0"] == 1e5
 
 
+@pytest.mark.heavy
+def test_consolidation_stops_without_waiting_for_the_rattlers_and_reaches_the_same_state(deposit):
+    """Rattlers coast undamped (local damping acts against a force they do not have)."""
+    cut = trim(deposit, 60, 2.2)
+    skeleton = consolidate(cut, 1e5, 0.1, tolerance=0.01)
+    everything = consolidate(cut, 1e5, 0.1, tolerance=0.01, rattlers="included")
+    assert (skeleton.attrs["rattlers"], everything.attrs["rattlers"]) == ("excluded", "included")
+    assert skeleton.attrs["converged"] == everything.attrs["converged"] == 1
+    # measured: 46,000 against 58,000 steps, void ratio 0.23799 against 0.23795, long axes
+    # 29.70 against 29.65 deg
+    assert skeleton.attrs["consolidation_steps"] < everything.attrs["consolidation_steps"]
+    assert skeleton.void_ratio == pytest.approx(everything.void_ratio, abs=1e-3)
+    (a0, i0), (a1, i1) = skeleton.orientation_fabric(), everything.orientation_fabric()
+    assert abs(a0 - a1) < 0.5 and i0 == pytest.approx(i1, rel=0.02)
+    with pytest.raises(ValueError, match=r"rattlers = 'ignored': allowed values \('excluded', "
+                                         r"'included'\)"):
+        consolidate(cut, rattlers="ignored")
+
+
 @pytest.mark.parametrize("kw, match", [
     (dict(n_particles=5), "n_particles = 5: allowed range >= 10"),
     (dict(n_particles=50, friction=-0.1), "friction"),
