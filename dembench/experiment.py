@@ -104,6 +104,8 @@ class Protocol:
         1-8 consolidations per specimen, 1-3 measured), or None for one consolidation at
         ``consolidation_friction``
     void_ratio_tolerance : accepted |e0 - target_void_ratio|
+    void_ratio_slope : None, or the d e0 / d friction (> 0) that places the search's second
+        trial (``consolidate_to_void_ratio``'s ``slope``); None: friction 0 or twice the first
     normal_stiffness : k_n of the consolidation, Pa (the biaxial test's)
     pluviation : further keyword arguments of ``dembench.specimen.pluviate``
         (shapes, deposition stiffness, max_steps...)
@@ -133,6 +135,7 @@ class Protocol:
     normal_stiffness: float = 3e9
     target_void_ratio: float | None = None
     void_ratio_tolerance: float = 0.005
+    void_ratio_slope: float | None = None
     pluviation: dict = field(default_factory=dict)
     consolidation: dict = field(default_factory=dict)
     align_bedding: bool = False
@@ -156,6 +159,9 @@ class Protocol:
         if not 0.0 < self.void_ratio_tolerance < 0.5:
             raise ValueError(f"void_ratio_tolerance = {self.void_ratio_tolerance!r}: allowed "
                              f"range (0, 0.5)")
+        if self.void_ratio_slope is not None and not self.void_ratio_slope > 0.0:
+            raise ValueError(f"void_ratio_slope = {self.void_ratio_slope!r}: allowed range "
+                             f"> 0, or None to bracket from friction 0")
         if self.target_void_ratio is not None:
             # the friction the search starts from: it tries frictions up to 1
             from .specimen import RELEASE_FRICTION
@@ -256,7 +262,10 @@ class Protocol:
         d = asdict(self)
         d["factors"] = list(d["factors"])
         # keys at their off values are left out: the digests of experiments made before them
+        if d["void_ratio_slope"] is None:
+            del d["void_ratio_slope"]
         if d["target_void_ratio"] is None:
+            d.pop("void_ratio_slope", None)
             del d["target_void_ratio"], d["void_ratio_tolerance"]
         if not d["align_bedding"]:
             del d["align_bedding"]
@@ -392,7 +401,7 @@ def _consolidated(protocol: Protocol, member: Member, cut, work, progress):
                                      protocol.void_ratio_tolerance,
                                      protocol.consolidation_friction, out_of_reach="nearest",
                                      checkpoint_dir=work, searched=protocol.searched_friction,
-                                     **kw)
+                                     slope=protocol.void_ratio_slope, **kw)
 
 
 def member_specimen(protocol: Protocol, member: Member, folder, progress=None) -> Path:

@@ -676,7 +676,8 @@ def consolidate_to_void_ratio(specimen: Specimen, target: float, sigma0: float =
                               void_ratio_tolerance: float = 0.005, friction: float = 0.03,
                               max_friction: float = 1.0, max_trials: int = 8,
                               out_of_reach: str = "raise", checkpoint_dir=None,
-                              searched: str = "friction", **consolidation) -> Specimen:
+                              searched: str = "friction", slope: float | None = None,
+                              **consolidation) -> Specimen:
     """Consolidate at the interparticle friction that gives the initial void ratio ``target``.
 
     The friction while compacting sets the density (0: the densest state), so
@@ -708,6 +709,13 @@ def consolidate_to_void_ratio(specimen: Specimen, target: float, sigma0: float =
         bedding but also the looseness, and the friction of the release, free to turn,
         sets e0 (at 200 pentagons from a deposit rained at friction 0: 0.153-0.167 at
         0.05, 0.172-0.178 at 0.2, 0.195-0.200 at 0.5)
+    slope : None, or the expected d e0 / d friction (> 0) near ``target``. With it, the
+        second trial goes where this slope puts the target from the first trial (the
+        friction at least 0; up to ``max_friction``) instead of to friction 0 or to twice the
+        first; then the search brackets and refines as without. At 200 pentagons a release
+        at friction 0 took 172,000 steps against 37,000 at other frictions (the reduced
+        sweep, 2026-12-23, where the first trial to the kept one measured 0.067-0.124, median
+        0.090)
     **consolidation : further keyword arguments of :func:`consolidate`
 
     Returns
@@ -740,6 +748,8 @@ def consolidate_to_void_ratio(specimen: Specimen, target: float, sigma0: float =
         first = _check("release_friction",
                        consolidation.pop("release_friction", RELEASE_FRICTION), 0.0)
     max_friction = _check("max_friction", max_friction, first, low_open=True)
+    if slope is not None:
+        slope = _check("slope", slope, 0.0, low_open=True)
     max_trials = int(max_trials)
     if max_trials < 1:
         raise ValueError(f"max_trials = {max_trials!r}: allowed range >= 1")
@@ -774,21 +784,31 @@ def consolidate_to_void_ratio(specimen: Specimen, target: float, sigma0: float =
     if abs(r) <= tolerance:
         return finish(True)
     if r > 0:                            # too loose: towards the densest state
-        hi = (first, r)
-        if first > 0.0 and len(trials) >= max_trials:
-            return finish(False)
-        r0 = r if first == 0.0 else trial(0.0)
-        if abs(r0) <= tolerance:
-            return finish(True)
-        if r0 > 0:
-            if out_of_reach == "nearest":
+        hi, lo = (first, r), None
+        guess = 0.0 if slope is None else max(first - r / slope, 0.0)
+        if guess > 0.0 and len(trials) < max_trials:
+            rg = trial(guess)
+            if abs(rg) <= tolerance:
+                return finish(True)
+            if rg > 0:
+                hi = (guess, rg)
+            else:
+                lo = (guess, rg)
+        if lo is None:                   # not bracketed yet: friction 0 is the densest
+            if hi[0] > 0.0 and len(trials) >= max_trials:
                 return finish(False)
-            raise ValueError(f"target = {target:g}: below the densest state of this specimen "
-                             f"(e0 = {target + r0:.4f} at {searched} 0, tolerance {tolerance:g}); "
-                             f"lower the target or make a denser deposit")
-        lo = (0.0, r0)
+            r0 = hi[1] if hi[0] == 0.0 else trial(0.0)
+            if abs(r0) <= tolerance:
+                return finish(True)
+            if r0 > 0:
+                if out_of_reach == "nearest":
+                    return finish(False)
+                raise ValueError(f"target = {target:g}: below the densest state of this "
+                                 f"specimen (e0 = {target + r0:.4f} at {searched} 0, tolerance "
+                                 f"{tolerance:g}); lower the target or make a denser deposit")
+            lo = (0.0, r0)
     else:                                # too dense: more friction, doubled until looser
-        lo, f = (first, r), max(2.0 * first, 0.05)
+        lo, f = (first, r), max(2.0 * first, 0.05) if slope is None else first - r / slope
         while True:
             if len(trials) >= max_trials:
                 return finish(False)

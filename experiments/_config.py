@@ -492,6 +492,7 @@ class ExperimentConfig:
     bedding_attempts: int = 3           # cuts at most per specimen with bedding_tolerance
     target_void_ratio: Optional[float] = 0.173  # e0 every specimen is consolidated to; null: off
     void_ratio_tolerance: float = 0.005
+    void_ratio_slope: Optional[float] = None  # d e0/d friction placing the search's second trial; null: friction 0
     spread: float = 10.0                # deposition: long-axis spread, deg
     mean_size: float = 1e-3             # m
     size_range: List[float] = field(default_factory=lambda: [0.6, 1.4])

@@ -126,6 +126,7 @@ def protocol_of(cfg: PaperConfig):
                         consolidation_friction=e.consolidation_friction,
                         target_void_ratio=e.target_void_ratio if s.void_ratio_search else None,
                         void_ratio_tolerance=e.void_ratio_tolerance,
+                        void_ratio_slope=e.void_ratio_slope,
                         normal_stiffness=cfg.material.normal_stiffness,
                         pluviation=pluviation, consolidation=consolidation,
                         align_bedding=bool(e.align_bedding),

@@ -34,6 +34,10 @@ bedding_attempts: 3
 consolidation_rotation: restrained
 consolidation_friction: 0.0    # the spring stage's
 release_friction: 0.2          # the e0 search's first trial
+# The search's second trial goes where this d e0 / d release friction puts the target (the
+# reduced sweep of 2026-12-23: 0.067-0.124, median 0.090, from the first trial to the kept one),
+# rather than to friction 0, whose release took ~5 x the steps of another. null: friction 0
+void_ratio_slope: 0.09
 seed: 100
 scales:
   full:

@@ -72,6 +72,8 @@ def test_size_effect_deposit_is_fabricates_and_the_sweeps_holds_every_turned_spe
      r"target_void_ratio = 0.0: allowed range \(0, 2\)"),
     (dict(kind="size_effect", factors=(100,), replicates=1, void_ratio_tolerance=0.0),
      "void_ratio_tolerance"),
+    (dict(kind="size_effect", factors=(100,), replicates=1, void_ratio_slope=-0.1),
+     r"void_ratio_slope = -0.1: allowed range > 0"),
     (dict(kind="size_effect", factors=(100,), replicates=1, target_void_ratio=0.17,
           consolidation_friction=1.0), r"consolidation_friction = 1.0: allowed range \[0, 1\)"),
     (dict(kind="size_effect", factors=(100,), replicates=1, target_void_ratio=0.17,
@@ -102,10 +104,13 @@ def test_digest_changes_with_any_setting_of_the_specimens():
                   Protocol("size_effect", (200, 100), 2, target_void_ratio=0.173),
                   Protocol("size_effect", (200, 100), 2, target_void_ratio=0.173,
                            void_ratio_tolerance=0.01),
+                  Protocol("size_effect", (200, 100), 2, target_void_ratio=0.173,
+                           void_ratio_slope=0.09),
                   Protocol("size_effect", (200, 100), 2, align_bedding=True)):
         assert other.digest() != a.digest()
     # left out at its default, so that folders made before the key keep their digest
     assert a.digest() == Protocol("size_effect", (200, 100), 2, align_bedding=False).digest()
+    assert a.digest() == Protocol("size_effect", (200, 100), 2, void_ratio_slope=0.09).digest()
     sweep = dict(kind="bedding_sweep", factors=(0, 45), replicates=1, n_particles=100,
                  align_bedding=True)
     assert Protocol(**sweep).digest() == Protocol(**sweep, bedding_attempts=5).digest()
@@ -117,7 +122,7 @@ def test_digest_changes_with_any_setting_of_the_specimens():
     assert held.searched_friction == "release_friction" and a.searched_friction == "friction"
     d = json.loads(json.dumps(dataclasses.asdict(held), default=float))
     d["factors"] = list(d["factors"])
-    del d["align_bedding"], d["bedding_tolerance"], d["bedding_attempts"]
+    del d["align_bedding"], d["bedding_tolerance"], d["bedding_attempts"], d["void_ratio_slope"]
     assert held.digest() != hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()
     d["searched_friction"] = "release_friction"
 
@@ -487,6 +492,7 @@ def test_target_void_ratio_reaches_the_protocol_and_a_bad_one_names_its_key():
     # the key where it was set
     sweep = protocol("experiment=bedding_sweep")
     assert (sweep.bedding_tolerance, sweep.bedding_attempts) == (2.0, 3)
+    assert sweep.void_ratio_slope == 0.09 and default.void_ratio_slope is None
     assert protocol("experiment=bedding_sweep", "scale=smoke").bedding_attempts == 1
     assert protocol("experiment=bedding_sweep", "experiment.bedding_tolerance=null").digest() != \
         sweep.digest()

@@ -247,6 +247,43 @@ def test_restrained_consolidation_to_a_target_void_ratio_searches_the_release_fr
         consolidate_to_void_ratio(cut, 0.22, searched="spring")
 
 
+def test_the_void_ratio_search_places_its_second_trial_by_the_slope(monkeypatch):
+    """The search's logic on a model e0(friction), concave as measured (no simulation)."""
+    import dembench.specimen as specimen_module
+
+    class Consolidated:
+        def __init__(self, f):
+            self.attrs = dict(consolidation_steps=1, friction=f)
+
+    def model(f):
+        return 0.16 + 0.235 * f - 0.5 * f * f       # 0.160, 0.1785, 0.187 at 0, 0.1, 0.2
+
+    monkeypatch.setattr(specimen_module, "consolidate",
+                        lambda sp, sigma0, checkpoint_dir=None, **kw: Consolidated(kw["friction"]))
+    monkeypatch.setattr(specimen_module, "initial_void_ratio", lambda sp: model(sp.attrs["friction"]))
+
+    def tried(target, first, slope, tolerance=0.002):
+        sp = consolidate_to_void_ratio(None, target, friction=first, slope=slope,
+                                       void_ratio_tolerance=tolerance)
+        return [float(x) for x in sp.attrs["trial_frictions"].split(",")], sp.attrs
+
+    # too loose: the second trial where the slope puts the target, not at friction 0
+    fr, a = tried(0.173, 0.2, 0.09)
+    assert fr[1] == pytest.approx(0.2 - (model(0.2) - 0.173) / 0.09) and 0.0 not in fr
+    assert a["void_ratio_reached"] == 1 and abs(a["initial_void_ratio"] - 0.173) <= 0.002
+    assert tried(0.173, 0.2, None)[0][:2] == [0.2, 0.0]        # without a slope: friction 0
+    # a guess still too loose brackets from friction 0 next
+    fr, a = tried(0.173, 0.2, 1.0)
+    assert fr[:3] == [0.2, pytest.approx(0.2 - (model(0.2) - 0.173)), 0.0]
+    assert a["void_ratio_reached"] == 1
+    # a guess below 0 is friction 0; too dense: above the first, by the slope
+    assert tried(0.173, 0.2, 0.01)[0][:2] == [0.2, 0.0]
+    fr, a = tried(0.173, 0.02, 0.09)
+    assert fr[1] == pytest.approx(0.02 + (0.173 - model(0.02)) / 0.09) and a["void_ratio_reached"]
+    with pytest.raises(ValueError, match=r"slope = 0.0: allowed range > 0.0"):
+        consolidate_to_void_ratio(None, 0.17, slope=0.0)
+
+
 @pytest.mark.heavy
 def test_consolidation_to_a_target_void_ratio_searches_the_friction(deposit, tmp_path):
     # measured (seed 4, 60 of 120, the short consolidation): e0 0.185 / 0.200 / 0.209 / 0.241 /
