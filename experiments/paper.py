@@ -45,9 +45,10 @@ ROOT = Path(__file__).resolve().parents[1]
 LAUNCHERS = ("joblib", "submitit_local", "slurm")
 SCALE_KEYS = {f.name for f in fields(ScaleConfig)}
 
-#: with experiment.bedding_tolerance, the chance that a cut misses it (and another is made): 4 of
-#: the reduced sweep's 21 missed 2 deg after one cut (2026-12-22)
-PREDICTED_BEDDING_MISS = 4 / 21
+#: with experiment.bedding_tolerance, the chance that a cut misses it (and another is made): 15
+#: of the reduced sweep's first cuts in three runs (2026-12-22: 4 of 21, 2026-12-23: 5 of 18, 6 of
+#: 21) missed 2 deg
+PREDICTED_BEDDING_MISS = 15 / 60
 #: the time of a pluviation and of a consolidation, as steps at the biaxial test's measured
 #: cost per particle-step: the reduced runs of 2026-12-21 (tests at 0.6-0.7 M particle-steps
 #: per CPU-second) took 0.31-0.34 CPU-s per particle for a deposit of 940 pentagons (~200,000
@@ -56,12 +57,16 @@ PREDICTED_BEDDING_MISS = 4 / 21
 #: bounded by the scale's max_steps
 PREDICTED_DEPOSITION_STEPS_PER_FALL = 0.85
 PREDICTED_CONSOLIDATION_STEPS = 200_000
-#: a restrained consolidation's steps over a free one's: 325-353 k against 188-233 k at 200
-#: pentagons (benchmarks/specimen_fabric.py), 368-809 k in the reduced sweep (2026-12-21)
-PREDICTED_RESTRAINED_FACTOR = 2.5
-#: the spring stage's share of them (65-70 % in the reduced sweep's trial, 2026-12-21): a
-#: release-friction search runs it once and only the release per trial
-PREDICTED_SPRING_SHARE = 0.67
+#: a restrained consolidation's steps over a free one's: since consolidation leaves the rattlers
+#: out of its stop criterion (2026-12-23), the reduced sweep's spring stages took 82-275 k steps
+#: (mean 155 k) and its releases 72 k on average (166 k at friction 0, 39 k at others), 351 k a
+#: cut in 2.7 trials, which 1.33 x 200 k and the share below give for 2 trials; x 1.2 for what a
+#: consolidation step costs beyond a test step (e0 of every trial, the stage's checks), so that
+#: the specimens' CPU time is that run's (230 s a specimen against the tests' 51 s)
+PREDICTED_RESTRAINED_FACTOR = 1.6
+#: the spring stage's share of one trial (155 k of 227 k): a release-friction search runs it once
+#: and only the release per trial
+PREDICTED_SPRING_SHARE = 0.68
 #: consolidations a specimen takes with experiment.target_void_ratio (the friction search):
 #: 1-3, mean 2, for the reduced size effect's replicate 0 at 0.173 (2026-12-21)
 PREDICTED_SEARCH_TRIALS = 2
