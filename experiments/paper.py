@@ -57,16 +57,16 @@ PREDICTED_BEDDING_MISS = 15 / 60
 #: bounded by the scale's max_steps
 PREDICTED_DEPOSITION_STEPS_PER_FALL = 0.85
 PREDICTED_CONSOLIDATION_STEPS = 200_000
-#: a restrained consolidation's steps over a free one's: since consolidation leaves the rattlers
-#: out of its stop criterion (2026-12-23), the reduced sweep's spring stages took 82-275 k steps
-#: (mean 155 k) and its releases 72 k on average (166 k at friction 0, 39 k at others), 351 k a
-#: cut in 2.7 trials, which 1.33 x 200 k and the share below give for 2 trials; x 1.2 for what a
-#: consolidation step costs beyond a test step (e0 of every trial, the stage's checks), so that
-#: the specimens' CPU time is that run's (230 s a specimen against the tests' 51 s)
-PREDICTED_RESTRAINED_FACTOR = 1.6
-#: the spring stage's share of one trial (155 k of 227 k): a release-friction search runs it once
-#: and only the release per trial
-PREDICTED_SPRING_SHARE = 0.68
+#: a restrained consolidation's cost over a free one's, and (below) the spring stage's share of
+#: one trial (a release-friction search runs the spring stage once, the release per trial).
+#: Fitted to whole runs' time, not to step counts: with these (and a miss rate of 4/21) the plan
+#: said 64 min for the reduced sweep of 2026-12-23 that took 59.5 (55.1 with the slope). Its steps were 155 k a
+#: spring stage and 72 k a release (351 k a kept cut), about half those of 2026-12-21 (368-809 k,
+#: when consolidation waited for the rattlers), but a consolidation step costs more than the
+#: probe's test step and every trial measures e0: refitting the fabrication's cost model from
+#: step counts is open (NOTES.md)
+PREDICTED_RESTRAINED_FACTOR = 2.5
+PREDICTED_SPRING_SHARE = 0.67
 #: consolidations a specimen takes with experiment.target_void_ratio (the friction search):
 #: 1-3, mean 2, for the reduced size effect's replicate 0 at 0.173 (2026-12-21)
 PREDICTED_SEARCH_TRIALS = 2
