@@ -159,9 +159,14 @@ class Protocol:
         if not 0.0 < self.void_ratio_tolerance < 0.5:
             raise ValueError(f"void_ratio_tolerance = {self.void_ratio_tolerance!r}: allowed "
                              f"range (0, 0.5)")
-        if self.void_ratio_slope is not None and not self.void_ratio_slope > 0.0:
+        if self.void_ratio_slope is not None and not 0.0 < self.void_ratio_slope < math.inf:
             raise ValueError(f"void_ratio_slope = {self.void_ratio_slope!r}: allowed range "
-                             f"> 0, or None to bracket from friction 0")
+                             f"(0, inf), or None to bracket from friction 0")
+        from .specimen import RATTLER_MODES
+
+        if self.consolidation.get("rattlers", "excluded") not in RATTLER_MODES:
+            raise ValueError(f"consolidation.rattlers = {self.consolidation['rattlers']!r}: "
+                             f"allowed values {RATTLER_MODES}")
         if self.target_void_ratio is not None:
             # the friction the search starts from: it tries frictions up to 1
             from .specimen import RELEASE_FRICTION

@@ -508,8 +508,9 @@ def consolidate(specimen: Specimen, sigma0: float = 100e3, friction: float = 0.1
     faces; local damping removes kinetic energy. The lowered ``friction`` sets
     the density reached (0 gives the densest state; the paper's dense e = 0.173
     needs a low value). Stops when all four wall stresses are within
-    ``tolerance`` of sigma0 and the kinetic energy of the particles that carry load
-    is below kinetic_tolerance of the elastic energy, or after ``max_steps`` (per stage).
+    ``tolerance`` of sigma0 and the kinetic energy of the particles with two or more
+    contacts (of all with ``rattlers="included"``) is below kinetic_tolerance of the
+    elastic energy, or after ``max_steps`` (per stage).
 
     Parameters
     ----------
@@ -529,7 +530,7 @@ def consolidate(specimen: Specimen, sigma0: float = 100e3, friction: float = 0.1
     rattlers : {"excluded", "included"}
         Whether the kinetic energy the stop criterion counts includes the rattlers
         (particles with fewer than two contacts). Local damping acts against a
-        particle's force, so a rattler coasts through its pore undamped: at 200
+        particle's force, so a rattler coasts through its pore nearly undamped: at 200
         pentagons a few of them held the kinetic energy above 1e-6 of the elastic for
         150,000-250,000 steps after the loaded skeleton had come to rest (then within
         1e-4 of sigma0; docs/experiments.md, "Consolidation's stop criterion").
@@ -852,7 +853,8 @@ def consolidate_to_void_ratio(specimen: Specimen, target: float, sigma0: float =
 
 def fabricate(n_particles: int, delta: float = 0.0, height_to_width: float = 2.2,
               sigma0: float = 100e3, consolidation_friction: float = 0.03, seed: int = 0,
-              progress: bool | None = None, rotation: str = "free", **pluviation) -> Specimen:
+              progress: bool | None = None, rotation: str = "free", rattlers: str = "excluded",
+              **pluviation) -> Specimen:
     """Pluviate, turn the bedding to ``delta``, trim to n_particles and H/W, consolidate.
 
     The deposit is made large enough that a rectangle of the target aspect turned
@@ -868,4 +870,5 @@ def fabricate(n_particles: int, delta: float = 0.0, height_to_width: float = 2.2
                        **pluviation)
     turned = rotate(deposit, delta)
     cut = trim(turned, n_particles, height_to_width)
-    return consolidate(cut, sigma0, consolidation_friction, progress=progress, rotation=rotation)
+    return consolidate(cut, sigma0, consolidation_friction, progress=progress, rotation=rotation,
+                       rattlers=rattlers)

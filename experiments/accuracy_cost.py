@@ -139,7 +139,9 @@ def make_specimens(paths=None, progress=None) -> list[str]:
             continue
         t0, c0 = time.perf_counter(), time.process_time()
         if how == "fabricate":
-            specimen = fabricate(kw["n_particles"], seed=kw["seed"], progress=progress)
+            # as the study's specimens were made (consolidation counted the rattlers then)
+            specimen = fabricate(kw["n_particles"], seed=kw["seed"], progress=progress,
+                                 rattlers="included")
         else:
             shipped = Specimen.load(ROOT / SHIPPED)
             specimen = consolidate(shipped, shipped.attrs["sigma0"],

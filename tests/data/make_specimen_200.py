@@ -18,7 +18,8 @@ from dembench.specimen import fabricate
 if __name__ == "__main__":
     for seed in map(int, sys.argv[1:] or ["0", "1", "2"]):
         t0 = time.perf_counter()
-        specimen = fabricate(200, seed=seed, progress=False)
+        # the criterion these files were made with (consolidation counted the rattlers)
+        specimen = fabricate(200, seed=seed, progress=False, rattlers="included")
         specimen.attrs["fabrication_wall_time_s"] = time.perf_counter() - t0
         name = "specimen_200.nc" if seed == 0 else f"specimen_200_seed{seed}.nc"
         out = Path(__file__).with_name(name)

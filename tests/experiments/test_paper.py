@@ -73,7 +73,12 @@ def test_size_effect_deposit_is_fabricates_and_the_sweeps_holds_every_turned_spe
     (dict(kind="size_effect", factors=(100,), replicates=1, void_ratio_tolerance=0.0),
      "void_ratio_tolerance"),
     (dict(kind="size_effect", factors=(100,), replicates=1, void_ratio_slope=-0.1),
-     r"void_ratio_slope = -0.1: allowed range > 0"),
+     r"void_ratio_slope = -0.1: allowed range \(0, inf\)"),
+    (dict(kind="size_effect", factors=(100,), replicates=1, void_ratio_slope=float("inf")),
+     r"void_ratio_slope = inf: allowed range \(0, inf\)"),
+    (dict(kind="size_effect", factors=(100,), replicates=1,
+          consolidation=dict(rattlers="include")),
+     r"consolidation.rattlers = 'include': allowed values \('excluded', 'included'\)"),
     (dict(kind="size_effect", factors=(100,), replicates=1, target_void_ratio=0.17,
           consolidation_friction=1.0), r"consolidation_friction = 1.0: allowed range \[0, 1\)"),
     (dict(kind="size_effect", factors=(100,), replicates=1, target_void_ratio=0.17,
@@ -134,6 +139,8 @@ def test_digest_changes_with_any_setting_of_the_specimens():
     counted = Protocol("size_effect", (200,), 1, target_void_ratio=0.17,
                        consolidation={"rotation": "restrained", "rattlers": "included"})
     assert counted.digest() == sha(d) != held.digest()
+    # the digest this protocol had before the option (dembench at ed3d9d1, 2026-12-23)
+    assert counted.digest() == "97e396ed8836d0ce2f0a96da1793152779406ffe368ef9b9b5339c8656f9f374"
     assert held.digest() == sha(dict(d, rattlers="excluded")) == Protocol(
         "size_effect", (200,), 1, target_void_ratio=0.17,
         consolidation={"rotation": "restrained", "rattlers": "excluded"}).digest()

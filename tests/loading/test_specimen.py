@@ -1,3 +1,5 @@
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -158,9 +160,6 @@ def test_consolidation_stops_without_waiting_for_the_rattlers_and_reaches_the_sa
     assert skeleton.void_ratio == pytest.approx(everything.void_ratio, abs=1e-3)
     (a0, i0), (a1, i1) = skeleton.orientation_fabric(), everything.orientation_fabric()
     assert abs(a0 - a1) < 0.5 and i0 == pytest.approx(i1, rel=0.02)
-    with pytest.raises(ValueError, match=r"rattlers = 'ignored': allowed values \('excluded', "
-                                         r"'included'\)"):
-        consolidate(cut, rattlers="ignored")
 
 
 @pytest.mark.parametrize("kw, match", [
@@ -245,6 +244,13 @@ def test_restrained_consolidation_to_a_target_void_ratio_searches_the_release_fr
         consolidate_to_void_ratio(cut, 0.22, searched="release_friction")
     with pytest.raises(ValueError, match="searched = 'spring': allowed"):
         consolidate_to_void_ratio(cut, 0.22, searched="spring")
+
+
+def test_consolidation_refuses_an_unknown_rattler_mode():
+    cut = Specimen.load(Path(__file__).parents[1] / "data" / "specimen_200.nc")
+    with pytest.raises(ValueError, match=r"rattlers = 'ignored': allowed values \('excluded', "
+                                         r"'included'\)"):
+        consolidate(cut, rattlers="ignored")
 
 
 def test_the_void_ratio_search_places_its_second_trial_by_the_slope(monkeypatch):
