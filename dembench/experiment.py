@@ -267,10 +267,9 @@ class Protocol:
         d = asdict(self)
         d["factors"] = list(d["factors"])
         # keys at their off values are left out: the digests of experiments made before them
-        if d["void_ratio_slope"] is None:
-            del d["void_ratio_slope"]
+        if d["void_ratio_slope"] is None or d["target_void_ratio"] is None:
+            del d["void_ratio_slope"]                 # unset, or no search to place
         if d["target_void_ratio"] is None:
-            d.pop("void_ratio_slope", None)
             del d["target_void_ratio"], d["void_ratio_tolerance"]
         if not d["align_bedding"]:
             del d["align_bedding"]

@@ -60,11 +60,11 @@ PREDICTED_CONSOLIDATION_STEPS = 200_000
 #: a restrained consolidation's cost over a free one's, and (below) the spring stage's share of
 #: one trial (a release-friction search runs the spring stage once, the release per trial).
 #: Fitted to whole runs' time, not to step counts: with these (and a miss rate of 4/21) the plan
-#: said 64 min for the reduced sweep of 2026-12-23 that took 59.5 (55.1 with the slope). Its steps were 155 k a
-#: spring stage and 72 k a release (351 k a kept cut), about half those of 2026-12-21 (368-809 k,
-#: when consolidation waited for the rattlers), but a consolidation step costs more than the
-#: probe's test step and every trial measures e0: refitting the fabrication's cost model from
-#: step counts is open (NOTES.md)
+#: said 64 min for the reduced sweep of 2026-12-23 that took 59.5 (55.1 with the slope). Its
+#: steps were 155 k a spring stage and 72 k a release (351 k a kept cut), about half those of
+#: 2026-12-21 (368-809 k, when consolidation waited for the rattlers), but a consolidation step
+#: costs more than the probe's test step and every trial measures e0: refitting the
+#: fabrication's cost model from step counts is open (NOTES.md)
 PREDICTED_RESTRAINED_FACTOR = 2.5
 PREDICTED_SPRING_SHARE = 0.67
 #: consolidations a specimen takes with experiment.target_void_ratio (the friction search):
