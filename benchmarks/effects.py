@@ -103,7 +103,8 @@ PAIRS = [
 
 
 def state(sim):
-    return np.concatenate([sim.pos.ravel(), sim.ang, sim.vel.ravel(), sim.spin])
+    st = sim.state
+    return np.concatenate([st.positions.ravel(), st.angles, st.velocities.ravel(), st.spins])
 
 
 def main(argv=None):
@@ -159,7 +160,7 @@ def main(argv=None):
         med = float(np.median(t))
         rec = dict(scene=label, ms_per_step=1e3 * med, min_ms=1e3 * float(t.min()),
                    max_ms=1e3 * float(t.max()), particle_steps_per_s=args.particles / med,
-                   rebuilds=sims[label].n_rebuilds)
+                   rebuilds=sims[label].neighbours.n_rebuilds)
         if base is not None:
             rec["vs_baseline"] = med / float(np.median(samples[base]))
         records.append(rec)

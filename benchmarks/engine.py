@@ -205,13 +205,13 @@ def tiled(tile, k, path):
                                  Particles, Scene, Simulation, WallServo)
     from dembench.engine import kernels as K
     n0 = tile.n
-    x0, y0 = tile.wall_point[3, 0], tile.wall_point[0, 1]
+    x0, y0 = tile.walls.point[3, 0], tile.walls.point[0, 1]
     w, h = box_extent(tile)
     offsets = np.array([(a * w, b * h) for b in range(k) for a in range(k)])
     p0 = tile.scene.particles
-    particles = Particles(p0.shapes, np.tile(tile.shape, k * k),
-                          (tile.pos[None] + offsets[:, None]).reshape(-1, 2),
-                          np.tile(tile.ang, k * k), density=np.tile(p0.density, k * k))
+    particles = Particles(p0.shapes, np.tile(tile.bodies.shape, k * k),
+                          (tile.state.positions[None] + offsets[:, None]).reshape(-1, 2),
+                          np.tile(tile.state.angles, k * k), density=np.tile(p0.density, k * k))
     n = particles.n
     walls = [LineWall((0.0, y0), (0.0, 1.0), name="bottom"),
              LineWall((x0 + k * w, 0.0), (-1.0, 0.0), name="right"),
@@ -300,8 +300,9 @@ def make_sim(base, effects, mode="default"):
     from dembench.engine import kernels as K
     from dembench.engine import ContactFriction
     p0 = base.scene.particles
-    particles = Particles(p0.shapes, base.shape, base.pos, base.ang, density=p0.density)
-    walls = [LineWall(base.wall_point[k], base.wall_normal[k], name=base.wall_names[k])
+    particles = Particles(p0.shapes, base.bodies.shape, base.state.positions, base.state.angles,
+                          density=p0.density)
+    walls = [LineWall(base.walls.point[k], base.walls.normal[k], name=base.walls.names[k])
              for k in range(len(base.walls))]
     sim = Simulation(Scene(particles, ContactLaw(base.kn), walls, list(effects)),
                      parallel=MODES[mode])
@@ -321,7 +322,7 @@ def make_biaxial(n, mode="default"):
 
 
 def box_extent(sim):
-    p = sim.wall_point
+    p = sim.walls.point
     return float(p[1, 0] - p[3, 0]), float(p[2, 1] - p[0, 1])
 
 
@@ -353,13 +354,13 @@ def time_blocks(cases, steps, repeats, warmup=20):
         for key, case in cases.items():
             sim = _sim_of(case)
             set_threads(key[0])
-            r0 = sim.n_rebuilds
+            r0 = sim.neighbours.n_rebuilds
             t0, c0 = time.perf_counter(), time.process_time()
             case.run(steps, progress=False)
             el, ec = time.perf_counter() - t0, time.process_time() - c0
             wall[key].append(sim.n * steps / el)
             cpu[key].append(sim.n * steps / max(ec, 1e-9))
-            rebuilds[key] += sim.n_rebuilds - r0
+            rebuilds[key] += sim.neighbours.n_rebuilds - r0
     set_threads(max(k[0] for k in cases))
     return {k: dict(median=float(np.median(wall[k])), min=float(np.min(wall[k])),
                     max=float(np.max(wall[k])), samples=[float(x) for x in wall[k]],
@@ -470,7 +471,7 @@ def profile(sims, steps):
     for (t, mode), sim in sims.items():
         set_threads(t)
         sim.run(5, progress=False)
-        r0 = sim.n_rebuilds
+        r0 = sim.neighbours.n_rebuilds
         with kernel_timers(sim) as acc:
             t0 = time.perf_counter()
             sim.run(steps, progress=False)
@@ -478,7 +479,7 @@ def profile(sims, steps):
         ms = {k: 1e3 * v / steps for k, v in acc.items() if v > 0.0}
         ms["rest (python, numpy)"] = 1e3 * total / steps - sum(ms.values())
         out[(t, mode)] = dict(total_ms=1e3 * total / steps, kernels_ms=ms,
-                              rebuilds=sim.n_rebuilds - r0, steps=steps, threads=t,
+                              rebuilds=sim.neighbours.n_rebuilds - r0, steps=steps, threads=t,
                               variant=variant_of(sim, mode))
     set_threads(max(k[0] for k in sims))
     return out
@@ -669,8 +670,9 @@ def determinism(base, effects, steps):
         set_threads(t)
         sim = make_sim(base, effects, mode)
         sim.run(steps, progress=False)
-        res[label] = (sim.pos.copy(), sim.ang.copy(), sim.vel.copy(), sim.spin.copy(),
-                      sim.n_rebuilds)
+        st = sim.state
+        res[label] = (st.positions.copy(), st.angles.copy(), st.velocities.copy(),
+                      st.spins.copy(), sim.neighbours.n_rebuilds)
     set_threads(2)
     ref = res["parallel, 2 threads"]
     comparisons = {}
@@ -680,7 +682,7 @@ def determinism(base, effects, steps):
         comparisons[label + " vs parallel, 2 threads"] = dict(
             identical=bool(all(np.array_equal(x, y) for x, y in zip(a[:4], ref[:4]))),
             max_abs_position_difference=float(np.max(np.abs(a[0] - ref[0]))))
-    moved = float(np.max(np.hypot(*(ref[0] - base.pos).T)))
+    moved = float(np.max(np.hypot(*(ref[0] - base.state.positions).T)))
     return dict(steps=steps, identical=all(c["identical"] for c in comparisons.values()),
                 comparisons=comparisons,
                 max_abs_position_difference=max(c["max_abs_position_difference"]
@@ -706,24 +708,24 @@ def pymunk_space(base, threaded=False, scale=1000.0):
     density = float(base.scene.particles.density[0]) / scale ** 2
     items = []
     for i in range(base.n):
-        s = int(base.shape[i])
+        s = int(base.bodies.shape[i])
         verts = [tuple(v) for v in shapes.local_vertices[s, : shapes.n_vertices[s]] * scale]
         body = pymunk.Body()
-        body.position = tuple(base.pos[i] * scale)
-        body.angle = float(base.ang[i])
+        body.position = tuple(base.state.positions[i] * scale)
+        body.angle = float(base.state.angles[i])
         poly = pymunk.Poly(body, verts, radius=0.0)
         poly.density = density
         poly.friction = mu
         poly.elasticity = 0.0
         items += [body, poly]
-    lo = base.wall_point.min(axis=0) * scale
-    hi = base.wall_point.max(axis=0) * scale
+    lo = base.walls.point.min(axis=0) * scale
+    hi = base.walls.point.max(axis=0) * scale
     span = 2.0 * float(np.max(hi - lo))
     r = 0.5 * SIZE * scale
     for k in range(len(base.walls)):
-        nrm = base.wall_normal[k]
+        nrm = base.walls.normal[k]
         d = np.array([-nrm[1], nrm[0]])
-        c = base.wall_point[k] * scale
+        c = base.walls.point[k] * scale
         # a point on the wall line near the box: project the box centre on it
         mid = 0.5 * (lo + hi)
         c = mid + (nrm @ (c - mid)) * nrm - r * nrm

@@ -161,7 +161,7 @@ def compressed_box(n_particles: int, size: float = 1e-2, pressure: float = 1e5,
                 [ContactFriction(friction), LocalDamping(0.7)]))
             stage.run(int(precompress_steps), progress=progress)
             precompress_stages += 1
-            pos, ang = stage.pos.copy(), stage.ang.copy()
+            pos, ang = stage.state.positions.copy(), stage.state.angles.copy()
             w_, h_ = (wall_points[1, 0] - wall_points[3, 0], wall_points[2, 1] - wall_points[0, 1])
             s_max = max(stage.wall_force("top")[1] / w_, stage.wall_force("right")[0] / h_)
             z = stage.coordination_number()
@@ -177,7 +177,7 @@ def compressed_box(n_particles: int, size: float = 1e-2, pressure: float = 1e5,
     gain_speed = servo_speed * size / probe.dt
 
     def extent(sim):
-        p = sim.wall_point
+        p = sim.walls.point
         return p[1, 0] - p[3, 0], p[2, 1] - p[0, 1]
 
     w0, h0 = extent(probe)
@@ -208,9 +208,10 @@ def compressed_box(n_particles: int, size: float = 1e-2, pressure: float = 1e5,
             break
     if checkpoint is not None:
         sim.save_checkpoint(checkpoint)
-    out = Particles(particles.shapes, sim.shape, sim.pos, sim.ang, density=particles.density)
+    out = Particles(particles.shapes, sim.bodies.shape, sim.state.positions, sim.state.angles,
+                    density=particles.density)
     names = ["bottom", "right", "top", "left"]
-    new_walls = [LineWall(sim.wall_point[k], sim.wall_normal[k], name=names[k]) for k in range(4)]
+    new_walls = [LineWall(sim.walls.point[k], sim.walls.normal[k], name=names[k]) for k in range(4)]
     info = dict(steps=steps, coordination_number=sim.coordination_number(),
                 stress_xx=float(sx), stress_yy=float(sy), kinetic_over_elastic=float(ratio),
                 converged=converged, precompress_stages=precompress_stages)

@@ -369,7 +369,7 @@ def pluviate(n_particles: int, width: float | None = None, height_to_width: floa
                       f"released, settle_tolerance {settle_tolerance:g}); the deposit has "
                       f"particles in flight (attribute deposit_settled = 0): raise max_steps",
                       stacklevel=2)
-    top = float(np.max(sim.pos[:, 1] + sim.radius))
+    top = float(np.max(sim.state.positions[:, 1] + sim.bodies.radius))
     attrs = dict(spread=float(spread), seed=int(seed), aspect_ratio=float(aspect_ratio),
                  size_min=float(size_range[0]), size_max=float(size_range[1]),
                  mean_size=float(mean_size), deposition_friction=float(friction),
@@ -377,8 +377,9 @@ def pluviate(n_particles: int, width: float | None = None, height_to_width: floa
                  stage="pluviated", deposition_steps=int(sim.step),
                  deposit_settled=int(settled),
                  delta=0.0)
-    return Specimen(particles.shapes, particles.shape_index, sim.pos.copy(), sim.ang.copy(),
-                    particles.density, np.array([0.0, 0.0, width, top]), attrs)
+    return Specimen(particles.shapes, particles.shape_index, sim.state.positions.copy(),
+                    sim.state.angles.copy(), particles.density,
+                    np.array([0.0, 0.0, width, top]), attrs)
 
 
 def rotate(specimen: Specimen, delta: float) -> Specimen:
@@ -630,13 +631,13 @@ def _servo_compress(specimen: Specimen, sigma0, kn, friction, tolerance, kinetic
     stresses, done = dict(record["stresses"]), record["done"]
     while not done and sim.step < max_steps:
         sim.run(1000, progress=progress)
-        p = sim.wall_point
+        p = sim.walls.point
         w, h = p[1, 0] - p[3, 0], p[2, 1] - p[0, 1]
         for name in WALL_NAMES:
             length = w if name in ("bottom", "top") else h
             sim.set_servo_target(name, sigma0 * length)
             f = sim.wall_force(name)
-            stresses[name] = float(abs(f @ sim.wall_normal[sim.wall_index(name)])) / length
+            stresses[name] = float(abs(f @ sim.walls.normal[sim.walls.index(name)])) / length
         e = sim.energy()
         kinetic = e["kinetic"] if rattlers == "included" else \
             float(np.sum(sim.kinetic_energies()[sim.neighbours.contact_counts() >= 2]))
@@ -646,13 +647,13 @@ def _servo_compress(specimen: Specimen, sigma0, kn, friction, tolerance, kinetic
             stage.save(sim, stresses=stresses)
     if stage is not None and not record["done"]:
         stage.save(sim, done=True, stresses=stresses)
-    p = sim.wall_point
+    p = sim.walls.point
     box = np.array([p[3, 0], p[0, 1], p[1, 0], p[2, 1]])
     attrs = dict(consolidation_steps=int(sim.step),
                  converged=int(all(abs(v / sigma0 - 1.0) < tolerance for v in stresses.values())),
                  **{f"stress_{k}": v for k, v in stresses.items()})
-    out = Specimen(specimen.shapes, specimen.shape_index, sim.pos.copy(), sim.ang.copy(),
-                   specimen.density, box, dict(specimen.attrs))
+    out = Specimen(specimen.shapes, specimen.shape_index, sim.state.positions.copy(),
+                   sim.state.angles.copy(), specimen.density, box, dict(specimen.attrs))
     return out, attrs
 
 

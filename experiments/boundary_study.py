@@ -43,7 +43,8 @@ def lateral_split(test) -> dict:
     wall = ~pair
     platens = np.einsum("ci,cj->ij", c["contact_force"][wall], c["contact_point"][wall]) / area
     i, j = c["contact_i"][pair], c["contact_j"][pair]
-    contacts = np.einsum("ci,cj->ij", c["contact_force"][pair], sim.pos[j] - sim.pos[i]) / area
+    pos = sim.state.positions
+    contacts = np.einsum("ci,cj->ij", c["contact_force"][pair], pos[j] - pos[i]) / area
     values = dict(membrane=test.membrane_stress_tensor(), platens=platens,
                   average=test.love_weber_stress(), contacts=contacts)
     return {k: float(v[0, 0]) / test.sigma3 for k, v in values.items()}

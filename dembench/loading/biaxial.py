@@ -129,7 +129,7 @@ class BiaxialTest:
 
     @property
     def height(self) -> float:
-        p = self.sim.wall_point
+        p = self.sim.walls.point
         return float(p[1, 1] - p[0, 1])
 
     @property
@@ -141,7 +141,7 @@ class BiaxialTest:
         """(M, 2) counter-clockwise outline of the specimen, m."""
         if self.lateral == "membrane":
             return self.sim.effect(MembranePressure).outline(self.sim)
-        p = self.sim.wall_point
+        p = self.sim.walls.point
         x0, x1, y0, y1 = p[3, 0], p[2, 0], p[0, 1], p[1, 1]
         return np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1]])
 
@@ -177,7 +177,7 @@ class BiaxialTest:
         """
         sim = self.sim
         c = sim.contacts()
-        pos = sim.pos
+        pos = sim.state.positions
         pair = c["contact_j"] >= 0
         i, j = c["contact_i"][pair], c["contact_j"][pair]
         s = np.einsum("ci,cj->ij", c["contact_force"][pair], pos[j] - pos[i])
@@ -233,8 +233,9 @@ class BiaxialTest:
         sim = self.sim
         area = self.specimen_area()
         s1, s3 = self.boundary_stresses()
-        out = dict(step=sim.step, time=sim.time, position=sim.pos.copy(),
-                   angle=sim.ang.copy(), velocity=sim.vel.copy(), spin=sim.spin.copy(),
+        st = sim.state
+        out = dict(step=sim.step, time=sim.time, position=st.positions.copy(),
+                   angle=st.angles.copy(), velocity=st.velocities.copy(), spin=st.spins.copy(),
                    boundary=self.outline(), axial_strain=self.axial_strain,
                    volumetric_strain=(self.area0 - area) / self.area0, specimen_area=area,
                    sigma1_boundary=s1, sigma3_boundary=s3,

@@ -113,11 +113,11 @@ def test_kernel_force_is_minus_gradient_of_potential():
         grad, dth = overlap_area_gradient(p, q, cq)
         expected_force_on_q = -c * o["area"] * grad
         expected_torque_on_q = -c * o["area"] * dth
-        np.testing.assert_allclose(sim.force[1], expected_force_on_q, rtol=1e-9,
+        np.testing.assert_allclose(sim.state.forces[1], expected_force_on_q, rtol=1e-9,
                                    atol=1e-12 * np.abs(expected_force_on_q).max())
-        assert sim.torque[1] == pytest.approx(expected_torque_on_q, rel=1e-8,
+        assert sim.state.torques[1] == pytest.approx(expected_torque_on_q, rel=1e-8,
                                               abs=1e-12 * abs(expected_force_on_q).max())
-        np.testing.assert_allclose(sim.force[0], -sim.force[1], rtol=1e-14)
+        np.testing.assert_allclose(sim.state.forces[0], -sim.state.forces[1], rtol=1e-14)
         checked += 1
     assert checked > 10
 
@@ -131,10 +131,10 @@ def test_face_face_force_is_linear_in_depth_and_vertex_face_cubic():
     for d in (1e-6, 2e-6, 4e-6):
         p = Particles(shapes, [0], [[0.0, 0.005 - d]], density=1000.0)
         sim = Simulation(Scene(p, ContactLaw(kn), [LineWall((0, 0), (0, 1))], []))
-        assert sim.force[0, 1] == pytest.approx(kn * (0.01 / size) ** 2 * d, rel=1e-9)
+        assert sim.state.forces[0, 1] == pytest.approx(kn * (0.01 / size) ** 2 * d, rel=1e-9)
         p = Particles(shapes, [0], [[0.0, 0.005 * np.sqrt(2) - d]], [np.pi / 4], density=1000.0)
         sim = Simulation(Scene(p, ContactLaw(kn), [LineWall((0, 0), (0, 1))], []))
-        assert sim.force[0, 1] == pytest.approx(2 * kn * 1.0 * d ** 3 / size ** 2, rel=1e-6)
+        assert sim.state.forces[0, 1] == pytest.approx(2 * kn * 1.0 * d ** 3 / size ** 2, rel=1e-6)
 
 
 def test_many_crossings_give_the_exact_derivatives():

@@ -30,7 +30,8 @@ def packing():
 def _frictionless_copy(sim):
     """The same particles and walls (where the servo left them), no effects."""
     p = sim.scene.particles
-    particles = Particles(p.shapes, p.shape_index, sim.pos, sim.ang, density=p.density)
+    particles = Particles(p.shapes, p.shape_index, sim.state.positions, sim.state.angles,
+                          density=p.density)
     walls = [w.moved_to(p) for w, p in zip(sim.walls.walls, sim.walls.point)]
     return Simulation(Scene(particles, ContactLaw(sim.kn), walls, []))
 
@@ -38,15 +39,15 @@ def _frictionless_copy(sim):
 def _hessian_omega2(sim, eps=1e-9):
     """Largest eigenvalue of M^-1 H, H = -dF/du by central differences, 1/s^2."""
     n = sim.n
-    q0 = np.column_stack([sim.pos, sim.ang]).ravel()
+    q0 = np.column_stack([sim.state.positions, sim.state.angles]).ravel()
 
     def forces(q):
         q = q.reshape(n, 3)
-        sim.pos[:] = q[:, :2]
-        sim.ang[:] = q[:, 2]
+        sim.state.positions[:] = q[:, :2]
+        sim.state.angles[:] = q[:, 2]
         sim.update_geometry()
         sim.evaluate_forces()
-        return np.column_stack([sim.force, sim.torque]).ravel()
+        return np.column_stack([sim.state.forces, sim.state.torques]).ravel()
 
     scale = np.tile([1.0, 1.0, 1.0 / SIZE], n) * SIZE * eps
     h = np.empty((3 * n, 3 * n))
@@ -56,7 +57,8 @@ def _hessian_omega2(sim, eps=1e-9):
         h[:, k] = -(forces(q0 + dq) - forces(q0 - dq)) / (2.0 * scale[k])
     forces(q0)
     h = 0.5 * (h + h.T)
-    minv = np.column_stack([sim.inv_mass, sim.inv_mass, sim.inv_inertia]).ravel()
+    b = sim.bodies
+    minv = np.column_stack([b.inv_mass, b.inv_mass, b.inv_inertia]).ravel()
     s = np.sqrt(minv)
     return float(np.linalg.eigvalsh(s[:, None] * h * s[None, :])[-1])
 

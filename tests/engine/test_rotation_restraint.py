@@ -25,8 +25,9 @@ def test_a_free_particle_oscillates_at_sqrt_k_over_i_and_the_energy_balance_clos
     sim.run(steps)
     t = sim.time
     # symplectic Euler: the amplitude is exact to O(dt), the phase to O(dt^2) per period
-    np.testing.assert_allclose(sim.ang, w0 / omega * np.sin(omega * t), rtol=2e-3)
-    np.testing.assert_allclose(sim.spin, w0 * np.cos(omega * t), rtol=2e-3, atol=1e-3 * abs(w0).max())
+    np.testing.assert_allclose(sim.state.angles, w0 / omega * np.sin(omega * t), rtol=2e-3)
+    np.testing.assert_allclose(sim.state.spins, w0 * np.cos(omega * t), rtol=2e-3,
+                               atol=1e-3 * abs(w0).max())
     op = sim.effect(RotationRestraint)
     kinetic0 = 0.5 * float(np.sum(inertia * w0 ** 2))
     e = sim.energy()
@@ -35,7 +36,7 @@ def test_a_free_particle_oscillates_at_sqrt_k_over_i_and_the_energy_balance_clos
     assert e["boundary_work"] == pytest.approx(-op.spring_energy(sim), rel=2e-3)
     assert abs(e["balance_error"]) < 2e-3 * kinetic0
     np.testing.assert_array_equal(op.reference, 0.0)
-    np.testing.assert_allclose(sim.pos, [[0.0, 0.0], [0.05, 0.0]], atol=1e-15)     # no force
+    np.testing.assert_allclose(sim.state.positions, [[0.0, 0.0], [0.05, 0.0]], atol=1e-15)  # no force
 
 
 def test_bad_stiffness_is_refused_by_name_and_the_membrane_is_exclusive():

@@ -20,7 +20,8 @@ def pile(n=150, seed=0, effects=EFFECTS, skin=None, speed=0.3, parallel=None):
 
 
 def state(sim):
-    return np.concatenate([sim.pos.ravel(), sim.ang, sim.vel.ravel(), sim.spin])
+    st = sim.state
+    return np.concatenate([st.positions.ravel(), st.angles, st.velocities.ravel(), st.spins])
 
 
 # ------------------------------------------------------------------ bad input
@@ -93,7 +94,7 @@ def test_results_do_not_depend_on_skin():
     b = pile(skin=3e-3)
     a.run(800)
     b.run(800)
-    assert a.n_rebuilds > 5 * b.n_rebuilds
+    assert a.neighbours.n_rebuilds > 5 * b.neighbours.n_rebuilds
     assert np.array_equal(state(a), state(b))
 
 
@@ -138,13 +139,13 @@ def test_segment_wall_supports_a_particle_and_its_end_is_a_corner():
     sim.run(20000)
     # resting face down on the segment at the depth where c S |AB| = m g
     shape, face = shapes.local_vertices[0, :5], float(shapes.max_edge[0])
-    depth = sim.mass[0] * 9.81 / (1e7 / shapes.equivalent_diameter[0] ** 2 * face) / face
+    depth = sim.bodies.mass[0] * 9.81 / (1e7 / shapes.equivalent_diameter[0] ** 2 * face) / face
     # measured 2.9e-11 m and 7e-12, margins 3x
-    assert sim.pos[0, 1] == pytest.approx(-shape[:, 1].min() - depth, abs=1e-10)
-    assert sim.wall_force("floor")[1] == pytest.approx(-sim.mass[0] * 9.81, rel=3e-11)
+    assert sim.state.positions[0, 1] == pytest.approx(-shape[:, 1].min() - depth, abs=1e-10)
+    assert sim.wall_force("floor")[1] == pytest.approx(-sim.bodies.mass[0] * 9.81, rel=3e-11)
     # beyond its end nothing touches it: free fall, exact for the leapfrog up to
     # round-off (measured 8e-14, margin 3x)
-    assert sim.pos[1, 1] == pytest.approx(0.006 - 0.5 * 9.81 * sim.time ** 2, rel=3e-13)
+    assert sim.state.positions[1, 1] == pytest.approx(0.006 - 0.5 * 9.81 * sim.time ** 2, rel=3e-13)
 
 
 # ------------------------------------------------------------------ neighbour search
@@ -173,7 +174,7 @@ def test_polydisperse_10_to_1_runs():
                            [Gravity(), ContactFriction(0.4), ContactDamping(0.3)]))
     sim.run(6000)
     assert np.all(np.isfinite(state(sim)))
-    assert sim.pos[:, 1].min() > 0
+    assert sim.state.positions[:, 1].min() > 0
 
 
 # ------------------------------------------------------------------ run loop, checkpoints, guard
@@ -219,7 +220,7 @@ def test_guard_stops_a_violent_impact_and_keeps_the_checkpoint(tmp_path):
     shapes = ShapeTable.from_polygons([pentagon(0.01)])
     p = Particles(shapes, [0, 0], [[0.0, 0.0], [0.0105, 0.0]])
     sim = Simulation(Scene(p, ContactLaw(1e7)), guard_overlap_fraction=0.1)
-    sim.vel[1, 0] = -0.09 * sim.size[1] / sim.dt        # just below the step guard
+    sim.state.velocities[1, 0] = -0.09 * sim.bodies.size[1] / sim.dt  # just below the step guard
     path = tmp_path / "c.npz"
     sim.save_checkpoint(path)
     with pytest.raises(InstabilityError, match=r"step \d+: overlap of particles 0 and 1"):
@@ -234,7 +235,7 @@ def test_step_guard_stops_a_particle_that_could_cross_a_contact_in_one_step():
                   spins=[0.0, 0.0])
     sim = Simulation(Scene(p, ContactLaw(1e7)))
     sim.run(10)
-    sim.vel[1, 0] = -0.15 * sim.size[1] / sim.dt          # 0.15 of its size per step
+    sim.state.velocities[1, 0] = -0.15 * sim.bodies.size[1] / sim.dt  # 0.15 of its size per step
     with pytest.raises(InstabilityError, match=r"step 11: particle 1 moves 0\.15 of its size "
                                                r"in one step \(limit guard_step_fraction"):
         sim.run(1)
@@ -286,6 +287,6 @@ def test_sliding_block_stops_after_v2_over_2_mu_g_and_loses_its_kinetic_energy()
         Trigger(10, lambda s: losses.append(s.energy()["friction_loss"]))])
     k0 = 0.5 * mass * v0 ** 2
     # measured 9.4e-5 and 4.0e-4, margins 3x
-    assert sim.pos[0, 0] == pytest.approx(v0 ** 2 / (2.0 * MU * G), rel=3e-4)
+    assert sim.state.positions[0, 0] == pytest.approx(v0 ** 2 / (2.0 * MU * G), rel=3e-4)
     assert sim.energy()["friction_loss"] == pytest.approx(k0, rel=1.2e-3)
     assert np.all(np.diff(losses) > -1e-6 * k0)        # dissipation, up to O(dt^2) wiggles

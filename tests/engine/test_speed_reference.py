@@ -52,12 +52,12 @@ def biaxial_state(parallel):
 
 
 def arrays(sim):
-    e = sim.energy()
-    out = dict(pos=sim.pos, ang=sim.ang, vel=sim.vel, spin=sim.spin, force=sim.force,
-               torque=sim.torque, wall_point=sim.wall_point, wall_load=sim.walls.load,
+    e, st = sim.energy(), sim.state
+    out = dict(pos=st.positions, ang=st.angles, vel=st.velocities, spin=st.spins, force=st.forces,
+               torque=st.torques, wall_point=sim.walls.point, wall_load=sim.walls.load,
                xi=sim.neighbours.history, wall_xi=sim.neighbours.wall_history,
                energy=np.array([e[k] for k in sorted(e)]),
-               n_rebuilds=np.array(sim.n_rebuilds))
+               n_rebuilds=np.array(sim.neighbours.n_rebuilds))
     membrane = sim.effect("MembranePressure")
     if membrane is not None:
         out["membrane_load"] = membrane.load

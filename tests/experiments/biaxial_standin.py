@@ -60,29 +60,30 @@ class StandinBiaxialTest:
         return self
 
     def static(self):
-        s = self.sim
-        return dict(shape_index=s.shape.copy(), local_vertices=s.local_vertices.copy(),
-                    n_vertices=s.shape_nv.copy(), shape_area=s.area.copy(),
-                    density=s.scene.particles.density.copy(),
+        b = self.sim.bodies
+        return dict(shape_index=b.shape.copy(), local_vertices=b.local_vertices.copy(),
+                    n_vertices=b.shape_nv.copy(), shape_area=b.area.copy(),
+                    density=self.sim.scene.particles.density.copy(),
                     initial_position=self.initial_position.copy(),
                     initial_angle=self.initial_angle.copy())
 
     def frame(self):
         s = self.sim
-        out = dict(step=s.step, time=s.time, position=s.pos.copy(), angle=s.ang.copy(),
-                   velocity=s.vel.copy(), spin=s.spin.copy())
+        st = s.state
+        out = dict(step=s.step, time=s.time, position=st.positions.copy(), angle=st.angles.copy(),
+                   velocity=st.velocities.copy(), spin=st.spins.copy())
         out.update(s.contacts())
         b = s.effect(MembranePressure).outline(s)
         out["boundary"] = b
         area = self._area()
-        height = s.wall_point[1, 1] - s.wall_point[0, 1]
+        height = s.walls.point[1, 1] - s.walls.point[0, 1]
         width = area / height
         out["axial_strain"] = (self.height0 - height) / self.height0
         out["volumetric_strain"] = (self.area0 - area) / self.area0
         out["specimen_area"] = area
         out["sigma1_boundary"] = float(s.wall_force("top")[1]) / width
         out["sigma3_boundary"] = self.sigma3
-        d = float(np.mean(s.size))
+        d = float(np.mean(s.bodies.size))
         rho = float(np.mean(s.scene.particles.density))
         out["inertial_number"] = self.strain_rate * d * np.sqrt(rho / self.sigma3)
         out["energy"] = s.energy()

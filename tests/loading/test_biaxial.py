@@ -36,15 +36,16 @@ def test_shipped_specimen_state(specimen):
     x0, y0, x1, y1 = specimen.box
     for side, length in (("bottom", x1 - x0), ("right", y1 - y0), ("top", x1 - x0),
                          ("left", y1 - y0)):
-        force = sim.wall_force(side) @ sim.wall_normal[sim.wall_index(side)]
+        force = sim.wall_force(side) @ sim.walls.normal[sim.walls.index(side)]
         assert specimen.attrs[f"stress_{side}"] == pytest.approx(abs(force) / length, rel=1e-12)
         assert abs(force) / length == pytest.approx(1e5, rel=1.7e-3)   # 5.6e-4, margin 3x
     # inside, the Love-Weber stress of the contacts (normal forces only: the friction
     # history is not stored) is isotropic at sigma0: measured 8.3e-4 on the diagonal,
     # 6.6e-3 off it, margins 3x
     c = sim.contacts()
-    lever = np.where((c["contact_j"] >= 0)[:, None], sim.pos[c["contact_j"]] - sim.pos[c["contact_i"]],
-                     c["contact_point"] - sim.pos[c["contact_i"]])
+    pos = sim.state.positions
+    lever = np.where((c["contact_j"] >= 0)[:, None], pos[c["contact_j"]] - pos[c["contact_i"]],
+                     c["contact_point"] - pos[c["contact_i"]])
     lw = np.einsum("ci,cj->ij", c["contact_force"], lever) / ((x1 - x0) * (y1 - y0))
     np.testing.assert_allclose(np.diag(lw), 1e5, rtol=2.5e-3)
     assert np.abs(lw[[0, 1], [1, 0]]).max() < 0.02 * 1e5
@@ -83,9 +84,9 @@ def test_love_weber_equals_boundary_virial_plus_inertia_while_shearing(specimen,
     sim = bt.sim
     lw = bt.love_weber_stress()
     area = shapely.Polygon(bt.outline()).area
-    inertial = np.einsum("ci,cj->ij", sim.force, sim.pos) / area
+    inertial = np.einsum("ci,cj->ij", sim.state.forces, sim.state.positions) / area
     # the skew part of sigma_LW is the net torque on the particles: sum_p T_p / A
-    skew = 0.5 * sim.torque.sum() / area * np.array([[0.0, 1.0], [-1.0, 0.0]])
+    skew = 0.5 * sim.state.torques.sum() / area * np.array([[0.0, 1.0], [-1.0, 0.0]])
     expected = bt.boundary_stress_tensor() + 0.5 * (inertial + inertial.T) + skew
     # all four components; round-off only (measured 2e-15 of the largest)
     np.testing.assert_allclose(lw, expected, rtol=0, atol=1e-14 * np.abs(lw).max())

@@ -135,7 +135,7 @@ def test_consolidation_reaches_sigma0_and_save_load_round_trip(deposit, tmp_path
     x0, y0, x1, y1 = sp.box
     for side, length in (("bottom", x1 - x0), ("right", y1 - y0), ("top", x1 - x0),
                          ("left", y1 - y0)):
-        stress = abs(sim.wall_force(side) @ sim.wall_normal[sim.wall_index(side)]) / length
+        stress = abs(sim.wall_force(side) @ sim.walls.normal[sim.walls.index(side)]) / length
         assert sp.attrs[f"stress_{side}"] == pytest.approx(stress, rel=1e-12)
         assert stress == pytest.approx(1e5, rel=0.01)
     sp.save(tmp_path / "s.nc")

@@ -21,8 +21,9 @@ def make(effects, dt=None):
 
 
 def state(sim):
-    e = sim.energy()
-    return np.concatenate([sim.pos.ravel(), sim.ang, sim.vel.ravel(), sim.spin, sim.neighbours.history,
+    e, st = sim.energy(), sim.state
+    return np.concatenate([st.positions.ravel(), st.angles, st.velocities.ravel(), st.spins,
+                           sim.neighbours.history,
                            [e["kinetic"], e["elastic"], e["friction_loss"], e["viscous_loss"]]])
 
 

@@ -83,7 +83,7 @@ def test_checkpoint_keeps_servo_targets(tmp_path):
     b = Simulation.from_checkpoint(tmp_path / "c.npz")
     a.run(500)
     b.run(500)
-    assert np.array_equal(a.pos, b.pos)
+    assert np.array_equal(a.state.positions, b.state.positions)
     assert a.energy() == b.energy()           # the moving walls' shares of the losses too
     assert b.energy()["friction_loss"] > 0.0
 
