@@ -177,35 +177,6 @@ class Simulation:
         self._world_geometry(st.positions, st.angles, b.local_vertices, b.shape_nv, b.shape,
                              b.vertices, b.edge_normals, b.edge_offsets)
 
-    # ------------------------------------------------------------------ old names
-    # Temporary: callers outside the engine move to state / bodies / walls last.
-
-    pos = property(lambda self: self.state.positions)
-    ang = property(lambda self: self.state.angles)
-    vel = property(lambda self: self.state.velocities)
-    spin = property(lambda self: self.state.spins)
-    force = property(lambda self: self.state.forces)
-    torque = property(lambda self: self.state.torques)
-    wall_point = property(lambda self: self.walls.point)
-    wall_velocity = property(lambda self: self.walls.velocity)
-    wall_normal = property(lambda self: self.walls.normal)
-    wall_displacement = property(lambda self: self.walls.displacement)
-    wall_names = property(lambda self: self.walls.names)
-    mass = property(lambda self: self.bodies.mass)
-    inertia = property(lambda self: self.bodies.inertia)
-    inv_mass = property(lambda self: self.bodies.inv_mass)
-    inv_inertia = property(lambda self: self.bodies.inv_inertia)
-    shape = property(lambda self: self.bodies.shape)
-    size = property(lambda self: self.bodies.size)
-    radius = property(lambda self: self.bodies.radius)
-    area = property(lambda self: self.bodies.area)
-    local_vertices = property(lambda self: self.bodies.local_vertices)
-    shape_nv = property(lambda self: self.bodies.shape_nv)
-    n_rebuilds = property(lambda self: self.neighbours.n_rebuilds)
-
-    def wall_index(self, wall):
-        return self.walls.index(wall)
-
     # ------------------------------------------------------------------ the step
 
     def evaluate_forces(self):
