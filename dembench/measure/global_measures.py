@@ -66,7 +66,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..geometry import polar_second_moment
+from ..geometry import polar_second_moment, signed_area
 from ._common import MeasureError
 from .fabric import contact_fabric, coordination_number, love_weber_stress, orientation_fabric
 
@@ -147,8 +147,7 @@ def polygon_area(vertices) -> float:
     v = np.asarray(vertices, dtype=np.float64)
     if v.ndim != 2 or v.shape[1] != 2 or v.shape[0] < 3:
         raise MeasureError(f"boundary: expected a polygon of shape (M >= 3, 2), got {v.shape}")
-    x, y = v[:, 0], v[:, 1]
-    return 0.5 * abs(float(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y)))
+    return abs(signed_area(v))
 
 
 def solid_area(static, frame) -> float:

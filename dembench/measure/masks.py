@@ -17,6 +17,7 @@ import shapely
 from scipy.spatial import cKDTree
 
 from dembench._numba import JIT
+from dembench.geometry import signed_area
 from ._common import MeasureError, as_points, check_scalar
 
 
@@ -59,11 +60,6 @@ def points_in_polygon(points, polygon) -> np.ndarray:
     out = np.empty(p.shape[0], dtype=np.bool_)
     _points_in_polygon(p, poly, out)
     return out
-
-
-def _polygon_area(v):
-    x, y = v[:, 0], v[:, 1]
-    return 0.5 * float(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y))
 
 
 def _dedupe_cycle(ids):
@@ -127,7 +123,7 @@ class Mask:
 
     def area(self, positions) -> float:
         """Polygon area, m^2."""
-        return abs(_polygon_area(self.vertices(positions)))
+        return abs(signed_area(self.vertices(positions)))
 
     def contains(self, points, positions) -> np.ndarray:
         """Boolean (P,) array of the ``points`` inside the mask at that frame."""
