@@ -254,11 +254,14 @@ def pentagon_shape_table(n_shapes: int = 64, mean_size: float = 1e-3, size_range
         Mean equivalent diameter.
     size_range : (low, high), 0 < low <= high
         Equivalent diameters uniform in mean_size * [low, high).
-    aspect_ratio : float >= 1
-        Every shape is stretched along its body x axis (its long axis).
+    aspect_ratio : float >= 1, or (low, high) with 1 <= low <= high
+        Every shape is stretched along its body x axis (its long axis); by an
+        aspect uniform in [low, high) drawn per shape for a pair.
     rng : numpy Generator, optional
-        Default ``default_rng(0)``. The sizes are drawn first, then each shape's
-        vertex perturbations (none when ``irregularity`` is 0).
+        Default ``default_rng(0)``. With one aspect ratio the sizes are drawn
+        first, then each shape's vertex perturbations (none when ``irregularity``
+        is 0); with a pair, shape by shape its size, aspect and perturbations (the
+        order of ``dembench.measure.synthetic.pentagon_shapes``).
     irregularity : float in [0, 0.5)
         See ``pentagon``: no two shapes are alike when it is > 0.
     size_spread : float in [0, 1), optional
@@ -269,17 +272,29 @@ def pentagon_shape_table(n_shapes: int = 64, mean_size: float = 1e-3, size_range
     """
     n_shapes = check_range("n_shapes", n_shapes, 1, integer=True)
     check_range("mean_size", mean_size, 0.0, low_open=True)
-    check_range("aspect_ratio", aspect_ratio, 1.0)
     rng = np.random.default_rng(0) if rng is None else rng
     if size_spread is not None:
         check_range("size_spread", size_spread, 0.0, 1.0, high_open=True)
-        sizes = mean_size * (1.0 + size_spread * rng.uniform(-1.0, 1.0, n_shapes))
+
+        def sizes(n=None):
+            return mean_size * (1.0 + size_spread * rng.uniform(-1.0, 1.0, n))
     else:
         lo, hi = size_range
         check_range("size_range[0]", lo, 0.0, low_open=True)
         check_range("size_range[1]", hi, lo)
-        sizes = mean_size * rng.uniform(lo, hi, n_shapes)
-    return ShapeTable.from_polygons([pentagon(s, aspect_ratio, irregularity, rng) for s in sizes])
+
+        def sizes(n=None):
+            return mean_size * rng.uniform(lo, hi, n)
+    if np.ndim(aspect_ratio) == 0:
+        check_range("aspect_ratio", aspect_ratio, 1.0)
+        polys = [pentagon(s, aspect_ratio, irregularity, rng) for s in sizes(n_shapes)]
+    else:
+        a_lo, a_hi = aspect_ratio
+        check_range("aspect_ratio[0]", a_lo, 1.0)
+        check_range("aspect_ratio[1]", a_hi, a_lo)
+        polys = [pentagon(sizes(), rng.uniform(a_lo, a_hi), irregularity, rng)
+                 for _ in range(n_shapes)]
+    return ShapeTable.from_polygons(polys)
 
 
 def world_vertices(local_vertices: np.ndarray, n_vertices: np.ndarray, shape_index: np.ndarray,

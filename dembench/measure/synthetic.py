@@ -9,24 +9,24 @@ from __future__ import annotations
 
 import numpy as np
 
-from dembench.geometry import ShapeTable, pentagon
+from dembench.geometry import ShapeTable, pentagon_shape_table
 from ._common import MeasureError, as_points, check_scalar
 from .trajectory import Frame, Shapes
 
 
 def pentagon_shapes(n_shapes: int = 16, diameter: float = 1e-3, size_spread: float = 0.15,
                     max_aspect: float = 1.3, irregularity: float = 0.15, seed: int = 0) -> ShapeTable:
-    """A table of random convex pentagons of mean equivalent diameter ~``diameter`` (m)."""
+    """A table of random convex pentagons of mean equivalent diameter ~``diameter`` (m).
+
+    ``geometry.pentagon_shape_table`` with aspect ratios uniform in [1, max_aspect).
+    """
     check_scalar(n_shapes, "n_shapes", 1, integer=True)
     check_scalar(diameter, "diameter", 0.0, low_inclusive=False)
     check_scalar(size_spread, "size_spread", 0.0, 0.5)
     check_scalar(max_aspect, "max_aspect", 1.0)
-    rng = np.random.default_rng(seed)
-    polys = []
-    for _ in range(int(n_shapes)):
-        size = diameter * (1.0 + size_spread * rng.uniform(-1.0, 1.0))
-        polys.append(pentagon(size, rng.uniform(1.0, max_aspect), irregularity, rng))
-    return ShapeTable.from_polygons(polys)
+    return pentagon_shape_table(n_shapes, diameter, aspect_ratio=(1.0, max_aspect),
+                                rng=np.random.default_rng(seed), irregularity=irregularity,
+                                size_spread=size_spread)
 
 
 def pentagon_packing(n_particles: int, diameter: float = 1e-3, height_to_width: float = 2.2,
