@@ -10,7 +10,6 @@ alike everywhere::
 from __future__ import annotations
 
 import math
-import numbers
 
 import numpy as np
 
@@ -30,17 +29,18 @@ def check_range(name: str, value, low=None, high=None, low_open=False, high_open
     Parameters
     ----------
     name : the parameter's name as the user wrote it (e.g. ``"loading.sigma3"``)
+    value : a real number; a bool or a string is refused, not converted
     low, high : bounds, None for none
     low_open, high_open : exclude the bound itself
     integer : require an integral value and return an int
     error : the exception class raised (a subclass of ValueError)
     """
-    if isinstance(value, bool) or not isinstance(value, (numbers.Real, np.number)):
-        try:
-            value = float(value)
-        except (TypeError, ValueError):
-            raise error(f"{name} = {value!r}: must be a number") from None
-    v = float(value)
+    try:
+        if isinstance(value, (bool, str, bytes)):
+            raise TypeError
+        v = float(value)
+    except (TypeError, ValueError):
+        raise error(f"{name} = {value!r}: must be a number") from None
     ok = math.isfinite(v) and (not integer or v.is_integer())
     if ok and low is not None:
         ok = v > low if low_open else v >= low

@@ -7,10 +7,10 @@ dtype or non-finite values.
 
 from __future__ import annotations
 
-import numbers
-
 import numpy as np
 import xarray as xr
+
+from dembench.checks import check_range
 
 XY = ["x", "y"]
 
@@ -78,22 +78,9 @@ def as_bool(a, name: str, n: int) -> np.ndarray:
 def check_scalar(x, name: str, low: float | None = None, high: float | None = None,
                  low_inclusive: bool = True, high_inclusive: bool = True,
                  integer: bool = False) -> float:
-    """A finite real (or integer) scalar in the stated range; returns it as float/int."""
-    if isinstance(x, bool) or not isinstance(x, numbers.Real):
-        raise MeasureError(f"{name}: expected a {'integer' if integer else 'real number'}, got {x!r}")
-    if integer and not float(x).is_integer():
-        raise MeasureError(f"{name}: expected an integer, got {x!r}")
-    if not np.isfinite(x):
-        raise MeasureError(f"{name}: must be finite, got {x!r}")
-    lo_ok = low is None or (x >= low if low_inclusive else x > low)
-    hi_ok = high is None or (x <= high if high_inclusive else x < high)
-    if not (lo_ok and hi_ok):
-        lo = "-inf" if low is None else f"{low}"
-        hi = "inf" if high is None else f"{high}"
-        lb = "[" if (low is not None and low_inclusive) else "("
-        hb = "]" if (high is not None and high_inclusive) else ")"
-        raise MeasureError(f"{name}: {x!r} is outside the allowed range {lb}{lo}, {hi}{hb}")
-    return int(x) if integer else float(x)
+    """``dembench.checks.check_range`` raising MeasureError; returns ``x`` as float/int."""
+    return check_range(name, x, low, high, low_open=not low_inclusive,
+                       high_open=not high_inclusive, integer=integer, error=MeasureError)
 
 
 def check_choice(x, name: str, choices) -> str:

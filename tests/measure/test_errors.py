@@ -50,5 +50,5 @@ def test_error_names_the_parameter(call, name):
 
 
 def test_range_errors_state_the_allowed_range():
-    with pytest.raises(dm.MeasureError, match=r"min_angle: 75.0 is outside the allowed range \[0.0, 60.0\)"):
+    with pytest.raises(dm.MeasureError, match=r"min_angle = 75.0: allowed range \[0, 60\)"):
         dm.delaunay_triangles(x, min_angle=75.0)

@@ -25,9 +25,9 @@ def x_case():
 
 def test_crossing_margin_validates(x_case):
     c = x_case
-    for bad, match in ((-0.5, r"crossing_margin: -0.5 is outside the allowed range \[0.0, inf\)"),
-                       (float("nan"), "crossing_margin: must be finite"),
-                       ("1", "crossing_margin: expected a real number")):
+    for bad, match in ((-0.5, r"crossing_margin = -0.5: allowed range \[0, inf\)"),
+                       (float("nan"), r"crossing_margin = nan: allowed range \[0, inf\)"),
+                       ("1", "crossing_margin = '1': must be a number")):
         with pytest.raises(MeasureError, match=match):
             band_masks(c["bands"], c["X"], c["outline"], c["d"], crossing_margin=bad)
         with pytest.raises(MeasureError, match=match):
@@ -88,9 +88,9 @@ def test_a_larger_crossing_margin_never_brings_a_mask_closer_to_the_other_band(x
 
 def test_active_fraction_validates():
     for kw, match in (
-            ({"active_fraction": 1.5}, r"active_fraction: 1.5 is outside the allowed range \[0.0, 1.0\]"),
-            ({"active_fraction": -0.1}, "active_fraction: -0.1 is outside"),
-            ({"active_window": 0.0}, r"active_window: 0.0 is outside the allowed range \(0.0, 1.0\]")):
+            ({"active_fraction": 1.5}, r"active_fraction = 1.5: allowed range \[0, 1\]"),
+            ({"active_fraction": -0.1}, "active_fraction = -0.1: allowed range"),
+            ({"active_window": 0.0}, r"active_window = 0.0: allowed range \(0, 1\]")):
         with pytest.raises(MeasureError, match=match):
             RunAnalysis(**kw)
 
