@@ -5,6 +5,9 @@ Every public constructor and function validates its scalars through
 alike everywhere::
 
     ContactDamping.restitution = 1.2: allowed range (0, 1]
+
+``dembench.measure`` calls it through ``check_scalar`` (raising MeasureError), and
+the experiments' configuration check collects its messages to list every violation.
 """
 
 from __future__ import annotations

@@ -29,6 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .checks import check_range
 from .geometry import nearest_angle
 
 KINDS = ("size_effect", "bedding_sweep")
@@ -150,15 +151,12 @@ class Protocol:
             raise ValueError("factors: need at least one value")
         if len(set(self.factors)) != len(self.factors):
             raise ValueError(f"factors = {list(self.factors)}: values must differ")
-        if int(self.replicates) < 1:
-            raise ValueError(f"replicates = {self.replicates!r}: allowed range >= 1")
-        self.replicates = int(self.replicates)
+        self.replicates = check_range("replicates", self.replicates, 1, integer=True)
         if self.target_void_ratio is not None and not 0.0 < self.target_void_ratio < 2.0:
             raise ValueError(f"target_void_ratio = {self.target_void_ratio!r}: allowed range "
                              f"(0, 2), or None to consolidate at consolidation_friction")
-        if not 0.0 < self.void_ratio_tolerance < 0.5:
-            raise ValueError(f"void_ratio_tolerance = {self.void_ratio_tolerance!r}: allowed "
-                             f"range (0, 0.5)")
+        check_range("void_ratio_tolerance", self.void_ratio_tolerance, 0.0, 0.5, low_open=True,
+                    high_open=True)
         if self.void_ratio_slope is not None and not 0.0 < self.void_ratio_slope < math.inf:
             raise ValueError(f"void_ratio_slope = {self.void_ratio_slope!r}: allowed range "
                              f"(0, inf), or None to bracket from friction 0")
@@ -178,10 +176,8 @@ class Protocol:
                 raise ValueError(f"{name} = {first!r}: allowed range [0, 1) with a "
                                  f"target_void_ratio (the search's first trial; it tries "
                                  f"frictions up to 1)")
-        if not float(self.bedding_attempts).is_integer() or int(self.bedding_attempts) < 1:
-            raise ValueError(f"bedding_attempts = {self.bedding_attempts!r}: allowed range "
-                             f"integers >= 1")
-        self.bedding_attempts = int(self.bedding_attempts)
+        self.bedding_attempts = check_range("bedding_attempts", self.bedding_attempts, 1,
+                                            integer=True)
         if self.bedding_tolerance is not None:
             if not 0.0 < self.bedding_tolerance < 90.0:
                 raise ValueError(f"bedding_tolerance = {self.bedding_tolerance!r}: allowed "

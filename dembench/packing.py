@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .checks import check_range
 from .engine.scene import LineWall, Particles
 from .geometry import ShapeTable, pentagon_shape_table
 
@@ -130,17 +131,12 @@ def compressed_box(n_particles: int, size: float = 1e-2, pressure: float = 1e5,
     from .engine import (ContactFriction, ContactLaw, LocalDamping, Scene, Simulation,
                          WallServo)
 
-    if not wall_speed > 0.0:
-        raise ValueError(f"wall_speed = {wall_speed!r}: must be > 0")
+    check_range("wall_speed", wall_speed, 0.0, low_open=True)
     if servo_speed is None:
         servo_speed = wall_speed
-    if not servo_speed > 0.0:
-        raise ValueError(f"servo_speed = {servo_speed!r}: must be > 0")
-    if int(check_every) < 1:
-        raise ValueError(f"check_every = {check_every!r}: must be >= 1")
-    check_every = int(check_every)
-    if not 0.0 <= precompress < 0.5:
-        raise ValueError(f"precompress = {precompress!r}: allowed range [0, 0.5)")
+    check_range("servo_speed", servo_speed, 0.0, low_open=True)
+    check_every = check_range("check_every", check_every, 1, integer=True)
+    check_range("precompress", precompress, 0.0, 0.5, high_open=True)
     particles, walls = lattice_box(n_particles, size, spacing=1.02, size_spread=size_spread,
                                    seed=seed)
     law = ContactLaw(normal_stiffness)

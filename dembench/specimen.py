@@ -24,6 +24,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import __version__
+from .checks import check_range
 from .engine import (ContactDamping, ContactFriction, ContactLaw, Gravity, LineWall, LocalDamping,
                      Particles, RotationRestraint, Scene, Simulation, WallServo)
 from .geometry import ShapeTable, nearest_angle, pentagon_shape_table
@@ -187,20 +188,6 @@ def _long_axis_angle(poly):
 
 # --------------------------------------------------------------------------- fabrication
 
-def _check(name, value, low=None, high=None, low_open=False):
-    value = float(value)
-    bad = not np.isfinite(value)
-    if low is not None:
-        bad |= value <= low if low_open else value < low
-    if high is not None:
-        bad |= value > high
-    if bad:
-        lo = "" if low is None else (f"> {low}" if low_open else f">= {low}")
-        hi = "" if high is None else f"<= {high}"
-        raise ValueError(f"{name} = {value!r}: allowed range {lo}{' and ' if lo and hi else ''}{hi}")
-    return value
-
-
 def _stage(folder, every, what: str, arrays=(), **params) -> StageCheckpoint | None:
     """The checkpoint of a preparation stage in ``folder``, keyed by its input (None: no folder)."""
     if folder is None:
@@ -225,23 +212,21 @@ RAIN_DEFAULTS = dict(width=None, height_to_width=2.2, spread=10.0, mean_size=1e-
 def _rain(n_particles, width, height_to_width, spread, mean_size, size_range, aspect_ratio,
           density, normal_stiffness, friction, gravity, restitution, seed):
     """The pluviation at its start: (simulation, particles, width, fall height in m)."""
-    n_particles = int(n_particles)
-    if n_particles < 10:
-        raise ValueError(f"n_particles = {n_particles}: allowed range >= 10")
-    _check("height_to_width", height_to_width, 0.0, low_open=True)
-    _check("spread", spread, 0.0)
-    _check("mean_size", mean_size, 0.0, low_open=True)
-    _check("density", density, 0.0, low_open=True)
-    _check("normal_stiffness", normal_stiffness, 0.0, low_open=True)
-    _check("friction", friction, 0.0)
-    _check("gravity", gravity, 0.0, low_open=True)
+    n_particles = check_range("n_particles", n_particles, 10, integer=True)
+    check_range("height_to_width", height_to_width, 0.0, low_open=True)
+    check_range("spread", spread, 0.0)
+    check_range("mean_size", mean_size, 0.0, low_open=True)
+    check_range("density", density, 0.0, low_open=True)
+    check_range("normal_stiffness", normal_stiffness, 0.0, low_open=True)
+    check_range("friction", friction, 0.0)
+    check_range("gravity", gravity, 0.0, low_open=True)
     rng = np.random.default_rng(seed)
     shapes = pentagon_shape_table(64, mean_size, size_range, aspect_ratio, rng)
     shape_index = rng.integers(0, shapes.n_shapes, n_particles)
     area = float(np.sum(shapes.area[shape_index]))
     if width is None:
         width = np.sqrt(area / 0.82 / height_to_width)
-    width = _check("width", width, 0.0, low_open=True)
+    width = check_range("width", width, 0.0, low_open=True)
     rmax = float(shapes.circumradius.max())
     pitch = 2.05 * rmax
     per_row = max(1, int(width / pitch))
@@ -338,7 +323,7 @@ def pluviate(n_particles: int, width: float | None = None, height_to_width: floa
     n_particles = int(n_particles)
     if max_steps is None:
         max_steps = max(400_000, 3 * _fall_steps(sim, fall, gravity))
-    max_steps = int(_check("max_steps", max_steps, 1))
+    max_steps = check_range("max_steps", max_steps, 1, integer=True)
     # max_steps is left out: it only says where an unsettled rain stops
     stage = _stage(checkpoint_dir, checkpoint_every, "pluviate", n_particles=n_particles,
                    width=width, height_to_width=height_to_width, spread=spread,
@@ -388,7 +373,7 @@ def rotate(specimen: Specimen, delta: float) -> Specimen:
     particle's long axis with it, by delta: the fabric stays the same in every
     other respect, as in the paper's Example II.
     """
-    d = np.radians(_check("delta", delta))
+    d = np.radians(check_range("delta", delta))
     x0, y0, x1, y1 = specimen.box
     c = np.array([0.5 * (x0 + x1), 0.5 * (y0 + y1)])
     rot = np.array([[np.cos(d), -np.sin(d)], [np.sin(d), np.cos(d)]])
@@ -408,10 +393,8 @@ def trim(specimen: Specimen, n_particles: int, height_to_width: float = 2.2,
     is widened by the largest circumradius, so that no particle crosses it.
     Re-equilibrate it with ``consolidate``.
     """
-    n_particles = int(n_particles)
-    if not 10 <= n_particles <= specimen.n:
-        raise ValueError(f"n_particles = {n_particles}: allowed range 10..{specimen.n}")
-    _check("height_to_width", height_to_width, 0.0, low_open=True)
+    n_particles = check_range("n_particles", n_particles, 10, specimen.n, integer=True)
+    check_range("height_to_width", height_to_width, 0.0, low_open=True)
     c = specimen.positions.mean(axis=0) if center is None else np.asarray(center, float)
     d = specimen.positions - c
     rank = np.maximum(np.abs(d[:, 0]), np.abs(d[:, 1]) / height_to_width)
@@ -461,11 +444,11 @@ def trim_at_bedding(deposit: Specimen, delta: float, n_particles: int,
         As ``trim``, with attributes ``delta`` (nominal) and ``bedding_correction``
         (c, deg); ``consolidate`` records its direction as ``before_delta``.
     """
-    delta = _check("delta", delta)
-    _check("max_correction", max_correction, 0.0)
-    _check("resolution", resolution, 0.0, low_open=True)
-    _check("tolerance", tolerance, 0.0, low_open=True)
-    offset = _check("offset", offset)
+    delta = check_range("delta", delta)
+    check_range("max_correction", max_correction, 0.0)
+    check_range("resolution", resolution, 0.0, low_open=True)
+    check_range("tolerance", tolerance, 0.0, low_open=True)
+    offset = check_range("offset", offset)
     steps = int(np.floor(max_correction / resolution + 1e-9))     # never beyond max_correction
     # nearest 0 first, so that the first within tolerance is the one kept
     corrections = sorted((resolution * k for k in range(-steps, steps + 1)), key=lambda c: (abs(c), c))
@@ -546,15 +529,15 @@ def consolidate(specimen: Specimen, sigma0: float = 100e3, friction: float = 0.1
         ``anisotropy``), the particles' median absolute turn ``turn_median`` (deg),
         and for ``"restrained"`` the fabric after the spring stage (``restrained_*``).
     """
-    sigma0 = _check("sigma0", sigma0, 0.0, low_open=True)
-    friction = _check("friction", friction, 0.0)
+    sigma0 = check_range("sigma0", sigma0, 0.0, low_open=True)
+    friction = check_range("friction", friction, 0.0)
     kn = specimen.attrs.get("normal_stiffness", 1e9) if normal_stiffness is None \
         else normal_stiffness
-    kn = _check("normal_stiffness", kn, 0.0, low_open=True)
+    kn = check_range("normal_stiffness", kn, 0.0, low_open=True)
     if rotation not in ROTATION_MODES:
         raise ValueError(f"rotation = {rotation!r}: allowed values {ROTATION_MODES}")
-    restraint_stiffness = _check("restraint_stiffness", restraint_stiffness, 0.0, low_open=True)
-    release_friction = _check("release_friction", release_friction, 0.0)
+    restraint_stiffness = check_range("restraint_stiffness", restraint_stiffness, 0.0, low_open=True)
+    release_friction = check_range("release_friction", release_friction, 0.0)
     if rattlers not in RATTLER_MODES:
         raise ValueError(f"rattlers = {rattlers!r}: allowed values {RATTLER_MODES}")
     before = specimen.orientation_fabric()
@@ -736,9 +719,9 @@ def consolidate_to_void_ratio(specimen: Specimen, target: float, sigma0: float =
         below e0 at friction 0 (the densest this specimen gets by consolidation) or above
         e0 at ``max_friction`` by more than the tolerance: the message gives both.
     """
-    target = _check("target", target, 0.0, low_open=True)
-    tolerance = _check("void_ratio_tolerance", void_ratio_tolerance, 0.0, low_open=True)
-    friction = _check("friction", friction, 0.0)
+    target = check_range("target", target, 0.0, low_open=True)
+    tolerance = check_range("void_ratio_tolerance", void_ratio_tolerance, 0.0, low_open=True)
+    friction = check_range("friction", friction, 0.0)
     if searched not in ("friction", "release_friction"):
         raise ValueError(f"searched = {searched!r}: allowed 'friction' or 'release_friction'")
     first = friction
@@ -746,14 +729,12 @@ def consolidate_to_void_ratio(specimen: Specimen, target: float, sigma0: float =
         if consolidation.get("rotation") != "restrained":
             raise ValueError("searched = 'release_friction': only a restrained consolidation "
                              "has a release (give rotation='restrained')")
-        first = _check("release_friction",
+        first = check_range("release_friction",
                        consolidation.pop("release_friction", RELEASE_FRICTION), 0.0)
-    max_friction = _check("max_friction", max_friction, first, low_open=True)
+    max_friction = check_range("max_friction", max_friction, first, low_open=True)
     if slope is not None:
-        slope = _check("slope", slope, 0.0, low_open=True)
-    max_trials = int(max_trials)
-    if max_trials < 1:
-        raise ValueError(f"max_trials = {max_trials!r}: allowed range >= 1")
+        slope = check_range("slope", slope, 0.0, low_open=True)
+    max_trials = check_range("max_trials", max_trials, 1, integer=True)
     if out_of_reach not in ("raise", "nearest"):
         raise ValueError(f"out_of_reach = {out_of_reach!r}: allowed 'raise' or 'nearest'")
     trials = []

@@ -64,6 +64,8 @@ from typing import Any, Dict, List, Optional
 
 from hydra.experimental.callback import Callback
 
+from dembench.checks import check_range
+
 MAX_INERTIAL_NUMBER = 0.1
 #: particle-steps per second of one core assumed for the first estimate of a run's time,
 #: made before its scene exists (the printed prediction is measured: ``Throughput``); from the
@@ -198,23 +200,12 @@ def to_config(dcfg) -> BiaxialConfig:
 
 # --------------------------------------------------------------------------- validation
 
-def _range(errors, name, value, low=None, high=None, low_open=False, high_open=False):
+def _range(errors, name, value, *bounds, **kw):
+    """``check_range``, its message appended to ``errors`` instead of raised."""
     try:
-        v = float(value)
-    except (TypeError, ValueError):
-        errors.append(f"{name} = {value!r}: must be a number")
-        return
-    ok = math.isfinite(v)
-    if low is not None:
-        ok &= v > low if low_open else v >= low
-    if high is not None:
-        ok &= v < high if high_open else v <= high
-    if not ok:
-        lo = "-inf" if low is None else f"{low:g}"
-        hi = "inf" if high is None else f"{high:g}"
-        lb = "(" if low is None or low_open else "["
-        hb = ")" if high is None or high_open else "]"
-        errors.append(f"{name} = {value!r}: allowed range {lb}{lo}, {hi}{hb}")
+        check_range(name, value, *bounds, **kw)
+    except ValueError as err:
+        errors.append(str(err))
 
 
 def check_ranges(cfg: BiaxialConfig):

@@ -34,6 +34,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import __version__
+from ..checks import check_range
 from .runfolder import RunFileError, check_room, fsync_dir
 
 FORMAT = 2
@@ -220,9 +221,8 @@ class StageCheckpoint:
     """
 
     def __init__(self, folder, key: str, every: float = 300.0):
-        if not (np.isfinite(every) and every >= 0.0):
-            raise ValueError(f"every = {every!r} s: allowed range >= 0")
-        self.folder, self.key, self.every = Path(folder), str(key), float(every)
+        self.every = check_range("every", every, 0.0)
+        self.folder, self.key = Path(folder), str(key)
         self._last = time.monotonic()
 
     def resume(self):

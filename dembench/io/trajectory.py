@@ -33,6 +33,7 @@ from pathlib import Path
 import netCDF4
 import numpy as np
 
+from ..checks import check_range
 from ._netcdf import (OpenFile, VALID_BOUNDARY, VALID_CONTACTS, VALID_FRAMES,
                       check_frame_index, global_attributes, write_fault)
 from .readers import unreadable
@@ -120,8 +121,7 @@ class TrajectoryWriter(OpenFile):
         bad = [f for f in fields if f not in FIELDS]
         if bad:
             raise ValueError(f"fields: unknown {bad}; allowed {list(FIELDS)}")
-        if not 1 <= int(complevel) <= 9:
-            raise ValueError(f"complevel = {complevel}: allowed range 1..9")
+        complevel = check_range("complevel", complevel, 1, 9, integer=True)
         if path.exists() and not overwrite:
             raise FileExistsError(f"{path}: exists; use TrajectoryWriter.reopen to continue it "
                                   f"or overwrite=True to replace it")
@@ -140,7 +140,7 @@ class TrajectoryWriter(OpenFile):
             xy = ds.createVariable("xy", str, ("xy",))
             xy[0], xy[1] = "x", "y"
             xy.setncatts({"units": "1", "long_name": "cartesian component"})
-            comp = dict(zlib=True, complevel=int(complevel), shuffle=True)
+            comp = dict(zlib=True, complevel=complevel, shuffle=True)
             for name, arr in arrays.items():
                 dims, dtype, units, long_name = STATIC_VARIABLES[name]
                 var = ds.createVariable(name, dtype, dims, **comp)

@@ -12,10 +12,11 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..checks import check_range
 from ..engine import (ContactDamping, ContactFriction, ContactLaw, LineWall, LocalDamping,
                       MembranePressure, Ramp, Scene, Simulation, WallServo, WallVelocity)
 from ..geometry import signed_area
-from ..specimen import Specimen, _check
+from ..specimen import Specimen
 
 
 class BiaxialTest:
@@ -66,21 +67,21 @@ class BiaxialTest:
                  ramp_strain: float = 2e-3, perturbation: float = 0.0,
                  perturbation_seed: int = 0):
         self.specimen = specimen
-        perturbation = _check("perturbation", perturbation, 0.0, 0.1)
-        perturbation_seed = int(_check("perturbation_seed", perturbation_seed, 0))
-        self.ramp_strain = _check("ramp_strain", ramp_strain, 0.0)
-        self.sigma3 = _check("sigma3", sigma3, 0.0, low_open=True)
-        friction = _check("friction", friction, 0.0)
-        platen_friction = _check("platen_friction", platen_friction, 0.0)
+        perturbation = check_range("perturbation", perturbation, 0.0, 0.1)
+        perturbation_seed = check_range("perturbation_seed", perturbation_seed, 0, integer=True)
+        self.ramp_strain = check_range("ramp_strain", ramp_strain, 0.0)
+        self.sigma3 = check_range("sigma3", sigma3, 0.0, low_open=True)
+        friction = check_range("friction", friction, 0.0)
+        platen_friction = check_range("platen_friction", platen_friction, 0.0)
         if lateral not in ("membrane", "walls"):
             raise ValueError(f"lateral = {lateral!r}: allowed values 'membrane', 'walls'")
         self.lateral = lateral
         rho = float(np.mean(specimen.density)) * density_scaling
         d = specimen.mean_size
         if strain_rate is None:
-            _check("inertial_number", inertial_number, 0.0, 0.1, low_open=True)
+            check_range("inertial_number", inertial_number, 0.0, 0.1, low_open=True)
             strain_rate = inertial_number / (d * np.sqrt(rho / self.sigma3))
-        self.strain_rate = _check("strain_rate", strain_rate, 0.0, low_open=True)
+        self.strain_rate = check_range("strain_rate", strain_rate, 0.0, low_open=True)
         self.inertial_number = self.strain_rate * d * np.sqrt(rho / self.sigma3)
         if self.inertial_number > 0.1:
             raise ValueError(
@@ -89,7 +90,7 @@ class BiaxialTest:
                 f"(strain_rate <= {0.1 / (d * np.sqrt(rho / self.sigma3)):.4g} 1/s)")
         kn = specimen.attrs.get("normal_stiffness", 1e9) if normal_stiffness is None \
             else normal_stiffness
-        kn = _check("normal_stiffness", kn, 0.0, low_open=True)
+        kn = check_range("normal_stiffness", kn, 0.0, low_open=True)
         x0, y0, x1, y1 = specimen.box
         self.height0 = y1 - y0
         self.width0 = x1 - x0
@@ -247,7 +248,7 @@ class BiaxialTest:
 
     def steps_for_strain(self, axial_strain: float) -> int:
         """Steps from now until the platens have compressed the specimen to ``axial_strain``."""
-        target = _check("axial_strain", axial_strain, 0.0, 0.9, low_open=True)
+        target = check_range("axial_strain", axial_strain, 0.0, 0.9, low_open=True)
         delta = 2.0 * self.platen_speed * self.sim.dt / self.height0  # strain per step
         if delta == 0.0:
             raise ValueError("steps_for_strain: the platens do not move")

@@ -506,7 +506,7 @@ def test_target_void_ratio_reaches_the_protocol_and_a_bad_one_names_its_key():
     with pytest.raises(_config.ConfigError, match=r"  experiment\.bedding_attempts = 0: allowed"):
         protocol("experiment=bedding_sweep", "experiment.bedding_attempts=0")
     with pytest.raises(_config.ConfigError, match=r"  experiment\.scales\.smoke\.bedding_attempts = "
-                                                  r"0: allowed range integers >= 1"):
+                                                  r"0: allowed range an integer in \[1, inf\)"):
         protocol("experiment=bedding_sweep", "scale=smoke", "experiment.scales.smoke.bedding_attempts=0")
     with pytest.raises(_config.ConfigError, match=r"  experiment\.bedding_tolerance = 2\.0: only the "
                                                   r"bedding sweep with align_bedding"):

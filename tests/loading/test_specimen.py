@@ -67,7 +67,7 @@ def test_trim_keeps_count_and_aspect(deposit):
     x0, y0, x1, y1 = cut.box
     assert (y1 - y0) / (x1 - x0) == pytest.approx(2.2)
     assert len(np.unique(cut.positions, axis=0)) == 50
-    with pytest.raises(ValueError, match="n_particles = 500: allowed range 10..120"):
+    with pytest.raises(ValueError, match=r"n_particles = 500: allowed range an integer in \[10, 120\]"):
         trim(deposit, 500)
 
 
@@ -118,9 +118,9 @@ def test_trim_at_bedding_keeps_the_nearest_when_nothing_aligns_and_checks_its_ar
                   - 30.0) for c in grid]
     assert min(misses) > 0.01
     assert cut.attrs["bedding_correction"] == grid[int(np.argmin(misses))]
-    with pytest.raises(ValueError, match=r"resolution = 0.0: allowed range > 0.0"):
+    with pytest.raises(ValueError, match=r"resolution = 0.0: allowed range \(0, inf\)"):
         trim_at_bedding(dep, 30.0, 120, resolution=0.0)
-    with pytest.raises(ValueError, match=r"max_correction = -1.0: allowed range >= 0.0"):
+    with pytest.raises(ValueError, match=r"max_correction = -1.0: allowed range \[0, inf\)"):
         trim_at_bedding(dep, 30.0, 120, max_correction=-1.0)
 
 
@@ -163,7 +163,7 @@ def test_consolidation_stops_without_waiting_for_the_rattlers_and_reaches_the_sa
 
 
 @pytest.mark.parametrize("kw, match", [
-    (dict(n_particles=5), "n_particles = 5: allowed range >= 10"),
+    (dict(n_particles=5), r"n_particles = 5: allowed range an integer in \[10, inf\)"),
     (dict(n_particles=50, friction=-0.1), "friction"),
     (dict(n_particles=50, density=0.0), "density"),
     (dict(n_particles=50, normal_stiffness=-1.0), "normal_stiffness"),
@@ -286,7 +286,7 @@ def test_the_void_ratio_search_places_its_second_trial_by_the_slope(monkeypatch)
     assert tried(0.173, 0.2, 0.01)[0][:2] == [0.2, 0.0]
     fr, a = tried(0.173, 0.02, 0.09)
     assert fr[1] == pytest.approx(0.02 + (0.173 - model(0.02)) / 0.09) and a["void_ratio_reached"]
-    with pytest.raises(ValueError, match=r"slope = 0.0: allowed range > 0.0"):
+    with pytest.raises(ValueError, match=r"slope = 0.0: allowed range \(0, inf\)"):
         consolidate_to_void_ratio(None, 0.17, slope=0.0)
 
 
@@ -324,6 +324,6 @@ def test_consolidation_to_a_target_void_ratio_searches_the_friction(deposit, tmp
     assert short.attrs["void_ratio_reached"] == 0 and short.attrs["trial_frictions"] == "0.03"
     for bad, match in (({"target": 0.0}, "target = 0.0"), ({"void_ratio_tolerance": -1.0}, "void_ratio_tolerance"),
                        ({"max_trials": 0}, "max_trials = 0"),
-                       ({"friction": 0.2, "max_friction": 0.2}, "max_friction = 0.2: allowed range > 0.2")):
+                       ({"friction": 0.2, "max_friction": 0.2}, r"max_friction = 0.2: allowed range \(0.2, inf\)")):
         with pytest.raises(ValueError, match=match):
             consolidate_to_void_ratio(cut, **dict(dict(target=0.2), **bad))
