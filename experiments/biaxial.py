@@ -727,10 +727,7 @@ def _schedule(cfg: BiaxialConfig, test):
     final strain exactly (:func:`_run_to_strain`), whatever the ramp did.
     """
     final = cfg.loading.final_axial_strain
-    if hasattr(test, "steps_for_strain"):
-        total = int(test.steps_for_strain(final))
-    else:
-        total = math.ceil(final / (cfg.loading.axial_strain_rate * float(test.sim.dt)))
+    total = int(test.steps_for_strain(final))
     n_frames = cfg.output.n_frames
     frame_every = total // n_frames
     if frame_every < MIN_STEPS_PER_FRAME:

@@ -37,18 +37,6 @@ def run_folder(run_dir: str, dataset: Path) -> Path:
     return p
 
 
-def _open(path: Path):
-    try:
-        import dembench
-        opener = getattr(dembench, "open_experiment", None)
-    except ImportError:
-        opener = None
-    if opener is not None:
-        return opener(path)
-    import xarray as xr
-    return xr.open_dataset(path)
-
-
 def _write_text(path: Path, text: str):
     tmp = path.with_name(path.name + f".tmp{os.getpid()}")
     tmp.write_text(text)
@@ -72,11 +60,12 @@ def main(argv=None) -> int:
     if not 0 < args.alpha < 1:
         ap.error(f"--alpha: expected in (0, 1), got {args.alpha}")
 
+    from dembench import open_experiment
     from dembench.measure import experiment_validation as ev
 
     paths = report_paths(args.dataset)
     t0 = time.process_time()
-    ds = _open(args.dataset)
+    ds = open_experiment(args.dataset)
     try:
         ds = ds.load()
         placements = None

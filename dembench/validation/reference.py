@@ -4,8 +4,8 @@ Slow and plain on purpose: shapely's polygon clipping for the overlap, every edg
 clipped against every plane of the other polygon in plain Python for the engine's
 clipping (which skips the tests it can prove unneeded), central finite differences of
 the overlap area for its derivatives. The verification
-cases (``contact_geometry``) and the tests (through ``tests/reference.py``) use
-these same functions.
+cases (``contact_geometry``) and the contact tests (``tests/engine/test_contact.py``)
+import these same functions from here.
 """
 
 from __future__ import annotations
