@@ -39,7 +39,7 @@ def check_range(name: str, value, low=None, high=None, low_open=False, high_open
     error : the exception class raised (a subclass of ValueError)
     """
     try:
-        if isinstance(value, (bool, str, bytes)):
+        if isinstance(value, (bool, np.bool_, str, bytes)):
             raise TypeError
         v = float(value)
     except (TypeError, ValueError):

@@ -130,6 +130,8 @@ def test_state_is_the_simulation_arrays_and_copies_on_request():
     (dict(value=float("nan"), low=0.0), "allowed range"),
     (dict(value=2.5, low=1, integer=True), "an integer in"),
     (dict(value="a"), "must be a number"),
+    (dict(value="1"), "must be a number"),
+    (dict(value=True), "must be a number"),
 ])
 def test_check_range_names_the_parameter_and_the_range(kw, match):
     with pytest.raises(ValueError, match=match):
