@@ -5,9 +5,9 @@ import pytest
 import shapely
 
 from dembench.engine import ContactLaw, Scene, Simulation
-from dembench.geometry import world_vertices
 from dembench.loading import BiaxialTest
 from dembench.specimen import Specimen
+from references import particle_polygons
 
 DATA = Path(__file__).resolve().parents[2] / "data"
 
@@ -16,13 +16,6 @@ DATA = Path(__file__).resolve().parents[2] / "data"
 def specimen():
     """The shipped specimen: 1500 pentagons consolidated at 100 kPa."""
     return Specimen.load(DATA / "specimen_1500_delta0.nc")
-
-
-def particle_polygons(specimen):
-    w = world_vertices(specimen.shapes.local_vertices, specimen.shapes.n_vertices,
-                       specimen.shape_index, specimen.positions, specimen.angles)
-    nv = specimen.shapes.n_vertices[specimen.shape_index]
-    return [shapely.Polygon(w[k, :nv[k]]) for k in range(specimen.n)]
 
 
 @pytest.mark.heavy
@@ -50,7 +43,8 @@ def test_shipped_specimen_state(specimen):
     assert np.abs(lw[[0, 1], [1, 0]]).max() < 0.02 * 1e5
     # the void ratio stated in conf/specimen/shipped.yaml, 0.158, from shapely's areas of
     # the box and the particles (measured 0.15788)
-    polygons = particle_polygons(specimen)
+    polygons = particle_polygons(specimen.shapes.local_vertices, specimen.shapes.n_vertices,
+                                 specimen.shape_index, specimen.positions, specimen.angles)
     e = shapely.box(x0, y0, x1, y1).area / sum(p.area for p in polygons) - 1.0
     assert e == pytest.approx(0.158, abs=5e-4)
     assert specimen.void_ratio == pytest.approx(e, rel=1e-12)

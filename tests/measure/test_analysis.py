@@ -11,6 +11,7 @@ from dembench.measure import BandDetector, shear_strain_field
 from dembench.measure import synthetic as sy
 from dembench.measure.analysis import RunAnalysis, analyse_run
 from dembench.measure.trajectory import Frame, make_trajectory
+from references import particle_polygons, shapely_void_ratios
 
 
 def angle_diff(a, b):
@@ -71,9 +72,10 @@ def test_analysis_recovers_the_prescribed_band(sheared_band_run):
         for k in (0, 10):
             fr = c["frames"][k]
             polys = [p[np.all(np.isfinite(p), axis=1)] for p in loc.mask_vertices.values[k]]
-            from test_local import shapely_void_ratios
-
-            e, es, er = shapely_void_ratios(c["shapes"], fr.positions, fr.angles, fr.boundary, polys)
+            sh = c["shapes"]
+            particles = particle_polygons(sh.local_vertices, sh.n_vertices, sh.shape_index,
+                                          fr.positions, fr.angles)
+            e, es, er = shapely_void_ratios(particles, fr.boundary, polys)
             assert abs(float(loc.e[k]) - e) < 3.5e-3
             assert abs(float(loc.e_s[k]) - es) < 3.5e-3
             assert abs(float(loc.e_r[k]) - er) < 3.5e-3

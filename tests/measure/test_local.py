@@ -6,6 +6,7 @@ from dembench.measure import (BandDetector, LocalMeasures, Mask, MeasureError, m
                               shear_strain_field)
 from dembench.measure import synthetic as sy
 from dembench.measure.trajectory import Frame
+from references import particle_polygons, shapely_void_ratios
 
 
 def band_frames(c, n_frames):
@@ -234,25 +235,6 @@ def wavy_specimen(n=2500, seed=4, removal_every=3):
     return sh, X[keep], A[keep], in_band[keep], outline, d
 
 
-def shapely_void_ratios(shapes, x, a, outline, mask_polys):
-    """e of the specimen, of the masks' union and of the remainder, from shapely alone."""
-    import shapely
-    from dembench.geometry import world_vertices
-
-    v = world_vertices(shapes.local_vertices, shapes.n_vertices, shapes.shape_index, x, a)
-    nv = shapes.n_vertices[shapes.shape_index]
-    solid = shapely.union_all([shapely.Polygon(v[i, :nv[i]]) for i in range(len(x))])
-    S = shapely.Polygon(outline)
-    B = shapely.union_all([shapely.Polygon(p) for p in mask_polys]).intersection(S)
-    R = S.difference(B)
-
-    def e(region):
-        s = region.intersection(solid).area
-        return (region.area - s) / s
-
-    return e(S), e(B), e(R)
-
-
 def test_band_and_remainder_void_ratios_against_independent_references():
     """e_s and e_r against shapely on the same particles, and against the band's construction.
 
@@ -271,7 +253,8 @@ def test_band_and_remainder_void_ratios_against_independent_references():
     frames = [Frame(time=float(t), positions=x, angles=a, boundary=outline) for t in (0.0, 1.0)]
     res = LocalMeasures(masks, bands=["A"], void_method="both", pixels_per_diameter=32,
                         velocities="finite_difference").run_frames(sh, frames)
-    e_ref, es_ref, er_ref = shapely_void_ratios(sh, x, a, outline, [m.vertices(x) for m in masks])
+    polygons = particle_polygons(sh.local_vertices, sh.n_vertices, sh.shape_index, x, a)
+    e_ref, es_ref, er_ref = shapely_void_ratios(polygons, outline, [m.vertices(x) for m in masks])
     # exact clipping (pairwise overlaps) against the union of all particles: round-off
     for got, want in ((res.e_exact, e_ref), (res.e_s_exact, es_ref), (res.e_r_exact, er_ref)):
         np.testing.assert_allclose(got.values, want, rtol=1e-9)

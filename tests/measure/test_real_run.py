@@ -11,10 +11,10 @@ import numpy as np
 import pytest
 import shapely
 
-from dembench.geometry import world_vertices
 from dembench.io import open_series, open_trajectory, read_frame, read_static
 from dembench.measure.analysis import RunAnalysis
 from dembench.measure.global_measures import outline_solid_area
+from references import particle_polygons, shapely_void_ratios
 
 DATA = Path(__file__).parent / "data" / "real_run"
 
@@ -27,18 +27,6 @@ def real():
     yield traj, series, loc
     traj.close()
     series.close()
-
-
-def shapely_e(static, frame, polygons=None):
-    """Void ratio inside the outline (or inside polygons within it) from shapely's union of all particles."""
-    si, nv = static["shape_index"], static["n_vertices"]
-    v = world_vertices(static["local_vertices"].astype(float), nv, si, frame["position"].astype(float),
-                       frame["angle"].astype(float))
-    solid = shapely.union_all([shapely.Polygon(v[i, :nv[si[i]]]) for i in range(len(si))])
-    S = shapely.Polygon(frame["boundary"])
-    R = S if polygons is None else shapely.union_all([shapely.Polygon(p) for p in polygons]).intersection(S)
-    s = R.intersection(solid).area
-    return (R.area - s) / s, R, S, solid
 
 
 def test_band_detection_is_stable_once_formed(real):
@@ -74,18 +62,17 @@ def test_one_specimen_region_for_global_and_local_values(real):
         fr = read_frame(traj, int(k))
         fr = dict(fr, position=fr["position"].astype(float), angle=fr["angle"].astype(float),
                   boundary=fr["boundary"].astype(float))
-        e_ref, _, S, _ = shapely_e(static, fr)
+        polys = [p[np.all(np.isfinite(p), axis=1)] for p in loc.mask_vertices.values[k]]
+        particles = particle_polygons(static["local_vertices"], static["n_vertices"],
+                                      static["shape_index"], fr["position"], fr["angle"])
+        e_ref, es_ref, er_ref = shapely_void_ratios(particles, fr["boundary"], polys)
         # global.nc's void_ratio (its function, here on the stored frame) and local.nc's e
         # against shapely's union of all particles on the same outline; the pairwise
         # overlaps miss the few triple overlaps of a real packing: 6e-8 in e measured
         vs = outline_solid_area(static, fr)
-        assert (S.area - vs) / vs == pytest.approx(e_ref, abs=1e-6)
+        assert (shapely.Polygon(fr["boundary"]).area - vs) / vs == pytest.approx(e_ref, abs=1e-6)
         assert float(loc.e_exact[k]) == pytest.approx(e_ref, abs=1e-6)
         assert abs(float(loc.e[k]) - e_ref) < 2e-3            # raster, 32 px / diameter
-        polys = [p[np.all(np.isfinite(p), axis=1)] for p in loc.mask_vertices.values[k]]
-        es_ref, B, _, solid = shapely_e(static, fr, polys)
-        R = S.difference(B)
-        er_ref = (R.area - R.intersection(solid).area) / R.intersection(solid).area
         # in the band a triple overlap of 1.1e-10 m^2 (frame 20) gives 1.06e-6 in e_s
         assert float(loc.e_s_exact[k]) == pytest.approx(es_ref, abs=2e-6)
         assert float(loc.e_r_exact[k]) == pytest.approx(er_ref, abs=1e-6)
