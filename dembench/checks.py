@@ -50,7 +50,7 @@ def check_range(name: str, value, low=None, high=None, low_open=False, high_open
     if ok and high is not None:
         ok = v < high if high_open else v <= high
     if not ok:
-        kind = "an integer in " if integer else ""
+        kind = "integers in " if integer else ""
         raise error(f"{name} = {value!r}: allowed range {kind}"
                     f"{interval(low, high, low_open, high_open)}")
     return int(v) if integer else v

@@ -128,7 +128,7 @@ def test_state_is_the_simulation_arrays_and_copies_on_request():
     (dict(value=0.0, low=0.0, low_open=True), r"x = 0.0: allowed range \(0, inf\)"),
     (dict(value=1.0, low=0.0, high=1.0, high_open=True), r"allowed range \[0, 1\)"),
     (dict(value=float("nan"), low=0.0), "allowed range"),
-    (dict(value=2.5, low=1, integer=True), "an integer in"),
+    (dict(value=2.5, low=1, integer=True), "integers in"),
     (dict(value="a"), "must be a number"),
     (dict(value="1"), "must be a number"),
     (dict(value=True), "must be a number"),

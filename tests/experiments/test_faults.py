@@ -502,7 +502,7 @@ def test_8_a_file_that_cannot_grow_stops_the_run_cleanly(tmp_path, reference, li
 
 def test_9_simulation_run_refuses_a_fractional_step_count(specimen_200):
     sim = biaxial.LoadingFactory().build(small_cfg(), specimen_200, None).sim
-    with pytest.raises(ValueError, match=r"n_steps = 10.7: allowed range an integer in"):
+    with pytest.raises(ValueError, match=r"n_steps = 10.7: allowed range integers in"):
         sim.run(10.7)
     assert sim.step == 0
     sim.run(3.0)

@@ -91,7 +91,7 @@ def test_size_effect_deposit_is_fabricates_and_the_sweeps_holds_every_turned_spe
     (dict(kind="bedding_sweep", factors=(0,), replicates=1, n_particles=100, align_bedding=True,
           bedding_tolerance=0.0), r"bedding_tolerance = 0.0: allowed range \(0, 90\)"),
     (dict(kind="bedding_sweep", factors=(0,), replicates=1, n_particles=100, align_bedding=True,
-          bedding_tolerance=2.0, bedding_attempts=0), "bedding_attempts = 0: allowed range integers >= 1"),
+          bedding_tolerance=2.0, bedding_attempts=0), r"bedding_attempts = 0: allowed range integers in \[1, inf\)"),
     (dict(kind="bedding_sweep", factors=(0,), replicates=1, n_particles=100, align_bedding=True,
           bedding_tolerance=2.0, bedding_attempts=2.5), "bedding_attempts = 2.5: allowed range integers"),
 ])
@@ -506,7 +506,7 @@ def test_target_void_ratio_reaches_the_protocol_and_a_bad_one_names_its_key():
     with pytest.raises(_config.ConfigError, match=r"  experiment\.bedding_attempts = 0: allowed"):
         protocol("experiment=bedding_sweep", "experiment.bedding_attempts=0")
     with pytest.raises(_config.ConfigError, match=r"  experiment\.scales\.smoke\.bedding_attempts = "
-                                                  r"0: allowed range an integer in \[1, inf\)"):
+                                                  r"0: allowed range integers in \[1, inf\)"):
         protocol("experiment=bedding_sweep", "scale=smoke", "experiment.scales.smoke.bedding_attempts=0")
     with pytest.raises(_config.ConfigError, match=r"  experiment\.bedding_tolerance = 2\.0: only the "
                                                   r"bedding sweep with align_bedding"):

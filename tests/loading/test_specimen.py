@@ -67,7 +67,7 @@ def test_trim_keeps_count_and_aspect(deposit):
     x0, y0, x1, y1 = cut.box
     assert (y1 - y0) / (x1 - x0) == pytest.approx(2.2)
     assert len(np.unique(cut.positions, axis=0)) == 50
-    with pytest.raises(ValueError, match=r"n_particles = 500: allowed range an integer in \[10, 120\]"):
+    with pytest.raises(ValueError, match=r"n_particles = 500: allowed range integers in \[10, 120\]"):
         trim(deposit, 500)
 
 
@@ -163,7 +163,7 @@ def test_consolidation_stops_without_waiting_for_the_rattlers_and_reaches_the_sa
 
 
 @pytest.mark.parametrize("kw, match", [
-    (dict(n_particles=5), r"n_particles = 5: allowed range an integer in \[10, inf\)"),
+    (dict(n_particles=5), r"n_particles = 5: allowed range integers in \[10, inf\)"),
     (dict(n_particles=50, friction=-0.1), "friction"),
     (dict(n_particles=50, density=0.0), "density"),
     (dict(n_particles=50, normal_stiffness=-1.0), "normal_stiffness"),
