@@ -20,14 +20,14 @@ also bypasses this one.
 
 How kernels run: ``dual`` compiles a kernel with ``prange`` loops as a parallel
 and a serial variant (bitwise the same results); ``OneThread`` runs the parallel
-variant on one thread and ``Fastest`` picks one thread or all by measured wall
-time (``kernels.step_kernels`` says which a simulation gets). Importing this
-module sets ``OMP_WAIT_POLICY=PASSIVE`` unless the variable is set.
+variant on one thread and ``ThreadChoice`` picks one thread or all for a whole
+step by measured wall time (``kernels.step_kernels`` says which a simulation
+gets). Importing this module sets ``OMP_WAIT_POLICY=PASSIVE`` unless the
+variable is set.
 """
 
 import hashlib
 import os
-import statistics
 import time
 import types
 
@@ -177,71 +177,118 @@ class OneThread:
             numba.set_num_threads(before)
 
 
-class Fastest:
-    """Runs a ``dual`` kernel on one thread or on all, whichever ran faster lately.
+class ThreadChoice:
+    """One choice for all step kernels of a simulation: one thread or all, by measured time.
 
-    Both variants give bitwise identical results, so the choice changes the wall
-    time only. Parallel kernels win on idle cores and lose badly when another
-    process holds one (a preempted thread stalls every parallel region of the
-    step), and that changes while a run goes on, so the choice is re-measured:
-    every ``period`` calls the other variant runs ``PROBE`` times and the
-    medians of the last ``PROBE`` wall times of each decide. A variant found
-    much slower (``SLOWER`` x) is probed half as often next time, down to every
-    ``MAX_PERIOD`` calls, which bounds the cost of probing a collapsed variant.
+    Both ways give bitwise identical results, so the choice changes the wall time
+    only. Parallel kernels win on idle cores and lose badly when another process
+    holds one: a preempted worker stalls a parallel region, at random and for up
+    to a scheduler slice. So the choice is made on whole steps and on mean times
+    (a median of a few calls per kernel hid the stalls, which are the cost, and a
+    step that mixed the two ways paid the stalls of its parallel kernels without
+    their gain: 0.46 x the serial speed under load, BENCHMARKS.md). Every
+    ``period`` steps the other way runs for ``PROBE`` steps, then the chosen way
+    again for ``PROBE`` steps; the other way wins if its mean step time is below
+    the mean of the chosen way's steps before and after it, which cancels a drift
+    of the machine's speed during the probe. The first step of each window is not
+    counted (it pays for the switch). A way found ``SLOWER`` x slower is probed
+    half as often next time, down to every ``MAX_PERIOD`` steps, which bounds both
+    the cost of probing a collapsed way and the time a wrong choice can last.
 
-    Parameters
+    ``Simulation.advance`` brackets each step with ``start_step`` and
+    ``end_step``; the kernels made by ``kernel`` add their wall time in between.
+
+    Attributes
     ----------
-    kernel : the namespace returned by ``dual``
+    parallel : bool, the way chosen
+    running_parallel : bool, the way the kernels run now (the other one while probing)
     """
 
-    PROBE = 3
+    PROBE = 8
     PERIOD = 100
-    MAX_PERIOD = 3200
+    MAX_PERIOD = 1600
     SLOWER = 1.5
 
-    def __init__(self, kernel):
-        self._variants = (OneThread(kernel), kernel.parallel)
+    def __init__(self):
         self.parallel = True
-        self._times = ([], [])
-        self._probing = 0
-        self._since = self.PERIOD - self.PROBE      # the first probe after PROBE calls
+        self.running_parallel = True
+        self._elapsed = 0.0
+        self._before = []           # the chosen way's last PROBE steps
+        self._probe = []
+        self._after = []
+        self._phase = "run"         # run -> probe -> confirm -> run
+        self._skip = False
+        self._since = self.PERIOD - self.PROBE      # the first probe after PROBE steps
         self._period = self.PERIOD
 
-    def __call__(self, *args):
-        v = int(self.parallel) ^ (self._probing > 0)
-        t = time.perf_counter()
-        out = self._variants[v](*args)
-        times = self._times[v]
-        times.append(time.perf_counter() - t)
-        if len(times) > self.PROBE:
-            del times[0]
-        if self._probing:
-            self._probing -= 1
-            if not self._probing:
+    def kernel(self, kernel):
+        """A callable running the ``dual`` kernel ``kernel`` the way chosen now."""
+        return _Chosen(kernel, self)
+
+    def start_step(self):
+        self._elapsed = 0.0
+
+    def end_step(self):
+        t, self._elapsed = self._elapsed, 0.0
+        if self._skip:
+            self._skip = False
+        elif self._phase == "probe":
+            self._probe.append(t)
+            if len(self._probe) == self.PROBE:
+                self._switch("confirm", self.parallel)
+        elif self._phase == "confirm":
+            self._after.append(t)
+            if len(self._after) == self.PROBE:
                 self._decide()
         else:
+            self._before.append(t)
+            if len(self._before) > self.PROBE:
+                del self._before[0]
             self._since += 1
-            if self._since >= self._period:
-                self._since = 0
-                self._times[1 - v].clear()
-                self._probing = self.PROBE
-        return out
+            if self._since >= self._period and len(self._before) == self.PROBE:
+                self._probe, self._after = [], []
+                self._switch("probe", not self.parallel)
+
+    def _switch(self, phase, parallel):
+        self._phase = phase
+        self._skip = parallel != self.running_parallel
+        self.running_parallel = parallel
 
     def _decide(self):
-        now = statistics.median(self._times[int(self.parallel)])
-        other = statistics.median(self._times[1 - int(self.parallel)])
-        if other < now:
-            self.parallel = not self.parallel
-        ratio = max(now, other) / max(min(now, other), 1e-9)
+        now = (sum(self._before) + sum(self._after)) / (2 * self.PROBE)
+        other = sum(self._probe) / self.PROBE
+        ratio = max(now, other) / max(min(now, other), 1e-12)
         self._period = min(2 * self._period, self.MAX_PERIOD) if ratio > self.SLOWER \
             else self.PERIOD
+        self._since = 0
+        if other < now:
+            self.parallel = not self.parallel
+            self._before = self._probe
+            self._switch("run", self.parallel)
+        else:
+            self._before = self._after
+            self._phase = "run"
+
+
+class _Chosen:
+    """A ``dual`` kernel run the way its ``ThreadChoice`` runs now, timed for it."""
+
+    def __init__(self, kernel, choice):
+        self._variants = (OneThread(kernel), kernel.parallel)
+        self.choice = choice
+
+    def __call__(self, *args):
+        t = time.perf_counter()
+        out = self._variants[self.choice.running_parallel](*args)
+        self.choice._elapsed += time.perf_counter() - t
+        return out
 
 
 def runs_parallel(kernel) -> bool:
-    """Whether ``kernel`` (a variant of a ``dual`` kernel, a ``OneThread`` or a
-    ``Fastest``) runs on more than one thread now."""
-    if isinstance(kernel, Fastest):
-        return kernel.parallel
+    """Whether ``kernel`` (a variant of a ``dual`` kernel, a ``OneThread`` or a kernel of a
+    ``ThreadChoice``) runs on more than one thread, as chosen now."""
+    if isinstance(kernel, _Chosen):
+        return kernel.choice.parallel
     if isinstance(kernel, OneThread):
         return False
     return bool(getattr(kernel, "targetoptions", {}).get("parallel"))

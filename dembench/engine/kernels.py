@@ -15,7 +15,7 @@ import numpy as np
 
 import numba
 
-from .._numba import Fastest, OneThread, dual, njit, prange
+from .._numba import OneThread, ThreadChoice, dual, njit, prange
 from .overlap import edge_planes, halfplane_overlap, polygon_overlap
 
 LINE_WALL = 0
@@ -28,24 +28,26 @@ ADAPTIVE_MIN_PARTICLES = 1000
 """Below this many particles the default is the serial kernels (see ``step_kernels``)."""
 
 
-def step_kernels(n_particles: int, parallel: bool | None) -> dict:
-    """{name: callable} of the ``STEP_KERNELS`` for a scene of ``n_particles``.
+def step_kernels(n_particles: int, parallel: bool | None):
+    """The ``STEP_KERNELS`` for a scene of ``n_particles``: ({name: callable}, choice).
 
     True: the parallel variants on all numba threads. False: one thread; from
     ``ADAPTIVE_MIN_PARTICLES`` on the parallel variants on one thread
     (``OneThread``, faster code), below the serial ones (no thread pool).
     None: from ``ADAPTIVE_MIN_PARTICLES`` on and with more than one numba thread
-    a ``Fastest`` chooser per kernel (one thread or all, re-measured as the run
-    goes), else as False. Results are bitwise the same in every case.
+    one ``ThreadChoice`` for all of them (one thread or all, re-measured on whole
+    steps as the run goes), returned as ``choice``; else as False, and ``choice``
+    is None. Results are bitwise the same in every case.
     """
     big = n_particles >= ADAPTIVE_MIN_PARTICLES
     if parallel is None and big and numba.get_num_threads() > 1:
-        return {name: Fastest(globals()[name]) for name in STEP_KERNELS}
+        choice = ThreadChoice()
+        return {name: choice.kernel(globals()[name]) for name in STEP_KERNELS}, choice
     if parallel:
-        return {name: globals()[name].parallel for name in STEP_KERNELS}
+        return {name: globals()[name].parallel for name in STEP_KERNELS}, None
     if big:
-        return {name: OneThread(globals()[name]) for name in STEP_KERNELS}
-    return {name: globals()[name].serial for name in STEP_KERNELS}
+        return {name: OneThread(globals()[name]) for name in STEP_KERNELS}, None
+    return {name: globals()[name].serial for name in STEP_KERNELS}, None
 
 
 # --------------------------------------------------------------------------- integrator

@@ -72,14 +72,15 @@ class Simulation:
     parallel : bool, optional
         True: the multi-threaded kernels; False: one thread; None (default):
         from ``kernels.ADAPTIVE_MIN_PARTICLES`` particles on and with more than
-        one numba thread, each step kernel runs on one thread or on all,
-        whichever has been faster lately (``dembench._numba.Fastest``), else
+        one numba thread, the step kernels run on one thread or on all,
+        whichever has been faster lately (``dembench._numba.ThreadChoice``), else
         on one thread (``kernels.step_kernels``). All give bitwise identical
         results.
 
     Attributes
     ----------
     state : State (positions, angles, velocities, spins, forces, torques, time, step)
+    thread_choice : ThreadChoice or None, the adaptive choice of threads (``parallel=None``)
     bodies : Bodies;  walls : Walls;  neighbours : NeighbourList
     operations : the effects at work, in the scene's order (``effect()`` finds one)
     """
@@ -110,7 +111,8 @@ class Simulation:
         n = p.n
         self.n = n
         self.parallel = parallel
-        for name, kernel in K.step_kernels(n, parallel).items():
+        kernels, self.thread_choice = K.step_kernels(n, parallel)
+        for name, kernel in kernels.items():
             setattr(self, "_" + name, kernel)
         self.state = State.of(p)
         self.bodies = Bodies(p, self.density_scaling)
@@ -270,6 +272,9 @@ class Simulation:
         """One time step (see the module docstring for its order)."""
         dt = self.dt
         st, b, a, nl = self.state, self.bodies, self.args, self.neighbours
+        choice = self.thread_choice
+        if choice is not None:
+            choice.start_step()
         n_fast = self._kick_drift(
             dt, st.positions, st.angles, st.velocities, st.spins, st.forces, st.torques,
             b.inv_mass, b.inv_inertia, self.viscous_force, self.local_force, a.friction_force,
@@ -296,6 +301,8 @@ class Simulation:
             op.control(self)
         if st.step % self.TIME_STEP_CHECK_EVERY == 0:
             self._check_time_step()
+        if choice is not None:
+            choice.end_step()
 
     def wall_share(self, part):
         """dt * sum over wall contacts of F_part . v_wall, J/m (F on the particle).

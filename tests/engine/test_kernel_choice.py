@@ -31,31 +31,64 @@ def fake_kernel(clock, cost, calls):
     return types.SimpleNamespace(serial=variant("serial"), parallel=variant("parallel"))
 
 
+def steps(choice, kernel, n):
+    """n steps of a simulation whose only step kernel is ``kernel``; its results."""
+    out = []
+    for k in range(n):
+        choice.start_step()
+        out.append(kernel(k))
+        choice.end_step()
+    return out
+
+
 @pytest.mark.skipif(numba.config.NUMBA_NUM_THREADS < 2, reason="needs 2 numba threads")
-def test_fastest_follows_the_faster_way_and_probes_the_other(monkeypatch):
+def test_thread_choice_follows_the_faster_way_and_probes_the_other(monkeypatch):
     clock = Clock()
     monkeypatch.setattr(_numba.time, "perf_counter", clock)
     numba.set_num_threads(2)
     cost = {1: 1.0, 2: 3.0}                   # two threads collapsed, as under load
     calls = []
-    f = _numba.Fastest(fake_kernel(clock, cost, calls))
-    assert f(7) == ("parallel", 2, 7)
-    for k in range(2 * f.PROBE):
-        assert f(k)[2] == k                   # every call returns its own result
-    assert not f.parallel                     # the probe found one thread faster
+    choice = _numba.ThreadChoice()
+    f = choice.kernel(fake_kernel(clock, cost, calls))
+    P = choice.PROBE
+    assert [r[2] for r in steps(choice, f, 4 * P)] == list(range(4 * P))  # each its own result
+    assert not choice.parallel                # the probe found one thread faster
+    assert not _numba.runs_parallel(f)
     assert numba.get_num_threads() == 2
     # 3 x slower: the next probe of two threads comes after twice the period
     n = len(calls)
-    for k in range(2 * f.PERIOD + f.PROBE):
-        f(k)
+    steps(choice, f, 2 * choice.PERIOD + 2 * P)
     probes = [t == 2 for _, t in calls[n:]]
-    assert sum(probes) == f.PROBE and not any(probes[:f.PERIOD + f.PROBE])
+    assert sum(probes) == P + 1               # PROBE steps and the one that pays the switch
+    assert not any(probes[:2 * choice.PERIOD - 3 * P])
     cost[2] = 0.5                             # the load went away
-    for k in range(6 * f.PERIOD):
-        f(k)
-    assert f.parallel
-    assert _numba.runs_parallel(f)
+    steps(choice, f, 4 * choice.PERIOD + 4 * P)
+    assert choice.parallel and _numba.runs_parallel(f)
     assert all(name == "parallel" for name, _ in calls)
+
+
+@pytest.mark.skipif(numba.config.NUMBA_NUM_THREADS < 2, reason="needs 2 numba threads")
+def test_thread_choice_compares_against_the_steps_on_both_sides_of_a_probe(monkeypatch):
+    """A machine getting faster during a probe must not make the probed way look faster."""
+    clock = Clock()
+    monkeypatch.setattr(_numba.time, "perf_counter", clock)
+    numba.set_num_threads(2)
+    choice = _numba.ThreadChoice()
+    calls = []
+
+    def kernel(k):
+        t = numba.get_num_threads()
+        # two threads 1.25 x as fast, on a machine whose steps get shorter by 3 % each
+        clock.now += (1.0 - 0.03 * len(calls)) * (0.8 if t == 2 else 1.0)
+        calls.append(t)
+        return t
+
+    f = choice.kernel(types.SimpleNamespace(parallel=kernel, serial=kernel))
+    # PROBE steps, the probe with its switching step, the steps after it with theirs
+    steps(choice, f, 3 * choice.PROBE + 2)
+    assert calls.count(1) == choice.PROBE + 1 and calls[-1] == 2
+    # against the steps before it alone, the probe would have won (0.625 vs 0.716)
+    assert choice.parallel
 
 
 def test_one_thread_runs_the_parallel_variant_on_one_thread_and_restores_the_count():
@@ -72,14 +105,16 @@ def test_one_thread_runs_the_parallel_variant_on_one_thread_and_restores_the_cou
 @pytest.mark.parametrize("n, parallel", [(100, None), (100, False), (100, True), (5000, None),
                                          (5000, False), (5000, True)])
 def test_step_kernels(n, parallel):
-    kernels = K.step_kernels(n, parallel)
+    kernels, choice = K.step_kernels(n, parallel)
     assert set(kernels) == set(K.STEP_KERNELS)
+    assert (choice is not None) == (parallel is None and n >= K.ADAPTIVE_MIN_PARTICLES
+                                    and numba.get_num_threads() > 1)
     f = kernels["pair_forces"]
     if parallel:
         assert f is K.pair_forces.parallel
     elif n < K.ADAPTIVE_MIN_PARTICLES:
         assert f is K.pair_forces.serial
     elif parallel is None and numba.get_num_threads() > 1:
-        assert isinstance(f, _numba.Fastest)
+        assert f.choice is choice and all(k.choice is choice for k in kernels.values())
     else:
         assert isinstance(f, _numba.OneThread)
