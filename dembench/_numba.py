@@ -191,9 +191,13 @@ class ThreadChoice:
     again for ``PROBE`` steps; the other way wins if its mean step time is below
     the mean of the chosen way's steps before and after it, which cancels a drift
     of the machine's speed during the probe. The first step of each window is not
-    counted (it pays for the switch). A way found ``SLOWER`` x slower is probed
-    half as often next time, down to every ``MAX_PERIOD`` steps, which bounds both
-    the cost of probing a collapsed way and the time a wrong choice can last.
+    counted (it pays for the switch). A probe is given up as soon as it has cost
+    ``SLOWER`` x the chosen way's last ``PROBE`` steps (a collapsed parallel step
+    under load took 20-50 x a serial one), and a way found ``SLOWER`` x slower is
+    probed half as often next time, down to every ``MAX_PERIOD`` steps: this bounds
+    the cost of probing a collapsed way. A chosen way whose last ``PROBE`` steps
+    took ``SLOWER`` x its mean when chosen (a load has come) is probed against the
+    other way again after ``PERIOD`` steps, whatever the period has grown to.
 
     ``Simulation.advance`` brackets each step with ``start_step`` and
     ``end_step``; the kernels made by ``kernel`` add their wall time in between.
@@ -218,6 +222,8 @@ class ThreadChoice:
         self._after = []
         self._phase = "run"         # run -> probe -> confirm -> run
         self._skip = False
+        self._probe_cost = 0.0
+        self._chosen = float("inf")     # mean step time of the chosen way when chosen
         self._since = self.PERIOD - self.PROBE      # the first probe after PROBE steps
         self._period = self.PERIOD
 
@@ -230,6 +236,11 @@ class ThreadChoice:
 
     def end_step(self):
         t, self._elapsed = self._elapsed, 0.0
+        if self._phase == "probe":
+            self._probe_cost += t
+            if self._probe_cost > self.SLOWER * sum(self._before):
+                self._give_up()
+                return
         if self._skip:
             self._skip = False
         elif self._phase == "probe":
@@ -245,14 +256,23 @@ class ThreadChoice:
             if len(self._before) > self.PROBE:
                 del self._before[0]
             self._since += 1
-            if self._since >= self._period and len(self._before) == self.PROBE:
-                self._probe, self._after = [], []
+            if len(self._before) == self.PROBE and (
+                    self._since >= self._period or self._since >= self.PERIOD
+                    and sum(self._before) > self.SLOWER * self.PROBE * self._chosen):
+                self._probe, self._after, self._probe_cost = [], [], 0.0
                 self._switch("probe", not self.parallel)
 
     def _switch(self, phase, parallel):
         self._phase = phase
         self._skip = parallel != self.running_parallel
         self.running_parallel = parallel
+
+    def _give_up(self):
+        """End a probe that has cost more than SLOWER x the chosen way's PROBE steps."""
+        self._period = min(2 * self._period, self.MAX_PERIOD)
+        self._since = 0
+        self._chosen = sum(self._before) / self.PROBE
+        self._switch("run", self.parallel)
 
     def _decide(self):
         now = (sum(self._before) + sum(self._after)) / (2 * self.PROBE)
@@ -268,6 +288,7 @@ class ThreadChoice:
         else:
             self._before = self._after
             self._phase = "run"
+        self._chosen = min(now, other)
 
 
 class _Chosen:

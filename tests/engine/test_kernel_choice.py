@@ -55,12 +55,14 @@ def test_thread_choice_follows_the_faster_way_and_probes_the_other(monkeypatch):
     assert not choice.parallel                # the probe found one thread faster
     assert not _numba.runs_parallel(f)
     assert numba.get_num_threads() == 2
-    # 3 x slower: the next probe of two threads comes after twice the period
+    # 3 x slower: the next probe of two threads comes after twice the period, and is
+    # given up once it has cost SLOWER x the last PROBE steps on one thread
     n = len(calls)
     steps(choice, f, 2 * choice.PERIOD + 2 * P)
     probes = [t == 2 for _, t in calls[n:]]
-    assert sum(probes) == P + 1               # PROBE steps and the one that pays the switch
     assert not any(probes[:2 * choice.PERIOD - 3 * P])
+    assert sum(probes) == int(choice.SLOWER * P * cost[1] / cost[2]) + 1
+    assert not choice.parallel and choice._period == 4 * choice.PERIOD
     cost[2] = 0.5                             # the load went away
     steps(choice, f, 4 * choice.PERIOD + 4 * P)
     assert choice.parallel and _numba.runs_parallel(f)
@@ -89,6 +91,22 @@ def test_thread_choice_compares_against_the_steps_on_both_sides_of_a_probe(monke
     assert calls.count(1) == choice.PROBE + 1 and calls[-1] == 2
     # against the steps before it alone, the probe would have won (0.625 vs 0.716)
     assert choice.parallel
+
+
+@pytest.mark.skipif(numba.config.NUMBA_NUM_THREADS < 2, reason="needs 2 numba threads")
+def test_thread_choice_reprobes_soon_when_the_chosen_way_slows_down(monkeypatch):
+    clock = Clock()
+    monkeypatch.setattr(_numba.time, "perf_counter", clock)
+    numba.set_num_threads(2)
+    cost = {1: 1.0, 2: 0.5}                   # two threads twice as fast: idle cores
+    calls = []
+    choice = _numba.ThreadChoice()
+    f = choice.kernel(fake_kernel(clock, cost, calls))
+    steps(choice, f, 8 * choice.MAX_PERIOD)
+    assert choice.parallel and choice._period == choice.MAX_PERIOD
+    cost[2] = 4.0                             # another process takes a core
+    steps(choice, f, choice.PERIOD + 4 * choice.PROBE)
+    assert not choice.parallel                # long before MAX_PERIOD steps
 
 
 def test_one_thread_runs_the_parallel_variant_on_one_thread_and_restores_the_count():
