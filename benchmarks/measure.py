@@ -30,6 +30,7 @@ import time
 import numpy as np
 
 import dembench.measure as dm
+from dembench.frame import Frame
 from dembench.measure import synthetic as sy
 from dembench.measure.kinematics import _gradient_array
 
@@ -92,7 +93,7 @@ def synthetic_run(n, n_frames, seed=0):
     """An X-banded synthetic trajectory of n pentagons with outline and contacts (in memory)."""
     from scipy.spatial import cKDTree
 
-    from dembench.measure.trajectory import Frame, make_trajectory
+    from dembench.measure.trajectory import make_trajectory
 
     shapes, X, A = sy.pentagon_packing(n, diameter=1e-3, seed=seed)
     d = shapes.mean_diameter
@@ -227,7 +228,7 @@ def main(argv=None):
     row("exact void ratio, whole specimen, pairwise overlaps",
         lambda: dm.exact_void_ratio(x, ang, si, lv, nv, [whole]))
     m = dm.Mask.from_polygon(mask, x, name="band")
-    fr = [dm.Frame(time=0.0, positions=x, angles=ang, velocities=v)]
+    fr = [Frame(time=0.0, positions=x, angles=ang, velocities=v)]
     lm = dm.LocalMeasures(m, void_method="raster", pixels_per_diameter=ppd, specimen=None)
     row("LocalMeasures, one frame (Delaunay, raster, no contacts)", lambda: lm.run_frames(shapes, fr))
 

@@ -68,7 +68,7 @@ def main(argv=None) -> int:
 
     import xarray as xr
 
-    from dembench.io.readers import frame_boundary, open_trajectory, read_static
+    from dembench.io.readers import open_trajectory, ragged_offsets, read_frame, read_static
     from dembench.measure.trajectory import Shapes
 
     print("run | frames | (virial - platen) / platen, measured | outline's share | smoothed 3 d | 10 d")
@@ -84,8 +84,9 @@ def main(argv=None) -> int:
             pressure = float(np.median(g["sigma3_boundary"].values[1:]))
             frames = [k for k in range(1, len(eps)) if eps[k] >= 0.5 * eps.max()][::args.every]
             rows = []
+            boff = ragged_offsets(ds, "boundary_count")
             for k in frames:
-                b = frame_boundary(ds, k)
+                b = read_frame(ds, k, boundary_offsets=boff, velocities=False, contacts=False).boundary
                 rows.append([g["sigma1_boundary_virial"].values[k] / platen[k] - 1.0,
                              *(membrane_share(o, pressure) / platen[k]
                                for o in (b, smoothed(b, 3 * d), smoothed(b, 10 * d)))])

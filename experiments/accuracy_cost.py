@@ -261,12 +261,9 @@ def overlap_quantities(run_dir: Path) -> dict:
 
     with open_trajectory(run_dir / "trajectory.nc") as ds:
         static = read_static(ds)
-        f = read_frame(ds, -1)
+        i, j, overlap = read_frame(ds, -1, velocities=False).overlap_pairs()
     area = np.asarray(static["shape_area"])[np.asarray(static["shape_index"])]
-    j = np.asarray(f["contact_j"])
-    pair = j >= 0
-    i = np.asarray(f["contact_i"])[pair]
-    rel = np.asarray(f["contact_overlap"])[pair] / np.minimum(area[i], area[j[pair]])
+    rel = overlap / np.minimum(area[i], area[j])
     return dict(overlap_mean=float(rel.mean()) if rel.size else 0.0,
                 overlap_max=float(rel.max()) if rel.size else 0.0)
 

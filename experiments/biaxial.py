@@ -413,7 +413,7 @@ class _Run:
         frame = self.test.frame()
         self.reference = Reference.from_frame(frame, self.static)
         write_json_atomic(out / "reference.json", self.reference.to_dict())
-        self.status["step0"] = int(frame["step"])
+        self.status["step0"] = int(frame.step)
         attrs = self._attrs()
         self.series = SeriesWriter.create(out / "global.nc", UNITS, config=self.text, attrs=attrs)
         if cfg.output.trajectory:
@@ -421,7 +421,7 @@ class _Run:
                                                 config=self.text, attrs=attrs)
         self.rec = self._recording(self.static)
         self._emit(frame, 0)
-        self._checkpoint(0, int(frame["step"]))
+        self._checkpoint(0, int(frame.step))
 
     def _refuse_started(self, overwrite: bool):
         found = [n for n in STARTED if (self.out / n).exists()]
@@ -626,7 +626,7 @@ class _Run:
                 frame = test.frame()
                 m = self._emit(frame, k)
                 if k % cfg.output.checkpoint_every == 0 or k == n_frames:
-                    self._checkpoint(k, int(frame["step"]))
+                    self._checkpoint(k, int(frame.step))
                 if k == k0:
                     # the rate is measured from here: the first frame carries the compilation
                     rate_clock = (int(test.sim.step), time.perf_counter(), time.process_time())
@@ -679,7 +679,7 @@ class _Run:
 
     def _emit(self, frame, k):
         m = global_measures(frame, self.static, self.reference)
-        self.series.append(dict(m, step=frame["step"], time=frame["time"]))
+        self.series.append(dict(m, step=frame.step, time=frame.time))
         if self.traj is not None:
             self.traj.append(frame)
         if self.rec is not None:

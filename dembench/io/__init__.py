@@ -2,7 +2,7 @@
 
 trajectory  TrajectoryWriter: per-frame particle states, ragged contacts and outline
 series      SeriesWriter: one row of named scalars per frame (``global.nc``)
-readers     open_trajectory / open_series (xarray), read_frame, frame_contacts, read_static
+readers     open_trajectory / open_series (xarray), read_frame / iter_frames (Frame), read_static
 checkpoint  a run's checkpoints: written beside the previous one, checked before trusted
 runfolder   the run-folder lock, file faults (RunFileError), room on the disk, config digests
 combine     an experiment's members merged into one dataset (combined.nc), open_experiment
@@ -13,8 +13,8 @@ See docs/data-model.md for the layout.
 """
 
 from ._netcdf import config_text, write_json_atomic, write_text_atomic
-from .readers import (frame_boundary, frame_contacts, frame_steps, frames_through_step,
-                      open_series, open_trajectory, ragged_offsets, read_frame, read_static)
+from .readers import (frame_steps, frames_through_step, iter_frames, open_series, open_trajectory,
+                      ragged_offsets, read_frame, read_static)
 from .runfolder import (DiskFullError, RunFileError, RunFolderBusy, RunLock, check_room,
                         config_differences, config_digest)
 from .series import SeriesWriter
@@ -22,7 +22,7 @@ from .trajectory import TrajectoryWriter, sizes
 from .combine import combine, combine_experiment, open_experiment  # noqa: E402
 
 __all__ = ["TrajectoryWriter", "SeriesWriter", "open_trajectory", "open_series", "read_frame",
-           "read_static", "frame_contacts", "frame_boundary", "frames_through_step",
+           "read_static", "iter_frames", "frames_through_step",
            "frame_steps", "ragged_offsets", "sizes", "config_text", "write_text_atomic",
            "write_json_atomic", "RunLock", "RunFileError", "RunFolderBusy", "DiskFullError",
            "check_room", "config_digest", "config_differences", "combine",

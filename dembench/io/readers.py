@@ -1,4 +1,4 @@
-"""Readers: trajectory and series files as xarray Datasets, frames as plain arrays.
+"""Readers: trajectory and series files as xarray Datasets, frames as :class:`dembench.frame.Frame`.
 
 The Datasets are opened lazily and cut to the complete part of the file (the
 ``n_frames_valid`` / ``n_contacts_valid`` markers), so rows left by a crash or
@@ -13,11 +13,10 @@ import netCDF4
 import numpy as np
 import xarray as xr
 
+from ..frame import CONTACT_ATTRIBUTES, VARIABLES, Frame
 from ._netcdf import VALID_BOUNDARY, VALID_CONTACTS, VALID_FRAMES
 from .runfolder import RunFileError
 
-CONTACT_KEYS = ("contact_i", "contact_j", "contact_point", "contact_normal", "contact_force",
-                "contact_overlap")
 STATIC_KEYS = ("shape_index", "local_vertices", "n_vertices", "shape_area", "density",
                "initial_position", "initial_angle")
 
@@ -44,8 +43,8 @@ def unreadable(path, exc) -> RunFileError:
 def open_trajectory(path) -> xr.Dataset:
     """A trajectory file (see :mod:`dembench.io.trajectory`) as a lazy xarray Dataset.
 
-    Dimensions are cut to the valid frames and ragged rows. Frame ``k``'s contacts:
-    :func:`frame_contacts`; the whole frame as a dict: :func:`read_frame`.
+    Dimensions are cut to the valid frames and ragged rows. Frame ``k`` as a
+    :class:`dembench.frame.Frame`: :func:`read_frame`.
     """
     ds = _open(path)
     cut = {"frame": int(ds.attrs.get(VALID_FRAMES, ds.sizes.get("frame", 0)))}
@@ -62,8 +61,11 @@ def open_series(path) -> xr.Dataset:
     return ds.isel(frame=slice(0, int(ds.attrs.get(VALID_FRAMES, ds.sizes.get("frame", 0)))))
 
 
-def ragged_offsets(ds: xr.Dataset, count: str = "contact_count") -> np.ndarray:
-    """Start of each frame's rows in a ragged dimension, (F + 1,) int64."""
+def ragged_offsets(ds: xr.Dataset, count: str = "contact_count") -> np.ndarray | None:
+    """Start of each frame's rows in a ragged dimension from its per-frame ``count``,
+    (F + 1,) int64; None when the file has no ``count``."""
+    if count not in ds.variables:
+        return None
     cnt = np.asarray(ds[count].values, dtype=np.int64)
     off = np.zeros(cnt.shape[0] + 1, dtype=np.int64)
     np.cumsum(cnt, out=off[1:])
@@ -71,43 +73,61 @@ def ragged_offsets(ds: xr.Dataset, count: str = "contact_count") -> np.ndarray:
 
 
 def _frame_index(ds, k):
-    nf = ds.sizes["frame"]
+    nf = ds.sizes.get("frame", 0)
     k = int(k)
     if not -nf <= k < nf:
         raise IndexError(f"frame {k}: outside [0, {nf - 1}] ({nf} frames)")
     return k % nf
 
 
-def frame_contacts(ds: xr.Dataset, k: int, offsets=None) -> dict:
-    """Contacts of frame ``k`` as a dict of numpy arrays (keys of docs/data-model.md)."""
-    if "contact_count" not in ds.variables:
-        raise KeyError("contact_count: this trajectory holds no contacts")
+def read_frame(ds: xr.Dataset, k: int, offsets=None, boundary_offsets=None,
+               velocities: bool = True, contacts: bool = True) -> Frame:
+    """Frame ``k`` (a position along ``frame``, negative from the end) of a trajectory.
+
+    Parameters
+    ----------
+    ds : trajectory Dataset (:func:`open_trajectory`, or the layout of
+        docs/data-model.md built in memory)
+    k : frame position
+    offsets, boundary_offsets : (F + 1,) int64, optional
+        :func:`ragged_offsets` of the contacts and of the outline; pass them when
+        reading many frames, else they are computed from the counts at every call.
+    velocities : read ``velocities`` and ``spins`` (when stored)
+    contacts : read the contacts (when stored)
+
+    Returns
+    -------
+    Frame with the stored parts (float64; contact ids int64); the rest None.
+    Only frame ``k``'s rows are read from a lazily opened file.
+    """
     k = _frame_index(ds, k)
-    off = ragged_offsets(ds) if offsets is None else offsets
-    rows = slice(int(off[k]), int(off[k + 1]))
-    return {name: np.asarray(ds[name][rows].values) for name in CONTACT_KEYS
-            if name in ds.variables}
-
-
-def frame_boundary(ds: xr.Dataset, k: int, offsets=None) -> np.ndarray:
-    """Specimen outline (M, 2) of frame ``k``, m."""
-    k = _frame_index(ds, k)
-    off = ragged_offsets(ds, "boundary_count") if offsets is None else offsets
-    return np.asarray(ds["boundary"][int(off[k]):int(off[k + 1])].values)
-
-
-def read_frame(ds: xr.Dataset, k: int) -> dict:
-    """Frame ``k`` as the dict ``BiaxialTest.frame()`` gives (the stored parts of it)."""
-    k = _frame_index(ds, k)
-    out = {"step": int(ds["step"][k]), "time": float(ds["time"][k])}
-    for name in ("position", "angle", "velocity", "spin"):
-        if name in ds.variables:
-            out[name] = np.asarray(ds[name][k].values)
-    if "contact_count" in ds.variables:
-        out.update(frame_contacts(ds, k))
+    parts = ("positions", "angles") + (("velocities", "spins") if velocities else ())
+    arrays = {a: np.asarray(ds[VARIABLES[a]][k].values, dtype=np.float64) for a in parts
+              if VARIABLES[a] in ds.variables}
+    step = int(ds[VARIABLES["step"]][k]) if VARIABLES["step"] in ds.variables else None
+    fr = Frame(step=step, time=float(ds[VARIABLES["time"]][k]), **arrays)
+    if contacts and "contact_count" in ds.variables:
+        off = ragged_offsets(ds) if offsets is None else offsets
+        rows = slice(int(off[k]), int(off[k + 1]))
+        for attr in CONTACT_ATTRIBUTES:
+            name = VARIABLES[attr]
+            if name in ds.variables:
+                # index before .values: a lazily opened file then reads only these rows
+                dtype = np.int64 if attr in ("contact_i", "contact_j") else np.float64
+                setattr(fr, attr, np.asarray(ds[name][rows].values, dtype=dtype))
     if "boundary_count" in ds.variables:
-        out["boundary"] = frame_boundary(ds, k)
-    return out
+        off = ragged_offsets(ds, "boundary_count") if boundary_offsets is None else boundary_offsets
+        fr.boundary = np.asarray(ds["boundary"][int(off[k]):int(off[k + 1])].values,
+                                 dtype=np.float64)
+    return fr
+
+
+def iter_frames(ds: xr.Dataset, frames=None, velocities: bool = True, contacts: bool = True):
+    """Yield :func:`read_frame` of the given frame positions (default all), in order."""
+    off = ragged_offsets(ds)
+    boff = ragged_offsets(ds, "boundary_count")
+    for k in range(ds.sizes["frame"]) if frames is None else frames:
+        yield read_frame(ds, int(k), off, boff, velocities, contacts)
 
 
 def read_static(ds: xr.Dataset) -> dict:

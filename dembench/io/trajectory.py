@@ -34,12 +34,14 @@ import netCDF4
 import numpy as np
 
 from ..checks import check_range
+from ..frame import ATTRIBUTES, VARIABLES, Frame
 from ._netcdf import (OpenFile, VALID_BOUNDARY, VALID_CONTACTS, VALID_FRAMES,
                       check_frame_index, global_attributes, write_fault)
 from .readers import unreadable
 from .runfolder import check_room
 
-# name: (dims, dtype, units, long_name)
+# netCDF name: (dims, dtype, units, long_name); dembench.frame.VARIABLES maps Frame
+# attributes to these names.
 STATIC_VARIABLES = {
     "shape_index": (("particle",), "i8", "1", "row of the shape table of each particle"),
     "local_vertices": (("shape", "vertex", "xy"), "f8", "m",
@@ -75,14 +77,14 @@ BOUNDARY_VARIABLES = {
                  "specimen outline (platens and membrane), polygon vertices in order"),
 }
 
-FIELDS = ("velocity", "spin", "contacts", "boundary")
+FIELDS = ("velocities", "spins", "contacts", "boundary")
 
 _CHUNK_ROWS = 1 << 14
 _RAGGED_CHUNK_BYTES = _CHUNK_ROWS * (8 + 8 + 16 + 16 + 16 + 8 + 16)
 
 
 class TrajectoryWriter(OpenFile):
-    """Append frames (the dicts of ``BiaxialTest.frame()``) to a trajectory file.
+    """Append frames (:class:`dembench.frame.Frame`, e.g. ``BiaxialTest.frame()``) to a trajectory file.
 
     Use :meth:`create` for a new file and :meth:`reopen` to continue one after a
     checkpoint. The writer is a context manager; :meth:`close` is idempotent.
@@ -97,7 +99,7 @@ class TrajectoryWriter(OpenFile):
         ``config`` attribute
     attrs : further global attributes
     fields : which optional per-frame parts to store, a subset of
-        ("velocity", "spin", "contacts", "boundary")
+        ("velocities", "spins", "contacts", "boundary") (Frame attributes)
     complevel : zlib level 1..9 of the compressed variables (static and per-particle)
     """
 
@@ -147,7 +149,7 @@ class TrajectoryWriter(OpenFile):
                 var.setncatts({"units": units, "long_name": long_name})
                 var[...] = arr
             for name, (dims, dtype, units, long_name) in FRAME_VARIABLES.items():
-                if name in ("velocity", "spin") and name not in fields:
+                if name in ("velocity", "spin") and ATTRIBUTES[name] not in fields:
                     continue
                 if dims == ("frame",):   # step, time: plain, like the ragged counts
                     var = ds.createVariable(name, dtype, dims, chunksizes=(1024,))
@@ -201,19 +203,24 @@ class TrajectoryWriter(OpenFile):
 
     # ------------------------------------------------------------------ writing
 
-    def append(self, frame: dict) -> int:
-        """Write one frame and sync the file; returns the frame's index."""
+    def append(self, frame: Frame) -> int:
+        """Write one :class:`~dembench.frame.Frame` and sync the file; returns its index.
+
+        Its ``step`` and the parts in :attr:`fields` are required; the loading's
+        measures (``axial_strain``, ...) are not stored.
+        """
         if self._ds is None:
             raise ValueError(f"{self.path}: writer is closed")
+        if not isinstance(frame, Frame):
+            raise TypeError(f"frame: expected a dembench.frame.Frame, got {type(frame).__name__}")
         ds, k, n = self._ds, self.n_frames, self.n_particles
-        data = {}
-        data["step"] = _scalar(frame, "step", int)
-        data["time"] = _scalar(frame, "time", float)
-        data["position"] = _array(frame, "position", (n, 2))
-        data["angle"] = _array(frame, "angle", (n,))
-        for name, shape in (("velocity", (n, 2)), ("spin", (n,))):
-            if name in self.fields:
-                data[name] = _array(frame, name, shape)
+        data = {}   # by netCDF name
+        for name, (dims, dtype, *_rest) in FRAME_VARIABLES.items():
+            attr = ATTRIBUTES[name]
+            if dims == ("frame",):
+                data[name] = _scalar(frame, attr, int if dtype == "i8" else float)
+            elif name in ("position", "angle") or attr in self.fields:
+                data[name] = _array(frame, attr, (n,) + ((2,) if len(dims) == 3 else ()))
         cols, b = {}, None
         if "contacts" in self.fields:
             ci = _array(frame, "contact_i", None, np.int64)
@@ -221,11 +228,12 @@ class TrajectoryWriter(OpenFile):
             cols = {"contact_i": ci, "contact_j": _array(frame, "contact_j", (m,), np.int64)}
             for name, (dims, *_rest) in CONTACT_VARIABLES.items():
                 if name not in cols:
-                    cols[name] = _array(frame, name, (m,) + ((2,) if len(dims) == 2 else ()))
+                    cols[name] = _array(frame, ATTRIBUTES[name],
+                                        (m,) + ((2,) if len(dims) == 2 else ()))
         if "boundary" in self.fields:
             b = _array(frame, "boundary", None)
             if b.ndim != 2 or b.shape[1] != 2 or b.shape[0] < 3:
-                raise ValueError(f"frame['boundary']: expected a polygon (M >= 3, 2), got {b.shape}")
+                raise ValueError(f"frame.boundary: expected a polygon (M >= 3, 2), got {b.shape}")
         # Every write below may allocate a new chunk of each ragged variable.
         nbytes = sum(np.asarray(a).nbytes for a in (*data.values(), *cols.values())) \
             + _RAGGED_CHUNK_BYTES
@@ -264,7 +272,7 @@ def _field_present(ds, field):
         return "contact_count" in ds.variables
     if field == "boundary":
         return "boundary_count" in ds.variables
-    return field in ds.variables
+    return VARIABLES[field] in ds.variables
 
 
 def _ragged(ds, dim, count_name, count_long_name, variables, comp):
@@ -325,20 +333,22 @@ def _check_static(static):
     return out
 
 
-def _scalar(frame, key, kind):
-    if key not in frame:
-        raise KeyError(f"frame[{key!r}]: missing")
-    return kind(np.asarray(frame[key]).item())
+def _scalar(frame, attr, kind):
+    v = getattr(frame, attr)
+    if v is None:
+        raise ValueError(f"frame.{attr}: missing (a stored frame needs it)")
+    return kind(np.asarray(v).item())
 
 
-def _array(frame, key, shape, dtype=np.float64):
-    if key not in frame or frame[key] is None:
-        raise KeyError(f"frame[{key!r}]: missing (the writer was created with this field)")
-    a = np.asarray(frame[key], dtype=dtype)
+def _array(frame, attr, shape, dtype=np.float64):
+    v = getattr(frame, attr)
+    if v is None:
+        raise ValueError(f"frame.{attr}: missing (the writer was created with this field)")
+    a = np.asarray(v, dtype=dtype)
     if shape is not None and a.shape != shape:
-        raise ValueError(f"frame[{key!r}]: expected shape {shape}, got {a.shape}")
+        raise ValueError(f"frame.{attr}: expected shape {shape}, got {a.shape}")
     if shape is None and dtype is np.int64 and a.ndim != 1:
-        raise ValueError(f"frame[{key!r}]: expected shape (C,), got {a.shape}")
+        raise ValueError(f"frame.{attr}: expected shape (C,), got {a.shape}")
     return a
 
 

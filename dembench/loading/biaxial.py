@@ -15,6 +15,7 @@ import numpy as np
 from ..checks import check_range
 from ..engine import (ContactDamping, ContactFriction, ContactLaw, LineWall, LocalDamping,
                       MembranePressure, Ramp, Scene, Simulation, WallServo, WallVelocity)
+from ..frame import Frame
 from ..geometry import signed_area
 from ..specimen import Specimen
 
@@ -229,23 +230,22 @@ class BiaxialTest:
                     density=s.density, initial_position=s.positions,
                     initial_angle=s.angles)
 
-    def frame(self) -> dict:
-        """The current state as plain arrays (see docs/data-model.md)."""
+    def frame(self) -> Frame:
+        """The current state with its contacts, outline and the loading's measures (copies)."""
         sim = self.sim
         area = self.specimen_area()
         s1, s3 = self.boundary_stresses()
         st = sim.state
-        out = dict(step=sim.step, time=sim.time, position=st.positions.copy(),
-                   angle=st.angles.copy(), velocity=st.velocities.copy(), spin=st.spins.copy(),
-                   boundary=self.outline(), axial_strain=self.axial_strain,
-                   volumetric_strain=(self.area0 - area) / self.area0, specimen_area=area,
-                   sigma1_boundary=s1, sigma3_boundary=s3,
-                   love_weber_stress=self.love_weber_stress(),
-                   boundary_stress=self.boundary_stress_tensor(),
-                   membrane_stress=self.membrane_stress_tensor(),
-                   inertial_number=self.inertial_number, energy=sim.energy())
-        out.update(sim.contacts())
-        return out
+        return Frame(step=sim.step, time=sim.time, positions=st.positions.copy(),
+                     angles=st.angles.copy(), velocities=st.velocities.copy(),
+                     spins=st.spins.copy(), **sim.contacts(), boundary=self.outline(),
+                     axial_strain=self.axial_strain,
+                     volumetric_strain=(self.area0 - area) / self.area0, specimen_area=area,
+                     sigma1_boundary=s1, sigma3_boundary=s3,
+                     love_weber_stress=self.love_weber_stress(),
+                     boundary_stress=self.boundary_stress_tensor(),
+                     membrane_stress=self.membrane_stress_tensor(),
+                     inertial_number=self.inertial_number, energy=sim.energy())
 
     def steps_for_strain(self, axial_strain: float) -> int:
         """Steps from now until the platens have compressed the specimen to ``axial_strain``."""

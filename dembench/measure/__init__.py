@@ -9,7 +9,7 @@ masks       particle-attached mask polygons
 voids       raster and exact local void ratio, eq. (4) partition
 fabric      coordination, contact / orientation fabric, Love-Weber stress, rotation statistics
 local       LocalMeasures: everything above per frame inside masks
-trajectory  Frame / Shapes access to trajectory Datasets (docs/data-model.md)
+trajectory  Shapes of trajectory Datasets, make_trajectory (frames: dembench.frame.Frame)
 synthetic   specimens and prescribed bands with known answers
 
 See docs/local-measures.md for definitions, choices and measured accuracy.
@@ -25,7 +25,7 @@ from .kinematics import (decompose, deformation_gradient, finite_difference_velo
                          slip_angle, triangles_to_particles, velocity_gradient)
 from .local import LocalMeasures
 from .masks import Mask, points_in_polygon
-from .trajectory import Frame, Shapes, frame_from_dataset, iter_frames, make_trajectory, shapes_from_dataset
+from .trajectory import Shapes, make_trajectory, shapes_from_dataset
 from .triangles import (TriangleSet, delaunay_triangles, filter_triangles, sized_triangles,
                         triangle_geometry, triangles_in_polygon)
 from .voids import exact_void_ratio, raster_void_ratio, void_partition
@@ -36,8 +36,8 @@ __all__ = [
     "love_weber_stress", "orientation_fabric", "rotation_statistics", "shape_long_axes", "decompose",
     "deformation_gradient", "finite_difference_velocities", "least_squares_gradient",
     "resolved_shear_rate", "shear_strain_field", "slip_angle", "triangles_to_particles",
-    "velocity_gradient", "LocalMeasures", "Mask", "points_in_polygon", "Frame", "Shapes",
-    "frame_from_dataset", "iter_frames", "make_trajectory", "shapes_from_dataset", "TriangleSet",
+    "velocity_gradient", "LocalMeasures", "Mask", "points_in_polygon", "Shapes",
+    "make_trajectory", "shapes_from_dataset", "TriangleSet",
     "delaunay_triangles", "filter_triangles", "sized_triangles", "triangle_geometry",
     "triangles_in_polygon", "exact_void_ratio", "raster_void_ratio", "void_partition",
 ]

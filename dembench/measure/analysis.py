@@ -40,12 +40,13 @@ from scipy.spatial import cKDTree
 
 from dembench import __version__
 from dembench.geometry import world_vertices
+from dembench.io import ragged_offsets, read_frame
 from ._common import MeasureError, check_choice, check_scalar, da
 from .bands import BandDetector
 from .kinematics import shear_strain_field
 from .local import MAX_MASKS, LocalMeasures
 from .masks import band_masks
-from .trajectory import Shapes, boundary_offsets, contact_offsets, frame_from_dataset, shapes_from_dataset
+from .trajectory import Shapes, shapes_from_dataset
 from .triangles import delaunay_triangles
 from .voids import exact_solid_area, rasterize_counts
 
@@ -316,7 +317,7 @@ class RunAnalysis:
         geometry = self.track(tracked, labels)
         ref = tracked[kf]
         timing["detection"] = _since(t0)
-        fr = frame_from_dataset(trajectory, kf)
+        fr = read_frame(trajectory, kf)
         found, wf, count = self.masks(ref, labels, fr.positions, fr.boundary, d)
         notes, left_out = [], []
         shear = {}
@@ -423,7 +424,7 @@ def _mask_definitions(found) -> xr.Dataset:
 def _specimen_only(trajectory, shapes: Shapes, ppd, exact_every, progress) -> xr.Dataset:
     """The specimen void ratio alone (raster, exact on a subset), when there is no mask."""
     nf = trajectory.sizes["frame"]
-    off, boff = contact_offsets(trajectory), boundary_offsets(trajectory)
+    off, boff = ragged_offsets(trajectory), ragged_offsets(trajectory, "boundary_count")
     h = shapes.mean_diameter / ppd
     nvp = shapes.n_vertices[shapes.shape_index].astype(np.int64)
     e = np.full(nf, np.nan)
@@ -432,7 +433,7 @@ def _specimen_only(trajectory, shapes: Shapes, ppd, exact_every, progress) -> xr
     import shapely
 
     for k in range(nf):
-        fr = frame_from_dataset(trajectory, k, off, boff)
+        fr = read_frame(trajectory, k, off, boff)
         times[k] = fr.time
         verts = world_vertices(shapes.local_vertices, shapes.n_vertices, shapes.shape_index,
                                fr.positions, fr.angles)
@@ -459,7 +460,7 @@ def _frame_coordinates(ds, trajectory, series):
     if series is not None and "axial_strain" in series and series.sizes.get("frame") == nf:
         eps = np.asarray(series["axial_strain"].values, dtype=np.float64)
     if eps is None:
-        off = boundary_offsets(trajectory)
+        off = ragged_offsets(trajectory, "boundary_count")
         h = np.array([np.ptp(np.asarray(trajectory["boundary"][int(off[k]):int(off[k + 1]), 1].values))
                       for k in range(nf)])
         eps = (h[0] - h) / h[0]

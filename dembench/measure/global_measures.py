@@ -1,7 +1,7 @@
 """Whole-specimen (global) measures of one frame of a biaxial test.
 
-:func:`global_measures` takes a frame dict (``BiaxialTest.frame()``, or
-:func:`dembench.io.read_frame`), the static particle data and a
+:func:`global_measures` takes a :class:`dembench.frame.Frame` (``BiaxialTest.frame()``,
+or :func:`dembench.io.read_frame`), the static particle data and a
 :class:`Reference` (the state at the start of shearing) and returns a flat
 dict of floats; :data:`UNITS` gives every key's units and long name (it is the
 units table of ``global.nc``).
@@ -9,13 +9,13 @@ units table of ``global.nc``).
 Conventions
 -----------
 * Compression positive throughout, as in the paper: axial strain
-  ``eps_a = (H0 - H) / H0``, the loading's value (``frame["axial_strain"]``, from
+  ``eps_a = (H0 - H) / H0``, the loading's value (``frame.axial_strain``, from
   the platen gap) when the frame has it, else from the height (y extent) of the
   outline (``axial_strain_outline``, always reported); volumetric
   strain, eq. (2), ``eps_v = (V0 - V) / V0`` with V the area enclosed by the
-  specimen outline (``frame["boundary"]``); dilation is negative.
+  specimen outline (``frame.boundary``); dilation is negative.
 * ``void_ratio``: the void ratio of the *specimen region*, the area inside the
-  outline ``frame["boundary"]``, ``e = (A - A_s) / A_s`` with A_s the particle
+  outline ``frame.boundary``, ``e = (A - A_s) / A_s`` with A_s the particle
   area clipped to the outline (overlaps of touching particles counted once,
   :class:`dembench.measure.voids.ExactClipper`). It is the region ``local.nc``
   clips its masks to and partitions in eq. (4) (docs/local-measures.md, "One
@@ -66,6 +66,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..frame import Frame
 from ..geometry import polar_second_moment, signed_area
 from ._common import MeasureError
 from .fabric import contact_fabric, coordination_number, love_weber_stress, orientation_fabric
@@ -150,16 +151,16 @@ def polygon_area(vertices) -> float:
     return abs(signed_area(v))
 
 
-def solid_area(static, frame) -> float:
+def solid_area(static, frame: Frame) -> float:
     """Particle area minus the overlap areas of the contacts in the frame, m^2."""
     si = np.asarray(static["shape_index"], dtype=np.int64)
     total = float(np.sum(np.asarray(static["shape_area"], dtype=np.float64)[si]))
-    if "contact_overlap" in frame and frame["contact_overlap"] is not None:
-        total -= float(np.sum(frame["contact_overlap"]))
+    if frame.contact_overlap is not None:
+        total -= float(np.sum(frame.contact_overlap))
     return total
 
 
-def outline_solid_area(static, frame) -> float:
+def outline_solid_area(static, frame: Frame) -> float:
     """Particle area inside the frame's outline, overlaps of touching particles counted once, m^2.
 
     The overlaps are the frame's ``contact_overlap`` (the engine's exact overlap
@@ -185,7 +186,7 @@ def interior_region(static, region):
 def _outline_region(frame):
     import shapely
 
-    region = shapely.Polygon(np.asarray(frame["boundary"], dtype=np.float64))
+    region = shapely.Polygon(np.asarray(frame.boundary, dtype=np.float64))
     return region if region.is_valid else shapely.make_valid(region)
 
 
@@ -197,15 +198,10 @@ def _clipper(static, frame):
     si = np.asarray(static["shape_index"], dtype=np.int64)
     nv = np.asarray(static["n_vertices"], dtype=np.int64)
     verts = world_vertices(np.asarray(static["local_vertices"], dtype=np.float64), nv, si,
-                           np.asarray(frame["position"], dtype=np.float64),
-                           np.asarray(frame["angle"], dtype=np.float64))
+                           np.asarray(frame.positions, dtype=np.float64),
+                           np.asarray(frame.angles, dtype=np.float64))
     areas = np.asarray(static["shape_area"], dtype=np.float64)[si]
-    pairs = None
-    if frame.get("contact_overlap") is not None:
-        cj = np.asarray(frame["contact_j"], dtype=np.int64)
-        pp = cj >= 0
-        pairs = (np.asarray(frame["contact_i"])[pp], cj[pp], np.asarray(frame["contact_overlap"])[pp])
-    return ExactClipper(verts, nv[si], areas, pairs=pairs)
+    return ExactClipper(verts, nv[si], areas, pairs=frame.overlap_pairs())
 
 
 @dataclass
@@ -223,13 +219,13 @@ class Reference:
     angle: np.ndarray
 
     @classmethod
-    def from_frame(cls, frame: dict, static: dict, void_ratio: float | None = None) -> "Reference":
+    def from_frame(cls, frame: Frame, static: dict, void_ratio: float | None = None) -> "Reference":
         """The reference of a frame; ``void_ratio`` e0 defaults to its direct void ratio."""
-        b = np.asarray(frame["boundary"], dtype=np.float64)
+        b = np.asarray(frame.boundary, dtype=np.float64)
         area = polygon_area(b)
         vs = solid_area(static, frame)
         e0 = (area - vs) / vs if void_ratio is None else float(void_ratio)
-        angle = np.asarray(static.get("initial_angle", frame["angle"]), dtype=np.float64)
+        angle = np.asarray(static.get("initial_angle", frame.angles), dtype=np.float64)
         return cls(area, float(np.ptp(b[:, 1])), float(e0), angle.copy())
 
     def to_dict(self) -> dict:
@@ -243,8 +239,8 @@ def _kinetic(frame, static):
     rho = np.broadcast_to(np.asarray(static.get("density", np.nan), dtype=np.float64), si.shape)
     area = np.asarray(static["shape_area"], dtype=np.float64)[si]
     jp = np.array([polar_second_moment(lv[s, :nv[s]]) for s in range(lv.shape[0])])[si]
-    v = np.asarray(frame["velocity"], dtype=np.float64)
-    w = np.asarray(frame["spin"], dtype=np.float64)
+    v = np.asarray(frame.velocities, dtype=np.float64)
+    w = np.asarray(frame.spins, dtype=np.float64)
     return 0.5 * float(np.sum(rho * area * np.sum(v * v, axis=1))) + \
         0.5 * float(np.sum(rho * jp * w * w))
 
@@ -253,17 +249,18 @@ def _ratio(a, b):
     return a / b if b != 0 and np.isfinite(b) else np.nan
 
 
-def global_measures(frame: dict, static: dict, reference: Reference) -> dict:
+def global_measures(frame: Frame, static: dict, reference: Reference) -> dict:
     """Global measures of one frame (see the module docstring for definitions).
 
     Parameters
     ----------
-    frame : dict with ``position`` (N, 2), ``angle`` (N,), contacts
-        (``contact_i``, ``contact_j``, ``contact_normal``, ``contact_force``,
-        ``contact_overlap``), ``boundary`` (M, 2); optionally ``velocity``,
-        ``spin``, ``sigma1_boundary``, ``sigma3_boundary``, ``axial_strain``,
-        ``volumetric_strain``, ``inertial_number``, ``energy`` (dict of
-        ``Simulation.energy()``)
+    frame : Frame with ``positions``, ``angles``, contacts (``contact_i``,
+        ``contact_j``, ``contact_normal``, ``contact_force``, and ``contact_point``
+        when there are wall contacts; ``contact_overlap`` optional) and ``boundary``;
+        the rest is optional: ``velocities``, ``spins``, and the loading's
+        ``sigma1_boundary``, ``sigma3_boundary``, ``axial_strain``,
+        ``volumetric_strain``, ``inertial_number``, ``love_weber_stress``,
+        ``boundary_stress``, ``membrane_stress``, ``energy``
     static : dict with ``shape_index``, ``local_vertices``, ``n_vertices``,
         ``shape_area`` and optionally ``density`` (for the kinetic energy when
         the frame has no ``energy``)
@@ -273,17 +270,17 @@ def global_measures(frame: dict, static: dict, reference: Reference) -> dict:
     -------
     dict name -> float; units in :data:`UNITS`. Measures whose input is missing are NaN.
     """
-    for key in ("position", "angle", "boundary", "contact_i", "contact_j", "contact_force",
-                "contact_normal"):
-        if key not in frame or frame[key] is None:
-            raise MeasureError(f"frame[{key!r}]: required for the global measures")
-    x = np.asarray(frame["position"], dtype=np.float64)
+    for attr in ("positions", "angles", "boundary", "contact_i", "contact_j", "contact_force",
+                 "contact_normal"):
+        if getattr(frame, attr) is None:
+            raise MeasureError(f"frame.{attr}: required for the global measures")
+    x = np.asarray(frame.positions, dtype=np.float64)
     n = x.shape[0]
-    ci = np.asarray(frame["contact_i"], dtype=np.int64)
-    cj = np.asarray(frame["contact_j"], dtype=np.int64)
-    f = np.asarray(frame["contact_force"], dtype=np.float64).reshape(-1, 2)
-    normal = np.asarray(frame["contact_normal"], dtype=np.float64).reshape(-1, 2)
-    b = np.asarray(frame["boundary"], dtype=np.float64)
+    ci = np.asarray(frame.contact_i, dtype=np.int64)
+    cj = np.asarray(frame.contact_j, dtype=np.int64)
+    f = np.asarray(frame.contact_force, dtype=np.float64).reshape(-1, 2)
+    normal = np.asarray(frame.contact_normal, dtype=np.float64).reshape(-1, 2)
+    b = np.asarray(frame.boundary, dtype=np.float64)
     nan = np.nan
     out = dict.fromkeys(UNITS, nan)
 
@@ -293,17 +290,17 @@ def global_measures(frame: dict, static: dict, reference: Reference) -> dict:
     out["specimen_height"] = height
     out["specimen_width"] = float(np.ptp(b[:, 0]))
     out["axial_strain_outline"] = (reference.height - height) / reference.height
-    out["axial_strain"] = float(frame["axial_strain"]) if frame.get("axial_strain") is not None \
+    out["axial_strain"] = float(frame.axial_strain) if frame.axial_strain is not None \
         else out["axial_strain_outline"]
     eps_v = (reference.area - area) / reference.area
     out["volumetric_strain"] = eps_v
-    if frame.get("volumetric_strain") is not None:
-        out["volumetric_strain_loading"] = float(frame["volumetric_strain"])
-    if frame.get("inertial_number") is not None:
-        out["inertial_number"] = float(frame["inertial_number"])
+    if frame.volumetric_strain is not None:
+        out["volumetric_strain_loading"] = float(frame.volumetric_strain)
+    if frame.inertial_number is not None:
+        out["inertial_number"] = float(frame.inertial_number)
 
-    s1 = float(frame["sigma1_boundary"]) if frame.get("sigma1_boundary") is not None else nan
-    s3 = float(frame["sigma3_boundary"]) if frame.get("sigma3_boundary") is not None else nan
+    s1 = float(frame.sigma1_boundary) if frame.sigma1_boundary is not None else nan
+    s3 = float(frame.sigma3_boundary) if frame.sigma3_boundary is not None else nan
     out.update(sigma1_boundary=s1, sigma3_boundary=s3, stress_ratio=_ratio(s1, s3),
                mean_stress=0.5 * (s1 + s3), deviatoric_stress=0.5 * (s1 - s3))
 
@@ -319,7 +316,7 @@ def global_measures(frame: dict, static: dict, reference: Reference) -> dict:
     # sums f (x) (x_point - x_i) for them.
     wall = ~pp
     if np.any(wall):
-        xw = np.vstack([x, np.asarray(frame["contact_point"], dtype=np.float64).reshape(-1, 2)[wall]])
+        xw = np.vstack([x, np.asarray(frame.contact_point, dtype=np.float64).reshape(-1, 2)[wall]])
         cjw = cj.copy()
         cjw[wall] = n + np.arange(int(wall.sum()))
         stw = love_weber_stress(ci, cjw, f, xw, area)["stress"].values
@@ -327,19 +324,19 @@ def global_measures(frame: dict, static: dict, reference: Reference) -> dict:
         stw = st
     out["sigma1_love_weber_walls"] = float(stw[1, 1])
     out["sigma3_love_weber_walls"] = float(stw[0, 0])
-    if frame.get("love_weber_stress") is not None:
-        sa = np.asarray(frame["love_weber_stress"], dtype=np.float64)
+    if frame.love_weber_stress is not None:
+        sa = np.asarray(frame.love_weber_stress, dtype=np.float64)
         if sa.shape != (2, 2):
-            raise MeasureError(f"frame['love_weber_stress']: expected shape (2, 2), got {sa.shape}")
+            raise MeasureError(f"frame.love_weber_stress: expected shape (2, 2), got {sa.shape}")
         out["sigma1_love_weber_all"] = float(sa[1, 1])
         out["sigma3_love_weber_all"] = float(sa[0, 0])
-        if frame.get("boundary_stress") is not None:
+        if frame.boundary_stress is not None:
             # the two differ by (1/A) sum_p F_p (x) x_p alone (net forces: inertia)
-            sv = np.asarray(frame["boundary_stress"], dtype=np.float64).reshape(2, 2)
+            sv = np.asarray(frame.boundary_stress, dtype=np.float64).reshape(2, 2)
             out["sigma1_boundary_virial"] = float(sv[1, 1])
             out["sigma3_boundary_virial"] = float(sv[0, 0])
-            if frame.get("membrane_stress") is not None:
-                out["sigma3_membrane"] = float(np.asarray(frame["membrane_stress"],
+            if frame.membrane_stress is not None:
+                out["sigma3_membrane"] = float(np.asarray(frame.membrane_stress,
                                                           dtype=np.float64).reshape(2, 2)[0, 0])
             out["inertia_residual"] = _ratio(float(np.max(np.abs(0.5 * (sa + sa.T) - sv))),
                                              0.5 * float(np.trace(sv)))
@@ -368,16 +365,16 @@ def global_measures(frame: dict, static: dict, reference: Reference) -> dict:
     cf = contact_fabric(normal, select=pp)
     out["contact_anisotropy"] = float(cf["anisotropy"])
     out["contact_anisotropy_direction"] = float(cf["anisotropy_direction"])
-    of = orientation_fabric(frame["angle"], static["shape_index"], static["local_vertices"],
+    of = orientation_fabric(frame.angles, static["shape_index"], static["local_vertices"],
                             static["n_vertices"])
     out["orientation_anisotropy"] = float(of["anisotropy"])
     out["orientation_anisotropy_direction"] = float(of["anisotropy_direction"])
-    out["mean_abs_rotation"] = float(np.mean(np.abs(np.asarray(frame["angle"]) - reference.angle)))
+    out["mean_abs_rotation"] = float(np.mean(np.abs(np.asarray(frame.angles) - reference.angle)))
 
-    energy = frame.get("energy") or {}
+    energy = frame.energy or {}
     if "kinetic" in energy:
         out["kinetic_energy"] = float(energy["kinetic"])
-    elif frame.get("velocity") is not None and frame.get("spin") is not None:
+    elif frame.velocities is not None and frame.spins is not None:
         out["kinetic_energy"] = _kinetic(frame, static)
     if "elastic" in energy:
         out["elastic_energy"] = float(energy["elastic"])

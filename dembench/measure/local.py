@@ -21,13 +21,15 @@ import numpy as np
 import shapely
 import xarray as xr
 
+from dembench.frame import Frame
 from dembench.geometry import world_vertices
+from dembench.io import iter_frames
 from ._common import XY, MeasureError, check_choice, check_scalar
 from .fabric import shape_long_axes
 from .kinematics import _gradient_array, rate_measures, resolved_shear_rate
 from .masks import Mask, points_in_polygon
 from .triangles import _filter, _geometry_arrays, delaunay_triangles, sized_triangles
-from .trajectory import Frame, Shapes, iter_frames, shapes_from_dataset
+from .trajectory import Shapes, shapes_from_dataset
 from .voids import ExactClipper, rasterize_counts
 
 MAX_MASKS = 6      # one raster pass holds the outline and up to 6 masks (8-bit labels)

@@ -7,11 +7,14 @@ exact expected value.
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 
+from dembench.frame import Frame
 from dembench.geometry import ShapeTable, pentagon_shape_table
 from ._common import MeasureError, as_points, check_scalar
-from .trajectory import Frame, Shapes
+from .trajectory import Shapes
 
 
 def pentagon_shapes(n_shapes: int = 16, diameter: float = 1e-3, size_spread: float = 0.15,
@@ -248,7 +251,8 @@ def thin_band(shapes: Shapes, positions, angles, centre, angle: float, width: fl
 def write_run(path, shapes: Shapes, frames, axial_strain=None):
     """Write synthetic frames as a run directory (``trajectory.nc`` and ``global.nc``).
 
-    ``frames``: :class:`Frame` objects with ``boundary``; ``axial_strain`` (F,)
+    ``frames``: :class:`Frame` objects with ``boundary`` (``step`` defaults to the
+    frame's position, missing contact overlaps to zero); ``axial_strain`` (F,)
     goes into ``global.nc`` (default zeros). Returns the directory.
     """
     from pathlib import Path
@@ -261,24 +265,17 @@ def write_run(path, shapes: Shapes, frames, axial_strain=None):
     static = dict(shape_index=shapes.shape_index, local_vertices=shapes.local_vertices,
                   n_vertices=shapes.n_vertices, shape_area=shapes.shape_area,
                   initial_position=frames[0].positions, initial_angle=frames[0].angles)
-    fields = ["boundary"] + (["velocity"] if all(f.velocities is not None for f in frames) else []) \
-        + (["spin"] if all(f.spins is not None for f in frames) else []) \
+    fields = ["boundary"] + (["velocities"] if all(f.velocities is not None for f in frames) else []) \
+        + (["spins"] if all(f.spins is not None for f in frames) else []) \
         + (["contacts"] if all(f.has_contacts for f in frames) else [])
     eps = np.zeros(len(frames)) if axial_strain is None else np.asarray(axial_strain, float)
     units = {"axial_strain": ("1", "axial strain (synthetic, prescribed)")}
     with TrajectoryWriter.create(path / "trajectory.nc", static, fields=fields, overwrite=True) as tw, \
             SeriesWriter.create(path / "global.nc", units, overwrite=True) as sw:
         for k, f in enumerate(frames):
-            row = dict(step=k, time=f.time, position=f.positions, angle=f.angles, boundary=f.boundary)
-            if "velocity" in fields:
-                row["velocity"] = f.velocities
-            if "spin" in fields:
-                row["spin"] = f.spins
-            if "contacts" in fields:
-                m = f.contact_i.shape[0]
-                row.update(contact_i=f.contact_i, contact_j=f.contact_j,
-                           contact_point=f.contact_point, contact_force=f.contact_force,
-                           contact_normal=f.contact_normal, contact_overlap=np.zeros(m))
-            tw.append(row)
+            stored = replace(f, step=k if f.step is None else f.step)
+            if "contacts" in fields and f.contact_overlap is None:
+                stored.contact_overlap = np.zeros(f.contact_i.shape[0])
+            tw.append(stored)
             sw.append(dict(step=k, time=f.time, axial_strain=eps[k]))
     return path

@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..frame import Frame
 from ..geometry import world_vertices
 from .figures import draw_particles
 
@@ -28,7 +29,7 @@ def _column(series, name):
     return np.asarray(getattr(v, "values", v), dtype=np.float64)
 
 
-def biaxial_figure(series, frame: dict, static: dict, path, title: str | None = None,
+def biaxial_figure(series, frame: Frame, static: dict, path, title: str | None = None,
                    reference_angle=None, dpi: int = 130, local=None) -> Path:
     """Write the figure to ``path`` (PNG, through a temporary name).
 
@@ -36,7 +37,7 @@ def biaxial_figure(series, frame: dict, static: dict, path, title: str | None = 
     ----------
     series : mapping (dict of arrays or an xarray Dataset such as ``open_series``)
         with ``axial_strain``, ``stress_ratio``, ``volumetric_strain`` per frame
-    frame : frame dict of the state to draw (``position``, ``angle``, ``boundary``)
+    frame : Frame of the state to draw (``positions``, ``angles``, ``boundary``)
     static : static dict (``local_vertices``, ``n_vertices``, ``shape_index``,
         and ``initial_angle`` as the rotation reference unless ``reference_angle``)
     local : the run's local Dataset (local.nc), optional: adds the local panels;
@@ -92,13 +93,13 @@ def rotation_scale(rotation) -> float:
     return max(1.0, float(np.percentile(np.abs(rotation), 95)))
 
 
-def draw_specimen(ax, frame: dict, static: dict, reference_angle=None, local=None,
+def draw_specimen(ax, frame: Frame, static: dict, reference_angle=None, local=None,
                   colorbar: bool = True, rotation_limit: float | None = None) -> int:
     """Draw one frame on ``ax``: particles coloured by rotation, the outline, and the masks.
 
     Parameters
     ----------
-    frame : frame dict (``position`` (N, 2) m, ``angle`` (N,) rad, optional ``boundary``)
+    frame : Frame (``positions`` (N, 2) m, ``angles`` (N,) rad, optional ``boundary``)
     static : static dict (``local_vertices``, ``n_vertices``, ``shape_index``, and
         ``initial_angle`` as the rotation reference unless ``reference_angle`` (N,) rad)
     local : the run's local Dataset (local.nc), optional: its last frame's masks
@@ -118,16 +119,16 @@ def draw_specimen(ax, frame: dict, static: dict, reference_angle=None, local=Non
     lv = np.asarray(static["local_vertices"], dtype=np.float64)
     nv = np.asarray(static["n_vertices"], dtype=np.int64)
     si = np.asarray(static["shape_index"], dtype=np.int64)
-    angle = np.asarray(frame["angle"], dtype=np.float64)
+    angle = np.asarray(frame.angles, dtype=np.float64)
     ref = reference_angle if reference_angle is not None else static.get("initial_angle", angle)
     rot = np.degrees(angle - np.asarray(ref, dtype=np.float64))
-    wv = world_vertices(lv, nv, si, np.asarray(frame["position"], dtype=np.float64), angle)
+    wv = world_vertices(lv, nv, si, np.asarray(frame.positions, dtype=np.float64), angle)
     lim = rotation_limit if rotation_limit is not None else rotation_scale(rot)
     draw_particles(ax, wv, nv[si], rot, vmin=-lim, vmax=lim, colorbar=colorbar,
                    label="rotation since the start of shearing (deg)",
                    linewidth=0.1 if si.size > 2000 else 0.2)
-    if frame.get("boundary") is not None:
-        b = np.asarray(frame["boundary"], dtype=np.float64)
+    if frame.boundary is not None:
+        b = np.asarray(frame.boundary, dtype=np.float64)
         ax.plot(np.r_[b[:, 0], b[:1, 0]], np.r_[b[:, 1], b[:1, 1]], color="k", lw=0.8)
     if local is not None and "mask_vertices" in local:
         for j, p in enumerate(local["mask_vertices"].values[-1]):

@@ -247,10 +247,10 @@ def patterns_figure(ds, stem, run_folder=None, replicate: int = 0,
         if (folder / "local.nc").exists():
             with xr.open_dataset(folder / "local.nc") as f:
                 local = f.load()
-        p = np.asarray(frame["position"])
+        p = frame.positions
         loaded.append((v, frame, static, local, p.min(axis=0), p.max(axis=0)))
-        ref = static.get("initial_angle", frame["angle"])
-        turns.append(np.degrees(np.asarray(frame["angle"]) - np.asarray(ref)))
+        ref = static.get("initial_angle", frame.angles)
+        turns.append(np.degrees(frame.angles - np.asarray(ref)))
     widths = [hi[0] - lo[0] for *_, lo, hi in loaded]
     height = max(hi[1] - lo[1] for *_, lo, hi in loaded)
     pad = 0.03 * height

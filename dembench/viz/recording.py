@@ -41,6 +41,7 @@ import os
 
 import numpy as np
 
+from ..frame import Frame
 from ..geometry import world_vertices
 
 SERIES = {"stress_ratio": "stress ratio sigma1 / sigma3",
@@ -127,13 +128,14 @@ class Recording:
                            for n in VIEWS])))
         self._rec.send_blueprint(bp)
 
-    def log(self, frame_index: int, frame: dict, measures: dict | None = None,
+    def log(self, frame_index: int, frame: Frame, measures: dict | None = None,
             views: dict | None = None, force: bool = False) -> bool:
-        """Log ``frame`` (a frame dict) if ``frame_index`` is a multiple of ``every`` (or ``force``).
+        """Log ``frame`` (a :class:`~dembench.frame.Frame` with ``step``) if ``frame_index`` is
+        a multiple of ``every`` (or ``force``).
 
         ``measures`` supplies the series (keys of :data:`SERIES_SOURCE`: the
-        global measures' names and ``e_s``, ``gamma_s``); frame keys of the same
-        names are used when it lacks them. ``views`` adds the analysis
+        global measures' names and ``e_s``, ``gamma_s``); the frame's attributes of
+        the same names (``axial_strain``, ``volumetric_strain``) are used when it lacks them. ``views`` adds the analysis
         entities: ``grid`` (list of (S, 2) polylines, NaN-separated), ``max_shear``
         ((T, 2, 2) segments) and ``max_shear_rate`` ((T,) for the colours),
         ``bands`` ((B, 2, 2) centrelines) with ``band_names``, ``masks``
@@ -146,26 +148,26 @@ class Recording:
             return False
         rr, rec = self._rr, self._rec
         measures = measures or {}
-        rec.set_time("step", sequence=int(frame["step"]))
-        rec.set_time("sim_time", duration=float(frame["time"]))
-        eps = measures.get("axial_strain", frame.get("axial_strain"))
+        rec.set_time("step", sequence=int(frame.step))
+        rec.set_time("sim_time", duration=float(frame.time))
+        eps = measures.get("axial_strain", frame.axial_strain)
         if eps is not None and np.isfinite(eps):
             rec.set_time("axial_microstrain", sequence=int(round(1e6 * float(eps))))
-        angle = np.asarray(frame["angle"], dtype=np.float64)
+        angle = np.asarray(frame.angles, dtype=np.float64)
         rot = angle - (self._ref if self._ref is not None else angle)
-        strips = padded(closed_strips(self._lv, self._nv, self._si, frame["position"], angle))
+        strips = padded(closed_strips(self._lv, self._nv, self._si, frame.positions, angle))
         rec.log("specimen/particles",
                 rr.LineStrips2D(strips, colors=rotation_colors(rot, self.rotation_range),
                                 radii=rr.Radius.ui_points(1.0)))
-        if frame.get("boundary") is not None:
-            b = np.asarray(frame["boundary"], dtype=np.float32)
+        if frame.boundary is not None:
+            b = np.asarray(frame.boundary, dtype=np.float32)
             rec.log("specimen/boundary",
                     rr.LineStrips2D([np.vstack([b, b[:1]])], colors=[(20, 20, 20)],
                                     radii=rr.Radius.ui_points(2.0)))
         if views:
             self._log_views(views)
         for name, source in SERIES_SOURCE.items():
-            v = measures.get(source, frame.get(source))
+            v = measures.get(source, getattr(frame, source, None))
             if v is not None and np.isfinite(v):
                 rec.log(f"series/{name}", rr.Scalars(float(v)))
         self.n_logged += 1
@@ -262,7 +264,7 @@ def record_run(path, trajectory, series, local, every: int = 1, rotation_range: 
     """
     from pathlib import Path
 
-    from dembench.io import frame_boundary, ragged_offsets, read_static
+    from dembench.io import ragged_offsets, read_frame, read_static
     from dembench.measure.bands import PaintedGrid, max_shear_segments
     from dembench.measure.kinematics import _gradient_array
     from dembench.measure.triangles import delaunay_triangles
@@ -295,10 +297,8 @@ def record_run(path, trajectory, series, local, every: int = 1, rotation_range: 
                    recording_id=recording_id) as rec:
         boff = ragged_offsets(trajectory, "boundary_count")
         for k in frames:
-            x = np.asarray(trajectory["position"][k].values, dtype=np.float64)
-            fr = {"step": int(trajectory["step"][k]), "time": float(trajectory["time"][k]), "position": x,
-                  "angle": np.asarray(trajectory["angle"][k].values, dtype=np.float64),
-                  "boundary": frame_boundary(trajectory, k, boff)}
+            fr = read_frame(trajectory, k, boundary_offsets=boff, velocities=False, contacts=False)
+            x = fr.positions
             h, v = grid.lines(x)
             views = {"grid": list(h) + list(v)}
             if k > 0:

@@ -3,8 +3,8 @@
 The io tests use it for frames to write and read back (what they test is the
 file layout, not the loading): a small lattice of pentagons between two line
 platens, the top one moving down at a constant speed, with the engine's
-MembranePressure as the lateral boundary. ``frame()`` / ``static()`` return the
-dicts of the contract. It has no checkpoint path of its own: the experiment
+MembranePressure as the lateral boundary. ``frame()`` returns a
+:class:`dembench.frame.Frame` and ``static()`` the static dict, as the real test does. It has no checkpoint path of its own: the experiment
 tests run the real BiaxialTest (tests/experiments/conftest.py).
 """
 
@@ -14,6 +14,7 @@ import numpy as np
 
 from dembench.engine import (ContactFriction, ContactLaw, LineWall, LocalDamping,
                              MembranePressure, Scene, Simulation, WallVelocity)
+from dembench.frame import Frame
 from dembench.geometry import signed_area
 from dembench.packing import lattice_box
 
@@ -67,24 +68,21 @@ class StandinBiaxialTest:
                     initial_position=self.initial_position.copy(),
                     initial_angle=self.initial_angle.copy())
 
-    def frame(self):
+    def frame(self) -> Frame:
         s = self.sim
         st = s.state
-        out = dict(step=s.step, time=s.time, position=st.positions.copy(), angle=st.angles.copy(),
-                   velocity=st.velocities.copy(), spin=st.spins.copy())
-        out.update(s.contacts())
-        b = s.effect(MembranePressure).outline(s)
-        out["boundary"] = b
         area = self._area()
         height = s.walls.point[1, 1] - s.walls.point[0, 1]
         width = area / height
-        out["axial_strain"] = (self.height0 - height) / self.height0
-        out["volumetric_strain"] = (self.area0 - area) / self.area0
-        out["specimen_area"] = area
-        out["sigma1_boundary"] = float(s.wall_force("top")[1]) / width
-        out["sigma3_boundary"] = self.sigma3
         d = float(np.mean(s.bodies.size))
         rho = float(np.mean(s.scene.particles.density))
-        out["inertial_number"] = self.strain_rate * d * np.sqrt(rho / self.sigma3)
-        out["energy"] = s.energy()
-        return out
+        return Frame(step=s.step, time=s.time, positions=st.positions.copy(),
+                     angles=st.angles.copy(), velocities=st.velocities.copy(),
+                     spins=st.spins.copy(), **s.contacts(),
+                     boundary=s.effect(MembranePressure).outline(s),
+                     axial_strain=(self.height0 - height) / self.height0,
+                     volumetric_strain=(self.area0 - area) / self.area0, specimen_area=area,
+                     sigma1_boundary=float(s.wall_force("top")[1]) / width,
+                     sigma3_boundary=self.sigma3,
+                     inertial_number=self.strain_rate * d * np.sqrt(rho / self.sigma3),
+                     energy=s.energy())

@@ -6,6 +6,7 @@ consolidated to 100 kPa, so its particles touch); every experiment test runs on
 it, through the same code path as the README's main job.
 """
 
+import dataclasses
 import json
 import subprocess
 import sys
@@ -88,8 +89,9 @@ def assert_same_run(a, b, frames=True):
             assert x.sizes == y.sizes
             for k in range(y.sizes["frame"]):
                 fx, fy = read_frame(x, k), read_frame(y, k)
-                for key in fy:
-                    np.testing.assert_array_equal(fx[key], fy[key], err_msg=f"frame {k} {key}")
+                for field in dataclasses.fields(fy):
+                    np.testing.assert_equal(getattr(fx, field.name), getattr(fy, field.name),
+                                            err_msg=f"frame {k} {field.name}")
 
 
 def assert_same_checkpoint(a, b):
@@ -121,8 +123,8 @@ def write_x_band_run(run_dir, axial_strain=X_BAND_STRAINS):
     3000 pentagons (``synthetic.pentagon_packing(3000, seed=8)``), one frame per
     ``axial_strain``; the outline follows the same field. No status.json is written.
     """
+    from dembench.frame import Frame
     from dembench.measure import synthetic as sy
-    from dembench.measure.trajectory import Frame
 
     shapes, X, A = sy.pentagon_packing(3000, seed=8)
     d = shapes.mean_diameter

@@ -61,7 +61,7 @@ def test_sigkill_mid_run_then_resume_equals_unbroken(tmp_path, caplog):
     with open_trajectory(out / "trajectory.nc") as ds:
         # the specimen is loaded: contacts between particles and with the platens
         f = read_frame(ds, status["checkpoint_frame"])
-        assert (f["contact_j"] >= 0).sum() > 300 and (f["contact_j"] < 0).sum() > 10
+        assert (f.contact_j >= 0).sum() > 300 and (f.contact_j < 0).sum() > 10
     with caplog.at_level("WARNING", logger="biaxial"):
         summary = biaxial.run_experiment(BiaxialConfig(resume=str(out)), tmp_path / "unused")
     assert "ended without releasing it" in caplog.text      # the killed holder's stale record

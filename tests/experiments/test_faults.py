@@ -116,7 +116,7 @@ def test_1_density_applies_to_the_loaded_specimen_and_is_recorded(light, referen
     a = json.loads((out / "status.json").read_text())["dt"]
     b = json.loads((reference[0] / "status.json").read_text())["dt"]
     assert a == pytest.approx(b * np.sqrt(1000.0 / 2650.0), rel=0.02)   # dt ~ sqrt(mass)
-    assert not np.array_equal(light_last["position"], heavy_last["position"])
+    assert not np.array_equal(light_last.positions, heavy_last.positions)
 
 
 def test_1_config_yaml_records_what_the_file_holds(reference, specimen_200):

@@ -4,6 +4,7 @@ Slow (about 4 s per kill): ``pytest -m slow tests/io/test_crash_safety.py``. It 
 showed that compressed ragged chunks (rewritten whole at every append) get corrupted.
 """
 
+import dataclasses
 import random
 import subprocess
 import sys
@@ -13,6 +14,7 @@ import time
 import numpy as np
 import pytest
 
+from dembench.frame import Frame
 from dembench.io import TrajectoryWriter, open_trajectory, read_frame, sizes
 
 N = 2000
@@ -36,12 +38,12 @@ STATIC = dict(shape_index=np.zeros(N, int), local_vertices=np.ones((1, 5, 2)),
 def frame(k):
     rng = np.random.default_rng(k)
     c = 4000 + 37 * (k % 11)
-    return dict(step=k, time=float(k), position=rng.normal(size=(N, 2)), angle=rng.normal(size=N),
-                velocity=rng.normal(size=(N, 2)), spin=rng.normal(size=N),
-                contact_i=rng.integers(0, N, c), contact_j=rng.integers(0, N, c),
-                contact_point=rng.normal(size=(c, 2)), contact_normal=rng.normal(size=(c, 2)),
-                contact_force=rng.normal(size=(c, 2)), contact_overlap=rng.normal(size=c),
-                boundary=rng.normal(size=(50 + k % 7, 2)))
+    return Frame(step=k, time=float(k), positions=rng.normal(size=(N, 2)),
+                 angles=rng.normal(size=N), velocities=rng.normal(size=(N, 2)),
+                 spins=rng.normal(size=N), contact_i=rng.integers(0, N, c),
+                 contact_j=rng.integers(0, N, c), contact_point=rng.normal(size=(c, 2)),
+                 contact_normal=rng.normal(size=(c, 2)), contact_force=rng.normal(size=(c, 2)),
+                 contact_overlap=rng.normal(size=c), boundary=rng.normal(size=(50 + k % 7, 2)))
 
 
 @pytest.mark.slow
@@ -65,11 +67,12 @@ def test_random_kill_leaves_synced_frames_intact(tmp_path, attempt):
     with open_trajectory(path) as ds:
         for k in range(n):
             got, want = read_frame(ds, k), frame(k)
-            for key in want:
-                np.testing.assert_array_equal(got[key], want[key], err_msg=f"frame {k} {key}")
+            for field in dataclasses.fields(want):
+                np.testing.assert_equal(getattr(got, field.name), getattr(want, field.name),
+                                        err_msg=f"frame {k} {field.name}")
     with TrajectoryWriter.reopen(path, n - 1) as w:
         w.append(frame(n - 1))
     with open_trajectory(path) as ds:
         assert ds.sizes["frame"] == n
-        np.testing.assert_array_equal(read_frame(ds, -1)["contact_force"],
-                                      frame(n - 1)["contact_force"])
+        np.testing.assert_array_equal(read_frame(ds, -1).contact_force,
+                                      frame(n - 1).contact_force)

@@ -1,8 +1,11 @@
 """Global measures against hand-computed values on a two-particle column, and invariants."""
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
+from dembench.frame import Frame
 from dembench.io import TrajectoryWriter, open_trajectory, read_frame, read_static
 from dembench.measure import MeasureError
 from dembench.measure.global_measures import UNITS, Reference, global_measures
@@ -19,9 +22,9 @@ def _column():
                   shape_area=np.array([D * D]), density=np.full(2, RHO),
                   initial_position=np.array([[0, 0.5 * D], [0, 1.5 * D]]),
                   initial_angle=np.zeros(2))
-    frame = dict(
-        step=0, time=0.0, position=static["initial_position"].copy(), angle=np.zeros(2),
-        velocity=np.zeros((2, 2)), spin=np.zeros(2),
+    frame = Frame(
+        step=0, time=0.0, positions=static["initial_position"].copy(), angles=np.zeros(2),
+        velocities=np.zeros((2, 2)), spins=np.zeros(2),
         # pair (0, 1): 0 pushes 1 up; walls: particle 0 pushes the floor down, 1 the top up
         contact_i=np.array([0, 0, 1]), contact_j=np.array([1, -1, -2]),
         contact_point=np.array([[0, D], [0, 0], [0, 2 * D]]),
@@ -54,7 +57,7 @@ def test_love_weber_on_two_particles_against_the_boundary_stress():
     assert m["sigma1_love_weber_walls"] == pytest.approx(F / D)
     assert m["sigma1_agreement_walls"] == pytest.approx(0.0, abs=1e-12)
     assert np.isnan(m["sigma1_love_weber_all"])
-    full = global_measures(dict(frame, love_weber_stress=[[0.2 * F / D, 0], [0, 1.1 * F / D]]),
+    full = global_measures(replace(frame, love_weber_stress=[[0.2 * F / D, 0], [0, 1.1 * F / D]]),
                            static, Reference.from_frame(frame, static))
     assert full["sigma1_agreement_all"] == pytest.approx(0.1)
     assert full["sigma3_agreement_all"] == pytest.approx(-0.2)
@@ -82,7 +85,7 @@ def test_interior_void_ratio_leaves_out_one_mean_diameter_along_the_outline():
     """One square in a square outline of side L: the interior is the square of side L - 2 d."""
     static, frame = _column()
     L = 10 * D
-    frame = dict(frame, position=np.array([[0.0, 5 * D], [0.0, 6 * D]]),
+    frame = replace(frame, positions=np.array([[0.0, 5 * D], [0.0, 6 * D]]),
                  boundary=np.array([[-5 * D, 0], [5 * D, 0], [5 * D, L], [-5 * D, L]]))
     m = global_measures(frame, static, Reference.from_frame(frame, static))
     d = np.sqrt(4.0 / np.pi) * D                       # equivalent diameter of the squares
@@ -96,13 +99,13 @@ def test_interior_void_ratio_leaves_out_one_mean_diameter_along_the_outline():
 
 def test_kinetic_energy_from_velocities_when_the_frame_has_no_energy():
     static, frame = _column()
-    frame["velocity"] = np.array([[1.0, 0.0], [0.0, 0.0]])
-    frame["spin"] = np.array([0.0, 2.0])
+    frame.velocities = np.array([[1.0, 0.0], [0.0, 0.0]])
+    frame.spins = np.array([0.0, 2.0])
     m = global_measures(frame, static, Reference.from_frame(frame, static))
     mass, inertia = RHO * D * D, RHO * D ** 4 / 6.0
     assert m["kinetic_energy"] == pytest.approx(0.5 * mass + 0.5 * inertia * 4.0)
     assert np.isnan(m["energy_balance_error"])
-    frame["energy"] = dict(kinetic=1.0, elastic=2.0, wall_work=4.0, boundary_work=-1.0,
+    frame.energy = dict(kinetic=1.0, elastic=2.0, wall_work=4.0, boundary_work=-1.0,
                            balance_error=0.03)
     m = global_measures(frame, static, Reference.from_frame(frame, static))
     assert m["kinetic_energy"] == 1.0 and m["boundary_work"] == 3.0
@@ -112,13 +115,11 @@ def test_kinetic_energy_from_velocities_when_the_frame_has_no_energy():
 def _rigid(frame, angle, shift):
     c, s = np.cos(angle), np.sin(angle)
     R = np.array([[c, -s], [s, c]])
-    out = dict(frame)
-    for key in ("position", "contact_point", "boundary"):
-        out[key] = frame[key] @ R.T + shift
-    for key in ("contact_normal", "contact_force"):
-        out[key] = frame[key] @ R.T
-    out["angle"] = frame["angle"] + angle
-    return out
+    return replace(frame, positions=frame.positions @ R.T + shift,
+                   contact_point=frame.contact_point @ R.T + shift,
+                   boundary=frame.boundary @ R.T + shift,
+                   contact_normal=frame.contact_normal @ R.T,
+                   contact_force=frame.contact_force @ R.T, angles=frame.angles + angle)
 
 
 def test_void_ratio_eq3_equals_direct_under_rigid_motion():
@@ -136,26 +137,26 @@ def test_void_ratio_eq3_equals_direct_under_rigid_motion():
     assert trace == pytest.approx(m0["sigma1_love_weber"] + m0["sigma3_love_weber"])
     shifted = global_measures(_rigid(frame, 0.0, np.array([1e-3, 5e-3])), static, ref)
     assert shifted["axial_strain"] == pytest.approx(0.0, abs=1e-12)
-    assert global_measures(dict(frame, axial_strain=0.25), static, ref)["axial_strain"] == 0.25
+    assert global_measures(replace(frame, axial_strain=0.25), static, ref)["axial_strain"] == 0.25
 
 
 def test_compression_strains_and_eq3():
     static, frame = _column()
     ref = Reference.from_frame(frame, static)
-    squeezed = dict(frame, boundary=frame["boundary"] * np.array([1.0, 0.9]))
+    squeezed = replace(frame, boundary=frame.boundary * np.array([1.0, 0.9]))
     m = global_measures(squeezed, static, ref)
     assert m["axial_strain"] == pytest.approx(0.1)
     assert m["volumetric_strain"] == pytest.approx(0.1)  # compression positive
     assert m["void_ratio_eq3"] == pytest.approx((1 + ref.void_ratio) * 0.9 - 1)
     assert m["void_ratio_direct"] == pytest.approx(m["void_ratio_eq3"])
-    wide = dict(frame, boundary=frame["boundary"] * np.array([1.2, 1.0]))
+    wide = replace(frame, boundary=frame.boundary * np.array([1.2, 1.0]))
     assert global_measures(wide, static, ref)["volumetric_strain"] == pytest.approx(-0.2)
 
 
-def test_missing_frame_key_is_named():
+def test_missing_frame_part_is_named():
     static, frame = _column()
     ref = Reference.from_frame(frame, static)
-    del frame["contact_force"]
+    frame.contact_force = None
     with pytest.raises(MeasureError, match="contact_force"):
         global_measures(frame, static, ref)
 
@@ -170,8 +171,8 @@ def test_standin_measures_from_file_equal_those_in_memory(tmp_path, standin_fram
     with open_trajectory(p) as ds:
         st = read_static(ds)
         for k, f in enumerate(frames):
-            g = dict(read_frame(ds, k), sigma1_boundary=f["sigma1_boundary"],
-                     sigma3_boundary=f["sigma3_boundary"], energy=f["energy"])
+            g = replace(read_frame(ds, k), sigma1_boundary=f.sigma1_boundary,
+                        sigma3_boundary=f.sigma3_boundary, energy=f.energy)
             a = global_measures(f, static, ref)
             b = global_measures(g, st, ref)
             for key in a:

@@ -15,7 +15,7 @@ def test_recording_reads_back_every_kth_frame(tmp_path, standin_frames):
         logged = [rec.log(k, f, global_measures(f, static, ref)) for k, f in enumerate(frames)]
     assert logged == [True, False, True, False]
     got = read_recording(path)
-    steps = [frames[0]["step"], frames[2]["step"]]
+    steps = [frames[0].step, frames[2].step]
     for entity in ("/specimen/particles", "/specimen/boundary", "/series/stress_ratio",
                    "/series/volumetric_strain", "/series/axial_strain"):
         assert got[entity]["steps"] == steps, entity

@@ -1,5 +1,6 @@
 """Trajectory and series files: round trip, attributes and units, crash markers, resume."""
 
+import dataclasses
 import json
 
 import netCDF4
@@ -7,8 +8,9 @@ import numpy as np
 import pytest
 
 import dembench
-from dembench.io import (SeriesWriter, TrajectoryWriter, frame_contacts, frames_through_step,
-                         open_series, open_trajectory, read_frame, read_static, sizes)
+from dembench.frame import Frame
+from dembench.io import (SeriesWriter, TrajectoryWriter, frames_through_step, open_series,
+                         open_trajectory, read_frame, read_static, sizes)
 
 N = 4
 
@@ -25,15 +27,15 @@ def _static():
 
 
 def _frame(k, n_contacts, rng):
-    f = dict(step=100 * k, time=1e-3 * k, position=rng.normal(size=(N, 2)),
-             angle=rng.normal(size=N), velocity=rng.normal(size=(N, 2)), spin=rng.normal(size=N),
-             contact_i=rng.integers(0, N, n_contacts), contact_j=rng.integers(-2, N, n_contacts),
-             contact_point=rng.normal(size=(n_contacts, 2)),
-             contact_normal=rng.normal(size=(n_contacts, 2)),
-             contact_force=rng.normal(size=(n_contacts, 2)),
-             contact_overlap=rng.uniform(size=n_contacts),
-             boundary=rng.normal(size=(5 + k, 2)), sigma1_boundary=1.0)
-    return f
+    return Frame(step=100 * k, time=1e-3 * k, positions=rng.normal(size=(N, 2)),
+                 angles=rng.normal(size=N), velocities=rng.normal(size=(N, 2)),
+                 spins=rng.normal(size=N), contact_i=rng.integers(0, N, n_contacts),
+                 contact_j=rng.integers(-2, N, n_contacts),
+                 contact_point=rng.normal(size=(n_contacts, 2)),
+                 contact_normal=rng.normal(size=(n_contacts, 2)),
+                 contact_force=rng.normal(size=(n_contacts, 2)),
+                 contact_overlap=rng.uniform(size=n_contacts),
+                 boundary=rng.normal(size=(5 + k, 2)), sigma1_boundary=1.0)
 
 
 def _write(path, counts, rng, **kw):
@@ -44,11 +46,18 @@ def _write(path, counts, rng, **kw):
     return frames
 
 
+STORED = ("step", "time", "positions", "angles", "velocities", "spins", "contact_i", "contact_j",
+          "contact_point", "contact_normal", "contact_force", "contact_overlap", "boundary")
+
+
 def _same_frame(got, want):
-    assert got["step"] == want["step"] and got["time"] == want["time"]
-    for key in ("position", "angle", "velocity", "spin", "contact_i", "contact_j", "contact_point",
-                "contact_normal", "contact_force", "contact_overlap", "boundary"):
-        np.testing.assert_array_equal(got[key], want[key], err_msg=key)
+    """The stored parts are equal; the loading's measures are not stored (None when read)."""
+    for field in dataclasses.fields(Frame):
+        if field.name in STORED:
+            np.testing.assert_array_equal(getattr(got, field.name), getattr(want, field.name),
+                                          err_msg=field.name)
+        else:
+            assert getattr(got, field.name) is None, field.name
 
 
 def test_round_trip_frames_contacts_static(tmp_path, rng):
@@ -64,10 +73,12 @@ def test_round_trip_frames_contacts_static(tmp_path, rng):
         assert ds["contact_count"].attrs["sample_dimension"] == "contact"
         for k, f in enumerate(frames):
             _same_frame(read_frame(ds, k), f)
-        c = frame_contacts(ds, 2)
-        np.testing.assert_array_equal(c["contact_force"], frames[2]["contact_force"])
-        assert frame_contacts(ds, 1)["contact_i"].shape == (0,)
-        assert frame_contacts(ds, -1)["contact_i"].shape == (7,)
+        assert read_frame(ds, 1).contact_i.shape == (0,)
+        assert read_frame(ds, -1).contact_i.shape == (7,)
+        assert read_frame(ds, -1).contact_i.dtype == np.int64
+        light = read_frame(ds, 2, velocities=False, contacts=False)
+        assert light.velocities is light.spins is light.contact_i is None
+        np.testing.assert_array_equal(light.boundary, frames[2].boundary)
         with pytest.raises(IndexError, match="frame 3"):
             read_frame(ds, 3)
         st = read_static(ds)
@@ -155,13 +166,14 @@ def test_writer_refusals_name_the_problem(tmp_path, rng):
         TrajectoryWriter.create(tmp_path / "u.nc", st)
     w = TrajectoryWriter.create(tmp_path / "v.nc", _static())
     f = _frame(0, 2, rng)
-    f["position"] = f["position"][:2]
-    with pytest.raises(ValueError, match="position"):
+    f.positions = f.positions[:2]
+    with pytest.raises(ValueError, match="positions"):
         w.append(f)
-    del f["contact_force"]
-    f["position"] = np.zeros((N, 2))
-    with pytest.raises(KeyError, match="contact_force"):
+    f.contact_force, f.positions = None, np.zeros((N, 2))
+    with pytest.raises(ValueError, match="contact_force"):
         w.append(f)
+    with pytest.raises(TypeError, match="Frame"):
+        w.append(dataclasses.asdict(f))
     w.close()
 
 
@@ -169,11 +181,12 @@ def test_optional_fields_can_be_left_out(tmp_path, rng):
     p = tmp_path / "t.nc"
     with TrajectoryWriter.create(p, _static(), fields=("contacts",)) as w:
         f = _frame(0, 2, rng)
-        del f["velocity"], f["boundary"]
+        f.velocities = f.boundary = None
         w.append(f)
     with open_trajectory(p) as ds:
         assert "velocity" not in ds and "boundary" not in ds
-        assert read_frame(ds, 0)["contact_i"].shape == (2,)
+        got = read_frame(ds, 0)
+        assert got.contact_i.shape == (2,) and got.velocities is None and got.boundary is None
 
 
 def test_series_round_trip_units_and_resume(tmp_path):

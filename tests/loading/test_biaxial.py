@@ -86,8 +86,8 @@ def test_love_weber_equals_boundary_virial_plus_inertia_while_shearing(specimen,
     np.testing.assert_allclose(lw, expected, rtol=0, atol=1e-14 * np.abs(lw).max())
     assert np.abs(inertial).max() > 0.01 * np.abs(lw).max()      # 6-10 %: the test sees inertia
     f = bt.frame()
-    assert f["axial_strain"] > 0 and f["boundary"].shape[1] == 2
-    assert f["specimen_area"] == pytest.approx(shapely.Polygon(f["boundary"]).area, rel=1e-12)
+    assert f.axial_strain > 0 and f.boundary.shape[1] == 2
+    assert f.specimen_area == pytest.approx(shapely.Polygon(f.boundary).area, rel=1e-12)
 
 
 def test_the_membrane_holds_sigma3_and_the_platens_friction_adds_to_it(specimen):
@@ -104,7 +104,7 @@ def test_the_membrane_holds_sigma3_and_the_platens_friction_adds_to_it(specimen)
         assert platens[0, 0] == pytest.approx(0.0, abs=1e-9 * 1e5) if bt is smooth \
             else abs(platens[0, 0]) > 1e-4 * 1e5
     walls = BiaxialTest(specimen, sigma3=1e5, inertial_number=1e-3, lateral="walls")
-    assert walls.membrane_stress_tensor() is None and walls.frame()["membrane_stress"] is None
+    assert walls.membrane_stress_tensor() is None and walls.frame().membrane_stress is None
 
 
 def test_rigid_side_walls_baseline(specimen):

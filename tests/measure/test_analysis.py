@@ -10,7 +10,8 @@ import dembench
 from dembench.measure import BandDetector, shear_strain_field
 from dembench.measure import synthetic as sy
 from dembench.measure.analysis import RunAnalysis, analyse_run
-from dembench.measure.trajectory import Frame, make_trajectory
+from dembench.frame import Frame
+from dembench.measure.trajectory import make_trajectory
 from references import particle_polygons, shapely_void_ratios
 
 

@@ -1,11 +1,11 @@
 import numpy as np
 import pytest
 
+from dembench.frame import Frame
 from dembench.measure import (BandDetector, LocalMeasures, Mask, MeasureError, make_trajectory,
                               points_in_polygon,
                               shear_strain_field)
 from dembench.measure import synthetic as sy
-from dembench.measure.trajectory import Frame
 from references import particle_polygons, shapely_void_ratios
 
 
@@ -143,7 +143,7 @@ def test_local_measures_validate(detected_mask):
 
 
 def test_ragged_contacts_round_trip_through_netcdf(tmp_path, packing):
-    from dembench.measure import frame_from_dataset
+    from dembench.io import read_frame
 
     shapes, X, A = packing
     rng = np.random.default_rng(3)
@@ -160,14 +160,15 @@ def test_ragged_contacts_round_trip_through_netcdf(tmp_path, packing):
 
     with xr.open_dataset(path) as ds:
         for k, fr in enumerate(frames):
-            got = frame_from_dataset(ds, k)
+            got = read_frame(ds, k)
             np.testing.assert_array_equal(got.contact_i, fr.contact_i)
             np.testing.assert_array_equal(got.contact_j, fr.contact_j)
             np.testing.assert_allclose(got.contact_force, fr.contact_force)
             np.testing.assert_allclose(got.positions, fr.positions)
         assert got.time == pytest.approx(0.2)
-        with pytest.raises(MeasureError, match="frame"):
-            frame_from_dataset(ds, 3)
+        assert got.step is None and got.contact_overlap is None
+        with pytest.raises(IndexError, match="frame 3"):
+            read_frame(ds, 3)
 
 
 def test_x_pattern_two_masks_end_to_end():
@@ -243,7 +244,6 @@ def test_band_and_remainder_void_ratios_against_independent_references():
     than the remainder and the outline's pockets hold ~5 % of the specimen area.
     """
     from dembench.measure.masks import band_masks
-    from dembench.measure.trajectory import Frame
 
     sh, x, a, in_band, outline, d = wavy_specimen()
     bands = BandDetector(max_bands=1).compute(x, np.where(in_band, 0.3, 0.0))

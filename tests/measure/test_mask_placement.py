@@ -7,7 +7,8 @@ from dembench.measure import BandDetector, MeasureError
 from dembench.measure import synthetic as sy
 from dembench.measure.analysis import RunAnalysis
 from dembench.measure.masks import band_masks
-from dembench.measure.trajectory import Frame, make_trajectory
+from dembench.frame import Frame
+from dembench.measure.trajectory import make_trajectory
 
 
 @pytest.fixture(scope="module")

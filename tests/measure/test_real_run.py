@@ -60,17 +60,15 @@ def test_one_specimen_region_for_global_and_local_values(real):
     assert exact_frames.size >= 3
     for k in exact_frames[[0, exact_frames.size // 2, -1]]:
         fr = read_frame(traj, int(k))
-        fr = dict(fr, position=fr["position"].astype(float), angle=fr["angle"].astype(float),
-                  boundary=fr["boundary"].astype(float))
         polys = [p[np.all(np.isfinite(p), axis=1)] for p in loc.mask_vertices.values[k]]
         particles = particle_polygons(static["local_vertices"], static["n_vertices"],
-                                      static["shape_index"], fr["position"], fr["angle"])
-        e_ref, es_ref, er_ref = shapely_void_ratios(particles, fr["boundary"], polys)
+                                      static["shape_index"], fr.positions, fr.angles)
+        e_ref, es_ref, er_ref = shapely_void_ratios(particles, fr.boundary, polys)
         # global.nc's void_ratio (its function, here on the stored frame) and local.nc's e
         # against shapely's union of all particles on the same outline; the pairwise
         # overlaps miss the few triple overlaps of a real packing: 6e-8 in e measured
         vs = outline_solid_area(static, fr)
-        assert (shapely.Polygon(fr["boundary"]).area - vs) / vs == pytest.approx(e_ref, abs=1e-6)
+        assert (shapely.Polygon(fr.boundary).area - vs) / vs == pytest.approx(e_ref, abs=1e-6)
         assert float(loc.e_exact[k]) == pytest.approx(e_ref, abs=1e-6)
         assert abs(float(loc.e[k]) - e_ref) < 2e-3            # raster, 32 px / diameter
         # in the band a triple overlap of 1.1e-10 m^2 (frame 20) gives 1.06e-6 in e_s
