@@ -315,10 +315,17 @@ def make_sim(base, effects, mode="default"):
     return sim
 
 
+BIAXIAL_SETTINGS = dict(inertial_number=1e-3, density_scaling=1.0, safety_factor=0.35,
+                        friction=float(np.tan(np.radians(30))),
+                        platen_friction=float(np.tan(np.radians(10))))
+"""``BiaxialTest``'s defaults when BENCHMARKS.md's biaxial rates were measured (they are the
+main job's since, ``dembench.presets``): kept, so that rates and rebuilds stay comparable."""
+
+
 def make_biaxial(n, mode="default"):
-    """``BiaxialTest`` with its defaults (membrane, platens) on ``biaxial_specimen(n)``."""
+    """``BiaxialTest`` (membrane, platens) on ``biaxial_specimen(n)`` at ``BIAXIAL_SETTINGS``."""
     from dembench.loading import BiaxialTest
-    return BiaxialTest(biaxial_specimen(n), parallel=MODES[mode])
+    return BiaxialTest(biaxial_specimen(n), parallel=MODES[mode], **BIAXIAL_SETTINGS)
 
 
 def box_extent(sim):

@@ -651,7 +651,9 @@ def initial_void_ratio(specimen: Specimen) -> float:
     from .loading import BiaxialTest
     from .measure.global_measures import Reference, global_measures
 
+    # only the outline at step 0 is read: an inertial number valid at any sigma0 and size
     test = BiaxialTest(specimen, sigma3=float(specimen.attrs.get("sigma0", 100e3)),
+                       inertial_number=1e-3,
                        normal_stiffness=float(specimen.attrs.get("normal_stiffness", 1e9)))
     frame, static = test.frame(), test.static()
     return float(global_measures(frame, static, Reference.from_frame(frame, static))["void_ratio"])

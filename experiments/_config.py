@@ -65,6 +65,7 @@ from typing import Any, Dict, List, Optional
 from hydra.experimental.callback import Callback
 
 from dembench.checks import check_range
+from dembench.presets import LOADING, MATERIAL
 
 MAX_INERTIAL_NUMBER = 0.1
 #: particle-steps per second of one core assumed for the first estimate of a run's time,
@@ -113,25 +114,29 @@ class SpecimenConfig:
 
 @dataclass
 class MaterialConfig:
-    density: float = 2650.0             # kg/m^3
-    normal_stiffness: float = 3e9       # k_n, Pa (k_n / sigma3 = 3e4: docs/accuracy_cost.md)
-    friction: float = 0.577             # tan 30 deg, interparticle friction coefficient
-    platen_friction: float = 0.176      # tan 10 deg, particle-platen friction coefficient
-    stiffness_ratio: float = 0.5        # k_t / k_n
-    restitution: float = 0.2            # sets the viscous contact damping
+    """The particles and contacts; defaults: ``dembench.presets.MATERIAL`` (the fast preset)."""
+
+    density: float = MATERIAL.density                   # kg/m^3
+    normal_stiffness: float = MATERIAL.normal_stiffness  # k_n, Pa (k_n / sigma3 = 3e4)
+    friction: float = MATERIAL.friction                 # tan 30 deg, interparticle friction
+    platen_friction: float = MATERIAL.platen_friction   # tan 10 deg, particle-platen friction
+    stiffness_ratio: float = MATERIAL.stiffness_ratio   # k_t / k_n
+    restitution: float = MATERIAL.restitution           # sets the viscous contact damping
 
 
 @dataclass
 class LoadingConfig:
-    sigma3: float = 100e3               # confining stress (membrane pressure), Pa
-    axial_strain_rate: float = 1.25     # 1/s, compression (I = 2e-3 with density_scaling 100)
-    final_axial_strain: float = 0.15
+    """The biaxial loading; defaults: ``dembench.presets.LOADING`` (the fast preset)."""
+
+    sigma3: float = LOADING.sigma3                      # confining stress (membrane), Pa
+    axial_strain_rate: float = LOADING.axial_strain_rate  # 1/s (I = 2e-3 with the scaling)
+    final_axial_strain: float = LOADING.final_axial_strain
     time_step: Optional[float] = None   # s; default safety_factor x critical step
-    safety_factor: float = 0.7         # of the network and damping-aware critical step
-    density_scaling: float = 100.0      # inertia x this factor (quasi-static); reported with I
-    local_damping: float = 0.0          # Cundall local damping coefficient, [0, 1)
-    lateral: str = "membrane"           # "membrane" (flexible) or "walls" (rigid, a baseline)
-    perturbation: float = 0.0           # rms initial velocity / platen speed: a replicate run
+    safety_factor: float = LOADING.safety_factor        # of the network and damping-aware step
+    density_scaling: float = LOADING.density_scaling    # inertia x this factor; reported with I
+    local_damping: float = LOADING.local_damping        # Cundall local damping, [0, 1)
+    lateral: str = LOADING.lateral      # "membrane" (flexible) or "walls" (rigid, a baseline)
+    perturbation: float = LOADING.perturbation  # rms initial velocity / platen speed: a replicate
     perturbation_seed: int = 0
 
 

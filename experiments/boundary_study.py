@@ -4,9 +4,11 @@
     python experiments/boundary_study.py                     # rough and smooth platens, to 8 % (~3 min)
     python experiments/boundary_study.py --strain 0.03 --frames 20
 
-The shipped specimen (data/specimen_1500_delta0.nc) is sheared by ``BiaxialTest`` on its
-defaults twice, with the default platen friction (tan 10 deg) and with frictionless
-platens. At every frame the lateral (xx) average stress is split, over sigma3:
+The shipped specimen (data/specimen_1500_delta0.nc) is sheared by ``BiaxialTest`` twice,
+with the platen friction tan 10 deg and with frictionless platens, at the settings the
+study's table in docs/experiments.md was made with (``SETTINGS``: BiaxialTest's defaults on
+2026-12-21, before they became the main job's). At every frame the lateral (xx) average
+stress is split, over sigma3:
 
 * ``membrane``: the virial of the membrane's loads alone, (1/A) sum x f over its point loads:
   what the membrane holds (sigma3 for any outline closed by horizontal platens);
@@ -32,6 +34,9 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 QUANTITIES = ("membrane", "platens", "average", "contacts")
+#: the settings of the recorded study: I = 1e-3 without density scaling, 0.35 x the critical step
+SETTINGS = dict(inertial_number=1e-3, density_scaling=1.0, safety_factor=0.35,
+                friction=float(np.tan(np.radians(30))))
 
 
 def lateral_split(test) -> dict:
@@ -54,7 +59,7 @@ def run_case(specimen, platen_friction: float, strain: float, frames: int) -> di
     """(frames - 1,) arrays of each quantity's deviation from its reference, over sigma3."""
     from dembench.loading import BiaxialTest
 
-    test = BiaxialTest(specimen, platen_friction=platen_friction, parallel=False)
+    test = BiaxialTest(specimen, platen_friction=platen_friction, parallel=False, **SETTINGS)
     per_frame = max(1, test.steps_for_strain(strain) // frames)
     rows = []
     for _ in range(frames):
@@ -73,7 +78,7 @@ def main(argv=None):
     args = ap.parse_args(argv)
     specimen = Specimen.load(ROOT / "data" / "specimen_1500_delta0.nc")
     print(f"lateral stress / sigma3 over {args.frames - 1} frames to {args.strain:.0%}, "
-          "shipped specimen, BiaxialTest defaults\n")
+          "shipped specimen, I = 1e-3, no density scaling, 0.35 x critical step\n")
     print("| platens | quantity | mean deviation | RMS deviation |\n|---|---|---:|---:|")
     for label, mu in (("rough (tan 10 deg)", float(np.tan(np.radians(10)))), ("smooth", 0.0)):
         dev = run_case(specimen, mu, args.strain, args.frames)

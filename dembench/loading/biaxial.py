@@ -16,37 +16,48 @@ from ..checks import check_range
 from ..engine import (ContactDamping, ContactFriction, ContactLaw, LineWall, LocalDamping,
                       MembranePressure, Ramp, Scene, Simulation, WallServo, WallVelocity)
 from ..geometry import signed_area
+from ..presets import LOADING, MATERIAL
 from ..specimen import Specimen
 
 
 class BiaxialTest:
     """A specimen between platens, confined at sigma3 and compressed axially.
 
+    The defaults are the main job's settings (``dembench.presets``: the accuracy study's
+    ``fast`` preset, inside the noise of its converged reference on every quantity it
+    measures at a third of the cost of the settings before it; docs/accuracy_cost.md), so
+    ``BiaxialTest(specimen)`` runs the test ``experiments/biaxial.py`` runs. Its contact
+    stiffness is the specimen's; the preset's k_n / sigma3 = 3e4 needs a specimen
+    consolidated at k_n = 3e9 Pa (data/specimen_1500_delta0_kn3e9.nc).
+
     Parameters
     ----------
     specimen : Specimen, consolidated (its box gives the platen positions)
     sigma3 : lateral (confining) stress, Pa, > 0
-    strain_rate : nominal axial strain rate, 1/s, > 0; default from
-        ``inertial_number``
-    inertial_number : I = strain_rate * d_mean * sqrt(rho / sigma3), used when
-        strain_rate is None; must stay <= 0.1 (quasi-static needs <= 1e-3)
-    friction : particle-particle friction coefficient (default tan 30 deg)
-    platen_friction : particle-platen friction (default tan 10 deg)
+    strain_rate : nominal axial strain rate, 1/s, > 0. Default (with ``inertial_number``
+        None too): 1.25, which with the default density scaling gives I = 2e-3 on the
+        shipped specimen
+    inertial_number : I = strain_rate * d_mean * sqrt(rho_scaled / sigma3), instead of
+        ``strain_rate`` (give one of them); must stay <= 0.1 (quasi-static needs <= 1e-3
+        without density scaling)
+    friction : particle-particle friction coefficient (default 0.577, tan 30 deg)
+    platen_friction : particle-platen friction (default 0.176, tan 10 deg)
     normal_stiffness : k_n, Pa (default: the specimen's)
     stiffness_ratio : k_t / k_n
-    restitution : contact damping while shearing (None: no viscous damping). 0.2, as
-        in the experiments' configuration (conf/material): a quasi-static test wants
-        the elastic waves of the platen start and of contact rearrangements damped
-        within a few contact periods (zeta = 0.46), which e = 0.5 (zeta = 0.22)
-        does not; the price, a critical step 0.64 x the undamped one (0.81 at
-        e = 0.5), is counted in the time step.
+    restitution : contact damping while shearing (None: no viscous damping). 0.2: a
+        quasi-static test wants the elastic waves of the platen start and of contact
+        rearrangements damped within a few contact periods (zeta = 0.46), which e = 0.5
+        (zeta = 0.22) does not; the price, a critical step 0.64 x the undamped one (0.81
+        at e = 0.5), is counted in the time step.
     local_damping : Cundall damping coefficient (None: none)
     lateral : "membrane" (flexible) or "walls" (rigid servo walls, a baseline)
-    density_scaling : >= 1, scales inertia (reported with the inertial number)
+    density_scaling : >= 1, scales inertia (reported with the inertial number); 100 by
+        default, which the study found inside the noise of its reference (I = 2e-3)
     safety_factor : time step / critical time step. The critical step counts the
-        specimen's contact network and the dashpots (0.53 of a lone undamped
-        contact's for the shipped specimen at e = 0.2), so the default 0.35 gives
-        about the step the tests were validated with before those were counted.
+        specimen's contact network and the dashpots (0.53 of a lone undamped contact's
+        for the shipped specimen at e = 0.2); 0.7, the longest step the study recommends,
+        halves the steps of the 0.35 used before 2026-12-16 and moves nothing beyond the
+        run-to-run scatter (docs/accuracy_cost.md, "The time step is cheap accuracy").
     ramp_strain : axial strain over which the platen speed rises linearly from
         zero, >= 0; a sudden start sends a stress wave through the specimen
     perturbation : root-mean-square of random initial particle velocities, as a
@@ -57,15 +68,18 @@ class BiaxialTest:
     perturbation_seed : seed of those velocities (numpy's default_rng), >= 0
     """
 
-    def __init__(self, specimen: Specimen, sigma3: float = 100e3, strain_rate: float | None = None,
-                 inertial_number: float = 1e-3, friction: float = float(np.tan(np.radians(30))),
-                 platen_friction: float = float(np.tan(np.radians(10))),
-                 normal_stiffness: float | None = None, stiffness_ratio: float = 0.5,
-                 restitution: float | None = 0.2, local_damping: float | None = None,
-                 lateral: str = "membrane", density_scaling: float = 1.0,
-                 safety_factor: float = 0.35, parallel: bool | None = None,
-                 ramp_strain: float = 2e-3, perturbation: float = 0.0,
-                 perturbation_seed: int = 0):
+    def __init__(self, specimen: Specimen, sigma3: float = LOADING.sigma3,
+                 strain_rate: float | None = None, inertial_number: float | None = None,
+                 friction: float = MATERIAL.friction,
+                 platen_friction: float = MATERIAL.platen_friction,
+                 normal_stiffness: float | None = None,
+                 stiffness_ratio: float = MATERIAL.stiffness_ratio,
+                 restitution: float | None = MATERIAL.restitution,
+                 local_damping: float | None = None, lateral: str = LOADING.lateral,
+                 density_scaling: float = LOADING.density_scaling,
+                 safety_factor: float = LOADING.safety_factor, parallel: bool | None = None,
+                 ramp_strain: float = LOADING.ramp_strain,
+                 perturbation: float = LOADING.perturbation, perturbation_seed: int = 0):
         self.specimen = specimen
         perturbation = check_range("perturbation", perturbation, 0.0, 0.1)
         perturbation_seed = check_range("perturbation_seed", perturbation_seed, 0, integer=True)
@@ -78,9 +92,15 @@ class BiaxialTest:
         self.lateral = lateral
         rho = float(np.mean(specimen.density)) * density_scaling
         d = specimen.mean_size
-        if strain_rate is None:
+        if strain_rate is not None and inertial_number is not None:
+            raise ValueError(f"strain_rate = {strain_rate!r} and inertial_number = "
+                             f"{inertial_number!r}: give one of them (or neither: strain "
+                             f"rate {LOADING.axial_strain_rate} 1/s)")
+        if inertial_number is not None:
             check_range("inertial_number", inertial_number, 0.0, 0.1, low_open=True)
             strain_rate = inertial_number / (d * np.sqrt(rho / self.sigma3))
+        elif strain_rate is None:
+            strain_rate = LOADING.axial_strain_rate
         self.strain_rate = check_range("strain_rate", strain_rate, 0.0, low_open=True)
         self.inertial_number = self.strain_rate * d * np.sqrt(rho / self.sigma3)
         if self.inertial_number > 0.1:

@@ -52,6 +52,38 @@ def test_defaults_and_groups_compose_to_the_schema():
     assert _compose(["specimen.n_particles=4500"]).specimen.n_particles == 4500
 
 
+def test_the_schema_takes_its_defaults_from_the_library():
+    """The main job's material and loading are dembench.presets' (stated once, there)."""
+    import dataclasses
+
+    from dembench.presets import LOADING, MATERIAL
+
+    main = OmegaConf.to_object(_compose())
+    for preset, group in ((MATERIAL, main.material), (LOADING, main.loading)):
+        for f in dataclasses.fields(preset):
+            if hasattr(group, f.name):
+                assert getattr(group, f.name) == getattr(preset, f.name), f.name
+
+
+def test_the_library_defaults_build_the_main_jobs_test():
+    """``BiaxialTest(specimen)`` in a notebook is the test the main job builds on that specimen."""
+    from dembench.loading import BiaxialTest
+
+    cfg = to_config(_compose())
+    factory = biaxial.LoadingFactory()
+    specimen = factory.load(cfg)
+    main = factory.build(cfg, factory.specimen(cfg, specimen), None)
+    notebook = BiaxialTest(specimen)
+    for name in ("strain_rate", "inertial_number", "sigma3", "platen_speed", "ramp_steps",
+                 "lateral"):
+        assert getattr(notebook, name) == getattr(main, name), name
+    assert (notebook.sim.dt, notebook.sim.kn, notebook.sim.density_scaling) == \
+        (main.sim.dt, main.sim.kn, main.sim.density_scaling)
+    assert [repr(e) for e in notebook.sim.scene.effects] == \
+        [repr(e) for e in main.sim.scene.effects]
+    assert [repr(w) for w in notebook.sim.scene.walls] == [repr(w) for w in main.sim.scene.walls]
+
+
 @pytest.mark.parametrize("override, key", [
     ("specimen.n_partcles=4500", "specimen.n_partcles"),
     ("+loading.sigma_3=1e5", "sigma_3"),

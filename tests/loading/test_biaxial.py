@@ -10,6 +10,11 @@ from dembench.specimen import Specimen
 from references import particle_polygons
 
 DATA = Path(__file__).resolve().parents[2] / "data"
+# The settings these tests' measured values and tolerances were recorded with: BiaxialTest's
+# defaults until they became the main job's (dembench.presets): no density scaling, 0.35 x the
+# critical step, friction tan 30 deg and platen friction tan 10 deg to full precision.
+RECORDED = dict(density_scaling=1.0, safety_factor=0.35, friction=float(np.tan(np.radians(30))),
+                platen_friction=float(np.tan(np.radians(10))))
 
 
 @pytest.fixture(scope="module")
@@ -56,7 +61,7 @@ def test_shipped_specimen_state(specimen):
 
 def test_love_weber_matches_the_boundary_in_the_quasi_static_initial_state(specimen):
     """The consolidated specimen, now held by platens and the membrane."""
-    bt = BiaxialTest(specimen, sigma3=1e5, inertial_number=1e-3)
+    bt = BiaxialTest(specimen, sigma3=1e5, inertial_number=1e-3, **RECORDED)
     s1, s3 = bt.boundary_stresses()
     lw, boundary = bt.love_weber_stress(), bt.boundary_stress_tensor()
     assert s3 == pytest.approx(1e5, rel=1e-9)
@@ -73,7 +78,7 @@ def test_love_weber_matches_the_boundary_in_the_quasi_static_initial_state(speci
 @pytest.mark.parametrize("lateral", ["membrane", "walls"])
 def test_love_weber_equals_boundary_virial_plus_inertia_while_shearing(specimen, lateral):
     """sigma_LW = sigma_boundary + (1/A) sum_p F_p (x) x_p exactly, at any instant."""
-    bt = BiaxialTest(specimen, sigma3=1e5, inertial_number=1e-3, lateral=lateral)
+    bt = BiaxialTest(specimen, sigma3=1e5, inertial_number=1e-3, lateral=lateral, **RECORDED)
     bt.run(800)
     sim = bt.sim
     lw = bt.love_weber_stress()
@@ -92,8 +97,9 @@ def test_love_weber_equals_boundary_virial_plus_inertia_while_shearing(specimen,
 
 def test_the_membrane_holds_sigma3_and_the_platens_friction_adds_to_it(specimen):
     """The pressure's virial over an outline closed by horizontal platens is p times its area."""
-    rough = BiaxialTest(specimen, sigma3=1e5, inertial_number=1e-3)
-    smooth = BiaxialTest(specimen, sigma3=1e5, inertial_number=1e-3, platen_friction=0.0)
+    rough = BiaxialTest(specimen, sigma3=1e5, inertial_number=1e-3, **RECORDED)
+    smooth = BiaxialTest(specimen, sigma3=1e5, inertial_number=1e-3,
+                         **dict(RECORDED, platen_friction=0.0))
     for bt in (rough, smooth):
         bt.run(1500)
         membrane = bt.membrane_stress_tensor()
@@ -103,12 +109,12 @@ def test_the_membrane_holds_sigma3_and_the_platens_friction_adds_to_it(specimen)
         platens = bt.boundary_stress_tensor() - membrane
         assert platens[0, 0] == pytest.approx(0.0, abs=1e-9 * 1e5) if bt is smooth \
             else abs(platens[0, 0]) > 1e-4 * 1e5
-    walls = BiaxialTest(specimen, sigma3=1e5, inertial_number=1e-3, lateral="walls")
+    walls = BiaxialTest(specimen, sigma3=1e5, inertial_number=1e-3, lateral="walls", **RECORDED)
     assert walls.membrane_stress_tensor() is None and walls.frame()["membrane_stress"] is None
 
 
 def test_rigid_side_walls_baseline(specimen):
-    bt = BiaxialTest(specimen, sigma3=1e5, inertial_number=1e-3, lateral="walls")
+    bt = BiaxialTest(specimen, sigma3=1e5, inertial_number=1e-3, lateral="walls", **RECORDED)
     bt.run(2000)
     # on the platens' linear ramp over 2e-3 strain: strain = (rate dt n)^2 / (4 * 2e-3)
     ramp = (bt.strain_rate * bt.sim.dt * 2000) ** 2 / (4 * 2e-3)
@@ -119,13 +125,13 @@ def test_rigid_side_walls_baseline(specimen):
 
 
 @pytest.mark.heavy
-def test_quasi_static_default_and_strain_target(specimen):
-    bt = BiaxialTest(specimen)
+def test_quasi_static_inertial_number_and_strain_target(specimen):
+    bt = BiaxialTest(specimen, inertial_number=1e-3, **RECORDED)
     n = bt.steps_for_strain(0.001)
     bt.run(n)
     # measured 1.3e-4; bound: the strain of one step there, 5.5e-4 of the target
     assert bt.axial_strain == pytest.approx(0.001, rel=6e-4)
-    # the default inertial number, 1e-3 at sigma3 = 100 kPa, from the platens' motion: on
+    # the inertial number asked for, 1e-3 at sigma3 = 100 kPa, from the platens' motion: on
     # the linear ramp over 2e-3 strain, strain = (rate dt n)^2 / (4 * 2e-3); measured
     # 2.1e-5, margin 6x (the ramp's step count is rounded up: up to 1e-4)
     rate = 2.0 * np.sqrt(2e-3 * bt.axial_strain) / (n * bt.sim.dt)
@@ -140,6 +146,7 @@ def test_quasi_static_default_and_strain_target(specimen):
     (dict(platen_friction=-0.2), "platen_friction"),
     (dict(strain_rate=1e9), "inertial number"),
     (dict(inertial_number=0.5), "inertial_number"),
+    (dict(strain_rate=1.0, inertial_number=1e-3), "give one of them"),
     (dict(lateral="rubber"), "lateral"),
     (dict(perturbation=0.5), "perturbation"),
     (dict(perturbation_seed=-1), "perturbation_seed"),
@@ -147,6 +154,22 @@ def test_quasi_static_default_and_strain_target(specimen):
 def test_bad_biaxial_parameters(specimen, kw, match):
     with pytest.raises(ValueError, match=match):
         BiaxialTest(specimen, **kw)
+
+
+def test_the_defaults_are_the_main_jobs_fast_preset(specimen):
+    """``BiaxialTest(specimen)`` runs the main job's settings (dembench.presets)."""
+    bt = BiaxialTest(specimen)
+    # strain rate 1.25/s with density scaling 100: I = 2e-3 on 1 mm pentagons at 100 kPa
+    assert bt.strain_rate == 1.25 and bt.inertial_number == pytest.approx(2.04e-3, rel=1e-3)
+    sim = bt.sim
+    assert (sim.safety_factor, sim.density_scaling) == (0.7, 100.0)
+    assert sim.dt == 0.7 * sim.critical_dt and bt.sigma3 == 1e5 and bt.lateral == "membrane"
+    mu = sim.effect("ContactFriction").effect
+    assert (mu.coefficient, mu.stiffness_ratio, mu.wall_coefficient) == (0.577, 0.5, 0.176)
+    assert sim.effect("ContactDamping").effect.restitution == 0.2
+    assert sim.effect("LocalDamping") is None
+    # the stiffness is the specimen's, the one it is in equilibrium with
+    assert sim.kn == specimen.attrs["normal_stiffness"]
 
 
 def test_a_perturbed_replicate_starts_with_small_seeded_velocities(specimen):

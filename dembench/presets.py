@@ -1,0 +1,97 @@
+"""The library's defaults for a biaxial test, in one place: the main job's settings.
+
+``dembench.loading.BiaxialTest`` takes its defaults from :data:`MATERIAL` and
+:data:`LOADING`, and so do the experiments' structured configuration
+(experiments/_config.py, ``MaterialConfig`` and ``LoadingConfig``) and through
+it the main job, so ``BiaxialTest(specimen)`` in a notebook runs the test that
+``python experiments/biaxial.py`` runs on the same specimen.
+
+They are the accuracy study's ``fast`` preset (docs/accuracy_cost.md, member
+``preset_fast``; conf/preset/fast.yaml pins it for the study): k_n / sigma3 =
+3e4, inertial number I = 2e-3 (strain rate 1.25/s with density scaling 100, on
+1 mm pentagons of 2650 kg/m^3 at 100 kPa), time step 0.7 x the critical one,
+restitution 0.2. Against the study's converged reference (k_n / sigma3 = 1e5,
+I = 4e-4, safety 0.25) it is inside the seed-to-seed and run-to-run noise on
+all nine quantities it measures (the peak stress ratio and its strain; the
+steady stress ratio, global void ratio and dilation; the band void ratio,
+inclination and width; the energy balance), the fastest setting that is, at
+3.3 x less CPU time than the settings before it (k_n / sigma3 = 1e4, I = 8e-4,
+safety 0.35) and 10 x less than the reference.
+
+The stiffness is not a default of ``BiaxialTest``: a specimen's contacts are in
+equilibrium only at the stiffness it was consolidated with, so the test takes
+the specimen's (``Specimen.attrs["normal_stiffness"]``); the shipped
+data/specimen_1500_delta0_kn3e9.nc is consolidated at :data:`MATERIAL`'s.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class Material:
+    """Particle and contact properties.
+
+    Attributes
+    ----------
+    density : kg/m^3 (quartz)
+    normal_stiffness : k_n of the contact law, Pa; k_n / sigma3 = 3e4 at 100 kPa
+    friction : particle-particle friction coefficient: tan 30 deg to three digits, the
+        polygon DEM calibration the seed paper uses (the main job's runs have 0.577)
+    platen_friction : particle-platen friction coefficient: tan 10 deg to three digits
+    stiffness_ratio : k_t / k_n
+    restitution : coefficient of restitution that sets the viscous contact damping (zeta
+        = 0.46): the elastic waves of the platen start and of rearrangements are damped
+        within a few contact periods, which e = 0.5 (zeta = 0.22) does not; the price,
+        a critical step 0.64 x the undamped one, is counted in the time step
+    """
+
+    density: float = 2650.0
+    normal_stiffness: float = 3e9
+    friction: float = 0.577
+    platen_friction: float = 0.176
+    stiffness_ratio: float = 0.5
+    restitution: float = 0.2
+
+
+@dataclass(frozen=True)
+class Loading:
+    """How the biaxial test loads the specimen.
+
+    Attributes
+    ----------
+    sigma3 : confining (membrane) stress, Pa
+    axial_strain_rate : nominal axial strain rate of the platens, 1/s
+    density_scaling : factor on the particles' inertia; with it the inertial number is
+        I = rate d sqrt(scaling rho / sigma3) = 2e-3 for the shipped specimen
+    safety_factor : time step / critical time step, the critical step counting the
+        contact network and the dashpots (``Simulation.critical_time_step``); 0.7 is the
+        longest step the study recommends (its stability case balances energy to 7.2e-3
+        of the walls' work at k_n / sigma0 = 3e4, against the bound 1e-2)
+    local_damping : Cundall local damping coefficient (0: none; the dashpots damp)
+    lateral : "membrane" (flexible, pressure on the outline) or "walls" (rigid servo
+        walls, a baseline)
+    ramp_strain : axial strain over which the platen speed rises from zero
+    perturbation : rms of random initial velocities / platen speed (0: none; a replicate
+        of a run has a small one)
+    final_axial_strain : where the main job stops (the library's test runs as long as
+        it is told)
+    """
+
+    sigma3: float = 100e3
+    axial_strain_rate: float = 1.25
+    density_scaling: float = 100.0
+    safety_factor: float = 0.7
+    local_damping: float = 0.0
+    lateral: str = "membrane"
+    ramp_strain: float = 2e-3
+    perturbation: float = 0.0
+    final_axial_strain: float = 0.15
+
+
+MATERIAL = Material()
+"""The default material (the ``fast`` preset's)."""
+
+LOADING = Loading()
+"""The default loading (the ``fast`` preset's)."""
