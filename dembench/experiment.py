@@ -31,6 +31,7 @@ import numpy as np
 
 from .checks import check_range
 from .geometry import nearest_angle
+from .presets import FABRICATION, LOADING, MATERIAL
 
 KINDS = ("size_effect", "bedding_sweep")
 #: the factor dimension of each experiment (docs/experiments.md)
@@ -130,10 +131,10 @@ class Protocol:
     n_particles: int | None = None
     delta: float = 0.0
     seed: int = 0
-    height_to_width: float = 2.2
-    sigma0: float = 100e3
-    consolidation_friction: float = 0.03
-    normal_stiffness: float = 3e9
+    height_to_width: float = FABRICATION.height_to_width
+    sigma0: float = LOADING.sigma3
+    consolidation_friction: float = FABRICATION.consolidation_friction
+    normal_stiffness: float = MATERIAL.normal_stiffness
     target_void_ratio: float | None = None
     void_ratio_tolerance: float = 0.005
     void_ratio_slope: float | None = None

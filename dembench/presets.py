@@ -90,6 +90,39 @@ class Loading:
     final_axial_strain: float = 0.15
 
 
+@dataclass(frozen=True)
+class Fabrication:
+    """How the shipped specimen was made (``dembench.specimen.fabricate(1500, seed=0)``).
+
+    Attributes
+    ----------
+    n_particles : pentagons in the specimen
+    height_to_width : H / W of the trimmed specimen (the seed paper's)
+    delta : bedding angle, degrees
+    spread : standard deviation of the long-axis angles at deposition, degrees
+    mean_size : mean equivalent diameter, m
+    size_range : (low, high) sizes, x mean_size
+    aspect_ratio : elongation of the pentagons
+    consolidation_friction : interparticle friction while consolidating to sigma0; low, so
+        that the specimen reaches the dense state (e = 0.158 at k_n = 1e9 Pa)
+    seed : of the deposit (numpy's default_rng)
+    """
+
+    n_particles: int = 1500
+    height_to_width: float = 2.2
+    delta: float = 0.0
+    spread: float = 10.0
+    mean_size: float = 1e-3
+    size_range: tuple = (0.6, 1.4)
+    aspect_ratio: float = 1.4
+    consolidation_friction: float = 0.03
+    seed: int = 0
+
+
+FABRICATION = Fabrication()
+"""The shipped specimen's fabrication: ``dembench.specimen``'s defaults and the experiments'
+``FABRICATION_DEFAULTS`` (a specimen made with ``specimen.path=null``)."""
+
 MATERIAL = Material()
 """The default material (the ``fast`` preset's)."""
 

@@ -29,6 +29,7 @@ from .engine import (ContactDamping, ContactFriction, ContactLaw, Gravity, LineW
                      Particles, RotationRestraint, Scene, Simulation, WallServo)
 from .geometry import ShapeTable, nearest_angle, pentagon_shape_table
 from .io.checkpoint import StageCheckpoint
+from .presets import FABRICATION as _F
 
 WALL_NAMES = ("bottom", "right", "top", "left")
 
@@ -203,8 +204,9 @@ def _specimen_arrays(specimen: "Specimen"):
             specimen.box, specimen.shapes.local_vertices)
 
 
-RAIN_DEFAULTS = dict(width=None, height_to_width=2.2, spread=10.0, mean_size=1e-3,
-                     size_range=(0.6, 1.4), aspect_ratio=1.4, density=2650.0,
+RAIN_DEFAULTS = dict(width=None, height_to_width=_F.height_to_width, spread=_F.spread,
+                     mean_size=_F.mean_size, size_range=_F.size_range,
+                     aspect_ratio=_F.aspect_ratio, density=2650.0,
                      normal_stiffness=1e9, friction=0.5, gravity=500.0, restitution=0.2, seed=0)
 """The rain's settings (``pluviate``'s defaults), shared with :func:`fall_steps`."""
 
@@ -278,9 +280,10 @@ def fall_steps(n_particles: int, **rain) -> int:
     return _fall_steps(sim, fall, args["gravity"])
 
 
-def pluviate(n_particles: int, width: float | None = None, height_to_width: float = 2.2,
-             spread: float = 10.0, mean_size: float = 1e-3, size_range=(0.6, 1.4),
-             aspect_ratio: float = 1.4, density: float = 2650.0,
+def pluviate(n_particles: int, width: float | None = None,
+             height_to_width: float = _F.height_to_width, spread: float = _F.spread,
+             mean_size: float = _F.mean_size, size_range=_F.size_range,
+             aspect_ratio: float = _F.aspect_ratio, density: float = 2650.0,
              normal_stiffness: float = 1e9, friction: float = 0.5, gravity: float = 500.0,
              restitution: float = 0.2, seed: int = 0, max_steps: int | None = None,
              settle_tolerance: float = 1e-4, progress: bool | None = None,
@@ -384,7 +387,7 @@ def rotate(specimen: Specimen, delta: float) -> Specimen:
                     specimen.density, np.full(4, np.nan), attrs)
 
 
-def trim(specimen: Specimen, n_particles: int, height_to_width: float = 2.2,
+def trim(specimen: Specimen, n_particles: int, height_to_width: float = _F.height_to_width,
          center=None) -> Specimen:
     """Cut the ``n_particles`` particles nearest to ``center`` in a box of the given aspect.
 
@@ -412,7 +415,7 @@ def trim(specimen: Specimen, n_particles: int, height_to_width: float = 2.2,
 
 
 def trim_at_bedding(deposit: Specimen, delta: float, n_particles: int,
-                    height_to_width: float = 2.2, max_correction: float = 10.0,
+                    height_to_width: float = _F.height_to_width, max_correction: float = 10.0,
                     resolution: float = 0.25, tolerance: float = 0.25, offset: float = 0.0) -> Specimen:
     """Turn the deposit so that the trimmed specimen's long axes point at ``delta``; trim it.
 
@@ -479,7 +482,8 @@ RELEASE_FRICTION = 0.5
 """``consolidate``'s default friction for the release of a restrained consolidation."""
 
 
-def consolidate(specimen: Specimen, sigma0: float = 100e3, friction: float = 0.1,
+def consolidate(specimen: Specimen, sigma0: float = 100e3,
+                friction: float = _F.consolidation_friction,
                 normal_stiffness: float | None = None, tolerance: float = 0.01,
                 kinetic_tolerance: float = 1e-6, max_steps: int = 2_000_000,
                 progress: bool | None = None, rotation: str = "free",
@@ -491,7 +495,8 @@ def consolidate(specimen: Specimen, sigma0: float = 100e3, friction: float = 0.1
     Each wall carries sigma0 times the current length of the specimen side it
     faces; local damping removes kinetic energy. The lowered ``friction`` sets
     the density reached (0 gives the densest state; the paper's dense e = 0.173
-    needs a low value). Stops when all four wall stresses are within
+    needs a low value; the default, 0.03, is the shipped specimen's and the
+    experiments', ``dembench.presets.FABRICATION``). Stops when all four wall stresses are within
     ``tolerance`` of sigma0 and the kinetic energy of the particles with two or more
     contacts (of all with ``rattlers="included"``) is below kinetic_tolerance of the
     elastic energy, or after ``max_steps`` (per stage).
@@ -660,7 +665,8 @@ def initial_void_ratio(specimen: Specimen) -> float:
 
 
 def consolidate_to_void_ratio(specimen: Specimen, target: float, sigma0: float = 100e3,
-                              void_ratio_tolerance: float = 0.005, friction: float = 0.03,
+                              void_ratio_tolerance: float = 0.005,
+                              friction: float = _F.consolidation_friction,
                               max_friction: float = 1.0, max_trials: int = 8,
                               out_of_reach: str = "raise", checkpoint_dir=None,
                               searched: str = "friction", slope: float | None = None,
@@ -835,8 +841,9 @@ def consolidate_to_void_ratio(specimen: Specimen, target: float, sigma0: float =
     return finish(False)
 
 
-def fabricate(n_particles: int, delta: float = 0.0, height_to_width: float = 2.2,
-              sigma0: float = 100e3, consolidation_friction: float = 0.03, seed: int = 0,
+def fabricate(n_particles: int, delta: float = _F.delta,
+              height_to_width: float = _F.height_to_width, sigma0: float = 100e3,
+              consolidation_friction: float = _F.consolidation_friction, seed: int = _F.seed,
               progress: bool | None = None, rotation: str = "free", rattlers: str = "excluded",
               **pluviation) -> Specimen:
     """Pluviate, turn the bedding to ``delta``, trim to n_particles and H/W, consolidate.

@@ -22,6 +22,7 @@ import argparse
 import functools
 import sys
 
+from .presets import LOADING, MATERIAL
 from .validation.confinement import confinement_10mpa, corner_wedge
 from .validation.contacts import parallel_edges, vertex_on_vertex_rest, vertex_vertex_impact
 from .validation.harness import Bound, main as _main
@@ -45,7 +46,8 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(add_help=False)
     for name in SETTING_RANGES:
         ap.add_argument("--" + name.replace("_", "-"), type=float,
-                        default={"restitution": 0.2, "local_damping": 0.0}.get(name))
+                        default={"restitution": MATERIAL.restitution,
+                                 "local_damping": LOADING.local_damping}.get(name))
     settings, rest = ap.parse_known_args(argv)
     if (settings.stiffness_ratio is None) != (settings.safety_factor is None):
         ap.error("--stiffness-ratio and --safety-factor go together (both or neither)")

@@ -58,6 +58,7 @@ take :data:`FABRICATION_DEFAULTS`, the parameters of the shipped specimen.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 from typing import Any, Dict, List, Optional
@@ -65,7 +66,7 @@ from typing import Any, Dict, List, Optional
 from hydra.experimental.callback import Callback
 
 from dembench.checks import check_range
-from dembench.presets import LOADING, MATERIAL
+from dembench.presets import FABRICATION, LOADING, MATERIAL
 
 MAX_INERTIAL_NUMBER = 0.1
 #: particle-steps per second of one core assumed for the first estimate of a run's time,
@@ -82,11 +83,11 @@ PREDICTED_SECONDS_PER_STEP = 2.0e-4
 MIN_STEPS_PER_FRAME = 10
 
 #: what null ``specimen.*`` keys are when fabricating: the parameters the shipped specimen
-#: (data/specimen_1500_delta0.nc) was made with, so ``specimen.path=null`` alone makes one by
-#: its protocol (consolidated at material.normal_stiffness)
-FABRICATION_DEFAULTS = dict(n_particles=1500, height_to_width=2.2, delta=0.0, spread=10.0,
-                            mean_size=1e-3, size_range=[0.6, 1.4], aspect_ratio=1.4,
-                            consolidation_friction=0.03, seed=0)
+#: (data/specimen_1500_delta0.nc) was made with (``dembench.presets.FABRICATION``), so
+#: ``specimen.path=null`` alone makes one by its protocol; but rained and consolidated at
+#: material.normal_stiffness and rained at material.friction (the shipped one: 1e9 Pa, 0.5)
+FABRICATION_DEFAULTS = {k: list(v) if isinstance(v, tuple) else v
+                        for k, v in dataclasses.asdict(FABRICATION).items()}
 
 
 class ConfigError(ValueError):
@@ -477,8 +478,9 @@ class ExperimentConfig:
     scales: Dict[str, ScaleConfig] = field(default_factory=dict)
     delta: float = 0.0                  # size effect: the bedding angle, deg
     seed: int = 0                       # replicate r's deposit is pluviated with seed + r
-    height_to_width: float = 2.2
-    consolidation_friction: float = 0.03   # free: the e0 search's first trial; restrained: the spring stage's
+    height_to_width: float = FABRICATION.height_to_width
+    # free: the e0 search's first trial; restrained: the spring stage's
+    consolidation_friction: float = FABRICATION.consolidation_friction
     consolidation_rotation: str = "free"   # free | restrained (dembench.specimen.consolidate)
     release_friction: float = 0.5       # restrained: the release's friction (the e0 search's first)
     consolidation_rattlers: str = "excluded"  # included: consolidation waits for them (before 2026-12-23)
@@ -489,10 +491,10 @@ class ExperimentConfig:
     target_void_ratio: Optional[float] = 0.173  # e0 every specimen is consolidated to; null: off
     void_ratio_tolerance: float = 0.005
     void_ratio_slope: Optional[float] = None  # d e0/d friction placing the search's second trial; null: friction 0
-    spread: float = 10.0                # deposition: long-axis spread, deg
-    mean_size: float = 1e-3             # m
-    size_range: List[float] = field(default_factory=lambda: [0.6, 1.4])
-    aspect_ratio: float = 1.4
+    spread: float = FABRICATION.spread  # deposition: long-axis spread, deg
+    mean_size: float = FABRICATION.mean_size  # m
+    size_range: List[float] = field(default_factory=lambda: list(FABRICATION.size_range))
+    aspect_ratio: float = FABRICATION.aspect_ratio
     deposit_normal_stiffness: float = 1e9   # the shipped specimen's deposition stiffness, Pa
 
 

@@ -10,6 +10,7 @@ import numpy as np
 from ..engine import ContactFriction, ContactLaw, Particles, Scene, Simulation, Trigger
 from ..geometry import ShapeTable, pentagon
 from ..packing import lattice_box
+from ..presets import LOADING, MATERIAL
 from .harness import information, upper
 from .observers import Chatter, FollowCritical, overlap_fraction
 from .runs import CLEAR_STOP, Case, run_case, window
@@ -147,14 +148,16 @@ def stiffness_ratio(quick=False):
     return rows
 
 
-def at_settings(quick=False, stiffness_ratio=1e4, safety_factor=0.35, restitution=0.2,
-                local_damping=0.0, friction=0.577):
+def at_settings(quick=False, stiffness_ratio=MATERIAL.normal_stiffness / LOADING.sigma3,
+                safety_factor=LOADING.safety_factor, restitution=MATERIAL.restitution,
+                local_damping=LOADING.local_damping, friction=MATERIAL.friction):
     """A frictional servo compression at an experiment's settings (e.g. a preset's).
 
     The biaxial experiment's contact damping, local damping, friction and time-step
-    safety factor, at k_n / sigma0 = ``stiffness_ratio``: the overlap bound at its
-    stiffness, the energy balance with the dashpots' losses booked, the thread
-    determinism, and that the guards (overlap, step) stay silent at its step.
+    safety factor, at k_n / sigma0 = ``stiffness_ratio``, by default the main job's
+    (``dembench.presets``: k_n / sigma0 = 3e4, 0.7 x critical, e = 0.2): the overlap
+    bound at its stiffness, the energy balance with the dashpots' losses booked, the
+    thread determinism, and that the guards (overlap, step) stay silent at its step.
     ``python -m dembench.stability --stiffness-ratio R --safety-factor S ...`` runs it.
     """
     n = 36 if quick else 144
