@@ -13,10 +13,11 @@ What is measured (all in one process unless said otherwise):
 * step throughput (particle-steps/s, median of ``--repeats`` blocks, 1- and
   2-thread blocks interleaved) for several effect sets, starting from the cached
   packing with its tangential contact history; the packing walls are fixed;
-* the cost of each kernel (by wrapping the kernel functions the step calls) and
-  the Verlet-list rebuild frequency;
-* memory: the nbytes of every numpy array the Simulation holds, per particle, plus
-  a tracemalloc and an RSS delta of building the simulation and its first steps;
+* the cost of each kernel (by wrapping the kernels the step calls, ``Simulation.kernels``)
+  and the Verlet-list rebuild frequency;
+* memory: the nbytes of every numpy array the Simulation holds (``Simulation.arrays``),
+  per particle, plus a tracemalloc and an RSS delta of building the simulation and its
+  first steps;
 * first-run numba compile time in a fresh subprocess with an empty
   ``NUMBA_CACHE_DIR``, and again with the cache it left;
 * determinism: positions, angles and velocities after k steps with 1 and 2 threads;
@@ -410,7 +411,7 @@ def biaxial_cases(n, threads):
 def variant_of(case, mode):
     """The kernel variant a case ran at its end: serial, parallel, or default -> either."""
     from dembench._numba import runs_parallel
-    v = "parallel" if runs_parallel(_sim_of(case)._pair_forces) else "serial"
+    v = "parallel" if runs_parallel(_sim_of(case).kernels["pair_forces"]) else "serial"
     return f"default -> {v}" if mode == "default" else v
 
 
@@ -429,20 +430,18 @@ def spinner(active=True):
         proc.wait()
 
 
-SIM_KERNELS = ("kick_drift", "pair_forces", "wall_forces", "gather_kick", "carry_history",
-               "world_geometry")
-MODULE_KERNELS = ("kick_drift", "pair_forces", "wall_forces", "gather_kick", "reduce_wall_loads",
-                  "verlet_pairs", "carry_history", "particle_pair_csr", "wall_candidates",
-                  "world_geometry", "membrane_loads", "membrane_chain")
+KERNEL_ORDER = ("kick_drift", "pair_forces", "wall_forces", "gather_kick", "carry_history",
+                "world_geometry", "reduce_wall_loads", "verlet_pairs", "particle_pair_csr",
+                "wall_candidates", "membrane_loads", "membrane_chain")
+"""The profile's rows, in this order (then any other entry of ``Simulation.kernels``)."""
 
 
 @contextlib.contextmanager
 def kernel_timers(sim):
-    """Time every kernel call of ``sim``: its bound kernel variants (``sim._name``) and the
-    module functions it calls through ``kernels``; yields {name: seconds}."""
-    from dembench.engine import kernels as K
+    """Time every kernel call of ``sim``: the entries of ``Simulation.kernels`` (every kernel
+    its step calls) wrapped in place, restored on exit; yields {name: seconds}."""
     acc = {}
-    undo = []
+    saved = dict(sim.kernels)
 
     def wrap(f, name):
         acc.setdefault(name, 0.0)
@@ -453,23 +452,16 @@ def kernel_timers(sim):
                 return f(*a, **kw)
             finally:
                 acc[name] += time.perf_counter() - t
+        wrapper.__wrapped__ = f          # runs_parallel answers for the kernel
         return wrapper
 
-    for name in SIM_KERNELS:
-        f = sim.__dict__.get("_" + name)
-        if callable(f):
-            setattr(sim, "_" + name, wrap(f, name))
-            undo.append((sim, "_" + name, f))
-    for name in MODULE_KERNELS:
-        f = getattr(K, name, None)
-        if callable(f) and name not in acc:
-            setattr(K, name, wrap(f, name))
-            undo.append((K, name, f))
+    names = [k for k in KERNEL_ORDER if k in saved] + [k for k in saved if k not in KERNEL_ORDER]
+    for name in names:
+        sim.kernels[name] = wrap(saved[name], name)
     try:
         yield acc
     finally:
-        for obj, name, f in undo:
-            setattr(obj, name, f)
+        sim.kernels.update(saved)
 
 
 def profile(sims, steps):
@@ -494,51 +486,20 @@ def profile(sims, steps):
 
 # --------------------------------------------------------------------------- memory
 
+INVENTORY_GROUPS = {"particles": "per-particle state and world geometry",
+                    "pairs": "pair lists (pairs, keys, history, coefficient, csr)",
+                    "pair_contacts": "pair force buffers",
+                    "walls": "wall contacts and walls",
+                    "effects": "effects (friction force and work, boundary loads)",
+                    "other": "other (shape table copies)",
+                    "scene": "input Particles held by sim.scene"}
+"""The memory table's group of each part of ``Simulation.arrays()``."""
+
+
 def array_inventory(sim):
-    """{group: bytes} of the numpy arrays reachable from the Simulation (each buffer once)."""
-    seen = set()
-    groups = {}
-
-    def add(group, a):
-        if not isinstance(a, np.ndarray):
-            return
-        b = a
-        while isinstance(b.base, np.ndarray):
-            b = b.base
-        if id(b) in seen:
-            return
-        seen.add(id(b))
-        groups[group] = groups.get(group, 0) + int(b.nbytes)
-
-    n = sim.n
-    parts = [vars(sim), vars(sim.state), vars(sim.bodies),
-             {"wall_" + k: v for k, v in vars(sim.walls).items()},
-             {k if k.startswith("wall") else "_" + k.replace("keys", "pair_keys")
-              .replace("history", "xi"): v for k, v in vars(sim.neighbours).items()}]
-    items = [(k, v) for d in parts for k, v in d.items()]
-    for name, v in items:
-        if name == "_contacts":
-            name = "_pb"
-        if isinstance(v, np.ndarray):
-            if name.startswith("_wall") or name.startswith("wall"):
-                group = "wall contacts and walls"
-            elif name in ("_pairs", "_pair_keys", "_xi", "_pair_c", "_csr_entry"):
-                group = "pair lists (pairs, keys, history, coefficient, csr)"
-            elif v.ndim and v.shape[0] in (n, n + 1):
-                group = "per-particle state and world geometry"
-            else:
-                group = "other (shape table copies)"
-            add(group, v)
-        elif hasattr(v, "arrays") and isinstance(getattr(v, "arrays"), dict):
-            group = "pair force buffers" if name == "_pb" else "wall contacts and walls"
-            for a in v.arrays.values():
-                add(group, a)
-    p = sim.scene.particles
-    for a in (p.shape_index, p.positions, p.angles, p.velocities, p.spins, p.density):
-        add("input Particles held by sim.scene", a)
-    for a in vars(p.shapes).values():
-        add("other (shape table copies)", a)
-    return groups
+    """{group: bytes} of the numpy arrays the Simulation holds, each buffer once
+    (``Simulation.nbytes_by_part``)."""
+    return {INVENTORY_GROUPS.get(k, k): v for k, v in sim.nbytes_by_part().items()}
 
 
 def memory(base, effects):

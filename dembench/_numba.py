@@ -239,9 +239,13 @@ class Fastest:
 
 def runs_parallel(kernel) -> bool:
     """Whether ``kernel`` (a variant of a ``dual`` kernel, a ``OneThread`` or a
-    ``Fastest``) runs on more than one thread now."""
+    ``Fastest``, or a wrapper of one that names it as ``__wrapped__``) runs on more
+    than one thread now."""
     if isinstance(kernel, Fastest):
         return kernel.parallel
     if isinstance(kernel, OneThread):
         return False
-    return bool(getattr(kernel, "targetoptions", {}).get("parallel"))
+    options = getattr(kernel, "targetoptions", None)
+    if options is None and getattr(kernel, "__wrapped__", None) is not None:
+        return runs_parallel(kernel.__wrapped__)
+    return bool((options or {}).get("parallel"))

@@ -24,6 +24,12 @@ POLYGON_WALL = 1
 STEP_KERNELS = ("kick_drift", "world_geometry", "pair_forces", "wall_forces", "gather_kick")
 """The ``dual`` kernels a simulation calls (bound as ``sim._<name>``)."""
 
+NEIGHBOUR_KERNELS = ("verlet_pairs", "carry_history", "wall_candidates", "particle_pair_csr")
+"""The kernels a neighbour-list rebuild calls (``neighbour_kernels``)."""
+
+OTHER_STEP_KERNELS = ("reduce_wall_loads", "membrane_chain", "membrane_loads")
+"""The other kernels a step may call: the walls' loads, the membrane's chain and loads."""
+
 ADAPTIVE_MIN_PARTICLES = 1000
 """Below this many particles the default is the serial kernels (see ``step_kernels``)."""
 
@@ -46,6 +52,24 @@ def step_kernels(n_particles: int, parallel: bool | None) -> dict:
     if big:
         return {name: OneThread(globals()[name]) for name in STEP_KERNELS}
     return {name: globals()[name].serial for name in STEP_KERNELS}
+
+
+def neighbour_kernels() -> dict:
+    """{name: callable} of the ``NEIGHBOUR_KERNELS``; ``carry_history`` is :func:`carry`."""
+    return dict(verlet_pairs=verlet_pairs, carry_history=carry, wall_candidates=wall_candidates,
+                particle_pair_csr=particle_pair_csr)
+
+
+def simulation_kernels(n_particles: int, parallel: bool | None) -> dict:
+    """{name: callable} of every kernel a simulation's step calls (``Simulation.kernels``).
+
+    The ``STEP_KERNELS`` in the variants ``step_kernels`` chooses, the
+    ``NEIGHBOUR_KERNELS`` and the ``OTHER_STEP_KERNELS``.
+    """
+    out = step_kernels(n_particles, parallel)
+    out.update(neighbour_kernels())
+    out.update({name: globals()[name] for name in OTHER_STEP_KERNELS})
+    return out
 
 
 # --------------------------------------------------------------------------- integrator
@@ -735,6 +759,12 @@ def carry_history(old_keys, old_xi, new_keys, new_xi):
             new_xi[p] = old_xi[k]
         else:
             new_xi[p] = 0.0
+
+
+def carry(old_keys, old_xi, new_keys, new_xi, parallel=True):
+    """``carry_history`` in its parallel or its serial variant (the neighbour scan's choice)."""
+    kernel = carry_history.parallel if parallel else carry_history.serial
+    kernel(old_keys, old_xi, new_keys, new_xi)
 
 
 # --------------------------------------------------------------------------- membrane

@@ -59,6 +59,9 @@ class NeighbourList:
     skin : Verlet skin, m
     parallel : use the multi-threaded neighbour scan and history carry (an attribute
         that may change between rebuilds)
+    kernels : {name: callable} of the ``kernels.NEIGHBOUR_KERNELS`` the rebuild calls
+        (default ``kernels.neighbour_kernels()``); a simulation passes its
+        ``Simulation.kernels``, so that an entry replaced there is called here too
 
     Attributes
     ----------
@@ -73,12 +76,13 @@ class NeighbourList:
     n_rebuilds : rebuilds so far
     """
 
-    def __init__(self, bodies, walls, normal_stiffness, skin, parallel):
+    def __init__(self, bodies, walls, normal_stiffness, skin, parallel, kernels=None):
         self.bodies = bodies
         self.walls = walls
         self.kn = float(normal_stiffness)
         self.skin = float(skin)
         self.parallel = bool(parallel)
+        self.kernels = K.neighbour_kernels() if kernels is None else kernels
         n = bodies.n
         self.pairs = _no_pairs()
         self.keys = np.zeros(0, dtype=np.int64)
@@ -107,24 +111,25 @@ class NeighbourList:
         while (int(ext[0] / cell) + 1) * (int(ext[1] / cell) + 1) > 4 * n + 64:
             cell *= 2.0
         nx, ny = int(ext[0] / cell) + 1, int(ext[1] / cell) + 1
-        pairs = K.verlet_pairs(positions, radius, skin, x0, y0, cell, nx, ny, self.parallel)
+        k = self.kernels
+        pairs = k["verlet_pairs"](positions, radius, skin, x0, y0, cell, nx, ny, self.parallel)
         keys = pairs[:, 0] * n + pairs[:, 1]
         xi = np.zeros(len(pairs))
-        carry = K.carry_history.parallel if self.parallel else K.carry_history.serial
-        carry(self.keys, self.history, keys, xi)
+        carry = k["carry_history"]
+        carry(self.keys, self.history, keys, xi, self.parallel)
         self.pairs, self.keys, self.history = pairs, keys, xi
         self._index_pairs()
 
         w = self.walls
         nw = len(w)
         if nw:
-            wp, ws = K.wall_candidates(positions, radius, skin, w.kind, w.normal, w.offset,
-                                       w.center, w.radius)
+            wp, ws = k["wall_candidates"](positions, radius, skin, w.kind, w.normal, w.offset,
+                                          w.center, w.radius)
         else:
             wp, ws = _no_pairs(), np.zeros(n + 1, dtype=np.int64)
         wkeys = wp[:, 0] * max(nw, 1) + wp[:, 1]
         wxi = np.zeros(len(wp))
-        carry(self.wall_keys, self.wall_history, wkeys, wxi)
+        carry(self.wall_keys, self.wall_history, wkeys, wxi, self.parallel)
         self.wall_pairs, self.wall_keys, self.wall_history, self.wall_start = wp, wkeys, wxi, ws
         self.wall_contacts.resize(len(wp))
         self.reference_positions = positions.copy()
@@ -135,7 +140,8 @@ class NeighbourList:
         size = self.bodies.size
         lsum = 0.5 * (size[self.pairs[:, 0]] + size[self.pairs[:, 1]])
         self.pair_c = self.kn / (lsum * lsum)
-        self.csr_start, self.csr_entry = K.particle_pair_csr(self.pairs, self.bodies.n)
+        self.csr_start, self.csr_entry = self.kernels["particle_pair_csr"](self.pairs,
+                                                                           self.bodies.n)
         self.contacts.resize(len(self.pairs))
 
     def restore(self, pairs, keys, history, wall_pairs, wall_keys, wall_history,

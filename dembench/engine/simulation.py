@@ -82,6 +82,13 @@ class Simulation:
     state : State (positions, angles, velocities, spins, forces, torques, time, step)
     bodies : Bodies;  walls : Walls;  neighbours : NeighbourList
     operations : the effects at work, in the scene's order (``effect()`` finds one)
+    kernels : {name: callable} of every kernel the step calls (``kernels.simulation_kernels``:
+        the step kernels in the variant ``parallel`` chose, the neighbour list's, the
+        walls' load reduction, the membrane's). The simulation, its neighbour list and
+        its effects call them through this mapping, so an entry replaced in place by a
+        wrapper that calls it (to time or trace the kernels) sees every call; a wrapper
+        that sets ``__wrapped__`` to the kernel keeps ``_numba.runs_parallel`` (which the
+        neighbour scan follows) answering for the kernel. Restore the entries after.
     """
 
     TIME_STEP_CHECK_EVERY = 100
@@ -110,8 +117,7 @@ class Simulation:
         n = p.n
         self.n = n
         self.parallel = parallel
-        for name, kernel in K.step_kernels(n, parallel).items():
-            setattr(self, "_" + name, kernel)
+        self.kernels = K.simulation_kernels(n, parallel)
         self.state = State.of(p)
         self.bodies = Bodies(p, self.density_scaling)
         self.viscous_loss = np.zeros(n)
@@ -132,7 +138,8 @@ class Simulation:
         if not self.skin > 0.0:
             raise ValueError(f"skin = {skin!r} m: must be > 0")
         self.neighbours = NeighbourList(self.bodies, self.walls, self.kn, self.skin,
-                                        runs_parallel(self._pair_forces))
+                                        runs_parallel(self.kernels["pair_forces"]),
+                                        kernels=self.kernels)
         self._stiffness = np.zeros((n, 6))
         self.update_geometry()
         self._rebuild()
@@ -174,7 +181,7 @@ class Simulation:
     def update_geometry(self):
         """Recompute the world vertices and edge planes from the state (after editing it)."""
         b, st = self.bodies, self.state
-        self._world_geometry(st.positions, st.angles, b.local_vertices, b.shape_nv, b.shape,
+        self.kernels["world_geometry"](st.positions, st.angles, b.local_vertices, b.shape_nv, b.shape,
                              b.vertices, b.edge_normals, b.edge_offsets)
 
     # ------------------------------------------------------------------ the step
@@ -194,13 +201,14 @@ class Simulation:
         pb, wb = nl.contacts, nl.wall_contacts
         xi = nl.history.copy() if initial else nl.history
         wxi = nl.wall_history.copy() if initial else nl.wall_history
-        bad_pairs = self._pair_forces(
+        k = self.kernels
+        bad_pairs = k["pair_forces"](
             nl.pairs, st.positions, st.velocities, st.spins, b.inv_mass, b.radius, b.area,
             b.shape_nv, b.shape, b.vertices, b.edge_normals, b.edge_offsets, nl.pair_c, xi, dt,
             a.friction, a.damping, self.guard_overlap_fraction,
             pb["force"], pb["torque"], pb["point"], pb["normal"], pb["overlap"], pb["chord"],
             pb["energy"], pb["tangential"], pb["damping"], pb["bad"])
-        bad_walls = self._wall_forces(
+        bad_walls = k["wall_forces"](
             nl.wall_pairs, st.positions, st.velocities, st.spins, b.inv_mass, b.area, b.size,
             b.shape_nv, b.shape, b.vertices, b.edge_normals, b.edge_offsets, w.kind,
             w.normal, w.offset, w.velocity, w.vertices, w.nv, w.plane_n, w.plane_o, self.kn,
@@ -209,7 +217,7 @@ class Simulation:
             wb["energy"], wb["tangential"], wb["damping"], wb["bad"])
         for op in self.operations:
             op.loads(self)
-        bad_particles = self._gather_kick(
+        bad_particles = k["gather_kick"](
             dt, nl.csr_start, nl.csr_entry, pb["force"], pb["torque"], pb["point"],
             pb["damping"], pb["tangential"], nl.wall_start, wb["force"], wb["torque"],
             wb["point"], wb["damping"], wb["tangential"], st.positions, b.mass,
@@ -218,7 +226,7 @@ class Simulation:
             self.local_loss, a.friction_work, a.gravity, a.local_damping,
             a.external_force, a.external_work)
         if len(w):
-            K.reduce_wall_loads(nl.wall_pairs, wb["force"], len(w), w.load)
+            k["reduce_wall_loads"](nl.wall_pairs, wb["force"], len(w), w.load)
         if bad_pairs or bad_walls or bad_particles:
             self._raise_instability(initial)
 
@@ -263,14 +271,14 @@ class Simulation:
                     f"step {self.state.step}: particles {out[:10].tolist()} left the domain "
                     f"{self.domain.tolist()}")
         # the scan and the history carry follow the pair kernel's current choice
-        self.neighbours.parallel = runs_parallel(self._pair_forces)
+        self.neighbours.parallel = runs_parallel(self.kernels["pair_forces"])
         self.neighbours.rebuild(pos)
 
     def advance(self):
         """One time step (see the module docstring for its order)."""
         dt = self.dt
         st, b, a, nl = self.state, self.bodies, self.args, self.neighbours
-        n_fast = self._kick_drift(
+        n_fast = self.kernels["kick_drift"](
             dt, st.positions, st.angles, st.velocities, st.spins, st.forces, st.torques,
             b.inv_mass, b.inv_inertia, self.viscous_force, self.local_force, a.friction_force,
             self.viscous_loss, self.local_loss, a.friction_work, a.external_force,
@@ -303,7 +311,8 @@ class Simulation:
         ``part`` : "tangential" or "damping", the part of the contact force.
         """
         nl, w = self.neighbours, self.walls
-        K.reduce_wall_loads(nl.wall_pairs, nl.wall_contacts[part], len(w), w.part_load)
+        self.kernels["reduce_wall_loads"](nl.wall_pairs, nl.wall_contacts[part], len(w),
+                                          w.part_load)
         return -self.dt * float(np.sum(w.part_load * w.velocity))
 
     def _raise_too_fast(self, n_fast):
@@ -522,6 +531,83 @@ class Simulation:
     def coordination_number(self) -> float:
         """Mean number of particle-particle contacts per particle."""
         return 2.0 * float(np.count_nonzero(self.neighbours.contacts["overlap"] > 0.0)) / self.n
+
+    ARRAY_PARTS = ("particles", "pairs", "pair_contacts", "walls", "effects", "other", "scene")
+    """The parts of ``arrays()``, in its order."""
+
+    def arrays(self) -> dict:
+        """Every numpy array the simulation holds, by part: {part: {name: array}}.
+
+        particles : the state, the bodies' per-particle constants and world
+            geometry, the step's per-particle work arrays and the neighbour
+            list's per-particle arrays (reference positions, displacements, csr
+            starts)
+        pairs : the pair list: pairs, keys, tangential history, coefficients, csr
+            entries
+        pair_contacts : the pair contact buffers (``neighbours.contacts``, at capacity)
+        walls : the walls' arrays, the wall-contact list and buffers, the list's
+            reference wall points
+        effects : the effects' kernel arguments and state (friction force and work,
+            boundary loads, the membrane's chain ...)
+        other : the bodies' copies of the shape table, the scene's shape table, the
+            domain
+        scene : the input ``Particles`` the scene holds
+
+        The same buffer may appear in two parts (the bodies' density is the
+        scene's); ``nbytes_by_part`` counts it once.
+        """
+        b, nl, p = self.bodies, self.neighbours, self.scene.particles
+        shape_copies = ("local_vertices", "shape_nv", "area")
+        pair_names = ("pairs", "keys", "history", "pair_c", "csr_entry")
+        own = {k.lstrip("_"): v for k, v in vars(self).items() if isinstance(v, np.ndarray)}
+        listed = {k: v for k, v in vars(nl).items() if isinstance(v, np.ndarray)}
+        out = {part: {} for part in self.ARRAY_PARTS}
+        out["particles"].update({k: v for k, v in own.items() if k != "domain"})
+        out["particles"].update({f"state.{k}": v for k, v in vars(self.state).items()
+                                 if isinstance(v, np.ndarray)})
+        for k, v in vars(b).items():
+            if isinstance(v, np.ndarray):
+                out["other" if k in shape_copies else "particles"][f"bodies.{k}"] = v
+        for k, v in listed.items():
+            part = "walls" if k.startswith(("wall", "reference_wall")) else \
+                "pairs" if k in pair_names else "particles"
+            out[part][f"neighbours.{k}"] = v
+        out["pair_contacts"].update({f"neighbours.contacts.{k}": v
+                                     for k, v in nl.contacts.arrays.items()})
+        out["walls"].update({f"walls.{k}": v for k, v in vars(self.walls).items()
+                             if isinstance(v, np.ndarray)})
+        out["walls"].update({f"neighbours.wall_contacts.{k}": v
+                             for k, v in nl.wall_contacts.arrays.items()})
+        a = self.args
+        out["effects"].update({f"args.{k}": getattr(a, k) for k in a.NAMES
+                               if isinstance(getattr(a, k), np.ndarray)})
+        for op in self.operations:
+            out["effects"].update({f"{type(op.effect).__name__}.{k.lstrip('_')}": v
+                                   for k, v in op.state().items() if isinstance(v, np.ndarray)})
+        if "domain" in own:
+            out["other"]["domain"] = own["domain"]
+        out["other"].update({f"scene.shapes.{k}": v for k, v in vars(p.shapes).items()
+                             if isinstance(v, np.ndarray)})
+        out["scene"].update({f"scene.particles.{k}": v for k, v in vars(p).items()
+                             if isinstance(v, np.ndarray)})
+        return out
+
+    def nbytes_by_part(self) -> dict:
+        """{part: bytes} of the arrays of ``arrays()``, every memory buffer counted once.
+
+        A view counts as the array it views; a buffer held by two parts counts in
+        the first (in ``ARRAY_PARTS`` order). A part whose arrays were all counted
+        before is left out.
+        """
+        seen, out = set(), {}
+        for part, arrays in self.arrays().items():
+            for a in arrays.values():
+                while isinstance(a.base, np.ndarray):
+                    a = a.base
+                if id(a) not in seen:
+                    seen.add(id(a))
+                    out[part] = out.get(part, 0) + int(a.nbytes)
+        return out
 
     def wall_force(self, wall) -> np.ndarray:
         """Force (2,) that the particles exert on ``wall`` (index or name), N/m."""

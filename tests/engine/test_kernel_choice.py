@@ -83,3 +83,24 @@ def test_step_kernels(n, parallel):
         assert isinstance(f, _numba.Fastest)
     else:
         assert isinstance(f, _numba.OneThread)
+
+
+def test_runs_parallel_answers_for_the_kernel_a_wrapper_names():
+    def wrapped(kernel):
+        def wrapper(*a):
+            return kernel(*a)
+        wrapper.__wrapped__ = kernel
+        return wrapper
+
+    assert _numba.runs_parallel(wrapped(K.pair_forces.parallel))
+    assert not _numba.runs_parallel(wrapped(K.pair_forces.serial))
+    assert not _numba.runs_parallel(wrapped(wrapped(_numba.OneThread(K.pair_forces))))
+    fastest = _numba.Fastest(K.pair_forces)
+    for choice in (True, False):
+        fastest.parallel = choice
+        assert _numba.runs_parallel(wrapped(fastest)) is choice
+
+
+def test_a_simulation_calls_its_kernels_through_one_mapping():
+    assert set(K.simulation_kernels(100, False)) == set(K.STEP_KERNELS) | set(
+        K.NEIGHBOUR_KERNELS) | set(K.OTHER_STEP_KERNELS)

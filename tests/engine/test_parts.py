@@ -142,3 +142,64 @@ def test_line_wall_moved_keeps_its_description():
     w = LineWall((0.0, 0.0), (0.0, 2.0), 0.3, "floor")
     m = w.moved_to((1.0, 0.5))
     assert m.name == "floor" and m.friction == 0.3 and np.array_equal(m.point, [1.0, 0.5])
+
+
+def test_the_array_inventory_holds_every_array_of_the_parts_once():
+    sim = _pile()
+    sim.run(50, progress=False)
+    parts = sim.arrays()
+    assert tuple(parts) == Simulation.ARRAY_PARTS
+    held = [a for arrays in parts.values() for a in arrays.values()]
+    for obj in (sim.state, sim.bodies, sim.walls, sim.neighbours):
+        for name, v in vars(obj).items():
+            if isinstance(v, np.ndarray):
+                assert any(v is a for a in held), name
+    for k in ("friction_force", "friction_work"):
+        assert parts["effects"][f"args.{k}"] is getattr(sim.args, k)
+    assert parts["pair_contacts"]["neighbours.contacts.force"] is sim.neighbours.contacts.arrays["force"]
+
+    def root(a):
+        while isinstance(a.base, np.ndarray):
+            a = a.base
+        return a
+
+    buffers = {id(root(a)): root(a).nbytes for a in held}
+    nbytes = sim.nbytes_by_part()
+    assert sum(nbytes.values()) == sum(buffers.values())
+    # the bodies' density is the scene's: counted once, with the particles
+    assert sim.bodies.density is sim.scene.particles.density
+    assert nbytes["scene"] == sum(a.nbytes for k, a in parts["scene"].items()
+                                  if k != "scene.particles.density")
+
+
+def test_wrapped_kernels_see_every_call_and_change_no_bit():
+    from dembench._numba import runs_parallel
+
+    plain, timed = _pile(), _pile()
+    calls = {}
+
+    def wrap(f, name):
+        def wrapper(*a):
+            calls[name] = calls.get(name, 0) + 1
+            return f(*a)
+        wrapper.__wrapped__ = f
+        return wrapper
+
+    assert set(timed.kernels) >= {"pair_forces", "kick_drift", "verlet_pairs", "carry_history",
+                                  "reduce_wall_loads"}
+    saved = dict(timed.kernels)
+    for name, f in saved.items():
+        timed.kernels[name] = wrap(f, name)
+    assert runs_parallel(timed.kernels["pair_forces"]) == runs_parallel(saved["pair_forces"])
+    r0 = timed.neighbours.n_rebuilds
+    plain.run(300, progress=False)
+    timed.run(300, progress=False)
+    rebuilds = timed.neighbours.n_rebuilds - r0
+    assert rebuilds > 0
+    assert calls["kick_drift"] == calls["pair_forces"] == calls["gather_kick"] == 300
+    assert calls["verlet_pairs"] == rebuilds and calls["carry_history"] == 2 * rebuilds
+    assert calls["reduce_wall_loads"] >= 300
+    for name in ("positions", "angles", "velocities", "spins", "forces", "torques"):
+        assert np.array_equal(getattr(plain.state, name), getattr(timed.state, name)), name
+    timed.kernels.update(saved)
+    assert timed.kernels["pair_forces"] is saved["pair_forces"]

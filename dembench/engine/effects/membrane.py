@@ -90,12 +90,13 @@ class Membrane(Operation):
         step = sim.state.step
         if self.chain_step < 0 or step - self.chain_step >= e.update_every:
             for c, side in ((0, 1), (2, -1)):
-                owner, vert = K.membrane_chain(wv, b.shape_nv, b.shape, yb, yt, self.bins, side)
+                owner, vert = sim.kernels["membrane_chain"](wv, b.shape_nv, b.shape, yb, yt,
+                                                            self.bins, side)
                 self.chain[c], self.chain[c + 1] = owner, vert
             self.chain_step = step
         self.force[:] = 0.0
         for c, side in ((0, 1), (2, -1)):
-            self.load[c // 2] = K.membrane_loads(
+            self.load[c // 2] = sim.kernels["membrane_loads"](
                 self.chain[c], self.chain[c + 1], wv, sim.state.positions, e.pressure, side,
                 yb, yt, self.force)
 
