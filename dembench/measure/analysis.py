@@ -196,7 +196,7 @@ class RunAnalysis:
             return x, values, ok
 
         x, v, ok = field(mask_frame)
-        ref = det._detect(x, v) if ok else _no_bands()
+        ref = det.detect(x, v) if ok else _no_bands()
         order = np.argsort(ref["direction"], kind="stable")
         ref = {k: (val[order] if isinstance(val, np.ndarray) else val) for k, val in ref.items()}
         nb = order.size
@@ -212,8 +212,8 @@ class RunAnalysis:
                 res = _nan_bands(nb)
                 alive = np.isfinite(seed["direction"])
                 if ok and alive.any():
-                    got = det._detect(x, v, seeds={key: seed[key][alive] for key in
-                                                   ("centre", "direction", "width")})
+                    got = det.detect(x, v, seeds={key: seed[key][alive] for key in
+                                                  ("centre", "direction", "width")})
                     for j, b in enumerate(np.flatnonzero(alive)):
                         lost = not (np.isfinite(got["width"][j]) and got["width"][j] > 0) or \
                             _angle_difference(got["direction"][j], seed["direction"][b]) > self.match_tolerance

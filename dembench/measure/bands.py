@@ -479,11 +479,21 @@ class BandDetector:
         ``roscoe``, ``arthur`` when the angles were given. Attribute
         ``threshold``. An empty ``band`` dim means nothing was found.
         """
+        return self._dataset(self.detect(points, values))
+
+    def detect(self, points, values, seeds=None) -> dict:
+        """``compute``'s result as a dict of numpy arrays (the Dataset's variables).
+
+        ``seeds``: a previous result (dict with ``centre``, ``direction``,
+        ``width``, one row per band) whose lines replace the Hough search as the
+        provisional lines; the refinement then follows each band from there
+        (tracking a band from frame to frame, as ``RunAnalysis`` does).
+        """
         p = as_points(points, "points")
         v = as_vector(values, "values", p.shape[0], allow_nan=True)
         if p.shape[0] < 10:
             raise MeasureError(f"points: at least 10 particles are needed, got {p.shape[0]}")
-        return self._dataset(self._detect(p, v))
+        return self._detect(p, v, seeds)
 
     def _detect(self, p, v, seeds=None) -> dict:
         """The detection on validated arrays: a dict of numpy arrays (the Dataset's variables).

@@ -233,7 +233,7 @@ class _State:
         self.shapes = shapes
         self.n = first.positions.shape[0]
         for m in lm.masks:
-            m._check(first.positions)
+            m.check(first.positions)
         self.d = shapes.mean_diameter
         self.h = self.d / lm.pixels_per_diameter
         self.n_frames = n_frames

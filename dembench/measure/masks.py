@@ -102,7 +102,8 @@ class Mask:
         object.__setattr__(self, "particle_ids", ids)
         object.__setattr__(self, "axis_ids", ax)
 
-    def _check(self, positions):
+    def check(self, positions) -> np.ndarray:
+        """``positions`` (N, 2), m, as float64; MeasureError if the mask names a particle >= N."""
         x = as_points(positions, "positions")
         n = x.shape[0]
         if self.particle_ids.max() >= n or self.axis_ids.max() >= n:
@@ -112,11 +113,11 @@ class Mask:
 
     def vertices(self, positions) -> np.ndarray:
         """(K, 2) polygon at the frame whose centroids are ``positions``, m."""
-        return self._check(positions)[self.particle_ids].copy()
+        return self.check(positions)[self.particle_ids].copy()
 
     def direction(self, positions) -> float:
         """Band direction angle (rad, in (-pi/2, pi/2]) at that frame."""
-        x = self._check(positions)
+        x = self.check(positions)
         d = x[self.axis_ids[1]] - x[self.axis_ids[0]]
         a = float(np.arctan2(d[1], d[0]))
         return (a + np.pi / 2.0) % np.pi - np.pi / 2.0
