@@ -306,10 +306,14 @@ class _Chosen:
 
 
 def runs_parallel(kernel) -> bool:
-    """Whether ``kernel`` (a variant of a ``dual`` kernel, a ``OneThread`` or a kernel of a
-    ``ThreadChoice``) runs on more than one thread, as chosen now."""
+    """Whether ``kernel`` (a variant of a ``dual`` kernel, a ``OneThread``, a kernel of a
+    ``ThreadChoice``, or a wrapper of one that names it as ``__wrapped__``) runs on more
+    than one thread, as chosen now."""
     if isinstance(kernel, _Chosen):
         return kernel.choice.parallel
     if isinstance(kernel, OneThread):
         return False
-    return bool(getattr(kernel, "targetoptions", {}).get("parallel"))
+    options = getattr(kernel, "targetoptions", None)
+    if options is None and getattr(kernel, "__wrapped__", None) is not None:
+        return runs_parallel(kernel.__wrapped__)
+    return bool((options or {}).get("parallel"))

@@ -58,6 +58,7 @@ take :data:`FABRICATION_DEFAULTS`, the parameters of the shipped specimen.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 from typing import Any, Dict, List, Optional
@@ -65,6 +66,7 @@ from typing import Any, Dict, List, Optional
 from hydra.experimental.callback import Callback
 
 from dembench.checks import check_range
+from dembench.presets import FABRICATION, LOADING, MATERIAL
 
 MAX_INERTIAL_NUMBER = 0.1
 #: particle-steps per second of one core assumed for the first estimate of a run's time,
@@ -81,11 +83,11 @@ PREDICTED_SECONDS_PER_STEP = 2.0e-4
 MIN_STEPS_PER_FRAME = 10
 
 #: what null ``specimen.*`` keys are when fabricating: the parameters the shipped specimen
-#: (data/specimen_1500_delta0.nc) was made with, so ``specimen.path=null`` alone makes one by
-#: its protocol (consolidated at material.normal_stiffness)
-FABRICATION_DEFAULTS = dict(n_particles=1500, height_to_width=2.2, delta=0.0, spread=10.0,
-                            mean_size=1e-3, size_range=[0.6, 1.4], aspect_ratio=1.4,
-                            consolidation_friction=0.03, seed=0)
+#: (data/specimen_1500_delta0.nc) was made with (``dembench.presets.FABRICATION``), so
+#: ``specimen.path=null`` alone makes one by its protocol; but rained and consolidated at
+#: material.normal_stiffness and rained at material.friction (the shipped one: 1e9 Pa, 0.5)
+FABRICATION_DEFAULTS = {k: list(v) if isinstance(v, tuple) else v
+                        for k, v in dataclasses.asdict(FABRICATION).items()}
 
 
 class ConfigError(ValueError):
@@ -113,25 +115,29 @@ class SpecimenConfig:
 
 @dataclass
 class MaterialConfig:
-    density: float = 2650.0             # kg/m^3
-    normal_stiffness: float = 3e9       # k_n, Pa (k_n / sigma3 = 3e4: docs/accuracy_cost.md)
-    friction: float = 0.577             # tan 30 deg, interparticle friction coefficient
-    platen_friction: float = 0.176      # tan 10 deg, particle-platen friction coefficient
-    stiffness_ratio: float = 0.5        # k_t / k_n
-    restitution: float = 0.2            # sets the viscous contact damping
+    """The particles and contacts; defaults: ``dembench.presets.MATERIAL`` (the fast preset)."""
+
+    density: float = MATERIAL.density                   # kg/m^3
+    normal_stiffness: float = MATERIAL.normal_stiffness  # k_n, Pa (k_n / sigma3 = 3e4)
+    friction: float = MATERIAL.friction                 # tan 30 deg, interparticle friction
+    platen_friction: float = MATERIAL.platen_friction   # tan 10 deg, particle-platen friction
+    stiffness_ratio: float = MATERIAL.stiffness_ratio   # k_t / k_n
+    restitution: float = MATERIAL.restitution           # sets the viscous contact damping
 
 
 @dataclass
 class LoadingConfig:
-    sigma3: float = 100e3               # confining stress (membrane pressure), Pa
-    axial_strain_rate: float = 1.25     # 1/s, compression (I = 2e-3 with density_scaling 100)
-    final_axial_strain: float = 0.15
+    """The biaxial loading; defaults: ``dembench.presets.LOADING`` (the fast preset)."""
+
+    sigma3: float = LOADING.sigma3                      # confining stress (membrane), Pa
+    axial_strain_rate: float = LOADING.axial_strain_rate  # 1/s (I = 2e-3 with the scaling)
+    final_axial_strain: float = LOADING.final_axial_strain
     time_step: Optional[float] = None   # s; default safety_factor x critical step
-    safety_factor: float = 0.7         # of the network and damping-aware critical step
-    density_scaling: float = 100.0      # inertia x this factor (quasi-static); reported with I
-    local_damping: float = 0.0          # Cundall local damping coefficient, [0, 1)
-    lateral: str = "membrane"           # "membrane" (flexible) or "walls" (rigid, a baseline)
-    perturbation: float = 0.0           # rms initial velocity / platen speed: a replicate run
+    safety_factor: float = LOADING.safety_factor        # of the network and damping-aware step
+    density_scaling: float = LOADING.density_scaling    # inertia x this factor; reported with I
+    local_damping: float = LOADING.local_damping        # Cundall local damping, [0, 1)
+    lateral: str = LOADING.lateral      # "membrane" (flexible) or "walls" (rigid, a baseline)
+    perturbation: float = LOADING.perturbation  # rms initial velocity / platen speed: a replicate
     perturbation_seed: int = 0
 
 
@@ -472,8 +478,9 @@ class ExperimentConfig:
     scales: Dict[str, ScaleConfig] = field(default_factory=dict)
     delta: float = 0.0                  # size effect: the bedding angle, deg
     seed: int = 0                       # replicate r's deposit is pluviated with seed + r
-    height_to_width: float = 2.2
-    consolidation_friction: float = 0.03   # free: the e0 search's first trial; restrained: the spring stage's
+    height_to_width: float = FABRICATION.height_to_width
+    # free: the e0 search's first trial; restrained: the spring stage's
+    consolidation_friction: float = FABRICATION.consolidation_friction
     consolidation_rotation: str = "free"   # free | restrained (dembench.specimen.consolidate)
     release_friction: float = 0.5       # restrained: the release's friction (the e0 search's first)
     consolidation_rattlers: str = "excluded"  # included: consolidation waits for them (before 2026-12-23)
@@ -484,10 +491,10 @@ class ExperimentConfig:
     target_void_ratio: Optional[float] = 0.173  # e0 every specimen is consolidated to; null: off
     void_ratio_tolerance: float = 0.005
     void_ratio_slope: Optional[float] = None  # d e0/d friction placing the search's second trial; null: friction 0
-    spread: float = 10.0                # deposition: long-axis spread, deg
-    mean_size: float = 1e-3             # m
-    size_range: List[float] = field(default_factory=lambda: [0.6, 1.4])
-    aspect_ratio: float = 1.4
+    spread: float = FABRICATION.spread  # deposition: long-axis spread, deg
+    mean_size: float = FABRICATION.mean_size  # m
+    size_range: List[float] = field(default_factory=lambda: list(FABRICATION.size_range))
+    aspect_ratio: float = FABRICATION.aspect_ratio
     deposit_normal_stiffness: float = 1e9   # the shipped specimen's deposition stiffness, Pa
 
 

@@ -136,3 +136,25 @@ def test_step_kernels(n, parallel):
         assert f.choice is choice and all(k.choice is choice for k in kernels.values())
     else:
         assert isinstance(f, _numba.OneThread)
+
+
+def test_runs_parallel_answers_for_the_kernel_a_wrapper_names():
+    def wrapped(kernel):
+        def wrapper(*a):
+            return kernel(*a)
+        wrapper.__wrapped__ = kernel
+        return wrapper
+
+    assert _numba.runs_parallel(wrapped(K.pair_forces.parallel))
+    assert not _numba.runs_parallel(wrapped(K.pair_forces.serial))
+    assert not _numba.runs_parallel(wrapped(wrapped(_numba.OneThread(K.pair_forces))))
+    choice = _numba.ThreadChoice()
+    chosen = choice.kernel(K.pair_forces)
+    for way in (True, False):
+        choice.parallel = way
+        assert _numba.runs_parallel(wrapped(chosen)) is way
+
+
+def test_a_simulation_calls_its_kernels_through_one_mapping():
+    assert set(K.simulation_kernels(100, False)[0]) == set(K.STEP_KERNELS) | set(
+        K.NEIGHBOUR_KERNELS) | set(K.OTHER_STEP_KERNELS)
