@@ -190,7 +190,9 @@ class ThreadChoice:
     ``period`` steps the other way runs for ``PROBE`` steps, then the chosen way
     again for ``PROBE`` steps; the other way wins if its mean step time is below
     the mean of the chosen way's steps before and after it, which cancels a drift
-    of the machine's speed during the probe. The first step of each window is not
+    of the machine's speed during the probe; all threads must be faster than one
+    by ``MARGIN`` (under a competing process on 2 cores the two ways ran within
+    10 % of each other, and one thread then leaves a core to the other process). The first step of each window is not
     counted (it pays for the switch). A probe is given up as soon as it has cost
     ``SLOWER`` x the chosen way's last ``PROBE`` steps (a collapsed parallel step
     under load took 20-50 x a serial one), and a way found ``SLOWER`` x slower is
@@ -212,6 +214,7 @@ class ThreadChoice:
     PERIOD = 100
     MAX_PERIOD = 1600
     SLOWER = 1.5
+    MARGIN = 1.1
 
     def __init__(self):
         self.parallel = True
@@ -281,7 +284,9 @@ class ThreadChoice:
         self._period = min(2 * self._period, self.MAX_PERIOD) if ratio > self.SLOWER \
             else self.PERIOD
         self._since = 0
-        if other < now:
+        # all threads must win by MARGIN: at about equal speed one thread leaves a core free
+        margin = 1.0 / self.MARGIN if self.parallel else self.MARGIN
+        if other * margin < now:
             self.parallel = not self.parallel
             self._before = self._probe
             self._switch("run", self.parallel)

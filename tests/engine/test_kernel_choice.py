@@ -109,6 +109,21 @@ def test_thread_choice_reprobes_soon_when_the_chosen_way_slows_down(monkeypatch)
     assert not choice.parallel                # long before MAX_PERIOD steps
 
 
+@pytest.mark.skipif(numba.config.NUMBA_NUM_THREADS < 2, reason="needs 2 numba threads")
+def test_thread_choice_keeps_one_thread_unless_all_are_faster_by_the_margin(monkeypatch):
+    clock = Clock()
+    monkeypatch.setattr(_numba.time, "perf_counter", clock)
+    numba.set_num_threads(2)
+    calls = []
+    choice = _numba.ThreadChoice()
+    f = choice.kernel(fake_kernel(clock, {1: 1.0, 2: 0.95}, calls))   # 5 % faster
+    steps(choice, f, 10 * choice.PERIOD)
+    assert not choice.parallel
+    # two threads only while probed: PROBE steps and a switching step every PERIOD
+    last = [t for _, t in calls[-5 * choice.PERIOD:]]
+    assert last.count(2) <= 5 * (choice.PROBE + 1)
+
+
 def test_one_thread_runs_the_parallel_variant_on_one_thread_and_restores_the_count():
     clock = Clock()
     calls = []
