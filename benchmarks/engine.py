@@ -49,6 +49,8 @@ ROOT = Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
+from dembench.presets import BIAXIAL_BEFORE_PRESETS  # noqa: E402
+
 T0 = time.perf_counter()
 
 
@@ -316,11 +318,9 @@ def make_sim(base, effects, mode="default"):
     return sim
 
 
-BIAXIAL_SETTINGS = dict(inertial_number=1e-3, density_scaling=1.0, safety_factor=0.35,
-                        friction=float(np.tan(np.radians(30))),
-                        platen_friction=float(np.tan(np.radians(10))))
-"""``BiaxialTest``'s defaults when BENCHMARKS.md's biaxial rates were measured (they are the
-main job's since, ``dembench.presets``): kept, so that rates and rebuilds stay comparable."""
+BIAXIAL_SETTINGS = BIAXIAL_BEFORE_PRESETS
+"""``BiaxialTest``'s defaults when BENCHMARKS.md's biaxial rates were measured: kept, so that
+rates and rebuilds stay comparable."""
 
 
 def make_biaxial(n, mode="default"):

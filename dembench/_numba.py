@@ -192,14 +192,16 @@ class ThreadChoice:
     the mean of the chosen way's steps before and after it, which cancels a drift
     of the machine's speed during the probe; all threads must be faster than one
     by ``MARGIN`` (under a competing process on 2 cores the two ways ran within
-    10 % of each other, and one thread then leaves a core to the other process). The first step of each window is not
-    counted (it pays for the switch). A probe is given up as soon as it has cost
-    ``SLOWER`` x the chosen way's last ``PROBE`` steps (a collapsed parallel step
-    under load took 20-50 x a serial one), and a way found ``SLOWER`` x slower is
-    probed half as often next time, down to every ``MAX_PERIOD`` steps: this bounds
-    the cost of probing a collapsed way. A chosen way whose last ``PROBE`` steps
-    took ``SLOWER`` x its mean when chosen (a load has come) is probed against the
-    other way again after ``PERIOD`` steps, whatever the period has grown to.
+    10 % of each other, and one thread then leaves a core to the other process).
+    The first step of each window is not counted (it pays for the switch), nor
+    the first step of all (it loads the kernels). A probe is given up as soon as
+    its steps, the switching one included, have cost ``SLOWER`` x the chosen way's
+    last ``PROBE`` steps (a collapsed parallel step under load took 20-50 x a
+    serial one), and a way found ``SLOWER`` x slower is probed half as often next
+    time, down to every ``MAX_PERIOD`` steps: this bounds the cost of probing a
+    collapsed way. A chosen way whose last ``PROBE`` steps took ``SLOWER`` x its
+    mean when chosen (a load has come) is probed against the other way again
+    after ``PERIOD`` steps, whatever the period has grown to.
 
     ``Simulation.advance`` brackets each step with ``start_step`` and
     ``end_step``; the kernels made by ``kernel`` add their wall time in between.
@@ -224,7 +226,7 @@ class ThreadChoice:
         self._probe = []
         self._after = []
         self._phase = "run"         # run -> probe -> confirm -> run
-        self._skip = False
+        self._skip = True           # the first step loads (or compiles) the kernels
         self._probe_cost = 0.0
         self._chosen = float("inf")     # mean step time of the chosen way when chosen
         self._since = self.PERIOD - self.PROBE      # the first probe after PROBE steps
@@ -288,12 +290,11 @@ class ThreadChoice:
         margin = 1.0 / self.MARGIN if self.parallel else self.MARGIN
         if other * margin < now:
             self.parallel = not self.parallel
-            self._before = self._probe
+            self._before, self._chosen = self._probe, other
             self._switch("run", self.parallel)
         else:
-            self._before = self._after
+            self._before, self._chosen = self._after, now
             self._phase = "run"
-        self._chosen = min(now, other)
 
 
 class _Chosen:
@@ -313,7 +314,7 @@ class _Chosen:
 def runs_parallel(kernel) -> bool:
     """Whether ``kernel`` (a variant of a ``dual`` kernel, a ``OneThread``, a kernel of a
     ``ThreadChoice``, or a wrapper of one that names it as ``__wrapped__``) runs on more
-    than one thread, as chosen now."""
+    than one thread; for a ``ThreadChoice`` the way chosen, not the way a probe runs."""
     if isinstance(kernel, _Chosen):
         return kernel.choice.parallel
     if isinstance(kernel, OneThread):

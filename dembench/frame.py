@@ -38,9 +38,11 @@ CONTACT_ATTRIBUTES = ("contact_i", "contact_j", "contact_point", "contact_normal
                       "contact_force", "contact_overlap")
 
 
-@dataclass(kw_only=True)
+@dataclass(kw_only=True, eq=False)
 class Frame:
     """One stored or current state of a run; optional parts are None where absent.
+
+    Frames compare by identity (``==`` of array fields has no single truth value).
 
     Attributes
     ----------

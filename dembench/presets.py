@@ -28,6 +28,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numpy as np
+
 
 @dataclass(frozen=True)
 class Material:
@@ -128,3 +130,11 @@ MATERIAL = Material()
 
 LOADING = Loading()
 """The default loading (the ``fast`` preset's)."""
+
+BIAXIAL_BEFORE_PRESETS = dict(inertial_number=1e-3, density_scaling=1.0, safety_factor=0.35,
+                              friction=float(np.tan(np.radians(30))),
+                              platen_friction=float(np.tan(np.radians(10))))
+"""``BiaxialTest``'s defaults until 2026-12-24 (I = 1e-3 without density scaling, 0.35 x the
+critical step, friction tan 30 deg and platen friction tan 10 deg to full precision): what the
+stored reference trajectories, BENCHMARKS.md's biaxial rates and the boundary study were
+recorded with, so that those can be made again."""

@@ -33,10 +33,11 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from dembench.presets import BIAXIAL_BEFORE_PRESETS  # noqa: E402
+
 QUANTITIES = ("membrane", "platens", "average", "contacts")
-#: the settings of the recorded study: I = 1e-3 without density scaling, 0.35 x the critical step
-SETTINGS = dict(inertial_number=1e-3, density_scaling=1.0, safety_factor=0.35,
-                friction=float(np.tan(np.radians(30))))
+#: the settings of the recorded study (BiaxialTest's defaults then)
+SETTINGS = BIAXIAL_BEFORE_PRESETS
 
 
 def lateral_split(test) -> dict:
@@ -59,7 +60,8 @@ def run_case(specimen, platen_friction: float, strain: float, frames: int) -> di
     """(frames - 1,) arrays of each quantity's deviation from its reference, over sigma3."""
     from dembench.loading import BiaxialTest
 
-    test = BiaxialTest(specimen, platen_friction=platen_friction, parallel=False, **SETTINGS)
+    test = BiaxialTest(specimen, parallel=False,
+                       **dict(SETTINGS, platen_friction=platen_friction))
     per_frame = max(1, test.steps_for_strain(strain) // frames)
     rows = []
     for _ in range(frames):

@@ -83,9 +83,10 @@ class Simulation:
     thread_choice : ThreadChoice or None, the adaptive choice of threads (``parallel=None``)
     bodies : Bodies;  walls : Walls;  neighbours : NeighbourList
     operations : the effects at work, in the scene's order (``effect()`` finds one)
-    kernels : {name: callable} of every kernel the step calls (``kernels.simulation_kernels``:
+    kernels : {name: callable} of the kernels of the step loop (``kernels.simulation_kernels``:
         the step kernels in the variant ``parallel`` chose, the neighbour list's, the
-        walls' load reduction, the membrane's). The simulation, its neighbour list and
+        walls' load reduction, the membrane's; not the critical-step check's every
+        ``TIME_STEP_CHECK_EVERY`` steps). The simulation, its neighbour list and
         its effects call them through this mapping, so an entry replaced in place by a
         wrapper that calls it (to time or trace the kernels) sees every call; a wrapper
         that sets ``__wrapped__`` to the kernel keeps ``_numba.runs_parallel`` (which the
@@ -182,8 +183,8 @@ class Simulation:
     def update_geometry(self):
         """Recompute the world vertices and edge planes from the state (after editing it)."""
         b, st = self.bodies, self.state
-        self.kernels["world_geometry"](st.positions, st.angles, b.local_vertices, b.shape_nv, b.shape,
-                             b.vertices, b.edge_normals, b.edge_offsets)
+        self.kernels["world_geometry"](st.positions, st.angles, b.local_vertices, b.shape_nv,
+                                       b.shape, b.vertices, b.edge_normals, b.edge_offsets)
 
     # ------------------------------------------------------------------ the step
 

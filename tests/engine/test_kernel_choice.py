@@ -1,8 +1,10 @@
 """How a simulation's step kernels run: one thread, all threads, or the faster of the two."""
 
+import itertools
 import types
 
 import numba
+import numpy as np
 import pytest
 
 from dembench import _numba
@@ -29,6 +31,13 @@ def fake_kernel(clock, cost, calls):
             return (name, t, x)
         return run
     return types.SimpleNamespace(serial=variant("serial"), parallel=variant("parallel"))
+
+
+@pytest.fixture(autouse=True)
+def restore_thread_count():
+    before = numba.get_num_threads()
+    yield
+    numba.set_num_threads(before)
 
 
 def steps(choice, kernel, n):
@@ -86,9 +95,11 @@ def test_thread_choice_compares_against_the_steps_on_both_sides_of_a_probe(monke
         return t
 
     f = choice.kernel(types.SimpleNamespace(parallel=kernel, serial=kernel))
-    # PROBE steps, the probe with its switching step, the steps after it with theirs
-    steps(choice, f, 3 * choice.PROBE + 2)
-    assert calls.count(1) == choice.PROBE + 1 and calls[-1] == 2
+    # the first step (not counted), PROBE steps, the probe with its switching step,
+    # the steps after it with theirs
+    steps(choice, f, 3 * choice.PROBE + 3)
+    assert calls.count(1) == choice.PROBE + 1 and choice._phase == "run"
+    assert len(choice._probe) == len(choice._before) == choice.PROBE   # decided
     # against the steps before it alone, the probe would have won (0.625 vs 0.716)
     assert choice.parallel
 
@@ -173,3 +184,36 @@ def test_runs_parallel_answers_for_the_kernel_a_wrapper_names():
 def test_a_simulation_calls_its_kernels_through_one_mapping():
     assert set(K.simulation_kernels(100, False)[0]) == set(K.STEP_KERNELS) | set(
         K.NEIGHBOUR_KERNELS) | set(K.OTHER_STEP_KERNELS)
+
+
+@pytest.mark.skipif(numba.config.NUMBA_NUM_THREADS < 2, reason="needs 2 numba threads")
+def test_switching_ways_at_any_step_gives_the_one_thread_trajectory():
+    """A simulation whose thread choice changes at arbitrary steps (the neighbour scan
+    with it) follows the one-thread simulation bit for bit."""
+    from dembench.engine import ContactFriction, ContactLaw, Gravity, Scene, Simulation
+    from dembench.packing import lattice_box
+
+    numba.set_num_threads(2)
+
+    def make(parallel):
+        particles, walls = lattice_box(K.ADAPTIVE_MIN_PARTICLES, 0.01, spacing=1.05,
+                                       size_spread=0.3, seed=0, speed=0.3)
+        scene = Scene(particles, ContactLaw(1e7), walls, [Gravity(), ContactFriction(0.5)])
+        return Simulation(scene, parallel=parallel)
+
+    one, chosen = make(False), make(None)
+    choice = chosen.thread_choice
+    assert choice is not None
+    ways = itertools.cycle([True, True, False, True, False, False, False])
+    used = set()
+
+    def set_way(sim):
+        choice.parallel = choice.running_parallel = next(ways)
+        used.add((choice.parallel, sim.neighbours.parallel))
+
+    chosen.run(400, triggers=[set_way])
+    one.run(400)
+    assert used == {(True, True), (True, False), (False, True), (False, False)}
+    assert chosen.neighbours.n_rebuilds == one.neighbours.n_rebuilds > 2
+    for name in ("positions", "angles", "velocities", "spins"):
+        assert np.array_equal(getattr(chosen.state, name), getattr(one.state, name)), name

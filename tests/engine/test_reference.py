@@ -93,10 +93,9 @@ def biaxial(lateral):
     kw = dict(local_damping=0.3) if lateral == "walls" else {}
     # BiaxialTest's defaults when the reference was made, given: its defaults are now the main
     # job's (dembench.presets)
-    bt = BiaxialTest(spec, sigma3=1e5, inertial_number=0.02, ramp_strain=1e-3,
-                     restitution=0.5, lateral=lateral, parallel=False, density_scaling=1.0,
-                     safety_factor=0.35, friction=float(np.tan(np.radians(30))),
-                     platen_friction=float(np.tan(np.radians(10))), stiffness_ratio=0.5, **kw)
+    bt = BiaxialTest(spec, sigma3=1e5, ramp_strain=1e-3, restitution=0.5, lateral=lateral,
+                     parallel=False, stiffness_ratio=0.5,
+                     **dict(BIAXIAL_BEFORE_PRESETS, inertial_number=0.02), **kw)
     assert 100 < bt.ramp_steps < 350, bt.ramp_steps     # the ramp ends inside the run
     return bt.run, bt.sim
 

@@ -43,14 +43,13 @@ def pile_state(parallel):
 
 def biaxial_state(parallel):
     from dembench.loading import BiaxialTest
+    from dembench.presets import BIAXIAL_BEFORE_PRESETS
     from dembench.specimen import Specimen
     # BiaxialTest's defaults when the reference was made (they are now the main job's:
     # dembench.presets)
     test = BiaxialTest(Specimen.load(ROOT / "data" / "specimen_1500_delta0.nc"),
-                       inertial_number=1e-3, density_scaling=1.0, safety_factor=0.35,
-                       friction=float(np.tan(np.radians(30))),
-                       platen_friction=float(np.tan(np.radians(10))), stiffness_ratio=0.5,
-                       restitution=0.5, ramp_strain=2e-3, parallel=parallel)
+                       stiffness_ratio=0.5, restitution=0.5, ramp_strain=2e-3,
+                       parallel=parallel, **BIAXIAL_BEFORE_PRESETS)
     test.run(BIAXIAL_STEPS)
     return test.sim
 

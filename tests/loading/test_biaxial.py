@@ -6,15 +6,14 @@ import shapely
 
 from dembench.engine import ContactLaw, Scene, Simulation
 from dembench.loading import BiaxialTest
+from dembench.presets import BIAXIAL_BEFORE_PRESETS
 from dembench.specimen import Specimen
 from references import particle_polygons
 
 DATA = Path(__file__).resolve().parents[2] / "data"
 # The settings these tests' measured values and tolerances were recorded with: BiaxialTest's
-# defaults until they became the main job's (dembench.presets): no density scaling, 0.35 x the
-# critical step, friction tan 30 deg and platen friction tan 10 deg to full precision.
-RECORDED = dict(density_scaling=1.0, safety_factor=0.35, friction=float(np.tan(np.radians(30))),
-                platen_friction=float(np.tan(np.radians(10))))
+# BiaxialTest's defaults when these tests were recorded
+RECORDED = BIAXIAL_BEFORE_PRESETS
 
 
 @pytest.fixture(scope="module")
@@ -61,7 +60,7 @@ def test_shipped_specimen_state(specimen):
 
 def test_love_weber_matches_the_boundary_in_the_quasi_static_initial_state(specimen):
     """The consolidated specimen, now held by platens and the membrane."""
-    bt = BiaxialTest(specimen, sigma3=1e5, inertial_number=1e-3, **RECORDED)
+    bt = BiaxialTest(specimen, sigma3=1e5, **RECORDED)
     s1, s3 = bt.boundary_stresses()
     lw, boundary = bt.love_weber_stress(), bt.boundary_stress_tensor()
     assert s3 == pytest.approx(1e5, rel=1e-9)
@@ -78,7 +77,7 @@ def test_love_weber_matches_the_boundary_in_the_quasi_static_initial_state(speci
 @pytest.mark.parametrize("lateral", ["membrane", "walls"])
 def test_love_weber_equals_boundary_virial_plus_inertia_while_shearing(specimen, lateral):
     """sigma_LW = sigma_boundary + (1/A) sum_p F_p (x) x_p exactly, at any instant."""
-    bt = BiaxialTest(specimen, sigma3=1e5, inertial_number=1e-3, lateral=lateral, **RECORDED)
+    bt = BiaxialTest(specimen, sigma3=1e5, lateral=lateral, **RECORDED)
     bt.run(800)
     sim = bt.sim
     lw = bt.love_weber_stress()
@@ -97,9 +96,8 @@ def test_love_weber_equals_boundary_virial_plus_inertia_while_shearing(specimen,
 
 def test_the_membrane_holds_sigma3_and_the_platens_friction_adds_to_it(specimen):
     """The pressure's virial over an outline closed by horizontal platens is p times its area."""
-    rough = BiaxialTest(specimen, sigma3=1e5, inertial_number=1e-3, **RECORDED)
-    smooth = BiaxialTest(specimen, sigma3=1e5, inertial_number=1e-3,
-                         **dict(RECORDED, platen_friction=0.0))
+    rough = BiaxialTest(specimen, sigma3=1e5, **RECORDED)
+    smooth = BiaxialTest(specimen, sigma3=1e5, **dict(RECORDED, platen_friction=0.0))
     for bt in (rough, smooth):
         bt.run(1500)
         membrane = bt.membrane_stress_tensor()
@@ -109,12 +107,12 @@ def test_the_membrane_holds_sigma3_and_the_platens_friction_adds_to_it(specimen)
         platens = bt.boundary_stress_tensor() - membrane
         assert platens[0, 0] == pytest.approx(0.0, abs=1e-9 * 1e5) if bt is smooth \
             else abs(platens[0, 0]) > 1e-4 * 1e5
-    walls = BiaxialTest(specimen, sigma3=1e5, inertial_number=1e-3, lateral="walls", **RECORDED)
+    walls = BiaxialTest(specimen, sigma3=1e5, lateral="walls", **RECORDED)
     assert walls.membrane_stress_tensor() is None and walls.frame().membrane_stress is None
 
 
 def test_rigid_side_walls_baseline(specimen):
-    bt = BiaxialTest(specimen, sigma3=1e5, inertial_number=1e-3, lateral="walls", **RECORDED)
+    bt = BiaxialTest(specimen, sigma3=1e5, lateral="walls", **RECORDED)
     bt.run(2000)
     # on the platens' linear ramp over 2e-3 strain: strain = (rate dt n)^2 / (4 * 2e-3)
     ramp = (bt.strain_rate * bt.sim.dt * 2000) ** 2 / (4 * 2e-3)
@@ -126,7 +124,7 @@ def test_rigid_side_walls_baseline(specimen):
 
 @pytest.mark.heavy
 def test_quasi_static_inertial_number_and_strain_target(specimen):
-    bt = BiaxialTest(specimen, inertial_number=1e-3, **RECORDED)
+    bt = BiaxialTest(specimen, **RECORDED)
     n = bt.steps_for_strain(0.001)
     bt.run(n)
     # measured 1.3e-4; bound: the strain of one step there, 5.5e-4 of the target
