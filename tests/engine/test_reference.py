@@ -43,6 +43,7 @@ from dembench.engine import (ContactDamping, ContactFriction, ContactLaw, Gravit
                              LocalDamping, Particles, Scene, SegmentWall, Simulation, WallServo)
 from dembench.loading import BiaxialTest
 from dembench.packing import lattice_box
+from dembench.presets import BIAXIAL_BEFORE_PRESETS
 from dembench.specimen import Specimen
 
 HERE = Path(__file__).resolve().parent
