@@ -31,6 +31,7 @@ import numpy as np
 
 import dembench.measure as dm
 from dembench.frame import Frame
+from dembench.geometry import world_vertices
 from dembench.measure import synthetic as sy
 from dembench.measure.kinematics import _gradient_array
 
@@ -193,7 +194,7 @@ def main(argv=None):
     sized = dm.sized_triangles(x, size=2.0, particle_diameter=d, per_particle=4)
     tri = sized.triangles
     dela = dm.delaunay_triangles(x).triangles
-    verts = dm.voids._particle_vertices((lv, nv, si), x, ang)[0]
+    verts = world_vertices(lv, nv, si, x, ang)
     crossing = int(np.sum(~dm.points_in_polygon(verts.reshape(-1, 2), mask).reshape(len(x), -1).all(axis=1)
                           & dm.points_in_polygon(verts.reshape(-1, 2), mask).reshape(len(x), -1).any(axis=1)))
 

@@ -361,9 +361,10 @@ def trimmed_specimen(protocol: Protocol, member: Member, dep, cut: int = 0):
     """The member's specimen cut out of the deposit ``dep``, before consolidation.
 
     Size effect: A (the largest size) is trimmed out of the deposit, every other
-    size out of A. Bedding sweep: the deposit is turned by delta and trimmed. With
+    size out of A's centre. Bedding sweep: the deposit is turned by delta and trimmed. With
     ``align_bedding`` the turn is delta plus the correction of
-    ``dembench.specimen.trim_at_bedding``; ``cut`` = k > 0 moves the cut across its
+    ``dembench.specimen.trim_at_bedding`` (for B and C, a turn within A, bounded by
+    :func:`largest_turn_inside`); ``cut`` = k > 0 moves the cut across its
     width by ``protocol.recut_shift(k)`` widths (another specimen at the same bedding,
     for one rejected after consolidation).
     """
@@ -376,7 +377,17 @@ def trimmed_specimen(protocol: Protocol, member: Member, dep, cut: int = 0):
             a = trim_at_bedding(dep, protocol.delta, big, h, MAX_BEDDING_CORRECTION)
         else:
             a = trim(rotate(dep, protocol.delta) if protocol.delta else dep, big, h)
-        return a if member.n_particles == big else trim(a, member.n_particles, h)
+        if member.n_particles == big:
+            return a
+        if not protocol.align_bedding:
+            return trim(a, member.n_particles, h)
+        # B and C out of A's centre, turned within A (by at most what keeps them inside it)
+        # so that their own long axes point at delta: A's fabric varies across it by a few deg
+        limit = largest_turn_inside(a, member.n_particles, h, MAX_BEDDING_CORRECTION)
+        cut = trim_at_bedding(a, protocol.delta, member.n_particles, h, limit,
+                              source_delta=protocol.delta)
+        _check_inside(cut, a, h)
+        return cut
     if protocol.align_bedding:
         first = trim_at_bedding(dep, member.delta, member.n_particles, h, MAX_BEDDING_CORRECTION)
         if not cut:
@@ -385,6 +396,38 @@ def trimmed_specimen(protocol: Protocol, member: Member, dep, cut: int = 0):
         return trim_at_bedding(dep, member.delta, member.n_particles, h, MAX_BEDDING_CORRECTION,
                                offset=protocol.recut_shift(cut) * width)
     return trim(rotate(dep, member.delta), member.n_particles, h)
+
+
+def largest_turn_inside(parent, n_particles: int, height_to_width: float, limit: float) -> float:
+    """The largest turn (deg, <= limit, in steps of 0.25) at which a centred cut of
+    ``n_particles`` with the given H/W still lies inside ``parent``'s trimmed rectangle.
+
+    The cut's half width is estimated from the parent's at equal density (sqrt of the
+    particle ratio); one largest circumradius of slack covers the granularity.
+    """
+    half = parent.attrs["trim_half_width"]
+    slack = float(parent.shapes.circumradius.max())
+    inner = half * math.sqrt(n_particles / parent.n) + slack
+    for k in range(int(np.floor(limit / 0.25 + 1e-9)), -1, -1):
+        t = math.radians(0.25 * k)
+        if (inner * (math.cos(t) + height_to_width * math.sin(t)) <= half
+                and inner * (math.sin(t) + height_to_width * math.cos(t)) <= height_to_width * half):
+            return 0.25 * k
+    return 0.0
+
+
+def _check_inside(cut, parent, height_to_width: float) -> None:
+    """Refuse a cut whose rectangle of centres leaves its parent's (a corner would be missing)."""
+    t = math.radians(cut.attrs["bedding_correction"])
+    half = cut.attrs["trim_half_width"]
+    x = half * (abs(math.cos(t)) + height_to_width * abs(math.sin(t)))
+    y = half * (abs(math.sin(t)) + height_to_width * abs(math.cos(t)))
+    outer = parent.attrs["trim_half_width"]
+    if x > outer or y > height_to_width * outer:
+        raise ValueError(f"a cut of {cut.n} turned by {cut.attrs['bedding_correction']:g} deg "
+                         f"reaches outside the {parent.n}-particle specimen it is cut from "
+                         f"(half extents {x:.4g} x {y:.4g} m against {outer:.4g} x "
+                         f"{height_to_width * outer:.4g} m); cut a smaller specimen")
 
 
 def _consolidated(protocol: Protocol, member: Member, cut, work, progress):

@@ -416,7 +416,8 @@ def trim(specimen: Specimen, n_particles: int, height_to_width: float = _F.heigh
 
 def trim_at_bedding(deposit: Specimen, delta: float, n_particles: int,
                     height_to_width: float = _F.height_to_width, max_correction: float = 10.0,
-                    resolution: float = 0.25, tolerance: float = 0.25, offset: float = 0.0) -> Specimen:
+                    resolution: float = 0.25, tolerance: float = 0.25, offset: float = 0.0,
+                    source_delta: float = 0.0) -> Specimen:
     """Turn the deposit so that the trimmed specimen's long axes point at ``delta``; trim it.
 
     ``trim(rotate(deposit, delta), ...)`` cuts a sample of the deposit whose mean
@@ -430,7 +431,9 @@ def trim_at_bedding(deposit: Specimen, delta: float, n_particles: int,
     nearest direction if none does. The result is deterministic. (The fixed
     point c <- c - deviation oscillates: the trimmed set changes with the turn.)
     ``offset`` moves the cut across its width, for another specimen of the
-    deposit at the same bedding.
+    deposit at the same bedding. A source already bedded at delta (the size
+    effect's A, out of which B and C are cut) is turned by ``delta - source_delta
+    + c``.
 
     Parameters
     ----------
@@ -441,6 +444,8 @@ def trim_at_bedding(deposit: Specimen, delta: float, n_particles: int,
     resolution, tolerance : deg, > 0
     offset : m; the cut's centre is the turned deposit's centroid moved by this along the
         cut's width (the turned frame's x axis)
+    source_delta : deg, the bedding angle ``deposit`` already carries in its frame (0 for a
+        deposit); the cut must then fit inside it, which the caller's ``max_correction`` bounds
 
     Returns
     -------
@@ -453,12 +458,13 @@ def trim_at_bedding(deposit: Specimen, delta: float, n_particles: int,
     check_range("resolution", resolution, 0.0, low_open=True)
     check_range("tolerance", tolerance, 0.0, low_open=True)
     offset = check_range("offset", offset)
+    source_delta = check_range("source_delta", source_delta)
     steps = int(np.floor(max_correction / resolution + 1e-9))     # never beyond max_correction
     # nearest 0 first, so that the first within tolerance is the one kept
     corrections = sorted((resolution * k for k in range(-steps, steps + 1)), key=lambda c: (abs(c), c))
     best = None
     for c in corrections:
-        turned = rotate(deposit, delta + c)
+        turned = rotate(deposit, delta - source_delta + c)
         centre = turned.positions.mean(axis=0) + np.array([offset, 0.0])
         cut = trim(turned, n_particles, height_to_width, center=centre)
         direction = nearest_angle(cut.orientation_fabric()[0], delta)

@@ -14,17 +14,22 @@ kind: size_effect
 # consolidation_friction, whatever e0 it gives. A specimen still looser than the target at
 # friction 0 is used as it is, with a warning (void_ratio_reached = 0).
 target_void_ratio: 0.173
-# How the specimens are made (docs/experiments.md, "Keeping the bedding"): the deposit rains at
-# deposition_friction; consolidation_rotation free lets the particles turn while compacting
-# (it reaches e0, but at 200 pentagons moved the long axes by up to 13 deg and cut the
-# anisotropy by 18-43 %); restrained holds them by springs at consolidation_friction and
-# searches e0 on the release's friction (from release_friction), as the bedding sweep does
-# since 2026-12-22 with deposition_friction 0 and align_bedding. The size effect keeps the
-# former protocol: its full run was started on it, and B and C are cut out of A's centre, so
-# align_bedding (which turns the deposit for A) would not align them.
-deposition_friction: 0.5
-consolidation_rotation: free
-consolidation_friction: 0.03   # the search's first trial
+# How the specimens are made (docs/experiments.md, "Keeping the bedding"), as the bedding
+# sweep's since 2026-12-24: the deposit rains at deposition_friction (0: dense, with its
+# bedding); align_bedding turns it by delta plus the smallest correction (within 10 deg) that
+# points A's long axes at delta, and B and C are cut out of A's centre turned within A (by what
+# keeps them inside it) so that theirs do too; consolidation_rotation restrained compacts with
+# a torsional spring on every particle at consolidation_friction, then releases the springs at
+# release_friction, the friction the e0 search is on. The former protocol (deposition_friction
+# 0.5, align_bedding false, rotation free, consolidation_friction 0.03: the runs kept before
+# 2026-12-24) reached e0 but turned the 200-pentagon specimens' long axes by up to 11 deg and
+# cut every specimen's anisotropy by 18-38 %.
+deposition_friction: 0.0
+align_bedding: true
+consolidation_rotation: restrained
+consolidation_friction: 0.0    # the spring stage's
+release_friction: 0.2          # the e0 search's first trial
+void_ratio_slope: 0.09         # d e0 / d release friction: the search's second trial (the sweep's)
 delta: 0.0
 seed: 0
 scales:

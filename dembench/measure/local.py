@@ -200,7 +200,14 @@ class LocalMeasures:
         if isinstance(self.specimen, str) and "boundary_count" not in trajectory.variables:
             raise MeasureError("specimen: 'outline' needs the trajectory's 'boundary' (the specimen "
                                "outline); give a polygon, a Mask or None")
-        n = trajectory.sizes["frame"] if frames is None else len(frames)
+        total = trajectory.sizes["frame"]
+        if frames is not None:
+            frames = [int(k) for k in frames]
+            outside = [k for k in frames if not 0 <= k < total]
+            if outside:
+                raise MeasureError(f"frames: {outside[:5]} outside the trajectory's frames "
+                                   f"0..{total - 1}")
+        n = total if frames is None else len(frames)
         frames_it = iter_frames(trajectory, frames, velocities=self.velocities == "stored")
         return self.run_frames(shapes, frames_it, n_frames=n, progress=progress)
 

@@ -150,7 +150,7 @@ def test_digest_changes_with_any_setting_of_the_specimens():
 
 
 def test_the_trimmed_specimen_is_turned_by_delta_or_aligned_with_it():
-    from dembench.experiment import MAX_BEDDING_CORRECTION, trimmed_specimen
+    from dembench.experiment import MAX_BEDDING_CORRECTION, largest_turn_inside, trimmed_specimen
     from dembench.specimen import Specimen, rotate, trim, trim_at_bedding
 
     dep = Specimen.load(DATA / "specimen_200.nc")
@@ -166,8 +166,47 @@ def test_the_trimmed_specimen_is_turned_by_delta_or_aligned_with_it():
             else trim(dep, 120, 2.2)
         big, small = size.members()
         np.testing.assert_array_equal(trimmed_specimen(size, big, dep).positions, a.positions)
-        np.testing.assert_array_equal(trimmed_specimen(size, small, dep).positions,
-                                      trim(a, 60, 2.2).positions)       # B out of A, as before
+        b = trimmed_specimen(size, small, dep)
+        if not align:
+            np.testing.assert_array_equal(b.positions, trim(a, 60, 2.2).positions)  # B out of A
+        else:
+            # turned within A (no more than keeps it inside), so that its own fabric points at delta
+            limit = largest_turn_inside(a, 60, 2.2, MAX_BEDDING_CORRECTION)
+            assert 0.0 <= limit <= MAX_BEDDING_CORRECTION
+            np.testing.assert_array_equal(
+                b.positions, trim_at_bedding(a, 0.0, 60, 2.2, limit, source_delta=0.0).positions)
+            assert abs(b.attrs["bedding_correction"]) <= limit
+
+
+def test_aligned_b_and_c_are_cut_out_of_a_and_point_nearer_delta():
+    """B and C of an aligned size effect are parts of A, turned within it; their bedding is
+    at least as near delta as the plain centre cut's (the turn 0 is among those tried)."""
+    from dembench.experiment import largest_turn_inside, trimmed_specimen
+    from dembench.geometry import nearest_angle
+    from dembench.specimen import Specimen, trim
+
+    dep = Specimen.load(DATA / "specimen_200.nc")
+    for delta in (0.0, 30.0):
+        size = Protocol("size_effect", (150, 75, 40), 1, delta=delta, align_bedding=True)
+        big, *smaller = size.members()
+        a = trimmed_specimen(size, big, dep)
+        in_a = {tuple(np.round(q, 12)) for q in a.positions}
+        for m in smaller:
+            cut = trimmed_specimen(size, m, dep)
+            assert cut.n == m.n_particles
+            # the same particles as A's: turned back about A's centre (rotate's), each lies on one
+            t = np.radians(cut.attrs["bedding_correction"])
+            x0, y0, x1, y1 = a.box
+            centre = np.array([0.5 * (x0 + x1), 0.5 * (y0 + y1)])
+            back = (cut.positions - centre) @ np.array([[np.cos(t), -np.sin(t)],
+                                                        [np.sin(t), np.cos(t)]]) + centre
+            gap = np.linalg.norm(back[:, None, :] - a.positions[None, :, :], axis=2).min(axis=1)
+            assert gap.max() < 1e-12
+            plain = trim(a, m.n_particles, 2.2)
+            off = lambda s: abs(nearest_angle(s.orientation_fabric()[0], delta) - delta)  # noqa: E731
+            assert off(cut) <= off(plain) + 1e-12
+            assert abs(cut.attrs["bedding_correction"]) <= \
+                largest_turn_inside(a, m.n_particles, 2.2, 10.0)
 
 
 def test_a_further_cut_is_another_specimen_of_the_deposit_at_the_same_bedding():
@@ -467,22 +506,30 @@ def test_target_void_ratio_reaches_the_protocol_and_a_bad_one_names_its_key():
     assert (p.target_void_ratio, p.void_ratio_tolerance) == (0.18, 0.004)
     with pytest.raises(_config.ConfigError, match=r"  experiment\.target_void_ratio = 3\.0: allowed"):
         protocol("experiment.target_void_ratio=3")
-    # the fabric options reach pluviate and consolidate; at their defaults they stay out of
-    # the protocol, so folders made before they existed keep their digest
-    default = protocol()
+    # the fabric options reach pluviate and consolidate; at the former protocol's values
+    # (the size effect's before 2026-12-24) they stay out of the protocol, so folders made
+    # before they existed keep their digest
+    former = ("experiment.deposition_friction=0.5", "experiment.align_bedding=false",
+              "experiment.consolidation_rotation=free", "experiment.consolidation_friction=0.03",
+              "experiment.void_ratio_slope=null", "experiment.release_friction=0.5")
+    default = protocol(*former)
     assert "friction" not in default.pluviation and "rotation" not in default.consolidation
-    assert not default.align_bedding and protocol("experiment.align_bedding=true").align_bedding
+    assert not default.align_bedding
+    now = protocol()                         # the bedding sweep's way of making specimens
+    assert now.align_bedding and now.pluviation["friction"] == 0.0
+    assert now.consolidation == {"rotation": "restrained", "release_friction": 0.2}
+    assert now.consolidation_friction == 0.0 and now.void_ratio_slope == 0.09
     # release_friction joins a restrained protocol when it is not consolidate's 0.5; a scale's
     # own consolidation keys win over the experiment's
-    held = protocol("experiment.consolidation_rotation=restrained")
+    held = protocol(*former, "experiment.consolidation_rotation=restrained")
     assert held.consolidation == {"rotation": "restrained"}
-    assert protocol("experiment.consolidation_rotation=restrained", "experiment.release_friction=0.2",
+    assert protocol(*former, "experiment.consolidation_rotation=restrained", "experiment.release_friction=0.2",
                     "+experiment.scales.reduced.consolidation.release_friction=0.3"
                     ).consolidation["release_friction"] == 0.3
     with pytest.raises(_config.ConfigError, match=r"  experiment\.release_friction = 1\.5: allowed "
                                                   r"range \[0, 1\)"):
-        protocol("experiment.consolidation_rotation=restrained", "experiment.release_friction=1.5")
-    dense = protocol("experiment.deposition_friction=0", "experiment.consolidation_rotation=restrained")
+        protocol(*former, "experiment.consolidation_rotation=restrained", "experiment.release_friction=1.5")
+    dense = protocol(*former, "experiment.deposition_friction=0", "experiment.consolidation_rotation=restrained")
     assert dense.pluviation["friction"] == 0.0 and dense.consolidation["rotation"] == "restrained"
     assert dense.deposit_digest() != default.deposit_digest() and dense.digest() != default.digest()
     with pytest.raises(_config.ConfigError, match=r"experiment\.consolidation_rotation = 'locked': "
@@ -490,7 +537,7 @@ def test_target_void_ratio_reaches_the_protocol_and_a_bad_one_names_its_key():
         protocol("experiment.consolidation_rotation=locked")
     # rattlers left out of consolidation's stop criterion unless the former one is asked for
     assert "rattlers" not in default.consolidation
-    assert protocol("experiment.consolidation_rattlers=included").consolidation == \
+    assert protocol(*former, "experiment.consolidation_rattlers=included").consolidation == \
         {"rattlers": "included"}
     with pytest.raises(_config.ConfigError, match=r"experiment\.consolidation_rattlers = 'some': "
                                                   r"allowed values \('excluded', 'included'\)"):

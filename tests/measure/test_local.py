@@ -76,6 +76,8 @@ def test_local_measures_on_a_trajectory_dataset(band_case, detected_mask):
                        specimen=None)
     res = lm.run(ds)
     assert res.sizes["frame"] == 6 and list(res.mask.values) == ["band0", "corner"]
+    with pytest.raises(MeasureError, match=r"frames: \[6\] outside the trajectory's frames 0\.\.5"):
+        lm.run(ds, frames=[0, 6])
     for name in res.data_vars:
         assert "units" in res[name].attrs and "long_name" in res[name].attrs, name
     assert res.L.dims == ("frame", "mask", "i", "j")
