@@ -108,6 +108,13 @@ class Protocol:
     void_ratio_tolerance : accepted |e0 - target_void_ratio|
     void_ratio_slope : None, or the d e0 / d friction (> 0) that places the search's second
         trial (``consolidate_to_void_ratio``'s ``slope``); None: friction 0 or twice the first
+    void_ratio_searched : None, ``"release_friction"`` or ``"friction"``: the friction the
+        e0 search is on (:attr:`searched_friction`; None: the release's for a restrained
+        consolidation, else the compaction's). ``"friction"`` with a restrained
+        consolidation searches the spring stage's friction, from ``consolidation_friction``
+        on, and runs the spring stage for every trial: the lever where the release cannot
+        make a large specimen loose enough (at 800 pentagons from a deposit at friction 0,
+        release frictions 0.2-1 gave e0 0.158-0.166)
     normal_stiffness : k_n of the consolidation, Pa (the biaxial test's)
     pluviation : further keyword arguments of ``dembench.specimen.pluviate``
         (shapes, deposition stiffness, max_steps...)
@@ -138,6 +145,7 @@ class Protocol:
     target_void_ratio: float | None = None
     void_ratio_tolerance: float = 0.005
     void_ratio_slope: float | None = None
+    void_ratio_searched: str | None = None
     pluviation: dict = field(default_factory=dict)
     consolidation: dict = field(default_factory=dict)
     align_bedding: bool = False
@@ -162,6 +170,15 @@ class Protocol:
             raise ValueError(f"void_ratio_slope = {self.void_ratio_slope!r}: allowed range "
                              f"(0, inf), or None to bracket from friction 0")
         from .specimen import RATTLER_MODES
+
+        if self.void_ratio_searched not in (None, *FRICTION_ATTRIBUTE):
+            raise ValueError(f"void_ratio_searched = {self.void_ratio_searched!r}: allowed values "
+                             f"{tuple(FRICTION_ATTRIBUTE)}, or None (the release's friction for a "
+                             f"restrained consolidation, else the compaction's)")
+        if self.void_ratio_searched == "release_friction" and \
+                self.consolidation.get("rotation") != "restrained":
+            raise ValueError("void_ratio_searched = 'release_friction': only a restrained "
+                             "consolidation has a release (consolidation rotation 'restrained')")
 
         if self.consolidation.get("rattlers", "excluded") not in RATTLER_MODES:
             raise ValueError(f"consolidation.rattlers = {self.consolidation['rattlers']!r}: "
@@ -209,8 +226,10 @@ class Protocol:
         """The friction a target_void_ratio is searched on (consolidate_to_void_ratio's ``searched``).
 
         A restrained consolidation keeps the bedding through its spring stage, and
-        its release sets e0; a free one's compaction does.
+        its release sets e0; a free one's compaction does. ``void_ratio_searched`` overrides.
         """
+        if self.void_ratio_searched is not None:
+            return self.void_ratio_searched
         return "release_friction" if self.consolidation.get("rotation") == "restrained" \
             else "friction"
 
@@ -264,6 +283,8 @@ class Protocol:
         d = asdict(self)
         d["factors"] = list(d["factors"])
         # keys at their off values are left out: the digests of experiments made before them
+        # recorded as searched_friction below, when it is not the compaction's
+        d.pop("void_ratio_searched")
         if d["void_ratio_slope"] is None or d["target_void_ratio"] is None:
             del d["void_ratio_slope"]                 # unset, or no search to place
         if d["target_void_ratio"] is None:

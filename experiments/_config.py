@@ -491,6 +491,9 @@ class ExperimentConfig:
     target_void_ratio: Optional[float] = 0.173  # e0 every specimen is consolidated to; null: off
     void_ratio_tolerance: float = 0.005
     void_ratio_slope: Optional[float] = None  # d e0/d friction placing the search's second trial; null: friction 0
+    # the friction e0 is searched on: release (restrained) | compaction (the spring stage's for a
+    # restrained consolidation, repeated per trial); null: release if restrained, else compaction
+    void_ratio_searched: Optional[str] = None
     spread: float = FABRICATION.spread  # deposition: long-axis spread, deg
     mean_size: float = FABRICATION.mean_size  # m
     size_range: List[float] = field(default_factory=lambda: list(FABRICATION.size_range))

@@ -76,6 +76,8 @@ PREDICTED_SEARCH_TRIALS = 2
 ANALYSIS_SECONDS_PER_MEMBER = 1.0
 ANALYSIS_SECONDS_PER_PARTICLE_FRAME = 1.5e-5
 ANALYSIS_STEP_RATE = 0.6e6
+#: experiment.void_ratio_searched: the Protocol's name of the friction each value searches
+SEARCHED = {"release": "release_friction", "compaction": "friction"}
 #: the specimen the machine's step cost is measured on before an experiment (member_throughput)
 PROBE_SPECIMEN = ROOT / "data" / "specimen_1500_delta0.nc"
 #: ratio of the network-aware time step of a consolidated specimen to the probe bound of
@@ -104,7 +106,8 @@ def protocol_of(cfg: PaperConfig):
     from dembench.specimen import RAIN_DEFAULTS, RATTLER_MODES, RELEASE_FRICTION, ROTATION_MODES
 
     for key, allowed in (("consolidation_rotation", ROTATION_MODES),
-                         ("consolidation_rattlers", RATTLER_MODES)):
+                         ("consolidation_rattlers", RATTLER_MODES),
+                         ("void_ratio_searched", (*SEARCHED, None))):
         if getattr(e, key) not in allowed:
             raise ConfigError(f"invalid configuration:\n  experiment.{key} = "
                               f"{getattr(e, key)!r}: allowed values {allowed}")
@@ -132,6 +135,7 @@ def protocol_of(cfg: PaperConfig):
                         target_void_ratio=e.target_void_ratio if s.void_ratio_search else None,
                         void_ratio_tolerance=e.void_ratio_tolerance,
                         void_ratio_slope=e.void_ratio_slope,
+                        void_ratio_searched=SEARCHED.get(e.void_ratio_searched),
                         normal_stiffness=cfg.material.normal_stiffness,
                         pluviation=pluviation, consolidation=consolidation,
                         align_bedding=bool(e.align_bedding),
@@ -222,7 +226,8 @@ def member_prediction(cfg: PaperConfig, protocol, member, makes_deposit: bool,
     trials = PREDICTED_SEARCH_TRIALS if protocol.target_void_ratio is not None else 1
     if protocol.consolidation.get("rotation") == "restrained":      # two servo stages
         con *= PREDICTED_RESTRAINED_FACTOR
-        if protocol.target_void_ratio is not None:                  # one spring stage for all
+        if protocol.target_void_ratio is not None and \
+                protocol.searched_friction == "release_friction":   # one spring stage for all
             con *= (PREDICTED_SPRING_SHARE + trials * (1.0 - PREDICTED_SPRING_SHARE)) / trials
     t_dep = predicted_seconds(n_dep, dep, throughput) if makes_deposit else 0.0
     t_spec = trials * predicted_seconds(member.n_particles, con, throughput)

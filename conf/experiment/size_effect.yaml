@@ -27,9 +27,12 @@ target_void_ratio: 0.173
 deposition_friction: 0.0
 align_bedding: true
 consolidation_rotation: restrained
-consolidation_friction: 0.0    # the spring stage's
-release_friction: 0.2          # the e0 search's first trial
-void_ratio_slope: 0.09         # d e0 / d release friction: the search's second trial (the sweep's)
+# e0 is searched on the spring stage's friction, from consolidation_friction on, with the release
+# at release_friction: from a deposit at friction 0 the 800-pentagon specimens stayed at e0
+# 0.158-0.166 whatever the release friction (0.2-1; 2026-12-24), denser than the paper's 0.173
+void_ratio_searched: compaction
+consolidation_friction: 0.02   # the spring stage's: the search's first trial
+release_friction: 0.2
 delta: 0.0
 seed: 0
 scales:

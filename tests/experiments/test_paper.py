@@ -128,6 +128,15 @@ def test_digest_changes_with_any_setting_of_the_specimens():
     d = json.loads(json.dumps(dataclasses.asdict(held), default=float))
     d["factors"] = list(d["factors"])
     del d["align_bedding"], d["bedding_tolerance"], d["bedding_attempts"], d["void_ratio_slope"]
+    del d["void_ratio_searched"]
+    # ... unless told to search the spring stage's (compaction) friction: another protocol
+    spring = Protocol("size_effect", (200,), 1, target_void_ratio=0.17,
+                      consolidation={"rotation": "restrained"}, void_ratio_searched="friction")
+    assert spring.searched_friction == "friction" and spring.digest() != held.digest()
+    with pytest.raises(ValueError, match=r"void_ratio_searched = 'release_friction': only a "
+                                         r"restrained consolidation"):
+        Protocol("size_effect", (200,), 1, target_void_ratio=0.17,
+                 void_ratio_searched="release_friction")
     assert held.digest() != hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()
     d["searched_friction"] = "release_friction"
 
@@ -511,14 +520,19 @@ def test_target_void_ratio_reaches_the_protocol_and_a_bad_one_names_its_key():
     # before they existed keep their digest
     former = ("experiment.deposition_friction=0.5", "experiment.align_bedding=false",
               "experiment.consolidation_rotation=free", "experiment.consolidation_friction=0.03",
-              "experiment.void_ratio_slope=null", "experiment.release_friction=0.5")
+              "experiment.void_ratio_slope=null", "experiment.release_friction=0.5",
+              "experiment.void_ratio_searched=null")
     default = protocol(*former)
     assert "friction" not in default.pluviation and "rotation" not in default.consolidation
     assert not default.align_bedding
-    now = protocol()                         # the bedding sweep's way of making specimens
+    now = protocol()            # the bedding sweep's way of making specimens, e0 on the spring stage
     assert now.align_bedding and now.pluviation["friction"] == 0.0
     assert now.consolidation == {"rotation": "restrained", "release_friction": 0.2}
-    assert now.consolidation_friction == 0.0 and now.void_ratio_slope == 0.09
+    assert now.consolidation_friction == 0.02 and now.searched_friction == "friction"
+    assert protocol("experiment.void_ratio_searched=release").searched_friction == "release_friction"
+    with pytest.raises(_config.ConfigError, match=r"experiment\.void_ratio_searched = 'spring': "
+                                                  r"allowed values \('release', 'compaction', None\)"):
+        protocol("experiment.void_ratio_searched=spring")
     # release_friction joins a restrained protocol when it is not consolidate's 0.5; a scale's
     # own consolidation keys win over the experiment's
     held = protocol(*former, "experiment.consolidation_rotation=restrained")
