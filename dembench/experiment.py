@@ -100,7 +100,8 @@ class Protocol:
     consolidation_friction : interparticle friction while consolidating (sets e0; the spring
         stage's for a restrained consolidation); with ``target_void_ratio`` and a free
         consolidation, the first friction the search tries (a restrained one searches
-        ``consolidation["release_friction"]``, from its value on: :attr:`searched_friction`)
+        ``consolidation["release_friction"]``, from its value on, unless
+        ``void_ratio_searched`` is ``"friction"``: :attr:`searched_friction`)
     target_void_ratio : the initial void ratio every specimen is consolidated to
         (``dembench.specimen.consolidate_to_void_ratio``: the friction is searched,
         1-8 consolidations per specimen, 1-3 measured), or None for one consolidation at
@@ -291,6 +292,8 @@ class Protocol:
             del d["target_void_ratio"], d["void_ratio_tolerance"]
         if not d["align_bedding"]:
             del d["align_bedding"]
+        elif self.kind == "size_effect":
+            d["aligned_within_a"] = True     # B and C turned within A since 2026-12-24
         if d["bedding_tolerance"] is None:
             del d["bedding_tolerance"], d["bedding_attempts"]
         if d.get("target_void_ratio") is not None and self.searched_friction != "friction":
@@ -408,6 +411,7 @@ def trimmed_specimen(protocol: Protocol, member: Member, dep, cut: int = 0):
         cut = trim_at_bedding(a, protocol.delta, member.n_particles, h, limit,
                               source_delta=protocol.delta)
         _check_inside(cut, a, h)
+        cut.attrs["parent_bedding_correction"] = a.attrs["bedding_correction"]
         return cut
     if protocol.align_bedding:
         first = trim_at_bedding(dep, member.delta, member.n_particles, h, MAX_BEDDING_CORRECTION)
@@ -438,11 +442,20 @@ def largest_turn_inside(parent, n_particles: int, height_to_width: float, limit:
 
 
 def _check_inside(cut, parent, height_to_width: float) -> None:
-    """Refuse a cut whose rectangle of centres leaves its parent's (a corner would be missing)."""
+    """Refuse a cut whose rectangle of centres leaves its parent's (a corner would be missing).
+
+    Both rectangles are centred on their boxes' centres (``trim`` builds the box about its
+    centre); the cut's, turned back by its correction about the parent's (``rotate``'s pivot),
+    is offset from the parent's by the gap between the parent's centroid and box centre.
+    """
     t = math.radians(cut.attrs["bedding_correction"])
     half = cut.attrs["trim_half_width"]
-    x = half * (abs(math.cos(t)) + height_to_width * abs(math.sin(t)))
-    y = half * (abs(math.sin(t)) + height_to_width * abs(math.cos(t)))
+    parent_centre = 0.5 * (parent.box[:2] + parent.box[2:])
+    dx, dy = 0.5 * (cut.box[:2] + cut.box[2:]) - parent_centre     # in the turned frame
+    ox = abs(math.cos(t) * dx + math.sin(t) * dy)                    # back in the parent's
+    oy = abs(-math.sin(t) * dx + math.cos(t) * dy)
+    x = ox + half * (abs(math.cos(t)) + height_to_width * abs(math.sin(t)))
+    y = oy + half * (abs(math.sin(t)) + height_to_width * abs(math.cos(t)))
     outer = parent.attrs["trim_half_width"]
     if x > outer or y > height_to_width * outer:
         raise ValueError(f"a cut of {cut.n} turned by {cut.attrs['bedding_correction']:g} deg "

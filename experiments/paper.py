@@ -111,6 +111,11 @@ def protocol_of(cfg: PaperConfig):
         if getattr(e, key) not in allowed:
             raise ConfigError(f"invalid configuration:\n  experiment.{key} = "
                               f"{getattr(e, key)!r}: allowed values {allowed}")
+    if e.void_ratio_searched == "release" and e.consolidation_rotation != "restrained":
+        raise ConfigError(f"invalid configuration:\n  experiment.void_ratio_searched = 'release': "
+                          f"only a restrained consolidation has a release (experiment."
+                          f"consolidation_rotation = {e.consolidation_rotation!r}); use "
+                          f"'compaction' or null")
     pluviation = dict(spread=e.spread, mean_size=e.mean_size, size_range=tuple(e.size_range),
                       aspect_ratio=e.aspect_ratio, normal_stiffness=e.deposit_normal_stiffness,
                       density=cfg.material.density)

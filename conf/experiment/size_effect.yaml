@@ -20,7 +20,7 @@ target_void_ratio: 0.173
 # points A's long axes at delta, and B and C are cut out of A's centre turned within A (by what
 # keeps them inside it) so that theirs do too; consolidation_rotation restrained compacts with
 # a torsional spring on every particle at consolidation_friction, then releases the springs at
-# release_friction, the friction the e0 search is on. The former protocol (deposition_friction
+# release_friction; e0 is searched on the spring stage's friction (below). The former protocol (deposition_friction
 # 0.5, align_bedding false, rotation free, consolidation_friction 0.03: the runs kept before
 # 2026-12-24) reached e0 but turned the 200-pentagon specimens' long axes by up to 11 deg and
 # cut every specimen's anisotropy by 18-38 %.

@@ -190,9 +190,11 @@ def combine(members, kind: str, out=None, attrs: dict | None = None) -> xr.Datas
                                "trimmed specimen, before consolidation")),
         "bedding_correction": (per_member(np.nan, np.float64, lambda m, d, v: None if v is None
                                           else v["specimen"].get("bedding_correction", 0.0)),
-                               dict(units="degree", long_name="turn of the deposit beyond delta "
-                                    "that aligned the trimmed fabric with delta (0: turned by "
-                                    "delta)")),
+                               dict(units="degree", long_name="turn beyond delta that aligned "
+                                    "the trimmed fabric with delta: of the deposit (the sweep; "
+                                    "the size effect's A) or within A (its B and C; A's own in "
+                                    "the specimen's parent_bedding_correction); 0: turned by "
+                                    "delta")),
         "anisotropy": (per_member(np.nan, np.float64, spec("anisotropy")),
                        dict(units="1", long_name="anisotropy of the long-axis fabric after "
                             "consolidation (eigenvalue difference / sum)")),

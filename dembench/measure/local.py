@@ -17,6 +17,8 @@ footing (docs/local-measures.md, "One specimen region").
 
 from __future__ import annotations
 
+import operator
+
 import numpy as np
 import shapely
 import xarray as xr
@@ -191,7 +193,10 @@ class LocalMeasures:
     # ------------------------------------------------------------------ public
 
     def run(self, trajectory: xr.Dataset, frames=None, progress=None) -> xr.Dataset:
-        """Measure every (or the listed) frame of a trajectory Dataset (docs/data-model.md)."""
+        """Measure every (or the listed) frame of a trajectory Dataset (docs/data-model.md).
+
+        ``frames``: indices in 0 .. n_frames - 1 (None: all), measured in the given order.
+        """
         if not isinstance(trajectory, xr.Dataset):
             raise MeasureError("trajectory: expected an xarray Dataset")
         shapes = shapes_from_dataset(trajectory)
@@ -202,7 +207,11 @@ class LocalMeasures:
                                "outline); give a polygon, a Mask or None")
         total = trajectory.sizes["frame"]
         if frames is not None:
-            frames = [int(k) for k in frames]
+            try:
+                frames = [operator.index(k) for k in frames]
+            except TypeError:
+                raise MeasureError(f"frames: expected integer frame indices, got "
+                                   f"{list(frames)[:5]}") from None
             outside = [k for k in frames if not 0 <= k < total]
             if outside:
                 raise MeasureError(f"frames: {outside[:5]} outside the trajectory's frames "

@@ -116,6 +116,19 @@ def test_digest_changes_with_any_setting_of_the_specimens():
     # left out at its default, so that folders made before the key keep their digest
     assert a.digest() == Protocol("size_effect", (200, 100), 2, align_bedding=False).digest()
     assert a.digest() == Protocol("size_effect", (200, 100), 2, void_ratio_slope=0.09).digest()
+    # an aligned size effect turns B and C within A since 2026-12-24: not the specimens of
+    # the aligned size effects made before (whose digest had align_bedding alone)
+    aligned = Protocol("size_effect", (200, 100), 2, align_bedding=True)
+    d = json.loads(json.dumps(dataclasses.asdict(aligned), default=float))
+    d["factors"] = list(d["factors"])
+    for k in ("void_ratio_slope", "target_void_ratio", "void_ratio_tolerance", "bedding_tolerance",
+              "bedding_attempts", "void_ratio_searched"):
+        del d[k]
+    d["rattlers"] = "excluded"
+    before = hashlib.sha256(json.dumps(d, sort_keys=True, default=float).encode()).hexdigest()
+    assert aligned.digest() == hashlib.sha256(json.dumps(dict(d, aligned_within_a=True),
+                                                         sort_keys=True, default=float
+                                                         ).encode()).hexdigest() != before
     sweep = dict(kind="bedding_sweep", factors=(0, 45), replicates=1, n_particles=100,
                  align_bedding=True)
     assert Protocol(**sweep).digest() == Protocol(**sweep, bedding_attempts=5).digest()
@@ -187,35 +200,63 @@ def test_the_trimmed_specimen_is_turned_by_delta_or_aligned_with_it():
             assert abs(b.attrs["bedding_correction"]) <= limit
 
 
-def test_aligned_b_and_c_are_cut_out_of_a_and_point_nearer_delta():
-    """B and C of an aligned size effect are parts of A, turned within it; their bedding is
-    at least as near delta as the plain centre cut's (the turn 0 is among those tried)."""
-    from dembench.experiment import largest_turn_inside, trimmed_specimen
+def _turned(positions, pivot, degrees):
+    """positions turned by ``degrees`` about ``pivot``, as dembench.specimen.rotate does."""
+    t = np.radians(degrees)
+    rot = np.array([[np.cos(t), -np.sin(t)], [np.sin(t), np.cos(t)]])
+    return (positions - pivot) @ rot.T + pivot
+
+
+def _box_centre(specimen):
+    return 0.5 * (specimen.box[:2] + specimen.box[2:])
+
+
+def assert_part_of(cut, parent):
+    """``cut``'s particles, turned back by its bedding_correction about ``parent``'s centre
+    (its turn within the parent), each lie on one of ``parent``'s."""
+    from scipy.spatial import cKDTree
+
+    back = _turned(cut.positions, _box_centre(parent), -cut.attrs["bedding_correction"])
+    gap, _ = cKDTree(parent.positions).query(back)
+    assert gap.max() < 1e-12, gap.max()
+
+
+def test_aligned_b_and_c_are_whole_rectangles_of_the_deposit_inside_a():
+    """B and C of an aligned size effect are parts of A, turned within A so that their own
+    long axes point nearer delta, and each is the whole content of its rectangle: no corner
+    reaches beyond A, which would leave it short of the deposit's particles there."""
+    from dembench.experiment import _check_inside, largest_turn_inside, trimmed_specimen
     from dembench.geometry import nearest_angle
-    from dembench.specimen import Specimen, trim
+    from dembench.specimen import Specimen, rotate, trim
 
     dep = Specimen.load(DATA / "specimen_200.nc")
     for delta in (0.0, 30.0):
         size = Protocol("size_effect", (150, 75, 40), 1, delta=delta, align_bedding=True)
         big, *smaller = size.members()
         a = trimmed_specimen(size, big, dep)
-        in_a = {tuple(np.round(q, 12)) for q in a.positions}
+        # every deposit particle in A's frame (A is the deposit turned by delta + A's correction)
+        everything = rotate(dep, delta + a.attrs["bedding_correction"]).positions
         for m in smaller:
             cut = trimmed_specimen(size, m, dep)
-            assert cut.n == m.n_particles
-            # the same particles as A's: turned back about A's centre (rotate's), each lies on one
-            t = np.radians(cut.attrs["bedding_correction"])
-            x0, y0, x1, y1 = a.box
-            centre = np.array([0.5 * (x0 + x1), 0.5 * (y0 + y1)])
-            back = (cut.positions - centre) @ np.array([[np.cos(t), -np.sin(t)],
-                                                        [np.sin(t), np.cos(t)]]) + centre
-            gap = np.linalg.norm(back[:, None, :] - a.positions[None, :, :], axis=2).min(axis=1)
-            assert gap.max() < 1e-12
-            plain = trim(a, m.n_particles, 2.2)
+            assert cut.n == m.n_particles and cut.attrs["parent_bedding_correction"] == \
+                a.attrs["bedding_correction"]
+            assert_part_of(cut, a)
+            mine = _turned(everything, _box_centre(a), cut.attrs["bedding_correction"])
+            d = np.abs(mine - _box_centre(cut))
+            inside = np.maximum(d[:, 0], d[:, 1] / 2.2) <= cut.attrs["trim_half_width"] * (1 + 1e-12)
+            assert inside.sum() == cut.n
             off = lambda s: abs(nearest_angle(s.orientation_fabric()[0], delta) - delta)  # noqa: E731
-            assert off(cut) <= off(plain) + 1e-12
-            assert abs(cut.attrs["bedding_correction"]) <= \
-                largest_turn_inside(a, m.n_particles, 2.2, 10.0)
+            assert off(cut) <= off(trim(a, m.n_particles, 2.2)) + 1e-12
+    # a turn that takes a corner out of A is refused, naming the sizes
+    a = trimmed_specimen(Protocol("size_effect", (150, 75), 1, align_bedding=True),
+                         Protocol("size_effect", (150, 75), 1, align_bedding=True).members()[0], dep)
+    assert largest_turn_inside(a, 75, 2.2, 20.0) < 20.0
+    turned = rotate(a, 20.0)
+    wide = trim(turned, 75, 2.2, center=turned.positions.mean(axis=0))
+    wide.attrs["bedding_correction"] = 20.0
+    with pytest.raises(ValueError, match=r"a cut of 75 turned by 20 deg reaches outside the "
+                                         r"150-particle specimen"):
+        _check_inside(wide, a, 2.2)
 
 
 def test_a_further_cut_is_another_specimen_of_the_deposit_at_the_same_bedding():
@@ -533,6 +574,9 @@ def test_target_void_ratio_reaches_the_protocol_and_a_bad_one_names_its_key():
     with pytest.raises(_config.ConfigError, match=r"experiment\.void_ratio_searched = 'spring': "
                                                   r"allowed values \('release', 'compaction', None\)"):
         protocol("experiment.void_ratio_searched=spring")
+    with pytest.raises(_config.ConfigError, match=r"experiment\.void_ratio_searched = 'release': only "
+                                                  r"a restrained consolidation has a release"):
+        protocol("experiment.void_ratio_searched=release", "experiment.consolidation_rotation=free")
     # release_friction joins a restrained protocol when it is not consolidate's 0.5; a scale's
     # own consolidation keys win over the experiment's
     held = protocol(*former, "experiment.consolidation_rotation=restrained")
@@ -678,9 +722,8 @@ def test_size_effect_smoke_runs_resumes_a_killed_member_and_combines(tmp_path):
     dep = Specimen.load(next((folder / "deposits").glob("deposit_rep_1_*.nc")))
     raw = {m.n_particles: trimmed_specimen(protocol, m, dep) for m in protocol.members()
            if m.replicate == 1}
-    a = {tuple(x) for x in raw[200].positions}
-    assert all(tuple(x) in a for x in raw[100].positions)
-    assert all(tuple(x) in a for x in raw[50].positions)
+    assert_part_of(raw[100], raw[200])                # turned within A by their own corrections
+    assert_part_of(raw[50], raw[200])
     # the specimens record their deposit and fabric
     assert (ds["deposit_seed"].values == np.array([[0, 1]] * 3)).all()
     assert np.isfinite(ds["delta_measured"]).all() and ((ds["anisotropy"] >= 0)
