@@ -113,9 +113,9 @@ class Protocol:
         e0 search is on (:attr:`searched_friction`; None: the release's for a restrained
         consolidation, else the compaction's). ``"friction"`` with a restrained
         consolidation searches the spring stage's friction, from ``consolidation_friction``
-        on, and runs the spring stage for every trial: the lever where the release cannot
-        make a large specimen loose enough (at 800 pentagons from a deposit at friction 0,
-        release frictions 0.2-1 gave e0 0.158-0.166)
+        on, and runs the spring stage for every trial. Measured at 800 pentagons from a
+        deposit at friction 0 (2026-12-24): neither lever reached e0 = 0.173, the release's
+        0.2-1 gave 0.158-0.166 and the spring stage's 0.02-1 (released at 0.2) 0.152-0.159
     normal_stiffness : k_n of the consolidation, Pa (the biaxial test's)
     pluviation : further keyword arguments of ``dembench.specimen.pluviate``
         (shapes, deposition stiffness, max_steps...)

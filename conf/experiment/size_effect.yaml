@@ -20,19 +20,22 @@ target_void_ratio: 0.173
 # points A's long axes at delta, and B and C are cut out of A's centre turned within A (by what
 # keeps them inside it) so that theirs do too; consolidation_rotation restrained compacts with
 # a torsional spring on every particle at consolidation_friction, then releases the springs at
-# release_friction; e0 is searched on the spring stage's friction (below). The former protocol (deposition_friction
+# release_friction; e0 is searched on the release friction (below). The former protocol (deposition_friction
 # 0.5, align_bedding false, rotation free, consolidation_friction 0.03: the runs kept before
 # 2026-12-24) reached e0 but turned the 200-pentagon specimens' long axes by up to 11 deg and
 # cut every specimen's anisotropy by 18-38 %.
 deposition_friction: 0.0
 align_bedding: true
 consolidation_rotation: restrained
-# e0 is searched on the spring stage's friction, from consolidation_friction on, with the release
-# at release_friction: from a deposit at friction 0 the 800-pentagon specimens stayed at e0
-# 0.158-0.166 whatever the release friction (0.2-1; 2026-12-24), denser than the paper's 0.173
-void_ratio_searched: compaction
-consolidation_friction: 0.02   # the spring stage's: the search's first trial
-release_friction: 0.2
+# e0 is searched on the release friction, from release_friction on (the spring stage runs once
+# for all trials). From a deposit at friction 0 the 800-pentagon specimens kept their bedding
+# (within 0.4 deg, anisotropy within 1.4 %) but stayed denser than the paper's e0 = 0.173:
+# 0.158-0.166 over release frictions 0.2-1; searching the spring stage's friction instead
+# (experiment.void_ratio_searched=compaction; 0.02-1) gave 0.152-0.159 at twice the cost
+# (2026-12-24, docs/experiments.md). They are used with a warning (void_ratio_reached = 0).
+consolidation_friction: 0.0    # the spring stage's
+release_friction: 0.2          # the e0 search's first trial
+void_ratio_slope: 0.09         # d e0 / d release friction: the search's second trial (the sweep's)
 delta: 0.0
 seed: 0
 scales:

@@ -566,11 +566,13 @@ def test_target_void_ratio_reaches_the_protocol_and_a_bad_one_names_its_key():
     default = protocol(*former)
     assert "friction" not in default.pluviation and "rotation" not in default.consolidation
     assert not default.align_bedding
-    now = protocol()            # the bedding sweep's way of making specimens, e0 on the spring stage
+    now = protocol()                         # the bedding sweep's way of making specimens
     assert now.align_bedding and now.pluviation["friction"] == 0.0
     assert now.consolidation == {"rotation": "restrained", "release_friction": 0.2}
-    assert now.consolidation_friction == 0.02 and now.searched_friction == "friction"
-    assert protocol("experiment.void_ratio_searched=release").searched_friction == "release_friction"
+    assert now.consolidation_friction == 0.0 and now.searched_friction == "release_friction"
+    assert now.void_ratio_slope == 0.09
+    spring = protocol("experiment.void_ratio_searched=compaction")
+    assert spring.searched_friction == "friction" and spring.digest() != now.digest()
     with pytest.raises(_config.ConfigError, match=r"experiment\.void_ratio_searched = 'spring': "
                                                   r"allowed values \('release', 'compaction', None\)"):
         protocol("experiment.void_ratio_searched=spring")
