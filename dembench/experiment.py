@@ -284,8 +284,7 @@ class Protocol:
         d = asdict(self)
         d["factors"] = list(d["factors"])
         # keys at their off values are left out: the digests of experiments made before them
-        # recorded as searched_friction below, when it is not the compaction's
-        d.pop("void_ratio_searched")
+        d.pop("void_ratio_searched")       # said by searched_friction below, when not "friction"
         if d["void_ratio_slope"] is None or d["target_void_ratio"] is None:
             del d["void_ratio_slope"]                 # unset, or no search to place
         if d["target_void_ratio"] is None:
@@ -423,6 +422,12 @@ def trimmed_specimen(protocol: Protocol, member: Member, dep, cut: int = 0):
     return trim(rotate(dep, member.delta), member.n_particles, h)
 
 
+def _turned_extents(half_width: float, height_to_width: float, degrees: float):
+    """Half extents (x, y) of a half_width x (height_to_width half_width) rectangle turned."""
+    c, s = abs(math.cos(math.radians(degrees))), abs(math.sin(math.radians(degrees)))
+    return half_width * (c + height_to_width * s), half_width * (s + height_to_width * c)
+
+
 def largest_turn_inside(parent, n_particles: int, height_to_width: float, limit: float) -> float:
     """The largest turn (deg, <= limit, in steps of 0.25) at which a centred cut of
     ``n_particles`` with the given H/W still lies inside ``parent``'s trimmed rectangle.
@@ -434,9 +439,8 @@ def largest_turn_inside(parent, n_particles: int, height_to_width: float, limit:
     slack = float(parent.shapes.circumradius.max())
     inner = half * math.sqrt(n_particles / parent.n) + slack
     for k in range(int(np.floor(limit / 0.25 + 1e-9)), -1, -1):
-        t = math.radians(0.25 * k)
-        if (inner * (math.cos(t) + height_to_width * math.sin(t)) <= half
-                and inner * (math.sin(t) + height_to_width * math.cos(t)) <= height_to_width * half):
+        x, y = _turned_extents(inner, height_to_width, 0.25 * k)
+        if x <= half and y <= height_to_width * half:
             return 0.25 * k
     return 0.0
 
@@ -454,8 +458,8 @@ def _check_inside(cut, parent, height_to_width: float) -> None:
     dx, dy = 0.5 * (cut.box[:2] + cut.box[2:]) - parent_centre     # in the turned frame
     ox = abs(math.cos(t) * dx + math.sin(t) * dy)                    # back in the parent's
     oy = abs(-math.sin(t) * dx + math.cos(t) * dy)
-    x = ox + half * (abs(math.cos(t)) + height_to_width * abs(math.sin(t)))
-    y = oy + half * (abs(math.sin(t)) + height_to_width * abs(math.cos(t)))
+    x, y = _turned_extents(half, height_to_width, cut.attrs["bedding_correction"])
+    x, y = x + ox, y + oy
     outer = parent.attrs["trim_half_width"]
     if x > outer or y > height_to_width * outer:
         raise ValueError(f"a cut of {cut.n} turned by {cut.attrs['bedding_correction']:g} deg "

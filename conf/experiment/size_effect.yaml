@@ -20,10 +20,10 @@ target_void_ratio: 0.173
 # points A's long axes at delta, and B and C are cut out of A's centre turned within A (by what
 # keeps them inside it) so that theirs do too; consolidation_rotation restrained compacts with
 # a torsional spring on every particle at consolidation_friction, then releases the springs at
-# release_friction; e0 is searched on the release friction (below). The former protocol (deposition_friction
-# 0.5, align_bedding false, rotation free, consolidation_friction 0.03: the runs kept before
-# 2026-12-24) reached e0 but turned the 200-pentagon specimens' long axes by up to 11 deg and
-# cut every specimen's anisotropy by 18-38 %.
+# release_friction; e0 is searched on the release friction (below). The former protocol
+# (deposition_friction 0.5, align_bedding false, rotation free, consolidation_friction 0.03:
+# the runs kept before 2026-12-24) reached e0 but turned the 200-pentagon specimens' long axes
+# by up to 11 deg and cut every specimen's anisotropy by 18-38 %.
 deposition_friction: 0.0
 align_bedding: true
 consolidation_rotation: restrained
