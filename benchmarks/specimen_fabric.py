@@ -14,8 +14,8 @@ friction ``--friction`` (0.03) with ``rotation="free"`` and with ``rotation="res
 (``dembench.specimen.consolidate``; its default tolerances unless ``--short``, the
 experiments' smoke settings). The table gives the long-axis direction's deviation
 from delta and the anisotropy against the trimmed specimen's, before and after,
-the void ratio (box definition, and e0 = ``initial_void_ratio``, the one the
-experiments' target 0.173 is on), the steps and the CPU time: what the issue's
+the void ratio (box definition, and e0 = ``initial_void_ratio`` on the outline and
+the interior definitions), the steps and the CPU time: what the issue's
 criteria (2 deg, 10 %) ask, and what keeping them costs.
 """
 
@@ -72,7 +72,7 @@ def main(argv=None) -> int:
 
     rows = []
     head = ("delta", "mode", "trimmed dev", "trimmed a", "after dev", "after a", "a change",
-            "spring-stage dev", "e (box)", "e0", "steps", "CPU s", "2 deg / 10 %")
+            "spring-stage dev", "e (box)", "e0", "e0 interior", "steps", "CPU s", "2 deg / 10 %")
     print(" | ".join(head), flush=True)
     for delta in args.deltas:
         cut = trim(rotate(dep, delta), args.n, 2.2)
@@ -92,6 +92,7 @@ def main(argv=None) -> int:
                        spring_stage_deviation=deviation(sp.attrs["restrained_delta"], delta)
                        if mode == "restrained" else None,
                        void_ratio=sp.void_ratio, initial_void_ratio=initial_void_ratio(sp),
+                       initial_void_ratio_interior=initial_void_ratio(sp, "interior"),
                        steps=int(sp.attrs["consolidation_steps"]),
                        converged=int(sp.attrs["converged"]), cpu_s=cpu,
                        turn_median=sp.attrs["turn_median"])
@@ -100,7 +101,8 @@ def main(argv=None) -> int:
             spring = "-" if row["spring_stage_deviation"] is None else f"{row['spring_stage_deviation']:+.2f}"
             print(f"{delta:g} | {mode} | {row['trimmed_deviation']:+.2f} | {i0:.3f} | "
                   f"{row['deviation']:+.2f} | {i1:.3f} | {row['anisotropy_change']:+.1%} | {spring} | "
-                  f"{row['void_ratio']:.4f} | {row['initial_void_ratio']:.4f} | {row['steps']} | {cpu:.0f} | "
+                  f"{row['void_ratio']:.4f} | {row['initial_void_ratio']:.4f} | "
+                  f"{row['initial_void_ratio_interior']:.4f} | {row['steps']} | {cpu:.0f} | "
                   f"{'yes' if row['meets'] else 'no'}", flush=True)
     if args.json is not None:
         tmp = args.json.with_name(args.json.name + ".tmp")

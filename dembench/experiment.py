@@ -116,6 +116,12 @@ class Protocol:
         on, and runs the spring stage for every trial. Measured at 800 pentagons from a
         deposit at friction 0 (2026-12-24): neither lever reached e0 = 0.173, the release's
         0.2-1 gave 0.158-0.166 and the spring stage's 0.02-1 (released at 0.2) 0.152-0.159
+    void_ratio_definition : the definition target_void_ratio is on
+        (``dembench.specimen.initial_void_ratio``): "outline", global.nc's ``void_ratio``,
+        or "interior", its ``void_ratio_interior``. The outline's surface voids add a share
+        that shrinks with the specimen's size (0.018-0.035 at 200 pentagons, 0.005-0.021 at
+        800 in the reduced size effects kept in data/experiments), so specimens of different sizes consolidated to one
+        outline e0 differ in their bulk density; the interior one compares them
     normal_stiffness : k_n of the consolidation, Pa (the biaxial test's)
     pluviation : further keyword arguments of ``dembench.specimen.pluviate``
         (shapes, deposition stiffness, max_steps...)
@@ -147,6 +153,7 @@ class Protocol:
     void_ratio_tolerance: float = 0.005
     void_ratio_slope: float | None = None
     void_ratio_searched: str | None = None
+    void_ratio_definition: str = "outline"
     pluviation: dict = field(default_factory=dict)
     consolidation: dict = field(default_factory=dict)
     align_bedding: bool = False
@@ -181,6 +188,11 @@ class Protocol:
             raise ValueError("void_ratio_searched = 'release_friction': only a restrained "
                              "consolidation has a release (consolidation rotation 'restrained')")
 
+        from .specimen import VOID_RATIO_DEFINITIONS
+
+        if self.void_ratio_definition not in VOID_RATIO_DEFINITIONS:
+            raise ValueError(f"void_ratio_definition = {self.void_ratio_definition!r}: allowed "
+                             f"values {tuple(VOID_RATIO_DEFINITIONS)}")
         if self.consolidation.get("rattlers", "excluded") not in RATTLER_MODES:
             raise ValueError(f"consolidation.rattlers = {self.consolidation['rattlers']!r}: "
                              f"allowed values {RATTLER_MODES}")
@@ -287,6 +299,8 @@ class Protocol:
         d.pop("void_ratio_searched")       # said by searched_friction below, when not "friction"
         if d["void_ratio_slope"] is None or d["target_void_ratio"] is None:
             del d["void_ratio_slope"]                 # unset, or no search to place
+        if d["target_void_ratio"] is None or d["void_ratio_definition"] == "outline":
+            del d["void_ratio_definition"]
         if d["target_void_ratio"] is None:
             del d["target_void_ratio"], d["void_ratio_tolerance"]
         if not d["align_bedding"]:
@@ -483,7 +497,8 @@ def _consolidated(protocol: Protocol, member: Member, cut, work, progress):
                                      protocol.void_ratio_tolerance,
                                      protocol.consolidation_friction, out_of_reach="nearest",
                                      checkpoint_dir=work, searched=protocol.searched_friction,
-                                     slope=protocol.void_ratio_slope, **kw)
+                                     slope=protocol.void_ratio_slope,
+                                     definition=protocol.void_ratio_definition, **kw)
 
 
 def member_specimen(protocol: Protocol, member: Member, folder, progress=None) -> Path:
@@ -531,7 +546,8 @@ def member_specimen(protocol: Protocol, member: Member, folder, progress=None) -
             searched = protocol.searched_friction
             f = float(sp.attrs[FRICTION_ATTRIBUTE[searched]])
             why = (" (the densest this protocol gets)" if f == 0.0 else "")
-            warnings.warn(f"{member.specimen_name}: e0 = {sp.attrs['initial_void_ratio']:.4f}"
+            warnings.warn(f"{member.specimen_name}: e0 ({protocol.void_ratio_definition}) = "
+                          f"{sp.attrs['initial_void_ratio']:.4f}"
                           f" after {len(sp.attrs['trial_frictions'].split(','))} "
                           f"consolidations, not within {protocol.void_ratio_tolerance:g} of "
                           f"target_void_ratio {protocol.target_void_ratio:g}; the nearest, at "

@@ -651,23 +651,34 @@ def _servo_compress(specimen: Specimen, sigma0, kn, friction, tolerance, kinetic
     return out, attrs
 
 
-def initial_void_ratio(specimen: Specimen) -> float:
-    """The void ratio a biaxial test of ``specimen`` starts from: global.nc's first ``void_ratio``.
+#: e0's definitions: the name in :func:`initial_void_ratio` -> global.nc's variable
+VOID_RATIO_DEFINITIONS = {"outline": "void_ratio", "interior": "void_ratio_interior"}
 
-    The area inside the membrane outline through the outermost vertices and
-    between the platens, over the solid area inside it (``dembench.measure``);
-    the box's void ratio (``Specimen.void_ratio``) counts the voids along the
-    walls too and is larger. Builds the test without advancing it.
+
+def initial_void_ratio(specimen: Specimen, definition: str = "outline") -> float:
+    """The void ratio a biaxial test of ``specimen`` starts from: global.nc's first frame.
+
+    ``definition`` "outline" is global.nc's ``void_ratio``: the area inside the
+    membrane outline through the outermost vertices and between the platens,
+    over the solid area inside it (``dembench.measure``). It counts the surface
+    voids the outline spans, a layer whose share grows as the specimen shrinks
+    (~0.03 at 200 pentagons, ~0.015 at 800). "interior" is ``void_ratio_interior``:
+    the same inside the outline shrunk by one mean equivalent diameter, without
+    that layer. The box's void ratio (``Specimen.void_ratio``) counts the voids
+    along the walls too and is larger. Builds the test without advancing it.
     """
     from .loading import BiaxialTest
     from .measure.global_measures import Reference, global_measures
 
+    if definition not in VOID_RATIO_DEFINITIONS:
+        raise ValueError(f"definition = {definition!r}: allowed {sorted(VOID_RATIO_DEFINITIONS)}")
     # only the outline at step 0 is read: an inertial number valid at any sigma0 and size
     test = BiaxialTest(specimen, sigma3=float(specimen.attrs.get("sigma0", 100e3)),
                        inertial_number=1e-3,
                        normal_stiffness=float(specimen.attrs.get("normal_stiffness", 1e9)))
     frame, static = test.frame(), test.static()
-    return float(global_measures(frame, static, Reference.from_frame(frame, static))["void_ratio"])
+    measures = global_measures(frame, static, Reference.from_frame(frame, static))
+    return float(measures[VOID_RATIO_DEFINITIONS[definition]])
 
 
 def consolidate_to_void_ratio(specimen: Specimen, target: float, sigma0: float = 100e3,
@@ -676,7 +687,7 @@ def consolidate_to_void_ratio(specimen: Specimen, target: float, sigma0: float =
                               max_friction: float = 1.0, max_trials: int = 8,
                               out_of_reach: str = "raise", checkpoint_dir=None,
                               searched: str = "friction", slope: float | None = None,
-                              **consolidation) -> Specimen:
+                              definition: str = "outline", **consolidation) -> Specimen:
     """Consolidate at the interparticle friction that gives the initial void ratio ``target``.
 
     The friction while compacting sets the density (0: the densest state), so
@@ -715,13 +726,17 @@ def consolidate_to_void_ratio(specimen: Specimen, target: float, sigma0: float =
         at friction 0 took 172,000 steps against 37,000 at other frictions (the reduced
         sweep, 2026-12-23, where the first trial to the kept one measured 0.067-0.124, median
         0.090)
+    definition : e0's definition, :func:`initial_void_ratio`'s: "outline" (global.nc's
+        ``void_ratio``) or "interior" (``void_ratio_interior``, without the surface layer
+        whose share depends on the specimen's size)
     **consolidation : further keyword arguments of :func:`consolidate`
 
     Returns
     -------
     Specimen
         The trial nearest to ``target``. Its attributes add ``target_void_ratio``,
-        ``initial_void_ratio`` (e0 by :func:`initial_void_ratio`),
+        ``void_ratio_definition``, ``initial_void_ratio`` (e0 by :func:`initial_void_ratio`
+        on ``definition``),
         ``void_ratio_reached`` (1 if within the tolerance), and the trials in order as
         comma-separated numbers: ``trial_frictions`` (of ``searched_friction``),
         ``trial_void_ratios``, ``trial_steps`` (each trial's consolidation, the spring stage
@@ -739,6 +754,8 @@ def consolidate_to_void_ratio(specimen: Specimen, target: float, sigma0: float =
     friction = check_range("friction", friction, 0.0)
     if searched not in ("friction", "release_friction"):
         raise ValueError(f"searched = {searched!r}: allowed 'friction' or 'release_friction'")
+    if definition not in VOID_RATIO_DEFINITIONS:
+        raise ValueError(f"definition = {definition!r}: allowed {sorted(VOID_RATIO_DEFINITIONS)}")
     first = friction
     if searched == "release_friction":
         if consolidation.get("rotation") != "restrained":
@@ -761,7 +778,7 @@ def consolidate_to_void_ratio(specimen: Specimen, target: float, sigma0: float =
             os.path.join(os.fspath(checkpoint_dir), f"trial_{len(trials)}")
         sp = consolidate(specimen, sigma0, checkpoint_dir=folder, **shared,
                          **{**consolidation, "friction": friction, searched: f})
-        e = initial_void_ratio(sp)
+        e = initial_void_ratio(sp, definition)
         trials.append((f, e, sp))
         return e - target
 
@@ -769,6 +786,7 @@ def consolidate_to_void_ratio(specimen: Specimen, target: float, sigma0: float =
         f, e, sp = min(trials, key=lambda t: abs(t[1] - target))
         # comma-separated: a specimen's attributes stay scalars (files, combine, run records)
         sp.attrs.update(target_void_ratio=target, initial_void_ratio=e,
+                        void_ratio_definition=definition,
                         void_ratio_reached=int(reached), void_ratio_tolerance=tolerance,
                         searched_friction=searched,
                         trial_frictions=",".join(repr(float(t[0])) for t in trials),

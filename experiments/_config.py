@@ -494,6 +494,9 @@ class ExperimentConfig:
     # the friction e0 is searched on: release (restrained) | compaction (the spring stage's for a
     # restrained consolidation, repeated per trial); null: release if restrained, else compaction
     void_ratio_searched: Optional[str] = None
+    # the definition target_void_ratio is on: outline (global.nc's void_ratio) | interior
+    # (void_ratio_interior: without the surface voids, whose share depends on the size)
+    void_ratio_definition: str = "outline"
     spread: float = FABRICATION.spread  # deposition: long-axis spread, deg
     mean_size: float = FABRICATION.mean_size  # m
     size_range: List[float] = field(default_factory=lambda: list(FABRICATION.size_range))

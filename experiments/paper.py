@@ -103,11 +103,13 @@ def protocol_of(cfg: PaperConfig):
         raise ConfigError(f"invalid configuration:\n  scale = {cfg.scale!r}: allowed values "
                           f"{sorted(e.scales)} (experiment.scales)")
     s = e.scales[cfg.scale]
-    from dembench.specimen import RAIN_DEFAULTS, RATTLER_MODES, RELEASE_FRICTION, ROTATION_MODES
+    from dembench.specimen import (RAIN_DEFAULTS, RATTLER_MODES, RELEASE_FRICTION, ROTATION_MODES,
+                                   VOID_RATIO_DEFINITIONS)
 
     for key, allowed in (("consolidation_rotation", ROTATION_MODES),
                          ("consolidation_rattlers", RATTLER_MODES),
-                         ("void_ratio_searched", (*SEARCHED, None))):
+                         ("void_ratio_searched", (*SEARCHED, None)),
+                         ("void_ratio_definition", tuple(VOID_RATIO_DEFINITIONS))):
         if getattr(e, key) not in allowed:
             raise ConfigError(f"invalid configuration:\n  experiment.{key} = "
                               f"{getattr(e, key)!r}: allowed values {allowed}")
@@ -141,6 +143,7 @@ def protocol_of(cfg: PaperConfig):
                         void_ratio_tolerance=e.void_ratio_tolerance,
                         void_ratio_slope=e.void_ratio_slope,
                         void_ratio_searched=SEARCHED.get(e.void_ratio_searched),
+                        void_ratio_definition=e.void_ratio_definition,
                         normal_stiffness=cfg.material.normal_stiffness,
                         pluviation=pluviation, consolidation=consolidation,
                         align_bedding=bool(e.align_bedding),
@@ -327,6 +330,8 @@ def plan_record(cfg: PaperConfig, protocol) -> dict:
                  consolidation_friction=protocol.consolidation_friction,
                  height_to_width=protocol.height_to_width,
                  protocol_sha256=protocol.digest())
+    if protocol.void_ratio_definition != "outline":     # the folders made before keep their plans
+        attrs["void_ratio_definition"] = protocol.void_ratio_definition
     return dict(protocol=p, attrs=attrs,
                 members=[dict(index=i, name=m.name, factor=m.factor, replicate=m.replicate,
                               deposit_seed=m.deposit_seed, n_particles=m.n_particles,

@@ -8,31 +8,33 @@
 #            issue's time target; the smallest are only ~10 diameters wide)
 #   smoke    200 / 100 / 50, 2 replicates, to 2 %, shortened fabrication (the test suite)
 kind: size_effect
-# Every specimen is consolidated to the paper's e0 = 0.173 (within void_ratio_tolerance, on
-# global.nc's definition) by searching the consolidation friction: 1-3 consolidations per
-# specimen measured instead of one (docs/experiments.md). null: one consolidation at
-# consolidation_friction, whatever e0 it gives. A specimen still looser than the target at
-# friction 0 is used as it is, with a warning (void_ratio_reached = 0).
+# Every specimen is consolidated to the paper's e0 = 0.173 (within void_ratio_tolerance) on
+# void_ratio_definition: interior, global.nc's void_ratio_interior, the specimen less a layer
+# one mean diameter deep along the membrane. The outline's void_ratio also counts the surface
+# voids the membrane spans, a share that grows as the specimen shrinks (0.018-0.035 at 200
+# pentagons, 0.005-0.021 at 800 in the runs kept in data/experiments): B and C cut from A,
+# consolidated alike, have one interior e0, and consolidated to one outline e0 they would
+# differ in their bulk. null target: one consolidation at consolidation_friction, whatever e0
+# it gives. A specimen the search cannot bring within the tolerance is used, with a warning
+# (void_ratio_reached = 0).
 target_void_ratio: 0.173
-# How the specimens are made (docs/experiments.md, "Keeping the bedding"), as the bedding
-# sweep's since 2026-12-24: the deposit rains at deposition_friction (0: dense, with its
-# bedding); align_bedding turns it by delta plus the smallest correction (within 10 deg) that
-# points A's long axes at delta, and B and C are cut out of A's centre turned within A (by what
-# keeps them inside it) so that theirs do too; consolidation_rotation restrained compacts with
-# a torsional spring on every particle at consolidation_friction, then releases the springs at
-# release_friction; e0 is searched on the release friction (below). The former protocol
-# (deposition_friction 0.5, align_bedding false, rotation free, consolidation_friction 0.03:
-# the runs kept before 2026-12-24) reached e0 but turned the 200-pentagon specimens' long axes
-# by up to 11 deg and cut every specimen's anisotropy by 18-38 %.
-deposition_friction: 0.0
+void_ratio_definition: interior
+# How the specimens are made (docs/experiments.md, "Keeping the bedding"): the deposit rains
+# at deposition_friction; align_bedding turns it by delta plus the smallest correction (within
+# 10 deg) that points A's long axes at delta, and B and C are cut out of A's centre turned
+# within A (by what keeps them inside it) so that theirs do too; consolidation_rotation
+# restrained compacts with a torsional spring on every particle at consolidation_friction,
+# then releases the springs at release_friction; e0 is searched on the release friction, from
+# release_friction on (the spring stage runs once for all trials). The deposit's friction sets
+# the density the springs keep: restrained 800s from deposits at friction 0 came to interior
+# e0 0.13-0.14 whatever the frictions, from one at 0.5 to 0.174 (2026-12-24,
+# docs/experiments.md). The former protocol (align_bedding false, rotation free,
+# consolidation_friction 0.03, outline e0: the runs kept before 2026-12-24) reached its e0 but
+# turned the 200-pentagon specimens' long axes by up to 11 deg and cut every specimen's
+# anisotropy by 18-38 %.
+deposition_friction: 0.5
 align_bedding: true
 consolidation_rotation: restrained
-# e0 is searched on the release friction, from release_friction on (the spring stage runs once
-# for all trials). From a deposit at friction 0 the 800-pentagon specimens kept their bedding
-# (within 0.4 deg, anisotropy within 1.4 %) but stayed denser than the paper's e0 = 0.173:
-# 0.158-0.166 over release frictions 0.2-1; searching the spring stage's friction instead
-# (experiment.void_ratio_searched=compaction; 0.02-1) gave 0.152-0.159 at twice the cost
-# (2026-12-24, docs/experiments.md). They are used with a warning (void_ratio_reached = 0).
 consolidation_friction: 0.0    # the spring stage's
 release_friction: 0.2          # the e0 search's first trial
 void_ratio_slope: 0.09         # d e0 / d release friction: the search's second trial (the sweep's)

@@ -209,6 +209,11 @@ def combine(members, kind: str, out=None, attrs: dict | None = None) -> xr.Datas
                                           else v["frame"].get("void_ratio", [np.nan])[0]),
                                dict(units="1", long_name="global.nc void_ratio at the first "
                                     "frame")),
+        "initial_void_ratio_interior": (per_member(np.nan, np.float64, lambda m, d, v: None
+                                                   if v is None else v["frame"].get(
+                                                       "void_ratio_interior", [np.nan])[0]),
+                                        dict(units="1", long_name="global.nc "
+                                             "void_ratio_interior at the first frame")),
         "cpu_time": (per_member(np.nan, np.float64, stat("cpu_time")),
                      dict(units="s", long_name="CPU time of the biaxial run (status.json)")),
         "wall_time": (per_member(np.nan, np.float64, stat("wall_time")),

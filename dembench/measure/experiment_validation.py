@@ -52,8 +52,9 @@ SPECIMEN_CRITERIA = {"delta_tolerance": 2.0, "anisotropy_tolerance": 0.10,
 """What a specimen must carry after consolidation (issue 14): its bedding angle within 2 deg of
 the nominal delta, the anisotropy of its long-axis fabric within 10 % of its trimmed cut's (the
 consolidation keeps the fabric) and of the experiment's median (one fabric intensity for every
-specimen), and the paper's initial void ratio 0.173 within 0.005 (on global.nc's definition, its
-first frame)."""
+specimen), and the paper's initial void ratio 0.173 within 0.005 (global.nc's first frame, on the
+definition the experiment consolidated to: the dataset's ``void_ratio_definition``, outline when
+absent)."""
 
 BOUNDARY_CRITERIA = {"sigma3_rms": 0.02, "sigma1_agreement": 0.03, "steady_from": 0.5}
 """What the membrane must do (issue 14): hold sigma3, the lateral stress of its own loads
@@ -710,7 +711,11 @@ def specimen_fitness(ds) -> dict:
             return np.full((fvals.size, reps.size), np.nan)
         return np.asarray(ds[name].transpose(factor, "replicate").values, dtype=np.float64)
 
-    measured, aniso, e0 = grid("delta_measured"), grid("anisotropy"), grid("initial_void_ratio")
+    # e0 on the definition the experiment consolidated to (plan attrs; outline when absent)
+    definition = ds.attrs.get("void_ratio_definition", "outline")
+    e0_outline, e0_interior = grid("initial_void_ratio"), grid("initial_void_ratio_interior")
+    e0 = e0_interior if definition == "interior" else e0_outline
+    measured, aniso = grid("delta_measured"), grid("anisotropy")
     aniso_cut, cuts, size = grid("anisotropy_trimmed"), grid("bedding_cuts"), grid("n_particles")
     # where a deviation comes from: the cut (before consolidation) and the turn's correction
     trimmed, correction = grid("delta_trimmed"), grid("bedding_correction")
@@ -743,6 +748,8 @@ def specimen_fitness(ds) -> dict:
                          "anisotropy_kept": float(kept[f, r]),
                          "bedding_cuts": int(cuts[f, r]) if cuts[f, r] >= 1 else None,
                          "initial_void_ratio": float(e0[f, r]),
+                         "initial_void_ratio_outline": float(e0_outline[f, r]),
+                         "initial_void_ratio_interior": float(e0_interior[f, r]),
                          "delta_ok": bool(abs(deviation[f, r]) <= c["delta_tolerance"]),
                          "anisotropy_ok": bool(abs(relative[f, r]) <= c["anisotropy_tolerance"]),
                          "anisotropy_kept_ok": bool(abs(kept[f, r]) <= c["anisotropy_tolerance"]),
@@ -758,8 +765,10 @@ def specimen_fitness(ds) -> dict:
             "anisotropy_relative_sd": spread, "anisotropy_sampling_sd": sampling_sd,
             "largest_delta_deviation": float(np.max(np.abs(finite(deviation)))) if finite(deviation).size
             else float("nan"),
-            "initial_void_ratio_range": [float(finite(e0).min()), float(finite(e0).max())]
-            if finite(e0).size else [float("nan")] * 2}
+            "void_ratio_definition": definition,
+            **{f"initial_void_ratio{suffix}_range": [float(finite(a).min()), float(finite(a).max())]
+               if finite(a).size else [float("nan")] * 2
+               for suffix, a in (("", e0), ("_outline", e0_outline), ("_interior", e0_interior))}}
 
 
 def _finite_mean(x) -> float:
@@ -893,9 +902,15 @@ def _claims(rep, factor, alpha) -> list[dict]:
                                 + ", ".join(_fmtp(x['anisotropy_relative'], '+.1%') for x in sp['rows'])})
         out.append({"claim": f"Every specimen starts at the paper's e0 = {c['initial_void_ratio']:g} "
                              f"+- {c['void_ratio_tolerance']:g}", "verdict": verdict("void_ratio_ok"),
-                    "evidence": "initial void ratio (global.nc, first frame) "
+                    "evidence": f"initial void ratio on the {sp['void_ratio_definition']} "
+                                f"definition (global.nc, first frame) "
                                 f"{_fmtp(sp['initial_void_ratio_range'][0], '.4f')}-"
-                                f"{_fmtp(sp['initial_void_ratio_range'][1], '.4f')}"})
+                                f"{_fmtp(sp['initial_void_ratio_range'][1], '.4f')}; outline "
+                                f"{_fmtp(sp['initial_void_ratio_outline_range'][0], '.4f')}-"
+                                f"{_fmtp(sp['initial_void_ratio_outline_range'][1], '.4f')}, "
+                                f"interior "
+                                f"{_fmtp(sp['initial_void_ratio_interior_range'][0], '.4f')}-"
+                                f"{_fmtp(sp['initial_void_ratio_interior_range'][1], '.4f')}"})
     bd = rep.get("boundary")
     if bd is not None:
         c, sm = bd["criteria"], bd["summary"]
@@ -1162,7 +1177,8 @@ def markdown_report(rep: dict, title: str = "Validation") -> str:
         L += ["## Specimens after consolidation", "",
               f"| {f} | replicate | delta nominal | delta measured | deviation (deg) | "
               "trimmed: deviation (deg) | turn's correction (deg) | cuts | anisotropy | vs median | "
-              "vs its cut | initial e |", "|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+              "vs its cut | initial e (outline) | initial e (interior) |",
+              "|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
         for r in sp["rows"]:
             L.append(f"| {r['factor']} | {r['replicate']} | {_fmtp(r['delta_nominal'], '.1f')} | "
                      f"{_fmtp(r['delta_measured'], '.2f')} | {_fmtp(r['delta_deviation'], '+.2f')} | "
@@ -1170,8 +1186,9 @@ def markdown_report(rep: dict, title: str = "Validation") -> str:
                      f"{_fmtp(r.get('bedding_correction'), '+.2f')} | {r.get('bedding_cuts') or 'n/a'} | "
                      f"{_fmtp(r['anisotropy'], '.3f')} | {_fmtp(r['anisotropy_relative'], '+.1%')} | "
                      f"{_fmtp(r.get('anisotropy_kept'), '+.1%')} | "
-                     f"{_fmtp(r['initial_void_ratio'], '.4f')} |")
-        L.append("")
+                     f"{_fmtp(r.get('initial_void_ratio_outline'), '.4f')} | "
+                     f"{_fmtp(r.get('initial_void_ratio_interior'), '.4f')} |")
+        L += [f"e0 is judged on the {sp.get('void_ratio_definition', 'outline')} definition.", ""]
     if rep.get("boundary"):
         bd = rep["boundary"]
         L += ["## The membrane and the platens", "",

@@ -122,7 +122,7 @@ def test_digest_changes_with_any_setting_of_the_specimens():
     d = json.loads(json.dumps(dataclasses.asdict(aligned), default=float))
     d["factors"] = list(d["factors"])
     for k in ("void_ratio_slope", "target_void_ratio", "void_ratio_tolerance", "bedding_tolerance",
-              "bedding_attempts", "void_ratio_searched"):
+              "bedding_attempts", "void_ratio_searched", "void_ratio_definition"):
         del d[k]
     d["rattlers"] = "excluded"
     before = hashlib.sha256(json.dumps(d, sort_keys=True, default=float).encode()).hexdigest()
@@ -141,7 +141,17 @@ def test_digest_changes_with_any_setting_of_the_specimens():
     d = json.loads(json.dumps(dataclasses.asdict(held), default=float))
     d["factors"] = list(d["factors"])
     del d["align_bedding"], d["bedding_tolerance"], d["bedding_attempts"], d["void_ratio_slope"]
-    del d["void_ratio_searched"]
+    del d["void_ratio_searched"], d["void_ratio_definition"]
+    # e0 on the interior definition is another protocol; the outline, its default, is left out
+    interior = Protocol("size_effect", (200,), 1, target_void_ratio=0.17,
+                        consolidation={"rotation": "restrained"}, void_ratio_definition="interior")
+    assert interior.digest() != held.digest()
+    assert held.digest() == Protocol("size_effect", (200,), 1, target_void_ratio=0.17,
+                                     consolidation={"rotation": "restrained"},
+                                     void_ratio_definition="outline").digest()
+    with pytest.raises(ValueError, match=r"void_ratio_definition = 'box': allowed values "
+                                         r"\('outline', 'interior'\)"):
+        Protocol("size_effect", (200,), 1, void_ratio_definition="box")
     # ... unless told to search the spring stage's (compaction) friction: another protocol
     spring = Protocol("size_effect", (200,), 1, target_void_ratio=0.17,
                       consolidation={"rotation": "restrained"}, void_ratio_searched="friction")
