@@ -281,6 +281,19 @@ def test_specimen_fitness_against_the_issues_criteria():
     md = ev.markdown_report(rep)
     assert "## Specimens after consolidation" in md and \
         "| 30.0 | 1 | 30.0 | 32.50 | +2.50 | +0.25 | -3.25 | 3 | 0.300 |" in md
+    assert "| 0.1790 | n/a |" in md and "e0 is judged on the outline definition." in md
+    # judged on the definition the experiment consolidated to (the dataset says which)
+    interior = np.full((4, 2), 0.150)
+    interior[1, 1] = 0.173
+    ds["initial_void_ratio_interior"] = (("delta", "replicate"), interior)
+    ds.attrs["void_ratio_definition"] = "interior"
+    sp = ev.specimen_fitness(ds)
+    assert sp["summary"]["void_ratio_ok"] == {"n": 8, "met": 1}
+    assert sp["initial_void_ratio_range"] == [0.15, 0.173] == sp["initial_void_ratio_interior_range"]
+    assert sp["initial_void_ratio_outline_range"] == [0.173, 0.179]
+    assert [r["initial_void_ratio"] for r in sp["rows"]][:4] == [0.15, 0.15, 0.15, 0.173]
+    assert "on the interior definition (global.nc, first frame) 0.1500-0.1730; outline " \
+        "0.1730-0.1790" in claim(ev.validate(ds), "Every specimen starts at")["evidence"]
     # the size effect's nominal delta is 0 (no attribute); unrecorded fabric is not judged
     sizes = synthetic_combined(n_replicates=2, n_frames=41)
     sp = ev.specimen_fitness(sizes)

@@ -266,7 +266,13 @@ def test_the_void_ratio_search_places_its_second_trial_by_the_slope(monkeypatch)
 
     monkeypatch.setattr(specimen_module, "consolidate",
                         lambda sp, sigma0, checkpoint_dir=None, **kw: Consolidated(kw["friction"]))
-    monkeypatch.setattr(specimen_module, "initial_void_ratio", lambda sp: model(sp.attrs["friction"]))
+    seen = set()
+
+    def e0(sp, definition="outline"):
+        seen.add(definition)
+        return model(sp.attrs["friction"])
+
+    monkeypatch.setattr(specimen_module, "initial_void_ratio", e0)
 
     def tried(target, first, slope, tolerance=0.002):
         sp = consolidate_to_void_ratio(None, target, friction=first, slope=slope,
@@ -288,6 +294,32 @@ def test_the_void_ratio_search_places_its_second_trial_by_the_slope(monkeypatch)
     assert fr[1] == pytest.approx(0.02 + (0.173 - model(0.02)) / 0.09) and a["void_ratio_reached"]
     with pytest.raises(ValueError, match=r"slope = 0.0: allowed range \(0, inf\)"):
         consolidate_to_void_ratio(None, 0.17, slope=0.0)
+    # the definition e0 is on reaches every trial's measurement and the attributes
+    seen.clear()
+    sp = consolidate_to_void_ratio(None, 0.173, friction=0.2, slope=0.09, definition="interior")
+    assert seen == {"interior"} and sp.attrs["void_ratio_definition"] == "interior"
+    assert tried(0.173, 0.2, 0.09)[1]["void_ratio_definition"] == "outline"
+    with pytest.raises(ValueError, match=r"definition = 'box': allowed \['interior', 'outline'\]"):
+        consolidate_to_void_ratio(None, 0.17, definition="box")
+
+
+def test_initial_void_ratio_on_both_definitions_is_global_measures_first_frame():
+    """e0 is what global.nc's first frame says, on either definition; the interior one leaves
+    out the surface voids the membrane outline spans, so it is the smaller."""
+    from dembench.loading import BiaxialTest
+    from dembench.measure.global_measures import Reference, global_measures
+
+    sp = Specimen.load(Path(__file__).parents[1] / "data" / "specimen_200.nc")
+    test = BiaxialTest(sp, sigma3=float(sp.attrs.get("sigma0", 100e3)), inertial_number=1e-3,
+                       normal_stiffness=float(sp.attrs.get("normal_stiffness", 1e9)))
+    frame, static = test.frame(), test.static()
+    g = global_measures(frame, static, Reference.from_frame(frame, static))
+    outline, interior = initial_void_ratio(sp), initial_void_ratio(sp, "interior")
+    assert outline == g["void_ratio"] == initial_void_ratio(sp, "outline")
+    assert interior == g["void_ratio_interior"]
+    assert 0.0 < interior < outline - 0.01                 # 200 pentagons: ~0.02-0.035 apart
+    with pytest.raises(ValueError, match=r"definition = 'direct': allowed \['interior', 'outline'\]"):
+        initial_void_ratio(sp, "direct")
 
 
 @pytest.mark.heavy
