@@ -572,12 +572,18 @@ def test_target_void_ratio_reaches_the_protocol_and_a_bad_one_names_its_key():
     former = ("experiment.deposition_friction=0.5", "experiment.align_bedding=false",
               "experiment.consolidation_rotation=free", "experiment.consolidation_friction=0.03",
               "experiment.void_ratio_slope=null", "experiment.release_friction=0.5",
-              "experiment.void_ratio_searched=null")
+              "experiment.void_ratio_searched=null", "experiment.void_ratio_definition=outline")
     default = protocol(*former)
     assert "friction" not in default.pluviation and "rotation" not in default.consolidation
     assert not default.align_bedding
-    now = protocol()                         # the bedding sweep's way of making specimens
-    assert now.align_bedding and now.pluviation["friction"] == 0.0
+    now = protocol()           # the bedding sweep's way, from a deposit rained at friction 0.5
+    assert now.align_bedding and "friction" not in now.pluviation
+    # e0 on the interior definition: another protocol than the outline's
+    assert now.void_ratio_definition == "interior"
+    assert protocol("experiment.void_ratio_definition=outline").digest() != now.digest()
+    with pytest.raises(_config.ConfigError, match=r"experiment\.void_ratio_definition = 'box': "
+                                                  r"allowed values \('outline', 'interior'\)"):
+        protocol("experiment.void_ratio_definition=box")
     assert now.consolidation == {"rotation": "restrained", "release_friction": 0.2}
     assert now.consolidation_friction == 0.0 and now.searched_friction == "release_friction"
     assert now.void_ratio_slope == 0.09
