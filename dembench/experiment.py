@@ -120,8 +120,9 @@ class Protocol:
         (``dembench.specimen.initial_void_ratio``): "outline", global.nc's ``void_ratio``,
         or "interior", its ``void_ratio_interior``. The outline's surface voids add a share
         that shrinks with the specimen's size (0.018-0.035 at 200 pentagons, 0.005-0.021 at
-        800 in the reduced size effects kept in data/experiments), so specimens of different sizes consolidated to one
-        outline e0 differ in their bulk density; the interior one compares them
+        800 in the reduced size effects kept in data/experiments), so specimens of different
+        sizes consolidated to one outline e0 differ in their bulk density; on the interior
+        one they do not
     normal_stiffness : k_n of the consolidation, Pa (the biaxial test's)
     pluviation : further keyword arguments of ``dembench.specimen.pluviate``
         (shapes, deposition stiffness, max_steps...)
