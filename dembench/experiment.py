@@ -119,7 +119,7 @@ class Protocol:
     void_ratio_definition : the definition target_void_ratio is on
         (``dembench.specimen.initial_void_ratio``): "outline", global.nc's ``void_ratio``,
         or "interior", its ``void_ratio_interior``. The outline's surface voids add a share
-        that shrinks with the specimen's size (0.018-0.035 at 200 pentagons, 0.005-0.021 at
+        that shrinks with the specimen's size (0.012-0.035 at 200 pentagons, 0.005-0.021 at
         800 in the reduced size effects kept in data/experiments), so specimens of different
         sizes consolidated to one outline e0 differ in their bulk density; on the interior
         one they do not

@@ -662,9 +662,9 @@ def initial_void_ratio(specimen: Specimen, definition: str = "outline") -> float
     membrane outline through the outermost vertices and between the platens,
     over the solid area inside it (``dembench.measure``). It counts the surface
     voids the outline spans, a layer whose share grows as the specimen shrinks
-    (0.018-0.035 at 200 pentagons, 0.005-0.021 at 800 measured). "interior" is ``void_ratio_interior``:
-    the same inside the outline shrunk by one mean equivalent diameter, without
-    that layer. The box's void ratio (``Specimen.void_ratio``) counts the voids
+    (0.012-0.035 at 200 pentagons, 0.005-0.021 at 800 measured). "interior" is
+    ``void_ratio_interior``: the same inside the outline shrunk by one mean
+    equivalent diameter, without that layer. The box's void ratio (``Specimen.void_ratio``) counts the voids
     along the walls too and is larger. Builds the test without advancing it.
     """
     from .loading import BiaxialTest

@@ -11,7 +11,7 @@ kind: size_effect
 # Every specimen is consolidated to the paper's e0 = 0.173 (within void_ratio_tolerance) on
 # void_ratio_definition: interior, global.nc's void_ratio_interior, the specimen less a layer
 # one mean diameter deep along the membrane. The outline's void_ratio also counts the surface
-# voids the membrane spans, a share that grows as the specimen shrinks (0.018-0.035 at 200
+# voids the membrane spans, a share that grows as the specimen shrinks (0.012-0.035 at 200
 # pentagons, 0.005-0.021 at 800 in the runs kept in data/experiments): B and C cut from A,
 # consolidated alike, have one interior e0, and consolidated to one outline e0 they would
 # differ in their bulk. null target: one consolidation at consolidation_friction, whatever e0
