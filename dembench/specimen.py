@@ -664,14 +664,16 @@ def initial_void_ratio(specimen: Specimen, definition: str = "outline") -> float
     voids the outline spans, a layer whose share grows as the specimen shrinks
     (0.012-0.035 at 200 pentagons, 0.005-0.021 at 800 measured). "interior" is
     ``void_ratio_interior``: the same inside the outline shrunk by one mean
-    equivalent diameter, without that layer. The box's void ratio (``Specimen.void_ratio``) counts the voids
-    along the walls too and is larger. Builds the test without advancing it.
+    equivalent diameter, without that layer. The box's void ratio
+    (``Specimen.void_ratio``) counts the voids along the walls too and is larger.
+    Builds the test without advancing it.
     """
     from .loading import BiaxialTest
     from .measure.global_measures import Reference, global_measures
 
     if definition not in VOID_RATIO_DEFINITIONS:
-        raise ValueError(f"definition = {definition!r}: allowed {sorted(VOID_RATIO_DEFINITIONS)}")
+        raise ValueError(f"definition = {definition!r}: allowed values "
+                         f"{tuple(VOID_RATIO_DEFINITIONS)}")
     # only the outline at step 0 is read: an inertial number valid at any sigma0 and size
     test = BiaxialTest(specimen, sigma3=float(specimen.attrs.get("sigma0", 100e3)),
                        inertial_number=1e-3,
@@ -736,7 +738,8 @@ def consolidate_to_void_ratio(specimen: Specimen, target: float, sigma0: float =
     Specimen
         The trial nearest to ``target``. Its attributes add ``target_void_ratio``,
         ``void_ratio_definition``, ``initial_void_ratio`` (e0 by :func:`initial_void_ratio`
-        on ``definition``),
+        on ``definition``: the interior e0 for "interior", where the combined dataset's
+        ``initial_void_ratio`` is always the outline's),
         ``void_ratio_reached`` (1 if within the tolerance), and the trials in order as
         comma-separated numbers: ``trial_frictions`` (of ``searched_friction``),
         ``trial_void_ratios``, ``trial_steps`` (each trial's consolidation, the spring stage
@@ -755,7 +758,8 @@ def consolidate_to_void_ratio(specimen: Specimen, target: float, sigma0: float =
     if searched not in ("friction", "release_friction"):
         raise ValueError(f"searched = {searched!r}: allowed 'friction' or 'release_friction'")
     if definition not in VOID_RATIO_DEFINITIONS:
-        raise ValueError(f"definition = {definition!r}: allowed {sorted(VOID_RATIO_DEFINITIONS)}")
+        raise ValueError(f"definition = {definition!r}: allowed values "
+                         f"{tuple(VOID_RATIO_DEFINITIONS)}")
     first = friction
     if searched == "release_friction":
         if consolidation.get("rotation") != "restrained":

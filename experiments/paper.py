@@ -330,7 +330,9 @@ def plan_record(cfg: PaperConfig, protocol) -> dict:
                  consolidation_friction=protocol.consolidation_friction,
                  height_to_width=protocol.height_to_width,
                  protocol_sha256=protocol.digest())
-    if protocol.void_ratio_definition != "outline":     # the folders made before keep their plans
+    # only what the digest holds: e0's definition matters with a target, and the folders
+    # made before it existed keep their plans
+    if protocol.target_void_ratio is not None and protocol.void_ratio_definition != "outline":
         attrs["void_ratio_definition"] = protocol.void_ratio_definition
     return dict(protocol=p, attrs=attrs,
                 members=[dict(index=i, name=m.name, factor=m.factor, replicate=m.replicate,

@@ -713,6 +713,9 @@ def specimen_fitness(ds) -> dict:
 
     # e0 on the definition the experiment consolidated to (plan attrs; outline when absent)
     definition = ds.attrs.get("void_ratio_definition", "outline")
+    if definition not in ("outline", "interior"):
+        raise MeasureError(f"attribute void_ratio_definition = {definition!r}: allowed values "
+                           f"('outline', 'interior')")
     e0_outline, e0_interior = grid("initial_void_ratio"), grid("initial_void_ratio_interior")
     e0 = e0_interior if definition == "interior" else e0_outline
     measured, aniso = grid("delta_measured"), grid("anisotropy")

@@ -331,7 +331,10 @@ def test_initial_void_ratio_of_a_specimen_is_the_runs_first_void_ratio(reference
 
     with open_series(reference[0] / "global.nc") as ds:
         e0 = float(ds["void_ratio"].values[0])
-    assert initial_void_ratio(Specimen.load(SPECIMEN_200)) == pytest.approx(e0, rel=1e-12)
+        interior = float(ds["void_ratio_interior"].values[0])
+    sp = Specimen.load(SPECIMEN_200)
+    assert initial_void_ratio(sp) == pytest.approx(e0, rel=1e-12)
+    assert initial_void_ratio(sp, "interior") == pytest.approx(interior, rel=1e-12)
 
 
 def test_6_a_measured_step_cost_scales_its_per_particle_part_with_the_number():

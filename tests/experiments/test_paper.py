@@ -453,6 +453,7 @@ def test_combine_holds_every_members_own_values_and_nan_for_an_unfinished_one(sm
             np.testing.assert_array_equal(ds["member_axial_strain"].sel(sel).values,
                                           g["axial_strain"].values)
             assert ds["initial_void_ratio"].sel(sel) == g["void_ratio"].values[0]
+            assert ds["initial_void_ratio_interior"].sel(sel) == g["void_ratio_interior"].values[0]
         st = json.loads((run / "status.json").read_text())
         assert ds["cpu_time"].sel(sel) == st["cpu_time"]
         assert bool(ds["complete"].sel(sel))
@@ -584,6 +585,18 @@ def test_target_void_ratio_reaches_the_protocol_and_a_bad_one_names_its_key():
     with pytest.raises(_config.ConfigError, match=r"experiment\.void_ratio_definition = 'box': "
                                                   r"allowed values \('outline', 'interior'\)"):
         protocol("experiment.void_ratio_definition=box")
+    # the plan (and so the combined dataset) names the definition when e0 is searched on it
+
+    def plan_attrs(*overrides):
+        with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
+            cfg = compose("paper", overrides=["experiment=size_effect", "scale=reduced", *overrides])
+        cfg = OmegaConf.to_object(cfg)
+        return paper.plan_record(cfg, paper.protocol_of(cfg))["attrs"]
+
+    assert plan_attrs()["void_ratio_definition"] == "interior"
+    for overrides in (("scale=smoke",), ("experiment.target_void_ratio=null",),
+                      ("experiment.void_ratio_definition=outline",)):
+        assert "void_ratio_definition" not in plan_attrs(*overrides)
     assert now.consolidation == {"rotation": "restrained", "release_friction": 0.2}
     assert now.consolidation_friction == 0.0 and now.searched_friction == "release_friction"
     assert now.void_ratio_slope == 0.09

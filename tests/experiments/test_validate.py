@@ -294,6 +294,10 @@ def test_specimen_fitness_against_the_issues_criteria():
     assert [r["initial_void_ratio"] for r in sp["rows"]][:4] == [0.15, 0.15, 0.15, 0.173]
     assert "on the interior definition (global.nc, first frame) 0.1500-0.1730; outline " \
         "0.1730-0.1790" in claim(ev.validate(ds), "Every specimen starts at")["evidence"]
+    ds.attrs["void_ratio_definition"] = "box"
+    with pytest.raises(ev.MeasureError, match=r"void_ratio_definition = 'box': allowed values"):
+        ev.specimen_fitness(ds)
+    del ds.attrs["void_ratio_definition"]
     # the size effect's nominal delta is 0 (no attribute); unrecorded fabric is not judged
     sizes = synthetic_combined(n_replicates=2, n_frames=41)
     sp = ev.specimen_fitness(sizes)

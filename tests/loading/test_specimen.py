@@ -299,26 +299,19 @@ def test_the_void_ratio_search_places_its_second_trial_by_the_slope(monkeypatch)
     sp = consolidate_to_void_ratio(None, 0.173, friction=0.2, slope=0.09, definition="interior")
     assert seen == {"interior"} and sp.attrs["void_ratio_definition"] == "interior"
     assert tried(0.173, 0.2, 0.09)[1]["void_ratio_definition"] == "outline"
-    with pytest.raises(ValueError, match=r"definition = 'box': allowed \['interior', 'outline'\]"):
+    with pytest.raises(ValueError, match=r"definition = 'box': allowed values \('outline', 'interior'\)"):
         consolidate_to_void_ratio(None, 0.17, definition="box")
 
 
-def test_initial_void_ratio_on_both_definitions_is_global_measures_first_frame():
-    """e0 is what global.nc's first frame says, on either definition; the interior one leaves
-    out the surface voids the membrane outline spans, so it is the smaller."""
-    from dembench.loading import BiaxialTest
-    from dembench.measure.global_measures import Reference, global_measures
-
+def test_the_interior_initial_void_ratio_leaves_out_the_surface_voids():
+    """The interior definition leaves out the layer of surface voids the membrane outline spans
+    (the first frame of a run on either definition: test_faults.py)."""
     sp = Specimen.load(Path(__file__).parents[1] / "data" / "specimen_200.nc")
-    test = BiaxialTest(sp, sigma3=float(sp.attrs.get("sigma0", 100e3)), inertial_number=1e-3,
-                       normal_stiffness=float(sp.attrs.get("normal_stiffness", 1e9)))
-    frame, static = test.frame(), test.static()
-    g = global_measures(frame, static, Reference.from_frame(frame, static))
     outline, interior = initial_void_ratio(sp), initial_void_ratio(sp, "interior")
-    assert outline == g["void_ratio"] == initial_void_ratio(sp, "outline")
-    assert interior == g["void_ratio_interior"]
-    assert 0.0 < interior < outline - 0.01                 # 200 pentagons: ~0.02-0.035 apart
-    with pytest.raises(ValueError, match=r"definition = 'direct': allowed \['interior', 'outline'\]"):
+    assert outline == initial_void_ratio(sp, "outline")
+    assert 0.0 < interior < outline - 0.01                 # 200 pentagons: 0.012-0.035 apart
+    with pytest.raises(ValueError, match=r"definition = 'direct': allowed values "
+                                         r"\('outline', 'interior'\)"):
         initial_void_ratio(sp, "direct")
 
 
