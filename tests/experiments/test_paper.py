@@ -826,7 +826,7 @@ def test_a_member_specimen_consolidated_to_a_target_void_ratio_is_cached_and_loa
     # densest, and a warning naming it, the key and why; the validation reports its e0
     dense = Protocol("size_effect", (60,), 1, seed=4, target_void_ratio=0.05,
                      pluviation={"gravity": 5000.0, "max_steps": 60000}, consolidation=short)
-    with pytest.warns(UserWarning, match=r"size_60_rep_0\.nc: e0 = 0\.\d+ .* target_void_ratio "
+    with pytest.warns(UserWarning, match=r"size_60_rep_0\.nc: e0 \(outline\) = 0\.\d+ .* target_void_ratio "
                                          r"0\.05; the nearest, at friction 0 \(the densest"):
         path = member_specimen(dense, dense.members()[0], tmp_path / "dense")
     a = Specimen.load(path).attrs
