@@ -27,16 +27,17 @@ void_ratio_definition: interior
 # then releases the springs at release_friction; e0 is searched on the release friction, from
 # release_friction on (the spring stage runs once for all trials). The deposit's friction sets
 # the density the springs keep: restrained 800s from deposits at friction 0 came to interior
-# e0 0.13-0.14 whatever the frictions, from one at 0.5 to 0.174 (2026-12-24,
-# docs/experiments.md). The former protocol (align_bedding false, rotation free,
+# e0 0.13-0.14 whatever the frictions; from deposits at 0.5 they reached 0.173 only with
+# releases at 0.06-0.13, which turned the particles (anisotropy -3 to -21 %); from deposits at
+# 0.3 with releases at 0.12-0.3 (1-4 trials), -2 to -15 % (2026-12-24, docs/experiments.md). The former protocol (align_bedding false, rotation free,
 # consolidation_friction 0.03, outline e0: the runs kept before 2026-12-24) reached its e0 but
 # turned the 200-pentagon specimens' long axes by up to 11 deg and cut every specimen's
 # anisotropy by 18-38 %.
-deposition_friction: 0.5
+deposition_friction: 0.3
 align_bedding: true
 consolidation_rotation: restrained
 consolidation_friction: 0.0    # the spring stage's
-release_friction: 0.2          # the e0 search's first trial
+release_friction: 0.3          # the e0 search's first trial
 void_ratio_slope: 0.09         # d e0 / d release friction: the search's second trial (the sweep's)
 delta: 0.0
 seed: 0

@@ -577,8 +577,8 @@ def test_target_void_ratio_reaches_the_protocol_and_a_bad_one_names_its_key():
     default = protocol(*former)
     assert "friction" not in default.pluviation and "rotation" not in default.consolidation
     assert not default.align_bedding
-    now = protocol()           # the bedding sweep's way, from a deposit rained at friction 0.5
-    assert now.align_bedding and "friction" not in now.pluviation
+    now = protocol()           # the bedding sweep's way, from a deposit rained at friction 0.3
+    assert now.align_bedding and now.pluviation["friction"] == 0.3
     # e0 on the interior definition: another protocol than the outline's
     assert now.void_ratio_definition == "interior"
     assert protocol("experiment.void_ratio_definition=outline").digest() != now.digest()
@@ -597,7 +597,7 @@ def test_target_void_ratio_reaches_the_protocol_and_a_bad_one_names_its_key():
     for overrides in (("scale=smoke",), ("experiment.target_void_ratio=null",),
                       ("experiment.void_ratio_definition=outline",)):
         assert "void_ratio_definition" not in plan_attrs(*overrides)
-    assert now.consolidation == {"rotation": "restrained", "release_friction": 0.2}
+    assert now.consolidation == {"rotation": "restrained", "release_friction": 0.3}
     assert now.consolidation_friction == 0.0 and now.searched_friction == "release_friction"
     assert now.void_ratio_slope == 0.09
     spring = protocol("experiment.void_ratio_searched=compaction")
