@@ -24,11 +24,12 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import __version__
-from .checks import check_range
+from .checks import check_choice, check_range
 from .engine import (ContactDamping, ContactFriction, ContactLaw, Gravity, LineWall, LocalDamping,
                      Particles, RotationRestraint, Scene, Simulation, WallServo)
 from .geometry import ShapeTable, nearest_angle, pentagon_shape_table
 from .io.checkpoint import StageCheckpoint
+from .measure.global_measures import VOID_RATIO_DEFINITIONS
 from .presets import FABRICATION as _F
 
 WALL_NAMES = ("bottom", "right", "top", "left")
@@ -651,10 +652,6 @@ def _servo_compress(specimen: Specimen, sigma0, kn, friction, tolerance, kinetic
     return out, attrs
 
 
-#: e0's definitions: the name in :func:`initial_void_ratio` -> global.nc's variable
-VOID_RATIO_DEFINITIONS = {"outline": "void_ratio", "interior": "void_ratio_interior"}
-
-
 def initial_void_ratio(specimen: Specimen, definition: str = "outline") -> float:
     """The void ratio a biaxial test of ``specimen`` starts from: global.nc's first frame.
 
@@ -671,9 +668,7 @@ def initial_void_ratio(specimen: Specimen, definition: str = "outline") -> float
     from .loading import BiaxialTest
     from .measure.global_measures import Reference, global_measures
 
-    if definition not in VOID_RATIO_DEFINITIONS:
-        raise ValueError(f"definition = {definition!r}: allowed values "
-                         f"{tuple(VOID_RATIO_DEFINITIONS)}")
+    check_choice("definition", definition, VOID_RATIO_DEFINITIONS)
     # only the outline at step 0 is read: an inertial number valid at any sigma0 and size
     test = BiaxialTest(specimen, sigma3=float(specimen.attrs.get("sigma0", 100e3)),
                        inertial_number=1e-3,
@@ -757,9 +752,7 @@ def consolidate_to_void_ratio(specimen: Specimen, target: float, sigma0: float =
     friction = check_range("friction", friction, 0.0)
     if searched not in ("friction", "release_friction"):
         raise ValueError(f"searched = {searched!r}: allowed 'friction' or 'release_friction'")
-    if definition not in VOID_RATIO_DEFINITIONS:
-        raise ValueError(f"definition = {definition!r}: allowed values "
-                         f"{tuple(VOID_RATIO_DEFINITIONS)}")
+    check_choice("definition", definition, VOID_RATIO_DEFINITIONS)
     first = friction
     if searched == "release_friction":
         if consolidation.get("rotation") != "restrained":

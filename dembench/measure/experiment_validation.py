@@ -34,7 +34,9 @@ from pathlib import Path
 
 import numpy as np
 
+from ..checks import check_choice
 from ._common import MeasureError
+from .global_measures import VOID_RATIO_DEFINITIONS
 from . import statistics as st
 
 PAPER = {
@@ -712,10 +714,9 @@ def specimen_fitness(ds) -> dict:
         return np.asarray(ds[name].transpose(factor, "replicate").values, dtype=np.float64)
 
     # e0 on the definition the experiment consolidated to (plan attrs; outline when absent)
-    definition = ds.attrs.get("void_ratio_definition", "outline")
-    if definition not in ("outline", "interior"):
-        raise MeasureError(f"attribute void_ratio_definition = {definition!r}: allowed values "
-                           f"('outline', 'interior')")
+    definition = check_choice("attribute void_ratio_definition",
+                              ds.attrs.get("void_ratio_definition", "outline"),
+                              VOID_RATIO_DEFINITIONS, error=MeasureError)
     e0_outline, e0_interior = grid("initial_void_ratio"), grid("initial_void_ratio_interior")
     e0 = e0_interior if definition == "interior" else e0_outline
     measured, aniso = grid("delta_measured"), grid("anisotropy")

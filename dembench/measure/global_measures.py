@@ -71,6 +71,9 @@ from ..geometry import polar_second_moment, signed_area
 from ._common import MeasureError
 from .fabric import contact_fabric, coordination_number, love_weber_stress, orientation_fabric
 
+#: the definitions of the void ratio an initial e0 is judged on -> the variable that holds it
+VOID_RATIO_DEFINITIONS = {"outline": "void_ratio", "interior": "void_ratio_interior"}
+
 UNITS = {
     "axial_strain": ("1", "axial strain (H0 - H) / H0, compression positive (the loading's "
                           "platen value if given, else the outline's)"),

@@ -299,7 +299,7 @@ def test_the_void_ratio_search_places_its_second_trial_by_the_slope(monkeypatch)
     sp = consolidate_to_void_ratio(None, 0.173, friction=0.2, slope=0.09, definition="interior")
     assert seen == {"interior"} and sp.attrs["void_ratio_definition"] == "interior"
     assert tried(0.173, 0.2, 0.09)[1]["void_ratio_definition"] == "outline"
-    with pytest.raises(ValueError, match=r"definition = 'box': allowed values \('outline', 'interior'\)"):
+    with pytest.raises(ValueError, match=r"definition = 'box': allowed values 'outline', 'interior'"):
         consolidate_to_void_ratio(None, 0.17, definition="box")
 
 
@@ -311,7 +311,7 @@ def test_the_interior_initial_void_ratio_leaves_out_the_surface_voids():
     assert outline == initial_void_ratio(sp, "outline")
     assert 0.0 < interior < outline - 0.01                 # 200 pentagons: 0.012-0.035 apart
     with pytest.raises(ValueError, match=r"definition = 'direct': allowed values "
-                                         r"\('outline', 'interior'\)"):
+                                         r"'outline', 'interior'"):
         initial_void_ratio(sp, "direct")
 
 
