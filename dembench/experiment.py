@@ -24,14 +24,15 @@ import json
 import math
 import time
 import warnings
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 
 import numpy as np
 
-from .checks import check_range
+from .checks import check_choice, check_range
 from .geometry import nearest_angle
-from .presets import FABRICATION, LOADING, MATERIAL
+from .presets import (DEPOSIT_NORMAL_STIFFNESS, FABRICATION, LOADING, MATERIAL,
+                      PAPER_FABRICATION)
 
 KINDS = ("size_effect", "bedding_sweep")
 #: the factor dimension of each experiment (docs/experiments.md)
@@ -85,6 +86,10 @@ def _label(x) -> str:
 @dataclass
 class Protocol:
     """How an experiment's specimens are made (the paper's Examples I and II).
+
+    :meth:`paper` gives the seed paper's protocol of either experiment, the one
+    ``python experiments/paper.py`` runs; the constructor's defaults are only the
+    library's building blocks (one free consolidation, no e0 target, no alignment).
 
     Parameters
     ----------
@@ -178,8 +183,10 @@ class Protocol:
         if self.void_ratio_slope is not None and not 0.0 < self.void_ratio_slope < math.inf:
             raise ValueError(f"void_ratio_slope = {self.void_ratio_slope!r}: allowed range "
                              f"(0, inf), or None to bracket from friction 0")
-        from .specimen import RATTLER_MODES
+        from .specimen import RATTLER_MODES, ROTATION_MODES
 
+        check_choice("consolidation.rotation", self.consolidation.get("rotation", "free"),
+                     ROTATION_MODES)
         if self.void_ratio_searched not in (None, *FRICTION_ATTRIBUTE):
             raise ValueError(f"void_ratio_searched = {self.void_ratio_searched!r}: allowed values "
                              f"{tuple(FRICTION_ATTRIBUTE)}, or None (the release's friction for a "
@@ -234,6 +241,71 @@ class Protocol:
                 raise ValueError(f"n_particles = {self.n_particles!r}: the bedding sweep's "
                                  f"specimen size, allowed range >= 10")
             self.n_particles = int(self.n_particles)
+
+    @classmethod
+    def paper(cls, kind: str, factors, replicates: int = 3, *, pluviation: dict | None = None,
+              consolidation: dict | None = None, **changes) -> "Protocol":
+        """The seed paper's protocol of ``kind``: the specimens ``experiments/paper.py`` makes.
+
+        Parameters
+        ----------
+        kind : "size_effect" or "bedding_sweep"
+        factors : numbers of particles (size effect) or bedding angles, deg (sweep)
+        replicates : independent deposits, >= 1
+        pluviation, consolidation : further keyword arguments of ``dembench.specimen.pluviate``
+            and ``consolidate``; they win over the ones made from the settings below
+        **changes : a :class:`dembench.presets.PaperFabrication` setting (default: the
+            experiment's, ``presets.SIZE_EFFECT`` or ``presets.BEDDING_SWEEP``),
+            ``consolidation_rattlers`` ("excluded" or "included"), or another field of
+            Protocol (``n_particles``, required for the sweep; ``delta``, ``sigma0``...)
+
+        Returns
+        -------
+        Protocol, with the digest of the same experiment made by its Hydra command.
+
+        Examples
+        --------
+        >>> Protocol.paper("size_effect", (800, 400, 200)).target_void_ratio
+        0.173
+        >>> Protocol.paper("bedding_sweep", (0, 45, 90), n_particles=200).seed
+        100
+        """
+        from .specimen import RAIN_DEFAULTS, RATTLER_MODES, RELEASE_FRICTION, ROTATION_MODES
+
+        check_choice("kind", kind, KINDS)
+        chosen = asdict(PAPER_FABRICATION[kind])
+        own = {f.name for f in fields(cls)} - {"kind", "factors", "replicates", "pluviation",
+                                                "consolidation"} - set(chosen)
+        unknown = sorted(set(changes) - set(chosen) - own - {"consolidation_rattlers"})
+        if unknown:
+            raise TypeError(f"Protocol.paper: {', '.join(unknown)}: not a setting; allowed "
+                            f"{', '.join(sorted({*chosen, *own, 'consolidation_rattlers'}))}")
+        chosen.update({k: v for k, v in changes.items() if k in chosen})
+        rattlers = check_choice("consolidation_rattlers",
+                                changes.get("consolidation_rattlers", "excluded"), RATTLER_MODES)
+        rotation = check_choice("consolidation_rotation", chosen.pop("consolidation_rotation"),
+                                ROTATION_MODES)
+        rain = dict(spread=FABRICATION.spread, mean_size=FABRICATION.mean_size,
+                    size_range=tuple(FABRICATION.size_range),
+                    aspect_ratio=FABRICATION.aspect_ratio,
+                    normal_stiffness=DEPOSIT_NORMAL_STIFFNESS, density=MATERIAL.density)
+        held = {}
+        # pluviate's and consolidate's own defaults are left out of the dicts, so that the
+        # experiments made before these settings existed keep their digests
+        deposition_friction = chosen.pop("deposition_friction")
+        if deposition_friction != RAIN_DEFAULTS["friction"]:
+            rain["friction"] = deposition_friction
+        release_friction = chosen.pop("release_friction")
+        if rotation != "free":
+            held["rotation"] = rotation
+            if release_friction != RELEASE_FRICTION:
+                held["release_friction"] = release_friction
+        if rattlers != "excluded":
+            held["rattlers"] = rattlers
+        rain.update(pluviation or {})
+        held.update(consolidation or {})
+        return cls(kind=kind, factors=tuple(factors), replicates=replicates, pluviation=rain,
+                   consolidation=held, **chosen, **{k: v for k, v in changes.items() if k in own})
 
     @property
     def searched_friction(self) -> str:

@@ -121,6 +121,70 @@ class Fabrication:
     seed: int = 0
 
 
+@dataclass(frozen=True)
+class PaperFabrication:
+    """How one of the seed paper's experiments makes its specimens from its deposits.
+
+    ``dembench.experiment.Protocol.paper`` builds an experiment on these, and the
+    experiments' configs (conf/experiment/<kind>.yaml) take them as their defaults, so a
+    notebook and ``python experiments/paper.py`` make the same specimens (the same
+    ``Protocol.digest``). docs/experiments.md ("Keeping the bedding", and the size effect's
+    specimens and e0) has the measurements behind each value.
+
+    Attributes
+    ----------
+    seed : replicate r's deposit is pluviated with seed + r
+    deposition_friction : interparticle friction while the deposit rains: it sets the
+        density a restrained consolidation keeps
+    release_friction : restrained consolidation: the release's friction, the e0 search's
+        first trial
+    void_ratio_definition : the definition e0 is judged on ("outline": global.nc's
+        ``void_ratio``; "interior": its ``void_ratio_interior``, without the surface voids,
+        whose share grows as a specimen shrinks)
+    bedding_tolerance : deg, or None: a sweep's specimen further than this off delta is cut
+        again (the size effect's B and C are cut from A and cannot be)
+    align_bedding : turn the cut so that its long axes point at delta
+    consolidation_rotation : "restrained" (torsional springs while compacting, then the
+        release) or "free"
+    consolidation_friction : the compaction's friction (the spring stage's when restrained)
+    target_void_ratio : e0 every specimen is consolidated to (the seed paper's 0.173)
+    void_ratio_tolerance : accepted |e0 - target_void_ratio|
+    void_ratio_slope : d e0 / d friction that places the search's second trial
+    bedding_attempts : cuts at most per specimen with ``bedding_tolerance``
+    """
+
+    seed: int
+    deposition_friction: float
+    release_friction: float
+    void_ratio_definition: str
+    bedding_tolerance: float | None
+    align_bedding: bool = True
+    consolidation_rotation: str = "restrained"
+    consolidation_friction: float = 0.0
+    target_void_ratio: float | None = 0.173
+    void_ratio_tolerance: float = 0.005
+    void_ratio_slope: float | None = 0.09
+    bedding_attempts: int = 3
+
+
+SIZE_EFFECT = PaperFabrication(seed=0, deposition_friction=0.3, release_friction=0.3,
+                               void_ratio_definition="interior", bedding_tolerance=None)
+"""Example I: deposits at friction 0.3, released from 0.3 on; e0 on the interior, since B and
+C are smaller than A and the outline's surface voids would weigh more in them (the reduced run
+of 2026-12-24: e0, bedding and anisotropy kept in 9, 9 and 8 of 9 specimens)."""
+
+BEDDING_SWEEP = PaperFabrication(seed=100, deposition_friction=0.0, release_friction=0.2,
+                                 void_ratio_definition="outline", bedding_tolerance=2.0)
+"""Example II: one size, so the outline's surface share is common to every member; dense
+deposits (friction 0) released from 0.2 on; a specimen more than 2 deg off delta is cut again."""
+
+PAPER_FABRICATION = {"size_effect": SIZE_EFFECT, "bedding_sweep": BEDDING_SWEEP}
+"""Each experiment's :class:`PaperFabrication`, by ``Protocol.kind``."""
+
+DEPOSIT_NORMAL_STIFFNESS = 1e9
+"""k_n while a deposit rains, Pa: the shipped specimen's (only the deposit's fabric is kept; the
+specimens are consolidated at the test's stiffness)."""
+
 FABRICATION = Fabrication()
 """The shipped specimen's fabrication: ``dembench.specimen``'s defaults and the experiments'
 ``FABRICATION_DEFAULTS`` (a specimen made with ``specimen.path=null``)."""

@@ -30,6 +30,7 @@ from .engine import (ContactDamping, ContactFriction, ContactLaw, Gravity, LineW
 from .geometry import ShapeTable, nearest_angle, pentagon_shape_table
 from .io.checkpoint import StageCheckpoint
 from .measure.global_measures import VOID_RATIO_DEFINITIONS
+from .presets import DEPOSIT_NORMAL_STIFFNESS, MATERIAL
 from .presets import FABRICATION as _F
 
 WALL_NAMES = ("bottom", "right", "top", "left")
@@ -207,8 +208,8 @@ def _specimen_arrays(specimen: "Specimen"):
 
 RAIN_DEFAULTS = dict(width=None, height_to_width=_F.height_to_width, spread=_F.spread,
                      mean_size=_F.mean_size, size_range=_F.size_range,
-                     aspect_ratio=_F.aspect_ratio, density=2650.0,
-                     normal_stiffness=1e9, friction=0.5, gravity=500.0, restitution=0.2, seed=0)
+                     aspect_ratio=_F.aspect_ratio, density=MATERIAL.density,
+                     normal_stiffness=DEPOSIT_NORMAL_STIFFNESS, friction=0.5, gravity=500.0, restitution=0.2, seed=0)
 """The rain's settings (``pluviate``'s defaults), shared with :func:`fall_steps`."""
 
 

@@ -66,7 +66,8 @@ from typing import Any, Dict, List, Optional
 from hydra.experimental.callback import Callback
 
 from dembench.checks import check_range
-from dembench.presets import FABRICATION, LOADING, MATERIAL
+from dembench.presets import (DEPOSIT_NORMAL_STIFFNESS, FABRICATION, LOADING, MATERIAL,
+                              PAPER_FABRICATION, SIZE_EFFECT)
 
 MAX_INERTIAL_NUMBER = 0.1
 #: particle-steps per second of one core assumed for the first estimate of a run's time,
@@ -472,36 +473,41 @@ class ScaleConfig:
 
 @dataclass
 class ExperimentConfig:
-    """Examples I and II of the seed paper (dembench.experiment.Protocol)."""
+    """Examples I and II of the seed paper (dembench.experiment.Protocol.paper).
+
+    The fabrication settings' defaults are each experiment's own (dembench.presets.SIZE_EFFECT
+    and BEDDING_SWEEP): conf/experiment/<kind>.yaml extends the schema node
+    ``<kind>_schema`` that :func:`register_paper` stores with them.
+    """
 
     kind: str = "size_effect"           # size_effect | bedding_sweep
     scales: Dict[str, ScaleConfig] = field(default_factory=dict)
     delta: float = 0.0                  # size effect: the bedding angle, deg
-    seed: int = 0                       # replicate r's deposit is pluviated with seed + r
+    seed: int = SIZE_EFFECT.seed        # replicate r's deposit is pluviated with seed + r
     height_to_width: float = FABRICATION.height_to_width
     # free: the e0 search's first trial; restrained: the spring stage's
-    consolidation_friction: float = FABRICATION.consolidation_friction
-    consolidation_rotation: str = "free"   # free | restrained (dembench.specimen.consolidate)
-    release_friction: float = 0.5       # restrained: the release's friction (the e0 search's first)
+    consolidation_friction: float = SIZE_EFFECT.consolidation_friction
+    consolidation_rotation: str = SIZE_EFFECT.consolidation_rotation   # free | restrained
+    release_friction: float = SIZE_EFFECT.release_friction  # restrained: the e0 search's first
     consolidation_rattlers: str = "excluded"  # included: consolidation waits for them (before 2026-12-23)
-    deposition_friction: float = 0.5    # interparticle friction while pluviating
-    align_bedding: bool = False         # turn so the trimmed fabric points at delta (trim_at_bedding)
-    bedding_tolerance: Optional[float] = None  # sweep: cut again when consolidated > this off delta, deg
-    bedding_attempts: int = 3           # cuts at most per specimen with bedding_tolerance
-    target_void_ratio: Optional[float] = 0.173  # e0 every specimen is consolidated to; null: off
-    void_ratio_tolerance: float = 0.005
-    void_ratio_slope: Optional[float] = None  # d e0/d friction placing the search's second trial; null: friction 0
+    deposition_friction: float = SIZE_EFFECT.deposition_friction  # while pluviating
+    align_bedding: bool = SIZE_EFFECT.align_bedding  # turn so the cut's fabric points at delta
+    bedding_tolerance: Optional[float] = SIZE_EFFECT.bedding_tolerance  # sweep: cut again beyond, deg
+    bedding_attempts: int = SIZE_EFFECT.bedding_attempts  # cuts at most per specimen then
+    target_void_ratio: Optional[float] = SIZE_EFFECT.target_void_ratio  # e0; null: one consolidation
+    void_ratio_tolerance: float = SIZE_EFFECT.void_ratio_tolerance
+    void_ratio_slope: Optional[float] = SIZE_EFFECT.void_ratio_slope  # d e0/d friction; null: friction 0
     # the friction e0 is searched on: release (restrained) | compaction (the spring stage's for a
     # restrained consolidation, repeated per trial); null: release if restrained, else compaction
     void_ratio_searched: Optional[str] = None
     # the definition target_void_ratio is on: outline (global.nc's void_ratio) | interior
     # (void_ratio_interior: without the surface voids, whose share depends on the size)
-    void_ratio_definition: str = "outline"
+    void_ratio_definition: str = SIZE_EFFECT.void_ratio_definition
     spread: float = FABRICATION.spread  # deposition: long-axis spread, deg
     mean_size: float = FABRICATION.mean_size  # m
     size_range: List[float] = field(default_factory=lambda: list(FABRICATION.size_range))
     aspect_ratio: float = FABRICATION.aspect_ratio
-    deposit_normal_stiffness: float = 1e9   # the shipped specimen's deposition stiffness, Pa
+    deposit_normal_stiffness: float = DEPOSIT_NORMAL_STIFFNESS   # Pa
 
 
 @dataclass
@@ -538,4 +544,8 @@ def register_paper():
     """Store the experiments' schema in Hydra's ConfigStore (as ``paper_schema``)."""
     from hydra.core.config_store import ConfigStore
 
-    ConfigStore.instance().store(name="paper_schema", node=PaperConfig)
+    store = ConfigStore.instance()
+    store.store(name="paper_schema", node=PaperConfig)
+    for kind, fabrication in PAPER_FABRICATION.items():
+        store.store(group="experiment", name=f"{kind}_schema",
+                    node=ExperimentConfig(kind=kind, **dataclasses.asdict(fabrication)))

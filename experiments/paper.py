@@ -103,8 +103,7 @@ def protocol_of(cfg: PaperConfig):
         raise ConfigError(f"invalid configuration:\n  scale = {cfg.scale!r}: allowed values "
                           f"{sorted(e.scales)} (experiment.scales)")
     s = e.scales[cfg.scale]
-    from dembench.specimen import (RAIN_DEFAULTS, RATTLER_MODES, RELEASE_FRICTION, ROTATION_MODES,
-                                   VOID_RATIO_DEFINITIONS)
+    from dembench.specimen import RATTLER_MODES, ROTATION_MODES, VOID_RATIO_DEFINITIONS
 
     for key, allowed in (("consolidation_rotation", ROTATION_MODES),
                          ("consolidation_rattlers", RATTLER_MODES),
@@ -121,35 +120,24 @@ def protocol_of(cfg: PaperConfig):
     pluviation = dict(spread=e.spread, mean_size=e.mean_size, size_range=tuple(e.size_range),
                       aspect_ratio=e.aspect_ratio, normal_stiffness=e.deposit_normal_stiffness,
                       density=cfg.material.density)
-    consolidation = {}
-    # only when not the library's defaults: the protocols (and digests) of the experiment
-    # folders made before these keys existed stay as they were
-    if e.deposition_friction != RAIN_DEFAULTS["friction"]:
-        pluviation["friction"] = e.deposition_friction
-    if e.consolidation_rotation != "free":
-        consolidation["rotation"] = e.consolidation_rotation
-        if e.release_friction != RELEASE_FRICTION:
-            consolidation["release_friction"] = e.release_friction
-    if e.consolidation_rattlers != "excluded":
-        consolidation["rattlers"] = e.consolidation_rattlers
-    pluviation.update(dict(s.pluviation))          # a scale's own keys win
-    consolidation.update(dict(s.consolidation))
+    pluviation.update(s.pluviation)                # a scale's own keys win
     try:
-        return Protocol(kind=e.kind, factors=tuple(s.factors), replicates=s.replicates,
-                        n_particles=s.n_particles, delta=e.delta, seed=e.seed,
-                        height_to_width=e.height_to_width, sigma0=cfg.loading.sigma3,
-                        consolidation_friction=e.consolidation_friction,
-                        target_void_ratio=e.target_void_ratio if s.void_ratio_search else None,
-                        void_ratio_tolerance=e.void_ratio_tolerance,
-                        void_ratio_slope=e.void_ratio_slope,
-                        void_ratio_searched=SEARCHED.get(e.void_ratio_searched),
-                        void_ratio_definition=e.void_ratio_definition,
-                        normal_stiffness=cfg.material.normal_stiffness,
-                        pluviation=pluviation, consolidation=consolidation,
-                        align_bedding=bool(e.align_bedding),
-                        bedding_tolerance=e.bedding_tolerance,
-                        bedding_attempts=e.bedding_attempts if s.bedding_attempts is None
-                        else s.bedding_attempts)
+        return Protocol.paper(
+            e.kind, tuple(s.factors), s.replicates, pluviation=pluviation,
+            consolidation=dict(s.consolidation), n_particles=s.n_particles, delta=e.delta,
+            seed=e.seed, height_to_width=e.height_to_width, sigma0=cfg.loading.sigma3,
+            normal_stiffness=cfg.material.normal_stiffness,
+            deposition_friction=e.deposition_friction,
+            consolidation_rotation=e.consolidation_rotation,
+            consolidation_friction=e.consolidation_friction,
+            release_friction=e.release_friction, consolidation_rattlers=e.consolidation_rattlers,
+            target_void_ratio=e.target_void_ratio if s.void_ratio_search else None,
+            void_ratio_tolerance=e.void_ratio_tolerance, void_ratio_slope=e.void_ratio_slope,
+            void_ratio_searched=SEARCHED.get(e.void_ratio_searched),
+            void_ratio_definition=e.void_ratio_definition, align_bedding=bool(e.align_bedding),
+            bedding_tolerance=e.bedding_tolerance,
+            bedding_attempts=e.bedding_attempts if s.bedding_attempts is None
+            else s.bedding_attempts)
     except ValueError as exc:
         # Protocol's messages start with the key: a scale's own, or the experiment's
         key = str(exc).split(" ", 1)[0].rstrip(":")

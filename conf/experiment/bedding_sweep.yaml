@@ -7,38 +7,40 @@
 #   reduced  200 pentagons, 7 angles, 3 replicates, to 24 % (predicted ~1 h on 2 free cores:
 #            the issue's time target; ~10 diameters wide)
 #   smoke    100 pentagons, 0 / 45 / 90 deg, 2 replicates, to 2 % (the test suite)
-kind: bedding_sweep
+# The settings of how the specimens are made are the library's (dembench/presets.py,
+# BEDDING_SWEEP; dembench.experiment.Protocol.paper builds the same protocol in a notebook),
+# which the schema node bedding_sweep_schema (experiments/_config.py) carries, so they are
+# stated once; `python experiments/paper.py experiment=bedding_sweep --cfg job` prints them;
+# override any with experiment.<key>=<value>:
+#   deposition_friction 0 (dense, with its bedding); align_bedding true; bedding_tolerance 2 and
+#   bedding_attempts 3; consolidation_rotation restrained; consolidation_friction 0 (the spring
+#   stage's); release_friction 0.2 (the e0 search's first trial); void_ratio_slope 0.09;
+#   target_void_ratio 0.173 on void_ratio_definition outline (global.nc's void_ratio: one size,
+#   so the surface voids' share is common to every member), void_ratio_tolerance 0.005; seed 100.
 # How the specimens are made (docs/experiments.md, "Keeping the bedding"): the deposit rains at
-# deposition_friction (0: dense, with its bedding); align_bedding turns it by delta plus the
-# smallest correction (within 10 deg) that points the trimmed specimen's long axes at delta
-# (dembench.specimen.trim_at_bedding: a cut of a few hundred pentagons is otherwise off by
-# up to 9 deg); consolidation_rotation restrained compacts with a torsional spring on every
-# particle at consolidation_friction, then releases the springs at release_friction.
-# Every specimen is consolidated to the paper's e0 = 0.173 (within void_ratio_tolerance, on
-# global.nc's definition) by searching the friction that sets it: the release's for a
-# restrained consolidation (from release_friction on), else the compaction's (from
-# consolidation_friction on). null: one consolidation, whatever e0 it gives. A specimen that
-# misses the target is used as it is, with a warning (void_ratio_reached = 0).
+# deposition_friction; align_bedding turns it by delta plus the smallest correction (within 10
+# deg) that points the trimmed specimen's long axes at delta (dembench.specimen.trim_at_bedding:
+# a cut of a few hundred pentagons is otherwise off by up to 9 deg); consolidation_rotation
+# restrained compacts with a torsional spring on every particle at consolidation_friction, then
+# releases the springs at release_friction.
+# Every specimen is consolidated to the paper's e0 = 0.173 (within void_ratio_tolerance) by
+# searching the friction that sets it: the release's for a restrained consolidation (from
+# release_friction on), else the compaction's (from consolidation_friction on). null: one
+# consolidation, whatever e0 it gives. A specimen that misses the target is used as it is, with
+# a warning (void_ratio_reached = 0).
+# A consolidated specimen more than bedding_tolerance (deg) off delta is replaced by another cut
+# of the deposit (moved across its width by a quarter of it, alternately to either side), up to
+# bedding_attempts cuts; the first within the tolerance is kept, else the nearest. null: the
+# first cut, whatever its bedding (the runs kept before 2026-12-23).
+# The search's second trial goes where void_ratio_slope (d e0 / d release friction) puts the
+# target (the reduced sweep of 2026-12-23: 0.067-0.124, median 0.090, from the first trial to
+# the kept one), rather than to friction 0, whose release took ~5 x the steps of another.
 # The former protocol (deposition_friction 0.5, align_bedding false, rotation free,
 # consolidation_friction 0.03, and bedding_tolerance null) reached e0 but left 19 of the reduced
 # sweep's 21 specimens more than 2 deg off delta.
-target_void_ratio: 0.173
-deposition_friction: 0.0
-align_bedding: true
-# A consolidated specimen more than bedding_tolerance (deg) off delta is replaced by another
-# cut of the deposit (moved across its width by a quarter of it, alternately to either side),
-# up to bedding_attempts cuts; the first within the tolerance is kept, else the nearest.
-# null: the first cut, whatever its bedding (the runs kept before 2026-12-23)
-bedding_tolerance: 2.0
-bedding_attempts: 3
-consolidation_rotation: restrained
-consolidation_friction: 0.0    # the spring stage's
-release_friction: 0.2          # the e0 search's first trial
-# The search's second trial goes where this d e0 / d release friction puts the target (the
-# reduced sweep of 2026-12-23: 0.067-0.124, median 0.090, from the first trial to the kept one),
-# rather than to friction 0, whose release took ~5 x the steps of another. null: friction 0
-void_ratio_slope: 0.09
-seed: 100
+defaults:
+  - bedding_sweep_schema
+  - _self_
 scales:
   full:
     factors: [0, 15, 30, 45, 60, 75, 90]

@@ -649,6 +649,59 @@ def test_target_void_ratio_reaches_the_protocol_and_a_bad_one_names_its_key():
         protocol("experiment=bedding_sweep", "experiment.align_bedding=false")
 
 
+def test_the_librarys_paper_protocol_is_the_commands_at_every_scale():
+    """A notebook's Protocol.paper makes the specimens the Hydra command makes (one digest)."""
+    from hydra import compose, initialize_config_dir
+    from omegaconf import OmegaConf
+
+    import _config
+    import paper
+    from dembench import presets
+
+    _config.register()
+    _config.register_paper()
+    paper._register_resolvers()
+    for kind in ("size_effect", "bedding_sweep"):
+        for scale in ("full", "medium", "reduced", "smoke"):
+            with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
+                cfg = OmegaConf.to_object(compose("paper", overrides=[f"experiment={kind}",
+                                                                      f"scale={scale}"]))
+            s = cfg.experiment.scales[scale]
+            library = Protocol.paper(
+                kind, s.factors, s.replicates, n_particles=s.n_particles,
+                pluviation=s.pluviation, consolidation=s.consolidation,
+                **({} if s.void_ratio_search else {"target_void_ratio": None}),
+                **({} if s.bedding_attempts is None else {"bedding_attempts": s.bedding_attempts}))
+            command = paper.protocol_of(cfg)
+            assert library == command and library.digest() == command.digest(), (kind, scale)
+        # the config's fabrication keys are the presets' (stated once)
+        e = cfg.experiment
+        assert {k: getattr(e, k) for k in presets.PaperFabrication.__dataclass_fields__} == \
+            vars(presets.PAPER_FABRICATION[kind])
+    assert Protocol.paper("size_effect", (800,)).void_ratio_definition == "interior"
+    assert Protocol.paper("bedding_sweep", (0,), n_particles=200).void_ratio_definition == "outline"
+    # a setting the constructor names is passed on; a changed deposit friction reaches the rain
+    changed = Protocol.paper("size_effect", (800, 400), 2, deposition_friction=0.0, delta=30.0,
+                             consolidation_rattlers="included")
+    assert changed.pluviation["friction"] == 0.0 and changed.delta == 30.0
+    assert changed.consolidation == {"rotation": "restrained", "release_friction": 0.3,
+                                     "rattlers": "included"}
+    free = Protocol.paper("size_effect", (800,), consolidation_rotation="free",
+                          deposition_friction=0.5)
+    assert free.consolidation == {} and "friction" not in free.pluviation
+    with pytest.raises(TypeError, match=r"Protocol\.paper: deposit_friction: not a setting; "
+                                        r"allowed .*deposition_friction"):
+        Protocol.paper("size_effect", (800,), deposit_friction=0.3)
+    with pytest.raises(ValueError, match=r"consolidation_rotation = 'locked': allowed values "
+                                         r"'free', 'restrained'"):
+        Protocol.paper("size_effect", (800,), consolidation_rotation="locked")
+    with pytest.raises(ValueError, match=r"kind = 'sweep': allowed values"):
+        Protocol.paper("sweep", (0,))
+    with pytest.raises(ValueError, match=r"consolidation\.rotation = 'locked': allowed values"):
+        Protocol(kind="size_effect", factors=(800,), replicates=1,
+                 consolidation={"rotation": "locked"})
+
+
 def test_the_plans_cpu_time_leaves_out_the_probes_wait():
     """On a loaded machine a step's wall time includes waiting for a core; its CPU time does not."""
     from hydra import compose, initialize_config_dir
