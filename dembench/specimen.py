@@ -209,7 +209,8 @@ def _specimen_arrays(specimen: "Specimen"):
 RAIN_DEFAULTS = dict(width=None, height_to_width=_F.height_to_width, spread=_F.spread,
                      mean_size=_F.mean_size, size_range=_F.size_range,
                      aspect_ratio=_F.aspect_ratio, density=MATERIAL.density,
-                     normal_stiffness=DEPOSIT_NORMAL_STIFFNESS, friction=0.5, gravity=500.0, restitution=0.2, seed=0)
+                     normal_stiffness=DEPOSIT_NORMAL_STIFFNESS, friction=0.5, gravity=500.0,
+                     restitution=0.2, seed=0)
 """The rain's settings (``pluviate``'s defaults), shared with :func:`fall_steps`."""
 
 

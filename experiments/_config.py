@@ -541,7 +541,9 @@ class PaperConfig:
 
 
 def register_paper():
-    """Store the experiments' schema in Hydra's ConfigStore (as ``paper_schema``)."""
+    """Store the experiments' schema in Hydra's ConfigStore: ``paper_schema``, and in the group
+    ``experiment`` one node per experiment with its fabrication settings (``<kind>_schema``,
+    from dembench.presets.PAPER_FABRICATION), which conf/experiment/<kind>.yaml extends."""
     from hydra.core.config_store import ConfigStore
 
     store = ConfigStore.instance()
