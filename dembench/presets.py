@@ -26,6 +26,7 @@ data/specimen_1500_delta0_kn3e9.nc is consolidated at :data:`MATERIAL`'s.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -90,6 +91,17 @@ class Loading:
     ramp_strain: float = 2e-3
     perturbation: float = 0.0
     final_axial_strain: float = 0.15
+
+    def strain_rate_at(self, sigma3: float, density_scaling: float) -> float:
+        """The axial strain rate, 1/s, that keeps this loading's inertial number at ``sigma3``
+        (Pa) and ``density_scaling``, for particles of the same size and density.
+
+        I = rate d sqrt(scaling rho / sigma3), so the rate goes as sqrt(sigma3 / scaling):
+        1.25 1/s at the presets' 100 kPa and scaling 100 (exactly), 0.395 at 10 kPa. The
+        accuracy study measured its errors at the presets' I, not at the rate.
+        """
+        return self.axial_strain_rate * math.sqrt(sigma3 / self.sigma3 * self.density_scaling
+                                                  / density_scaling)
 
 
 @dataclass(frozen=True)

@@ -27,7 +27,7 @@ material.friction, platen_friction [0, 10]                     10 is sliding-fre
 material.stiffness_ratio           (0, 1]
 material.restitution               (0, 1]
 loading.sigma3                     (0, 1e9] Pa                 grains crush far below 1 GPa
-loading.axial_strain_rate          (0, ...] 1/s with the inertial number <= 0.1
+loading.axial_strain_rate          (0, ...] 1/s, I <= 0.1         null: the presets' I at sigma3
 loading.final_axial_strain         (0, 0.5]
 loading.time_step                  (0, critical step]
 loading.safety_factor              (0, 1]
@@ -131,7 +131,9 @@ class LoadingConfig:
     """The biaxial loading; defaults: ``dembench.presets.LOADING`` (the fast preset)."""
 
     sigma3: float = LOADING.sigma3                      # confining stress (membrane), Pa
-    axial_strain_rate: float = LOADING.axial_strain_rate  # 1/s (I = 2e-3 with the scaling)
+    # 1/s; null: the presets' inertial number (2e-3) at sigma3 and density_scaling, 1.25 at
+    # 100 kPa and scaling 100 (dembench.presets.LOADING.strain_rate_at; strain_rate() below)
+    axial_strain_rate: Optional[float] = None
     final_axial_strain: float = LOADING.final_axial_strain
     time_step: Optional[float] = None   # s; default safety_factor x critical step
     safety_factor: float = LOADING.safety_factor        # of the network and damping-aware step
@@ -140,6 +142,12 @@ class LoadingConfig:
     lateral: str = LOADING.lateral      # "membrane" (flexible) or "walls" (rigid, a baseline)
     perturbation: float = LOADING.perturbation  # rms initial velocity / platen speed: a replicate
     perturbation_seed: int = 0
+
+    def strain_rate(self) -> float:
+        """``axial_strain_rate``, or when null the presets' inertial number's rate at sigma3."""
+        if self.axial_strain_rate is not None:
+            return self.axial_strain_rate
+        return LOADING.strain_rate_at(self.sigma3, self.density_scaling)
 
 
 @dataclass
@@ -239,7 +247,8 @@ def check_ranges(cfg: BiaxialConfig):
     _range(e, "material.stiffness_ratio", m.stiffness_ratio, 0.0, 1.0, low_open=True)
     _range(e, "material.restitution", m.restitution, 0.0, 1.0, low_open=True)
     _range(e, "loading.sigma3", ld.sigma3, 0.0, 1e9, low_open=True)
-    _range(e, "loading.axial_strain_rate", ld.axial_strain_rate, 0.0, low_open=True)
+    if ld.axial_strain_rate is not None:       # null: the presets' I at sigma3
+        _range(e, "loading.axial_strain_rate", ld.axial_strain_rate, 0.0, low_open=True)
     _range(e, "loading.final_axial_strain", ld.final_axial_strain, 0.0, 0.5, low_open=True)
     if ld.time_step is not None:
         _range(e, "loading.time_step", ld.time_step, 0.0, low_open=True)
@@ -397,7 +406,7 @@ def duration_text(t: float) -> str:
 def inertial_number(cfg: BiaxialConfig) -> float:
     """I = rate d sqrt(rho_scaled / sigma3), with the mean particle size d."""
     s, m, ld = cfg.specimen, cfg.material, cfg.loading
-    return ld.axial_strain_rate * s.mean_size * math.sqrt(m.density * ld.density_scaling
+    return ld.strain_rate() * s.mean_size * math.sqrt(m.density * ld.density_scaling
                                                           / ld.sigma3)
 
 

@@ -182,7 +182,7 @@ class LoadingFactory:
         from dembench.loading import BiaxialTest
 
         m, ld = cfg.material, cfg.loading
-        test = BiaxialTest(specimen, sigma3=ld.sigma3, strain_rate=ld.axial_strain_rate,
+        test = BiaxialTest(specimen, sigma3=ld.sigma3, strain_rate=ld.strain_rate(),
                            friction=m.friction, platen_friction=m.platen_friction,
                            normal_stiffness=m.normal_stiffness,
                            stiffness_ratio=m.stiffness_ratio, restitution=m.restitution,
@@ -244,7 +244,7 @@ def validate(cfg: BiaxialConfig, factory=None, loaded=None) -> float:
     # shortens the step (by ~2 for the shipped one), so this bound errs on the kind side
     check_predicted_time(cfg, cfg.specimen.n_particles,
                          math.ceil(cfg.loading.final_axial_strain
-                                   / (cfg.loading.axial_strain_rate * dt)))
+                                   / (cfg.loading.strain_rate() * dt)))
     return dt
 
 
@@ -611,7 +611,7 @@ class _Run:
         cfg, test, out = self.cfg, self.test, self.out
         frame_every, n_frames = self.status["frame_every"], self.status["n_frames"]
         n = int(self.static["shape_index"].shape[0])
-        increment = cfg.loading.axial_strain_rate * float(test.sim.dt)
+        increment = cfg.loading.strain_rate() * float(test.sim.dt)
         t_loop = time.perf_counter()
         step_start = int(test.sim.step)
         bar = _bar(self.progress, self.status["predicted_steps"], step_start)

@@ -208,7 +208,7 @@ def member_prediction(cfg: PaperConfig, protocol, member, makes_deposit: bool,
     bcfg = member_config(cfg, member, None)
     dt = biaxial.validate(bcfg) * NETWORK_STEP_FACTOR     # checks ranges, step and time too
     shear_steps = math.ceil(bcfg.loading.final_axial_strain
-                            / (bcfg.loading.axial_strain_rate * dt))
+                            / (bcfg.loading.strain_rate() * dt))
     n_dep, aspect = protocol.deposit_size()
     dep = 0
     if makes_deposit:
@@ -310,7 +310,7 @@ def plan_record(cfg: PaperConfig, protocol) -> dict:
     p = asdict(protocol)
     p["factors"] = list(p["factors"])
     attrs = dict(scale=cfg.scale, preset="fast", normal_stiffness=cfg.material.normal_stiffness,
-                 sigma3=cfg.loading.sigma3, axial_strain_rate=cfg.loading.axial_strain_rate,
+                 sigma3=cfg.loading.sigma3, axial_strain_rate=cfg.loading.strain_rate(),
                  safety_factor=cfg.loading.safety_factor,
                  density_scaling=cfg.loading.density_scaling,
                  restitution=cfg.material.restitution, friction=cfg.material.friction,

@@ -3,8 +3,9 @@
 # preset, docs/accuracy_cost.md), which the schema (experiments/_config.py, LoadingConfig)
 # takes as its defaults, so they are stated once; `python experiments/biaxial.py --cfg job`
 # prints them:
-#   sigma3 100e3 Pa; axial_strain_rate 1.25 1/s (with density_scaling 100 the inertial number
-#   is 2e-3); final_axial_strain 0.15; time_step null (safety_factor x the critical step);
+#   sigma3 100e3 Pa; axial_strain_rate null: the presets' inertial number 2e-3 at sigma3 and
+#   density_scaling (1.25 1/s at 100 kPa and scaling 100, x sqrt(sigma3 / 100 kPa) at other
+#   stresses: the accuracy study measured its errors at that I); final_axial_strain 0.15; time_step null (safety_factor x the critical step);
 #   safety_factor 0.7 (of the critical step of the contacts, dashpots included);
 #   density_scaling 100 (quasi-static: inertia x 100; the inertial number is reported);
 #   local_damping 0; perturbation 0 and perturbation_seed 0 (rms of random initial

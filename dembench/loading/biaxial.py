@@ -36,8 +36,9 @@ class BiaxialTest:
     specimen : Specimen, consolidated (its box gives the platen positions)
     sigma3 : lateral (confining) stress, Pa, > 0
     strain_rate : nominal axial strain rate, 1/s, > 0. Default (with ``inertial_number``
-        None too): 1.25, which with the default density scaling gives I = 2e-3 on the
-        shipped specimen
+        None too): the presets' inertial number at ``sigma3`` and ``density_scaling``
+        (``presets.LOADING.strain_rate_at``): 1.25 at 100 kPa and scaling 100, which gives
+        I = 2e-3 on the shipped specimen, and x sqrt(sigma3 / 100 kPa) at other stresses
     inertial_number : I = strain_rate * d_mean * sqrt(rho_scaled / sigma3), instead of
         ``strain_rate`` (give one of them); must stay <= 0.1 (quasi-static needs <= 1e-3
         without density scaling)
@@ -91,17 +92,19 @@ class BiaxialTest:
         if lateral not in ("membrane", "walls"):
             raise ValueError(f"lateral = {lateral!r}: allowed values 'membrane', 'walls'")
         self.lateral = lateral
+        density_scaling = check_range("density_scaling", density_scaling, 1.0)
         rho = float(np.mean(specimen.density)) * density_scaling
         d = specimen.mean_size
         if strain_rate is not None and inertial_number is not None:
             raise ValueError(f"strain_rate = {strain_rate!r} and inertial_number = "
-                             f"{inertial_number!r}: give one of them (or neither: strain "
-                             f"rate {LOADING.axial_strain_rate} 1/s)")
+                             f"{inertial_number!r}: give one of them (or neither: the "
+                             f"presets' inertial number, strain rate "
+                             f"{LOADING.axial_strain_rate} 1/s at {LOADING.sigma3:g} Pa)")
         if inertial_number is not None:
             check_range("inertial_number", inertial_number, 0.0, 0.1, low_open=True)
             strain_rate = inertial_number / (d * np.sqrt(rho / self.sigma3))
         elif strain_rate is None:
-            strain_rate = LOADING.axial_strain_rate
+            strain_rate = LOADING.strain_rate_at(self.sigma3, density_scaling)
         self.strain_rate = check_range("strain_rate", strain_rate, 0.0, low_open=True)
         self.inertial_number = self.strain_rate * d * np.sqrt(rho / self.sigma3)
         if self.inertial_number > 0.1:

@@ -61,8 +61,32 @@ def test_the_schema_takes_its_defaults_from_the_library():
     main = OmegaConf.to_object(_compose())
     for preset, group in ((MATERIAL, main.material), (LOADING, main.loading)):
         for f in dataclasses.fields(preset):
-            if hasattr(group, f.name):
+            if hasattr(group, f.name) and f.name != "axial_strain_rate":
                 assert getattr(group, f.name) == getattr(preset, f.name), f.name
+    # the rate is the presets' inertial number's at the config's sigma3 (null in the config)
+    assert main.loading.axial_strain_rate is None
+    assert main.loading.strain_rate() == LOADING.axial_strain_rate == 1.25
+
+
+def test_the_default_strain_rate_keeps_the_presets_inertial_number_at_any_sigma3(specimen_200):
+    """Library and config alike: rate ~ sqrt(sigma3 / scaling), so I stays 2e-3."""
+    from dembench.loading import BiaxialTest
+    from dembench.presets import LOADING
+
+    assert LOADING.strain_rate_at(1e5, 100.0) == 1.25                 # exactly the preset's
+    assert LOADING.strain_rate_at(1e4, 100.0) == pytest.approx(1.25 * 0.1 ** 0.5, rel=1e-15)
+    assert LOADING.strain_rate_at(1e5, 25.0) == pytest.approx(2.5, rel=1e-15)
+    preset = BiaxialTest(specimen_200)
+    for sigma3, scaling in ((1e4, 100.0), (1e6, 100.0), (1e5, 1.0)):
+        test = BiaxialTest(specimen_200, sigma3=sigma3, density_scaling=scaling)
+        assert test.inertial_number == pytest.approx(preset.inertial_number, rel=1e-12)
+        cfg = OmegaConf.to_object(_compose([f"loading.sigma3={sigma3}",
+                                            f"loading.density_scaling={scaling}"]))
+        assert cfg.loading.strain_rate() == test.strain_rate
+    # an explicit rate is kept, in both
+    assert BiaxialTest(specimen_200, sigma3=1e4, strain_rate=1.25).strain_rate == 1.25
+    assert OmegaConf.to_object(_compose(["loading.sigma3=1e4", "loading.axial_strain_rate=1.25"])
+                               ).loading.strain_rate() == 1.25
 
 
 def test_the_library_defaults_build_the_main_jobs_test():
