@@ -171,7 +171,16 @@ def test_the_main_jobs_defaults_are_the_fast_preset():
     from hydra import compose, initialize_config_dir
 
     member = ac.setting_config(ac.PRESETS["fast"])
+    from omegaconf import OmegaConf
+
+    from dembench.presets import LOADING
+
     with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base=None):
         main = compose("biaxial")
     for group in ("material", "loading", "specimen", "output"):
-        assert main[group] == member[group], group
+        ours = OmegaConf.to_container(main[group])
+        if group == "loading":         # null: the rate of the presets' I at its sigma3
+            assert ours["axial_strain_rate"] is None
+            ours["axial_strain_rate"] = LOADING.strain_rate_at(ours["sigma3"],
+                                                               ours["density_scaling"])
+        assert ours == OmegaConf.to_container(member[group]), group
