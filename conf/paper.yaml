@@ -23,6 +23,11 @@ launch:
 member:
   index: null       # set by the experiment's own multirun (one member per job)
 name: paper
+# The fast preset pins the strain rate at 1.25 1/s, its inertial number 2e-3 at its 100 kPa; the
+# experiments keep that inertial number at whatever loading.sigma3 they run at (null: the
+# presets' I, dembench.presets.LOADING.strain_rate_at; 1.25 1/s at 100 kPa, as before)
+loading:
+  axial_strain_rate: null
 
 hydra:
   output_subdir: null

@@ -2,12 +2,15 @@
 
 ``dembench.loading.BiaxialTest`` takes its defaults from :data:`MATERIAL` and
 :data:`LOADING`, and so do the experiments' structured configuration
-(experiments/_config.py, ``MaterialConfig`` and ``LoadingConfig``) and through
-it the main job, so ``BiaxialTest(specimen)`` in a notebook runs the test that
-``python experiments/biaxial.py`` runs on the same specimen.
+(experiments/_config.py, ``MaterialConfig`` and ``LoadingConfig``; its null strain rate is
+:meth:`Loading.strain_rate_at` too) and through it the main job, so
+``BiaxialTest(specimen)`` in a notebook runs the test that ``python experiments/biaxial.py``
+runs on the same specimen. The paper's experiments make their specimens with
+:data:`SIZE_EFFECT` and :data:`BEDDING_SWEEP` (``dembench.experiment.Protocol.paper``).
 
 They are the accuracy study's ``fast`` preset (docs/accuracy_cost.md, member
-``preset_fast``; conf/preset/fast.yaml pins it for the study): k_n / sigma3 =
+``preset_fast``; conf/preset/fast.yaml pins its numbers, the strain rate 1.25 1/s at any
+sigma3 included, for the study and for ``+preset=fast``): k_n / sigma3 =
 3e4, inertial number I = 2e-3 (strain rate 1.25/s with density scaling 100, on
 1 mm pentagons of 2650 kg/m^3 at 100 kPa), time step 0.7 x the critical one,
 restitution 0.2. Against the study's converged reference (k_n / sigma3 = 1e5,
@@ -30,6 +33,8 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+
+from .checks import check_range
 
 
 @dataclass(frozen=True)
@@ -98,8 +103,11 @@ class Loading:
 
         I = rate d sqrt(scaling rho / sigma3), so the rate goes as sqrt(sigma3 / scaling):
         1.25 1/s at the presets' 100 kPa and scaling 100 (exactly), 0.395 at 10 kPa. The
-        accuracy study measured its errors at the presets' I, not at the rate.
+        accuracy study measured its errors at the presets' I, not at the rate. ValueError
+        naming the parameter for sigma3 <= 0 or density_scaling < 1.
         """
+        sigma3 = check_range("sigma3", sigma3, 0.0, low_open=True)
+        density_scaling = check_range("density_scaling", density_scaling, 1.0)
         return self.axial_strain_rate * math.sqrt(sigma3 / self.sigma3 * self.density_scaling
                                                   / density_scaling)
 

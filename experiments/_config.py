@@ -27,7 +27,7 @@ material.friction, platen_friction [0, 10]                     10 is sliding-fre
 material.stiffness_ratio           (0, 1]
 material.restitution               (0, 1]
 loading.sigma3                     (0, 1e9] Pa                 grains crush far below 1 GPa
-loading.axial_strain_rate          (0, ...] 1/s, I <= 0.1         null: the presets' I at sigma3
+loading.axial_strain_rate          (0, ...] 1/s, I <= 0.1      null: the presets' I at sigma3
 loading.final_axial_strain         (0, 0.5]
 loading.time_step                  (0, critical step]
 loading.safety_factor              (0, 1]
@@ -276,7 +276,10 @@ def check_ranges(cfg: BiaxialConfig):
         if not i <= MAX_INERTIAL_NUMBER:
             top = MAX_INERTIAL_NUMBER / (s.mean_size * math.sqrt(
                 m.density * ld.density_scaling / ld.sigma3))
-            e.append(f"loading.axial_strain_rate = {ld.axial_strain_rate!r} 1/s gives the "
+            given = "null (the presets' I at sigma3: " \
+                f"{ld.strain_rate():.4g} 1/s)" if ld.axial_strain_rate is None \
+                else f"{ld.axial_strain_rate!r} 1/s"
+            e.append(f"loading.axial_strain_rate = {given} gives the "
                      f"inertial number I = {i:.3g} (with specimen.mean_size, material.density "
                      f"x loading.density_scaling and loading.sigma3); allowed range "
                      f"(0, {top:.4g}] 1/s for I <= {MAX_INERTIAL_NUMBER}")
@@ -486,7 +489,8 @@ class ExperimentConfig:
 
     The fabrication settings' defaults are each experiment's own (dembench.presets.SIZE_EFFECT
     and BEDDING_SWEEP): conf/experiment/<kind>.yaml extends the schema node
-    ``<kind>_schema`` that :func:`register_paper` stores with them.
+    ``experiment_schema/<kind>`` that :func:`register_paper` stores with them. A new
+    experiment's yaml must extend one too, or it gets the size effect's (the defaults here).
     """
 
     kind: str = "size_effect"           # size_effect | bedding_sweep
@@ -501,11 +505,14 @@ class ExperimentConfig:
     consolidation_rattlers: str = "excluded"  # included: consolidation waits for them (before 2026-12-23)
     deposition_friction: float = SIZE_EFFECT.deposition_friction  # while pluviating
     align_bedding: bool = SIZE_EFFECT.align_bedding  # turn so the cut's fabric points at delta
-    bedding_tolerance: Optional[float] = SIZE_EFFECT.bedding_tolerance  # sweep: cut again beyond, deg
+    # sweep: cut again beyond this many degrees off delta; null: keep the first cut
+    bedding_tolerance: Optional[float] = SIZE_EFFECT.bedding_tolerance
     bedding_attempts: int = SIZE_EFFECT.bedding_attempts  # cuts at most per specimen then
-    target_void_ratio: Optional[float] = SIZE_EFFECT.target_void_ratio  # e0; null: one consolidation
+    # e0 every specimen is consolidated to; null: one consolidation, whatever e0 it gives
+    target_void_ratio: Optional[float] = SIZE_EFFECT.target_void_ratio
     void_ratio_tolerance: float = SIZE_EFFECT.void_ratio_tolerance
-    void_ratio_slope: Optional[float] = SIZE_EFFECT.void_ratio_slope  # d e0/d friction; null: friction 0
+    # d e0 / d friction placing the search's second trial; null: friction 0 for it
+    void_ratio_slope: Optional[float] = SIZE_EFFECT.void_ratio_slope
     # the friction e0 is searched on: release (restrained) | compaction (the spring stage's for a
     # restrained consolidation, repeated per trial); null: release if restrained, else compaction
     void_ratio_searched: Optional[str] = None
@@ -551,12 +558,12 @@ class PaperConfig:
 
 def register_paper():
     """Store the experiments' schema in Hydra's ConfigStore: ``paper_schema``, and in the group
-    ``experiment`` one node per experiment with its fabrication settings (``<kind>_schema``,
+    ``experiment_schema`` one node per experiment with its fabrication settings (``<kind>``,
     from dembench.presets.PAPER_FABRICATION), which conf/experiment/<kind>.yaml extends."""
     from hydra.core.config_store import ConfigStore
 
     store = ConfigStore.instance()
     store.store(name="paper_schema", node=PaperConfig)
     for kind, fabrication in PAPER_FABRICATION.items():
-        store.store(group="experiment", name=f"{kind}_schema",
+        store.store(group="experiment_schema", name=kind,
                     node=ExperimentConfig(kind=kind, **dataclasses.asdict(fabrication)))

@@ -227,12 +227,14 @@ def load_config(path) -> BiaxialConfig:
 
 
 def validate(cfg: BiaxialConfig, factory=None, loaded=None) -> float:
-    """Every check that comes before simulating (``cfg.specimen`` is resolved in place).
+    """Every check that comes before simulating (``cfg.specimen`` and a null
+    ``cfg.loading.axial_strain_rate`` are resolved in place, so config.yaml records them).
 
     Returns the time step to use. ``loaded`` is the specimen file if already loaded.
     """
     factory = LoadingFactory() if factory is None else factory
     check_ranges(cfg)           # the keys given, before the specimen file is read
+    cfg.loading.axial_strain_rate = cfg.loading.strain_rate()
     if loaded is None:
         loaded = factory.load(cfg)
     resolve_specimen(cfg, None if loaded is None else specimen_file_values(loaded),

@@ -140,7 +140,7 @@ def protocol_of(cfg: PaperConfig):
             else s.bedding_attempts)
     except ValueError as exc:
         # Protocol's messages start with the key: a scale's own, or the experiment's
-        key = str(exc).split(" ", 1)[0].rstrip(":")
+        key = str(exc).split(" ", 1)[0].rstrip(":").split(".")[0]   # consolidation.rotation
         # (bedding_attempts is both: the scale's when it sets one)
         in_scale = key in SCALE_KEYS and (not hasattr(e, key) or getattr(s, key) is not None)
         where = f"experiment.scales.{cfg.scale}." if in_scale else "experiment."

@@ -9,8 +9,8 @@
 #   smoke    100 pentagons, 0 / 45 / 90 deg, 2 replicates, to 2 % (the test suite)
 # The settings of how the specimens are made are the library's (dembench/presets.py,
 # BEDDING_SWEEP; dembench.experiment.Protocol.paper builds the same protocol in a notebook),
-# which the schema node bedding_sweep_schema (experiments/_config.py) carries, so they are
-# stated once; `python experiments/paper.py experiment=bedding_sweep --cfg job` prints them;
+# which the schema node experiment_schema/bedding_sweep (experiments/_config.py) carries, so they
+# are stated once; `python experiments/paper.py experiment=bedding_sweep --cfg job` prints them;
 # override any with experiment.<key>=<value>:
 #   deposition_friction 0 (dense, with its bedding); align_bedding true; bedding_tolerance 2 and
 #   bedding_attempts 3; consolidation_rotation restrained; consolidation_friction 0 (the spring
@@ -39,7 +39,7 @@
 # consolidation_friction 0.03, and bedding_tolerance null) reached e0 but left 19 of the reduced
 # sweep's 21 specimens more than 2 deg off delta.
 defaults:
-  - bedding_sweep_schema
+  - /experiment_schema/bedding_sweep@_here_
   - _self_
 scales:
   full:

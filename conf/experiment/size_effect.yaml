@@ -9,9 +9,9 @@
 #   smoke    200 / 100 / 50, 2 replicates, to 2 %, shortened fabrication (the test suite)
 # The settings of how the specimens are made are the library's (dembench/presets.py,
 # SIZE_EFFECT; dembench.experiment.Protocol.paper builds the same protocol in a notebook), which
-# the schema node size_effect_schema (experiments/_config.py) carries, so they are stated once;
-# `python experiments/paper.py experiment=size_effect --cfg job` prints them; override any with
-# experiment.<key>=<value>:
+# the schema node experiment_schema/size_effect (experiments/_config.py) carries, so they are
+# stated once; `python experiments/paper.py experiment=size_effect --cfg job` prints them;
+# override any with experiment.<key>=<value> (delta 0, the bedding angle, is the schema's):
 #   target_void_ratio 0.173 (the paper's e0; null: one consolidation at consolidation_friction,
 #   whatever e0 it gives), void_ratio_tolerance 0.005; a specimen the search cannot bring within
 #   the tolerance is used, with a warning (void_ratio_reached = 0).
@@ -24,7 +24,7 @@
 #   deposition_friction 0.3; align_bedding true; consolidation_rotation restrained;
 #   consolidation_friction 0 (the spring stage's); release_friction 0.3 (the e0 search's first
 #   trial); void_ratio_slope 0.09 (d e0 / d release friction: the search's second trial, the
-#   sweep's); seed 0; delta 0.
+#   sweep's); seed 0.
 # How the specimens are made (docs/experiments.md, "Keeping the bedding"): the deposit rains
 # at deposition_friction; align_bedding turns it by delta plus the smallest correction (within
 # 10 deg) that points A's long axes at delta, and B and C are cut out of A's centre turned
@@ -40,7 +40,7 @@
 # e0: the runs kept before 2026-12-24) reached its e0 but turned the 200-pentagon specimens'
 # long axes by up to 11 deg and cut every specimen's anisotropy by 18-38 %.
 defaults:
-  - size_effect_schema
+  - /experiment_schema/size_effect@_here_
   - _self_
 scales:
   full:

@@ -38,7 +38,8 @@ class BiaxialTest:
     strain_rate : nominal axial strain rate, 1/s, > 0. Default (with ``inertial_number``
         None too): the presets' inertial number at ``sigma3`` and ``density_scaling``
         (``presets.LOADING.strain_rate_at``): 1.25 at 100 kPa and scaling 100, which gives
-        I = 2e-3 on the shipped specimen, and x sqrt(sigma3 / 100 kPa) at other stresses
+        I = 2e-3 on the shipped specimen, x sqrt(sigma3 / 100 kPa x 100 / density_scaling)
+        otherwise
     inertial_number : I = strain_rate * d_mean * sqrt(rho_scaled / sigma3), instead of
         ``strain_rate`` (give one of them); must stay <= 0.1 (quasi-static needs <= 1e-3
         without density scaling)
@@ -99,7 +100,8 @@ class BiaxialTest:
             raise ValueError(f"strain_rate = {strain_rate!r} and inertial_number = "
                              f"{inertial_number!r}: give one of them (or neither: the "
                              f"presets' inertial number, strain rate "
-                             f"{LOADING.axial_strain_rate} 1/s at {LOADING.sigma3:g} Pa)")
+                             f"{LOADING.axial_strain_rate} 1/s at {LOADING.sigma3:g} Pa and "
+                             f"density scaling {LOADING.density_scaling:g})")
         if inertial_number is not None:
             check_range("inertial_number", inertial_number, 0.0, 0.1, low_open=True)
             strain_rate = inertial_number / (d * np.sqrt(rho / self.sigma3))

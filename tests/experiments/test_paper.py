@@ -541,7 +541,12 @@ def test_slurm_launcher_config_composes_single_threaded_jobs():
     assert "SlurmLauncher" in launcher._target_
     assert launcher.cpus_per_task == 1 and "export NUMBA_NUM_THREADS=1" in launcher.setup
     assert list(cfg.experiment.scales.full.factors) == [18000, 9000, 4500]
-    assert cfg.material.normal_stiffness == 3e9 and cfg.loading.axial_strain_rate == 1.25
+    assert cfg.material.normal_stiffness == 3e9
+    # the fast preset's 1.25 1/s, as the presets' inertial number at the experiment's sigma3
+    from omegaconf import OmegaConf
+
+    loading = OmegaConf.to_object(cfg.loading)
+    assert loading.axial_strain_rate is None and loading.strain_rate() == 1.25
 
 
 def test_target_void_ratio_reaches_the_protocol_and_a_bad_one_names_its_key():
@@ -649,6 +654,21 @@ def test_target_void_ratio_reaches_the_protocol_and_a_bad_one_names_its_key():
         protocol("experiment=bedding_sweep", "experiment.align_bedding=false")
 
 
+#: the digests of main on 2026-12-24, when Protocol.paper took over from protocol_of's own code:
+#: they key the cached specimen files and the kept runs (data/experiments/size_effect_reduced_d03,
+#: bedding_sweep_reduced_recut), so they must not move unless the protocol does
+PAPER_DIGESTS = {
+    ("size_effect", "full"): "d4aa47db8e6a39d2dc66d26523fe1e5f2b2723ff62b7028d8ca97cb676ff7f41",
+    ("size_effect", "medium"): "263fa034f215894a148df0a4387e0a9c72620e089af71f27a6375729aff8dfe6",
+    ("size_effect", "reduced"): "76d6753a02023405fa952a519225b71ffd91fb8ea34b0c08be7fc009f421457c",
+    ("size_effect", "smoke"): "dfd59a6e71b3cf49f235dd794add260a863a4c55d05961019993b67f8a70c09c",
+    ("bedding_sweep", "full"): "7bf10e7dd5214c7e51be6cac7eb32e875ff6468f39514699ec3bd5cc8b8b5d5a",
+    ("bedding_sweep", "medium"): "7acdabcc766fa3fcafdddaa0ec786ca88da9ae8ffaad42edaf31f6ac4e2655fc",
+    ("bedding_sweep", "reduced"): "336e09be02d579650ae1212b998a268edaa80de8f80c543ad02ff4df014561fe",
+    ("bedding_sweep", "smoke"): "4751b2995a677926afeb85c2946bc18bb5a90c70ed0a147ece0a33794f281373",
+}
+
+
 def test_the_librarys_paper_protocol_is_the_commands_at_every_scale():
     """A notebook's Protocol.paper makes the specimens the Hydra command makes (one digest)."""
     from hydra import compose, initialize_config_dir
@@ -673,7 +693,8 @@ def test_the_librarys_paper_protocol_is_the_commands_at_every_scale():
                 **({} if s.void_ratio_search else {"target_void_ratio": None}),
                 **({} if s.bedding_attempts is None else {"bedding_attempts": s.bedding_attempts}))
             command = paper.protocol_of(cfg)
-            assert library == command and library.digest() == command.digest(), (kind, scale)
+            assert library == command, (kind, scale)
+            assert command.digest() == PAPER_DIGESTS[kind, scale], (kind, scale)
         # the config's fabrication keys are the presets' (stated once)
         e = cfg.experiment
         assert {k: getattr(e, k) for k in presets.PaperFabrication.__dataclass_fields__} == \
