@@ -410,7 +410,7 @@ def inertial_number(cfg: BiaxialConfig) -> float:
     """I = rate d sqrt(rho_scaled / sigma3), with the mean particle size d."""
     s, m, ld = cfg.specimen, cfg.material, cfg.loading
     return ld.strain_rate() * s.mean_size * math.sqrt(m.density * ld.density_scaling
-                                                          / ld.sigma3)
+                                                      / ld.sigma3)
 
 
 def check_time_step(cfg: BiaxialConfig, critical_dt: float) -> float:
