@@ -31,8 +31,7 @@ import numpy as np
 
 from .checks import check_choice, check_range
 from .geometry import nearest_angle
-from .presets import (DEPOSIT_NORMAL_STIFFNESS, FABRICATION, LOADING, MATERIAL,
-                      PAPER_FABRICATION)
+from .presets import FABRICATION, LOADING, MATERIAL, PAPER_FABRICATION
 
 KINDS = ("size_effect", "bedding_sweep")
 #: the factor dimension of each experiment (docs/experiments.md)
@@ -285,10 +284,9 @@ class Protocol:
                                 changes.get("consolidation_rattlers", "excluded"), RATTLER_MODES)
         rotation = check_choice("consolidation_rotation", chosen.pop("consolidation_rotation"),
                                 ROTATION_MODES)
-        rain = dict(spread=FABRICATION.spread, mean_size=FABRICATION.mean_size,
-                    size_range=tuple(FABRICATION.size_range),
-                    aspect_ratio=FABRICATION.aspect_ratio,
-                    normal_stiffness=DEPOSIT_NORMAL_STIFFNESS, density=MATERIAL.density)
+        # the rain's fabric and material, stated in the protocol (its digest holds them)
+        rain = {k: RAIN_DEFAULTS[k] for k in ("spread", "mean_size", "size_range",
+                                              "aspect_ratio", "normal_stiffness", "density")}
         held = {}
         # pluviate's and consolidate's own defaults are left out of the dicts, so that the
         # experiments made before these settings existed keep their digests
