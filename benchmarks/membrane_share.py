@@ -11,7 +11,10 @@ computes that share from the stored outlines over the steady half of the test, a
 pressure sigma3, as it is and with each side's chain smoothed by a running mean over
 3 and 10 mean diameters (the platen corners kept): a membrane smooth at the particle
 scale (a chain of membrane particles, a spline) would change the share by the first
-difference; only one smooth at the specimen's scale by the second.
+difference; only one smooth at the specimen's scale by the second. The last column is the
+barrel: the mean width (area / height) over the platens' width, less 1. Where the platens
+hold the specimen's ends (rough platens: the paper's X-shaped bands) the specimen bulges
+between them, and the share is about (sigma3 / sigma1) x (1 - platen width / mean width).
 """
 
 from __future__ import annotations
@@ -45,6 +48,16 @@ def membrane_share(outline: np.ndarray, pressure: float) -> float:
     return float(-np.sum((fy * (mid[:, 1] - yc))[~platen]) / area)
 
 
+def barrel(outline: np.ndarray) -> float:
+    """Mean width (area / height) over the mean length of the two platen segments, less 1."""
+    a, b = outline, np.roll(outline, -1, axis=0)
+    platen = _platens(outline)
+    x, y = outline[:, 0], outline[:, 1]
+    area = 0.5 * abs(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y))
+    height = np.ptp(a[platen, 1])
+    return float(area / height / np.mean(np.abs(b[platen, 0] - a[platen, 0])) - 1.0)
+
+
 def smoothed(outline: np.ndarray, window: float) -> np.ndarray:
     """The outline with each side's x a running mean over ``window`` (m) in y; platens kept."""
     platen = _platens(outline)
@@ -71,8 +84,9 @@ def main(argv=None) -> int:
     from dembench.io.readers import open_trajectory, ragged_offsets, read_frame, read_static
     from dembench.measure.trajectory import Shapes
 
-    print("run | frames | (virial - platen) / platen, measured | outline's share | smoothed 3 d | 10 d")
-    print("---|---:|---:|---:|---:|---:")
+    print("run | frames | (virial - platen) / platen, measured | outline's share | smoothed 3 d | 10 d"
+          " | barrel")
+    print("---|---:|---:|---:|---:|---:|---:")
     for run in args.runs:
         with open_trajectory(run / "trajectory.nc") as ds, \
                 xr.open_dataset(run / "global.nc", engine="netcdf4") as g:
@@ -89,7 +103,8 @@ def main(argv=None) -> int:
                 b = read_frame(ds, k, boundary_offsets=boff, velocities=False, contacts=False).boundary
                 rows.append([g["sigma1_boundary_virial"].values[k] / platen[k] - 1.0,
                              *(membrane_share(o, pressure) / platen[k]
-                               for o in (b, smoothed(b, 3 * d), smoothed(b, 10 * d)))])
+                               for o in (b, smoothed(b, 3 * d), smoothed(b, 10 * d))),
+                             barrel(b)])
         m = np.mean(rows, axis=0)
         print(f"{run} | {len(frames)} | " + " | ".join(f"{100 * v:+.2f} %" for v in m))
     return 0

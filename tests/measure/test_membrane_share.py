@@ -46,3 +46,10 @@ def test_smoothing_removes_a_zigzag_and_keeps_the_bulge_and_the_platens():
         np.abs(rough[inner, 0] - target[inner, 0]))
     assert membrane_share.membrane_share(smooth, p) == pytest.approx(
         membrane_share.membrane_share(target, p), rel=0.02)
+
+
+def test_the_barrel_of_a_bulged_hexagon_is_its_bulge_over_the_platen_width():
+    # area (w + b) h over height h is the mean width w + b; the platens are w wide
+    w, h = 1.0, 2.2
+    for b in (0.0, 0.05, 0.2):
+        assert membrane_share.barrel(_bulged(w, h, b)) == pytest.approx(b / w, rel=1e-12, abs=1e-12)
