@@ -489,11 +489,13 @@ class ExperimentConfig:
 
     The fabrication settings' defaults are each experiment's own (dembench.presets.SIZE_EFFECT
     and BEDDING_SWEEP): conf/experiment/<kind>.yaml extends the schema node
-    ``experiment_schema/<kind>`` that :func:`register_paper` stores with them. A new
-    experiment's yaml must extend one too, or it gets the size effect's (the defaults here).
+    ``experiment_schema/<kind>`` that :func:`register_paper` stores with them, and which names
+    itself in ``fabrication``. A yaml that extends no node (or another kind's) is refused by
+    ``paper.protocol_of`` rather than run with the size effect's settings (the defaults here).
     """
 
     kind: str = "size_effect"           # size_effect | bedding_sweep
+    fabrication: Optional[str] = None   # the experiment_schema node the settings come from
     scales: Dict[str, ScaleConfig] = field(default_factory=dict)
     delta: float = 0.0                  # size effect: the bedding angle, deg
     seed: int = SIZE_EFFECT.seed        # replicate r's deposit is pluviated with seed + r
@@ -566,4 +568,5 @@ def register_paper():
     store.store(name="paper_schema", node=PaperConfig)
     for kind, fabrication in PAPER_FABRICATION.items():
         store.store(group="experiment_schema", name=kind,
-                    node=ExperimentConfig(kind=kind, **dataclasses.asdict(fabrication)))
+                    node=ExperimentConfig(kind=kind, fabrication=kind,
+                                          **dataclasses.asdict(fabrication)))

@@ -103,6 +103,12 @@ def protocol_of(cfg: PaperConfig):
         raise ConfigError(f"invalid configuration:\n  scale = {cfg.scale!r}: allowed values "
                           f"{sorted(e.scales)} (experiment.scales)")
     s = e.scales[cfg.scale]
+    if e.fabrication != e.kind:
+        source = "the schema's class defaults" if e.fabrication is None else \
+            f"the {e.fabrication} experiment's"
+        raise ConfigError(f"invalid configuration:\n  experiment.kind = {e.kind!r}: its fabrication "
+                          f"settings are {source}; extend /experiment_schema/{e.kind}@_here_ in "
+                          f"the experiment's yaml defaults (as conf/experiment/{e.kind}.yaml does)")
     from dembench.specimen import RATTLER_MODES, ROTATION_MODES, VOID_RATIO_DEFINITIONS
 
     for key, allowed in (("consolidation_rotation", ROTATION_MODES),

@@ -652,6 +652,14 @@ def test_target_void_ratio_reaches_the_protocol_and_a_bad_one_names_its_key():
     with pytest.raises(_config.ConfigError, match=r"  experiment\.bedding_tolerance = 2\.0: only the "
                                                   r"bedding sweep with align_bedding"):
         protocol("experiment=bedding_sweep", "experiment.align_bedding=false")
+    # the sweep's kind with the size effect's fabrication (a yaml not extending its schema node,
+    # or kind changed on the command line) is refused, not run with the wrong deposit
+    with pytest.raises(_config.ConfigError, match=r"  experiment\.kind = 'bedding_sweep': its fabrication "
+                                                  r"settings are the size_effect experiment's; extend "
+                                                  r"/experiment_schema/bedding_sweep@_here_"):
+        protocol("experiment.kind=bedding_sweep")
+    with pytest.raises(_config.ConfigError, match=r"the schema's class defaults"):
+        protocol("experiment.fabrication=null")
 
 
 #: the digests of main on 2026-12-24, when Protocol.paper took over from protocol_of's own code:
