@@ -14,7 +14,8 @@ scale (a chain of membrane particles, a spline) would change the share by the fi
 difference; only one smooth at the specimen's scale by the second. The last column is the
 barrel: the mean width (area / height) over the platens' width, less 1. Where the platens
 hold the specimen's ends (rough platens: the paper's X-shaped bands) the specimen bulges
-between them, and the share is about (sigma3 / sigma1) x (1 - platen width / mean width).
+between them; for an outline closed by two horizontal platens the share is exactly
+p x (1 - mean platen width / mean width), over sigma1 in the table.
 """
 
 from __future__ import annotations

@@ -495,7 +495,9 @@ class ExperimentConfig:
     """
 
     kind: str = "size_effect"           # size_effect | bedding_sweep
-    fabrication: Optional[str] = None   # the experiment_schema node the settings come from
+    # the experiment_schema node the settings come from: a label the node sets, which
+    # paper.protocol_of checks against kind (it does not compare the values themselves)
+    fabrication: Optional[str] = None
     scales: Dict[str, ScaleConfig] = field(default_factory=dict)
     delta: float = 0.0                  # size effect: the bedding angle, deg
     seed: int = SIZE_EFFECT.seed        # replicate r's deposit is pluviated with seed + r

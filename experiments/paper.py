@@ -104,11 +104,13 @@ def protocol_of(cfg: PaperConfig):
                           f"{sorted(e.scales)} (experiment.scales)")
     s = e.scales[cfg.scale]
     if e.fabrication != e.kind:
-        source = "the schema's class defaults" if e.fabrication is None else \
+        source = "no experiment's (the schema's class defaults)" if e.fabrication is None else \
             f"the {e.fabrication} experiment's"
-        raise ConfigError(f"invalid configuration:\n  experiment.kind = {e.kind!r}: its fabrication "
-                          f"settings are {source}; extend /experiment_schema/{e.kind}@_here_ in "
-                          f"the experiment's yaml defaults (as conf/experiment/{e.kind}.yaml does)")
+        raise ConfigError(f"invalid configuration:\n  experiment.kind = {e.kind!r}, experiment."
+                          f"fabrication = {e.fabrication!r}: the fabrication settings are {source}; "
+                          f"choose experiment={e.kind} rather than setting experiment.kind, and a "
+                          f"new experiment's yaml extends /experiment_schema/{e.kind}@_here_ (as "
+                          f"conf/experiment/{e.kind}.yaml does)")
     from dembench.specimen import RATTLER_MODES, ROTATION_MODES, VOID_RATIO_DEFINITIONS
 
     for key, allowed in (("consolidation_rotation", ROTATION_MODES),

@@ -654,11 +654,13 @@ def test_target_void_ratio_reaches_the_protocol_and_a_bad_one_names_its_key():
         protocol("experiment=bedding_sweep", "experiment.align_bedding=false")
     # the sweep's kind with the size effect's fabrication (a yaml not extending its schema node,
     # or kind changed on the command line) is refused, not run with the wrong deposit
-    with pytest.raises(_config.ConfigError, match=r"  experiment\.kind = 'bedding_sweep': its fabrication "
-                                                  r"settings are the size_effect experiment's; extend "
-                                                  r"/experiment_schema/bedding_sweep@_here_"):
+    with pytest.raises(_config.ConfigError, match=r"  experiment\.kind = 'bedding_sweep', experiment\."
+                                                  r"fabrication = 'size_effect': the fabrication settings "
+                                                  r"are the size_effect experiment's; choose "
+                                                  r"experiment=bedding_sweep rather than"):
         protocol("experiment.kind=bedding_sweep")
-    with pytest.raises(_config.ConfigError, match=r"the schema's class defaults"):
+    with pytest.raises(_config.ConfigError, match=r"experiment\.fabrication = None: the fabrication "
+                                                  r"settings are no experiment's"):
         protocol("experiment.fabrication=null")
 
 

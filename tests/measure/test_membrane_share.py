@@ -53,3 +53,22 @@ def test_the_barrel_of_a_bulged_hexagon_is_its_bulge_over_the_platen_width():
     w, h = 1.0, 2.2
     for b in (0.0, 0.05, 0.2):
         assert membrane_share.barrel(_bulged(w, h, b)) == pytest.approx(b / w, rel=1e-12, abs=1e-12)
+
+
+def test_the_share_is_the_pressure_times_one_less_the_platen_over_the_mean_width():
+    # an outline closed by two horizontal platens of unequal widths, its sides irregular:
+    # p (1 - mean platen width / mean width) exactly (the pressure's virial is p times the area)
+    rng = np.random.default_rng(3)
+    h, p = 2.0, 1e5
+    y = np.linspace(0.0, h, 30)
+    right = np.column_stack([0.5 + 0.2 * rng.random(30), y])
+    left = np.column_stack([-0.4 - 0.2 * rng.random(30), y])[::-1]
+    right[0, 0], right[-1, 0], left[0, 0], left[-1, 0] = 0.5, 0.45, -0.4, -0.35
+    outline = np.vstack([right, left])             # counter-clockwise, platens at y = 0 and h
+    widths = (0.5 + 0.4, 0.45 + 0.35)             # bottom, top
+    assert membrane_share.barrel(outline) > 0.0
+    share = membrane_share.membrane_share(outline, p)
+    assert share == pytest.approx(p * (1.0 - 1.0 / (1.0 + membrane_share.barrel(outline))), rel=1e-12)
+    x, yy = outline[:, 0], outline[:, 1]
+    area = 0.5 * abs(np.sum(x * np.roll(yy, -1) - np.roll(x, -1) * yy))
+    assert share == pytest.approx(p * (1.0 - np.mean(widths) * h / area), rel=1e-12)
