@@ -12,11 +12,11 @@
 # which the schema node experiment_schema/bedding_sweep (experiments/_config.py) carries, so they
 # are stated once; `python experiments/paper.py experiment=bedding_sweep --cfg job` prints them;
 # override any with experiment.<key>=<value>:
-#   deposition_friction 0 (dense, with its bedding); align_bedding true; bedding_tolerance 2 and
+#   deposition_friction 0.3 (as the size effect's); align_bedding true; bedding_tolerance 2 and
 #   bedding_attempts 3; consolidation_rotation restrained; consolidation_friction 0 (the spring
-#   stage's); release_friction 0.2 (the e0 search's first trial); void_ratio_slope 0.09;
-#   target_void_ratio 0.173 on void_ratio_definition outline (global.nc's void_ratio: one size,
-#   so the surface voids' share is common to every member), void_ratio_tolerance 0.005; seed 100.
+#   stage's); release_friction 0.3 (the e0 search's first trial); void_ratio_slope 0.09;
+#   target_void_ratio 0.173 on void_ratio_definition interior (global.nc's void_ratio_interior,
+#   without the surface voids), void_ratio_tolerance 0.005; seed 100.
 # How the specimens are made (docs/experiments.md, "Keeping the bedding"): the deposit rains at
 # deposition_friction; align_bedding turns it by delta plus the smallest correction (within 10
 # deg) that points the trimmed specimen's long axes at delta (dembench.specimen.trim_at_bedding:
@@ -37,7 +37,11 @@
 # the kept one), rather than to friction 0, whose release took ~5 x the steps of another.
 # The former protocol (deposition_friction 0.5, align_bedding false, rotation free,
 # consolidation_friction 0.03, and bedding_tolerance null) reached e0 but left 19 of the reduced
-# sweep's 21 specimens more than 2 deg off delta.
+# sweep's 21 specimens more than 2 deg off delta. Until 2026-12-24 the deposits rained at friction
+# 0 and were released from 0.2 on with e0 on the outline (experiment.deposition_friction=0
+# experiment.release_friction=0.2 experiment.void_ratio_definition=outline): 13 of 21 first cuts
+# within 2 deg (30 cuts in all), 15 of 21 kept their anisotropy, 55 min for the reduced scale;
+# at friction 0.3, 20 of 21 first cuts (22 cuts in all), 17 kept it, in 38 min.
 defaults:
   - /experiment_schema/bedding_sweep@_here_
   - _self_

@@ -664,18 +664,19 @@ def test_target_void_ratio_reaches_the_protocol_and_a_bad_one_names_its_key():
         protocol("experiment.fabrication=null")
 
 
-#: the digests of main on 2026-12-24, when Protocol.paper took over from protocol_of's own code:
-#: they key the cached specimen files and the kept runs (data/experiments/size_effect_reduced_d03,
-#: bedding_sweep_reduced_recut), so they must not move unless the protocol does
+#: the digests of main on 2026-12-24 (the sweep's since it took the size effect's deposits and
+#: release): they key the cached specimen files and the kept runs
+#: (data/experiments/size_effect_reduced_d03, bedding_sweep_reduced_d03), so they must not move
+#: unless the protocol does
 PAPER_DIGESTS = {
     ("size_effect", "full"): "d4aa47db8e6a39d2dc66d26523fe1e5f2b2723ff62b7028d8ca97cb676ff7f41",
     ("size_effect", "medium"): "263fa034f215894a148df0a4387e0a9c72620e089af71f27a6375729aff8dfe6",
     ("size_effect", "reduced"): "76d6753a02023405fa952a519225b71ffd91fb8ea34b0c08be7fc009f421457c",
     ("size_effect", "smoke"): "dfd59a6e71b3cf49f235dd794add260a863a4c55d05961019993b67f8a70c09c",
-    ("bedding_sweep", "full"): "7bf10e7dd5214c7e51be6cac7eb32e875ff6468f39514699ec3bd5cc8b8b5d5a",
-    ("bedding_sweep", "medium"): "7acdabcc766fa3fcafdddaa0ec786ca88da9ae8ffaad42edaf31f6ac4e2655fc",
-    ("bedding_sweep", "reduced"): "336e09be02d579650ae1212b998a268edaa80de8f80c543ad02ff4df014561fe",
-    ("bedding_sweep", "smoke"): "4751b2995a677926afeb85c2946bc18bb5a90c70ed0a147ece0a33794f281373",
+    ("bedding_sweep", "full"): "f87408c71fd6b083cc117656a83afa54cbf01226ace8ff186cea7169e670f532",
+    ("bedding_sweep", "medium"): "c3444f86c1b4f37db9b24bc354a073e2b26e92ca07bb0feeaf4d2a854c9596c0",
+    ("bedding_sweep", "reduced"): "e84d7831f2669811b2fc8423f17b38aa82b36455e1a38565f717aab24a2c0bc2",
+    ("bedding_sweep", "smoke"): "1ccca0599a8505f285fc0b5db5204b5bc33ec5a62fe77500022d6c612f4e18cf",
 }
 
 
@@ -710,7 +711,8 @@ def test_the_librarys_paper_protocol_is_the_commands_at_every_scale():
         assert {k: getattr(e, k) for k in presets.PaperFabrication.__dataclass_fields__} == \
             vars(presets.PAPER_FABRICATION[kind])
     assert Protocol.paper("size_effect", (800,)).void_ratio_definition == "interior"
-    assert Protocol.paper("bedding_sweep", (0,), n_particles=200).void_ratio_definition == "outline"
+    sweep = Protocol.paper("bedding_sweep", (0,), n_particles=200)
+    assert (sweep.void_ratio_definition, sweep.bedding_tolerance, sweep.seed) == ("interior", 2.0, 100)
     # a setting the constructor names is passed on; a changed deposit friction reaches the rain
     changed = Protocol.paper("size_effect", (800, 400), 2, deposition_friction=0.0, delta=30.0,
                              consolidation_rattlers="included")
