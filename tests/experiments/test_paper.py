@@ -882,9 +882,11 @@ def test_bedding_sweep_smoke_through_submitits_local_executor(tmp_path):
     assert len(list((folder / "deposits").glob("*.nc"))) == 1
     assert ds["band"].size >= 0 and "stress_ratio" in ds
     # the sweep's protocol: each cut turned so that its long axes point at delta (within
-    # trim_at_bedding's 0.25 deg where the 10 deg of correction reach it), then restrained
+    # trim_at_bedding's 0.25 deg where the 10 deg of correction reach it, else the nearest:
+    # 0.36 deg at one angle of this 100-pentagon smoke deposit; tests/loading/test_specimen.py
+    # checks that choice), then restrained
     assert np.all(np.isfinite(ds["bedding_correction"])) and np.all(abs(ds["bedding_correction"]) <= 10)
-    assert float(abs(ds["delta_trimmed"] - ds["delta"]).max()) <= 0.25
+    assert float(abs(ds["delta_trimmed"] - ds["delta"]).max()) <= 0.5
     for sp in (folder / "specimens").glob("*.nc"):
         assert Specimen.load(sp).attrs["rotation"] == "restrained"
 
