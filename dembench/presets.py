@@ -197,8 +197,8 @@ BEDDING_SWEEP = PaperFabrication(seed=100, deposition_friction=0.3, release_fric
                                  void_ratio_definition="interior", bedding_tolerance=2.0)
 """Example II: the size effect's deposits and release; a specimen more than 2 deg off delta is
 cut again (the reduced run of 2026-12-24: bedding, anisotropy kept and e0 in 21, 17 and 21 of
-21 specimens with 22 cuts, in 38 min; deposits at friction 0 released from 0.2
-on, e0 on the outline, kept 20, 15 and 21 with 30 cuts, in 55 min)."""
+21 specimens with 22 cuts, in 38 min; from deposits at friction 0 released from 0.2 on, e0 on
+the outline: 20, 15 and 21 with 30 cuts, in 55 min)."""
 
 PAPER_FABRICATION = {"size_effect": SIZE_EFFECT, "bedding_sweep": BEDDING_SWEEP}
 """Each experiment's :class:`PaperFabrication`, by ``Protocol.kind``."""
