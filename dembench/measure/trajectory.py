@@ -10,7 +10,7 @@ from dataclasses import dataclass
 import numpy as np
 import xarray as xr
 
-from ..frame import VARIABLES, Frame
+from ..frame import ATTRIBUTES, VARIABLES, Frame
 from ..geometry import signed_area
 from ._common import MeasureError
 
@@ -61,8 +61,12 @@ def make_trajectory(shapes: Shapes, frames: list[Frame], attrs=None) -> xr.Datas
     """Assemble frames into a Dataset with the on-disk layout of docs/data-model.md.
 
     Useful for synthetic data and tests; ``step``, velocities, spins, contacts and
-    the outline are included when every frame has them.
+    the outline are included when every frame has them. Dimensions, units and long
+    names are the trajectory writer's (``dembench.io.trajectory``).
     """
+    from ..io.trajectory import (BOUNDARY_VARIABLES, CONTACT_VARIABLES, FRAME_VARIABLES,
+                                 STATIC_VARIABLES)
+
     frames = list(frames)
     if not frames:
         raise MeasureError("frames: at least one frame is needed")
@@ -70,47 +74,36 @@ def make_trajectory(shapes: Shapes, frames: list[Frame], attrs=None) -> xr.Datas
     def have(attr):
         return all(getattr(f, attr) is not None for f in frames)
 
-    def concat(attr):
-        return np.concatenate([getattr(f, attr) for f in frames])
+    def variable(table, name, values):
+        dims, _, units, long_name = table[name]
+        return dims, values, {"units": units, "long_name": long_name}
 
-    particle = (("positions", ("frame", "particle", "xy"), "m", "centroid position"),
-                ("angles", ("frame", "particle"), "rad", "body rotation"),
-                ("velocities", ("frame", "particle", "xy"), "m/s", "centroid velocity"),
-                ("spins", ("frame", "particle"), "rad/s", "angular velocity"))
-    data = {"time": (("frame",), np.array([f.time for f in frames]), {"units": "s", "long_name": "time"})}
-    for attr, dims, units, long_name in particle[:2]:
-        data[VARIABLES[attr]] = (dims, np.stack([getattr(f, attr) for f in frames]),
-                                 {"units": units, "long_name": long_name})
-    data.update({
-        "shape_index": (("particle",), shapes.shape_index, {"units": "1", "long_name": "shape of each particle"}),
-        "local_vertices": (("shape", "vertex", "xy"), shapes.local_vertices,
-                           {"units": "m", "long_name": "body-frame vertices"}),
-        "n_vertices": (("shape",), shapes.n_vertices, {"units": "1", "long_name": "vertex count"}),
-        "shape_area": (("shape",), shapes.shape_area, {"units": "m^2", "long_name": "shape area"}),
-    })
+    def count(values, dim, long_name):
+        return ("frame",), np.array(values, dtype=np.int64), {
+            "units": "1", "long_name": long_name, "sample_dimension": dim}
+
+    data = {"time": variable(FRAME_VARIABLES, "time", np.array([f.time for f in frames]))}
     if have("step"):
-        data["step"] = (("frame",), np.array([f.step for f in frames], dtype=np.int64),
-                        {"units": "1", "long_name": "time step number"})
-    for attr, dims, units, long_name in particle[2:]:
-        if have(attr):
-            data[VARIABLES[attr]] = (dims, np.stack([getattr(f, attr) for f in frames]),
-                                     {"units": units, "long_name": long_name})
+        data["step"] = variable(FRAME_VARIABLES, "step", np.array([f.step for f in frames], dtype=np.int64))
+    for attr in ("positions", "angles", "velocities", "spins"):
+        if attr in ("positions", "angles") or have(attr):
+            name = VARIABLES[attr]
+            data[name] = variable(FRAME_VARIABLES, name, np.stack([getattr(f, attr) for f in frames]))
+    for name, values in (("shape_index", shapes.shape_index), ("local_vertices", shapes.local_vertices),
+                         ("n_vertices", shapes.n_vertices), ("shape_area", shapes.shape_area)):
+        data[name] = variable(STATIC_VARIABLES, name, values)
     if all(f.has_contacts for f in frames):
-        data["contact_count"] = (("frame",), np.array([f.contact_i.shape[0] for f in frames]),
-                                 {"units": "1", "long_name": "contacts per frame",
-                                  "sample_dimension": "contact"})
-        for attr, dims, units in (("contact_i", ("contact",), "1"), ("contact_j", ("contact",), "1"),
-                                  ("contact_point", ("contact", "xy"), "m"),
-                                  ("contact_force", ("contact", "xy"), "N/m"),
-                                  ("contact_normal", ("contact", "xy"), "1"),
-                                  ("contact_overlap", ("contact",), "m^2")):
+        data["contact_count"] = count([f.contact_i.shape[0] for f in frames], "contact",
+                                      "contacts in each frame")
+        for name in CONTACT_VARIABLES:
+            attr = ATTRIBUTES[name]
             if have(attr):
-                data[VARIABLES[attr]] = (dims, concat(attr), {"units": units})
+                data[name] = variable(CONTACT_VARIABLES, name,
+                                      np.concatenate([getattr(f, attr) for f in frames]))
     if have("boundary"):
-        data["boundary_count"] = (("frame",), np.array([len(f.boundary) for f in frames]),
-                                  {"units": "1", "long_name": "outline vertices per frame",
-                                   "sample_dimension": "boundary_vertex"})
-        data[VARIABLES["boundary"]] = (("boundary_vertex", "xy"), concat("boundary"),
-                                       {"units": "m", "long_name": "specimen outline"})
+        data["boundary_count"] = count([len(f.boundary) for f in frames],
+                                       "boundary_vertex", "vertices of the specimen outline in each frame")
+        data["boundary"] = variable(BOUNDARY_VARIABLES, "boundary",
+                                    np.concatenate([f.boundary for f in frames]))
     return xr.Dataset({k: xr.Variable(*v) for k, v in data.items()},
                       coords={"xy": ["x", "y"]}, attrs=dict(attrs or {}))

@@ -108,6 +108,25 @@ def test_every_variable_has_units_and_long_name_and_is_compressed(tmp_path, rng)
         assert ds["spin"].attrs["units"] == "rad s-1"
 
 
+def test_make_trajectory_has_the_written_files_layout_and_attributes(tmp_path, rng):
+    from dembench.measure.trajectory import Shapes, make_trajectory
+
+    p = tmp_path / "t.nc"
+    frames = _write(p, [2, 0, 3], rng)
+    st = _static()
+    made = make_trajectory(Shapes(st["shape_index"], st["local_vertices"], st["n_vertices"],
+                                  st["shape_area"]), frames)
+    with open_trajectory(p) as ds:
+        for name, var in made.variables.items():
+            if name == "xy":
+                continue
+            assert name in ds.variables, name
+            assert var.dims == ds[name].dims, name
+            for key in ("units", "long_name", "sample_dimension"):
+                assert var.attrs.get(key) == ds[name].attrs.get(key), (name, key)
+            np.testing.assert_array_equal(var.values, ds[name].values, err_msg=name)
+
+
 def test_mapping_config_is_stored_as_json(tmp_path, rng):
     p = tmp_path / "t.nc"
     _write(p, [1], rng, config={"loading": {"sigma3": 1e5}})
