@@ -833,9 +833,13 @@ def membrane_loads(owner, vert, wv, pos, pressure, side, y_bottom, y_top, out):
     """Pressure on the membrane polyline, as point loads at its vertices.
 
     A segment a-b carries pressure * |b - a| along its inward normal, half at
-    each end; halves at platen ends are not applied (the platens cannot move
-    sideways). ``side`` is +1 on the right, -1 on the left. Adds (fx, fy,
-    torque) to ``out`` (N, 3) and returns the load's total x component (N/m).
+    each end. An end strip (from a platen to the first or last chain vertex)
+    carries its whole load at its vertex: the platen end acts on no particle,
+    and a load left there would leave the two sides' loads unbalanced (a net
+    sideways force of ~1 % of the lateral load at 200 pentagons) and the
+    specimen short of the pressure. ``side`` is +1 on the right, -1 on the left.
+    Adds (fx, fy, torque) to ``out`` (N, 3) and returns the load's total x
+    component (N/m).
     """
     px, py, pid = membrane_polyline(owner, vert, wv, y_bottom, y_top)
     total = 0.0
@@ -848,6 +852,8 @@ def membrane_loads(owner, vert, wv, pos, pressure, side, y_bottom, y_top, out):
         total += fx
         for e in range(2):
             q = s + e
+            if pid[q] < 0:          # a platen end: its half goes to the strip's vertex
+                q = s + 1 - e
             i = pid[q]
             if i < 0:
                 continue

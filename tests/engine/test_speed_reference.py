@@ -1,7 +1,9 @@
 """Bitwise reference trajectories: engine speed work must not change a single bit.
 
 ``speed_reference.npz`` was written by ``python tests/engine/test_speed_reference.py``
-from the engine as it was before the speed work of issue 9 (main at 5e8d5b3). Two
+from the engine as it was before the speed work of issue 9 (main at 5e8d5b3), and
+written again on 2026-12-24 when the membrane's end strips got their loads (the pile's
+arrays unchanged, the biaxial scene's moved). Two
 scenes: a frictional, damped pile with gravity, a servo wall and a polygon (segment)
 wall, and the biaxial test of the shipped specimen (membrane, moving platens). Both
 are stepped with the serial and with the parallel kernels; every state array must

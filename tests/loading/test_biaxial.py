@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 import shapely
 
-from dembench.engine import ContactLaw, Scene, Simulation
+from dembench.engine import ContactLaw, MembranePressure, Scene, Simulation
 from dembench.loading import BiaxialTest
 from dembench.presets import BIAXIAL_BEFORE_PRESETS
 from dembench.specimen import Specimen
@@ -101,9 +101,11 @@ def test_the_membrane_holds_sigma3_and_the_platens_friction_adds_to_it(specimen)
     for bt in (rough, smooth):
         bt.run(1500)
         membrane = bt.membrane_stress_tensor()
-        # short by the loads on the end points at the platens, which act on no particle:
-        # measured -0.10 % on the shipped specimen at the start and 0.08-0.30 % RMS over 8 %
-        assert membrane[0, 0] == pytest.approx(1e5, rel=5e-3)
+        # every load acts on a particle (the end strips' at their vertices): exact, and the
+        # two sides balance, no net sideways push (before: -0.10 % and ~0.4-1 % of p H)
+        assert membrane[0, 0] == pytest.approx(1e5, rel=1e-12)
+        force = bt.sim.effect(MembranePressure).force
+        assert abs(force[:, 0].sum()) < 1e-12 * 1e5 * bt.height
         platens = bt.boundary_stress_tensor() - membrane
         assert platens[0, 0] == pytest.approx(0.0, abs=1e-9 * 1e5) if bt is smooth \
             else abs(platens[0, 0]) > 1e-4 * 1e5

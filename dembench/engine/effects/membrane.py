@@ -109,8 +109,10 @@ class Membrane(Operation):
             px, py, pid = K.membrane_polyline(self.chain[c], self.chain[c + 1], wv, yb, yt)
             t = np.column_stack([np.diff(px), np.diff(py)])
             f = 0.5 * self.effect.pressure * side * np.column_stack([-t[:, 1], t[:, 0]])
+            segment = np.arange(len(f))
             for e in (0, 1):
-                q = np.arange(len(f)) + e
+                # as membrane_loads: a platen end's half at the strip's other end
+                q = np.where(pid[segment + e] < 0, segment + 1 - e, segment + e)
                 ok = pid[q] >= 0
                 pts.append(np.column_stack([px[q], py[q]])[ok])
                 forces.append(f[ok])
