@@ -22,7 +22,8 @@ step follows the network bound, whose eigenvalues came from LAPACK's ``eigvalsh`
 which differs in the last bits between an AVX-512 and an AVX2 machine (the test
 failed from step 550 on the latter). They now come from a Jacobi kernel of IEEE
 operations (``kernels.largest_scaled_eigenvalues``); the other scenes' bits did not
-change.
+change. ``biaxial_membrane``'s entries were made again on 2026-12-24, and only they, when
+the membrane's end strips got their loads (``kernels.membrane_loads``).
 
 Every 50 steps a SHA-256 digest of the state is compared; at the end the full
 arrays are compared with ``np.array_equal`` (and their largest difference is
