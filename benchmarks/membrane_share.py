@@ -25,6 +25,8 @@ from pathlib import Path
 
 import numpy as np
 
+from dembench.geometry import signed_area
+
 
 def _platens(outline: np.ndarray) -> np.ndarray:
     """(M,) bool: which segments (point k to k + 1) are the platens, the long horizontal ones."""
@@ -40,8 +42,7 @@ def membrane_share(outline: np.ndarray, pressure: float) -> float:
     """
     a, b = outline, np.roll(outline, -1, axis=0)
     t, mid = b - a, 0.5 * (a + b)
-    x, y = outline[:, 0], outline[:, 1]
-    area = 0.5 * abs(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y))
+    area = abs(signed_area(outline))
     platen = _platens(outline)
     yc = 0.5 * (a[platen, 1].min() + a[platen, 1].max())
     # force on a side segment: pressure x length along the inward normal (-t_y, t_x)
@@ -53,10 +54,8 @@ def barrel(outline: np.ndarray) -> float:
     """Mean width (area / height) over the mean length of the two platen segments, less 1."""
     a, b = outline, np.roll(outline, -1, axis=0)
     platen = _platens(outline)
-    x, y = outline[:, 0], outline[:, 1]
-    area = 0.5 * abs(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y))
     height = np.ptp(a[platen, 1])
-    return float(area / height / np.mean(np.abs(b[platen, 0] - a[platen, 0])) - 1.0)
+    return float(abs(signed_area(outline)) / height / np.mean(np.abs(b[platen, 0] - a[platen, 0])) - 1.0)
 
 
 def smoothed(outline: np.ndarray, window: float) -> np.ndarray:
