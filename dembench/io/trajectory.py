@@ -77,6 +77,12 @@ BOUNDARY_VARIABLES = {
                  "specimen outline (platens and membrane), polygon vertices in order"),
 }
 
+# count variable: (the ragged dimension it counts per frame, long_name)
+RAGGED_COUNTS = {
+    "contact_count": ("contact", "contacts in each frame"),
+    "boundary_count": ("boundary_vertex", "vertices of the specimen outline in each frame"),
+}
+
 FIELDS = ("velocities", "spins", "contacts", "boundary")
 
 _CHUNK_ROWS = 1 << 14
@@ -158,11 +164,9 @@ class TrajectoryWriter(OpenFile):
                     var = ds.createVariable(name, dtype, dims, chunksizes=chunks, **comp)
                 var.setncatts({"units": units, "long_name": long_name})
             if "contacts" in fields:
-                _ragged(ds, "contact", "contact_count", "contacts in each frame",
-                        CONTACT_VARIABLES, comp)
+                _ragged(ds, "contact_count", CONTACT_VARIABLES)
             if "boundary" in fields:
-                _ragged(ds, "boundary_vertex", "boundary_count",
-                        "vertices of the specimen outline in each frame", BOUNDARY_VARIABLES, comp)
+                _ragged(ds, "boundary_count", BOUNDARY_VARIABLES)
             ds.setncattr(VALID_FRAMES, 0)
             ds.setncattr(VALID_CONTACTS, 0)
             ds.setncattr(VALID_BOUNDARY, 0)
@@ -275,11 +279,12 @@ def _field_present(ds, field):
     return VARIABLES[field] in ds.variables
 
 
-def _ragged(ds, dim, count_name, count_long_name, variables, comp):
+def _ragged(ds, count_name, variables):
     # No compression here: these chunks are shared by consecutive frames, and a
     # compressed chunk is re-encoded and rewritten whole on every append, so a crash
     # in the middle of it would corrupt frames already synced. Uncompressed, an
     # append rewrites old bytes with identical values at most.
+    dim, count_long_name = RAGGED_COUNTS[count_name]
     ds.createDimension(dim, None)
     cnt = ds.createVariable(count_name, "i8", ("frame",), chunksizes=(1024,))
     cnt.setncatts({"units": "1", "long_name": count_long_name, "sample_dimension": dim})

@@ -65,7 +65,7 @@ def make_trajectory(shapes: Shapes, frames: list[Frame], attrs=None) -> xr.Datas
     names are the trajectory writer's (``dembench.io.trajectory``).
     """
     from ..io.trajectory import (BOUNDARY_VARIABLES, CONTACT_VARIABLES, FRAME_VARIABLES,
-                                 STATIC_VARIABLES)
+                                 RAGGED_COUNTS, STATIC_VARIABLES)
 
     frames = list(frames)
     if not frames:
@@ -78,7 +78,8 @@ def make_trajectory(shapes: Shapes, frames: list[Frame], attrs=None) -> xr.Datas
         dims, _, units, long_name = table[name]
         return dims, values, {"units": units, "long_name": long_name}
 
-    def count(values, dim, long_name):
+    def count(name, values):
+        dim, long_name = RAGGED_COUNTS[name]
         return ("frame",), np.array(values, dtype=np.int64), {
             "units": "1", "long_name": long_name, "sample_dimension": dim}
 
@@ -93,16 +94,14 @@ def make_trajectory(shapes: Shapes, frames: list[Frame], attrs=None) -> xr.Datas
                          ("n_vertices", shapes.n_vertices), ("shape_area", shapes.shape_area)):
         data[name] = variable(STATIC_VARIABLES, name, values)
     if all(f.has_contacts for f in frames):
-        data["contact_count"] = count([f.contact_i.shape[0] for f in frames], "contact",
-                                      "contacts in each frame")
+        data["contact_count"] = count("contact_count", [f.contact_i.shape[0] for f in frames])
         for name in CONTACT_VARIABLES:
             attr = ATTRIBUTES[name]
             if have(attr):
                 data[name] = variable(CONTACT_VARIABLES, name,
                                       np.concatenate([getattr(f, attr) for f in frames]))
     if have("boundary"):
-        data["boundary_count"] = count([len(f.boundary) for f in frames],
-                                       "boundary_vertex", "vertices of the specimen outline in each frame")
+        data["boundary_count"] = count("boundary_count", [len(f.boundary) for f in frames])
         data["boundary"] = variable(BOUNDARY_VARIABLES, "boundary",
                                     np.concatenate([f.boundary for f in frames]))
     return xr.Dataset({k: xr.Variable(*v) for k, v in data.items()},
