@@ -537,10 +537,13 @@ VARIANT_N = 4500
 def env_variants():
     """Other threading settings for the headline case, as environment variables.
 
-    ``dembench._numba`` sets OMP_WAIT_POLICY=PASSIVE unless it is set; an empty
-    value gives libgomp's own default (spin, then sleep; it warns on stderr).
+    ``dembench._numba`` sets OMP_WAIT_POLICY=PASSIVE and GOMP_SPINCOUNT=1000 unless
+    they are set. GOMP_SPINCOUNT=0 gives PASSIVE alone (sleep at once: the default
+    before 2026-12-24); empty values give libgomp's own default (300,000 spins, then
+    sleep; it warns on stderr).
     """
-    out = {"libgomp's default wait policy": dict(OMP_WAIT_POLICY=""),
+    out = {"PASSIVE without spinning": dict(GOMP_SPINCOUNT="0"),
+           "libgomp's default wait policy": dict(OMP_WAIT_POLICY="", GOMP_SPINCOUNT=""),
            "NUMBA_THREADING_LAYER=workqueue": dict(NUMBA_THREADING_LAYER="workqueue")}
     with contextlib.suppress(ImportError):
         import tbb  # noqa: F401
@@ -743,7 +746,9 @@ def markdown(records, meta):
     lines = []
     m = meta
     lines.append(f"Machine: {m['cpu']} ({m['cores']} cores), Python {m['python']}, numpy "
-                 f"{m['numpy']}, numba {m['numba']} ({m['threading_layer']} threading layer), "
+                 f"{m['numpy']}, numba {m['numba']} ({m['threading_layer']} threading layer; "
+                 + ", ".join(f"{k}={v}" for k, v in m.get("threading_env", {}).items()
+                             if v is not None) + "), "
                  f"pymunk {m['pymunk']}; load average {m['loadavg_start']} at the start and "
                  f"{m['loadavg_end']} at the end (shared machine). Command: `{m['command']}`, "
                  f"{m['wall_s'] / 60:.1f} min.")
@@ -906,6 +911,8 @@ def main(argv=None):
                 python=platform.python_version(), numpy=np.__version__,
                 numba=numba.__version__, pymunk=pymunk_version, dembench=dembench.__version__,
                 numba_num_threads=numba.config.NUMBA_NUM_THREADS, threading_layer="unknown",
+                threading_env={k: os.environ.get(k) for k in (
+                    "OMP_WAIT_POLICY", "GOMP_SPINCOUNT", "NUMBA_THREADING_LAYER")},
                 loadavg_start=[round(x, 2) for x in os.getloadavg()],
                 command="python benchmarks/engine.py " + " ".join(
                     argv if argv is not None else sys.argv[1:]),

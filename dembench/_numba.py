@@ -22,8 +22,8 @@ How kernels run: ``dual`` compiles a kernel with ``prange`` loops as a parallel
 and a serial variant (bitwise the same results); ``OneThread`` runs the parallel
 variant on one thread and ``ThreadChoice`` picks one thread or all for a whole
 step by measured wall time (``kernels.step_kernels`` says which a simulation
-gets). Importing this module sets ``OMP_WAIT_POLICY=PASSIVE`` unless the
-variable is set.
+gets). Importing this module sets ``OMP_WAIT_POLICY=PASSIVE`` and
+``GOMP_SPINCOUNT=1000`` unless they are set.
 """
 
 import hashlib
@@ -31,12 +31,18 @@ import os
 import time
 import types
 
-# Before numba starts its OpenMP pool: idle OpenMP threads sleep instead of spinning.
-# Spinning pays on idle cores, but a spinning thread competes with every other
-# runnable thread, this process's own serial kernels included, and with one
-# other busy process on a 2-core machine the parallel kernels then ran at
-# 0.55 x the serial ones (BENCHMARKS.md); PASSIVE costs little on idle cores.
+# Before numba starts its OpenMP pool: how long an idle OpenMP thread spins before it
+# sleeps. libgomp's default (300,000 spins, milliseconds) keeps idle workers spinning
+# against every other runnable thread, this process's own one-thread kernels
+# included: with one other busy process on a 2-core machine the parallel kernels ran
+# at 0.2-0.55 x the serial ones. Sleeping at once (PASSIVE) pays a wake-up at every
+# parallel region instead: two threads gave 1.2-1.6 x one at 1500-4500 pentagons
+# on idle cores. 1000 spins (tens of microseconds) bridge the Python between the
+# regions of a step: 1.9 x idle, and the default kernels under load as with PASSIVE
+# (BENCHMARKS.md). PASSIVE stays for other OpenMP runtimes; libgomp takes the spin
+# count over it.
 os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+os.environ.setdefault("GOMP_SPINCOUNT", "1000")
 
 import numba  # noqa: E402
 from numba.core import caching  # noqa: E402
@@ -197,14 +203,18 @@ class ThreadChoice:
     the first step of all (it loads the kernels). A probe is given up as soon as
     its steps, the switching one included, have cost ``SLOWER`` x the chosen way's
     last ``PROBE`` steps (a collapsed parallel step under load took 20-50 x a
-    serial one), and a way found ``SLOWER`` x slower is probed half as often next
-    time, down to every ``MAX_PERIOD`` steps: this bounds the cost of probing a
-    collapsed way. A chosen way whose last ``PROBE`` steps took ``SLOWER`` x its
+    serial one). A probe that leaves the choice as it was, or finds one way
+    ``SLOWER`` x slower, doubles the period, up to ``MAX_PERIOD`` steps: probing a
+    way that keeps losing costs little (8 steps in 100 at 1.4 x the cost had cost
+    ~3 % of a run). A chosen way whose last ``PROBE`` steps took ``SLOWER`` x its
     mean when chosen (a load has come) is probed against the other way again
     after ``PERIOD`` steps, whatever the period has grown to.
 
     ``Simulation.advance`` brackets each step with ``start_step`` and
-    ``end_step``; the kernels made by ``kernel`` add their wall time in between.
+    ``end_step`` (``abort_step`` if the step raised); the kernels made by
+    ``kernel`` add their wall time in between. The one-thread way sets numba's
+    thread count once per step, in ``start_step``, not around every kernel:
+    the two calls cost ~2 us per kernel, 2 % of a 1500-pentagon step.
 
     Attributes
     ----------
@@ -231,6 +241,8 @@ class ThreadChoice:
         self._chosen = float("inf")     # mean step time of the chosen way when chosen
         self._since = self.PERIOD - self.PROBE      # the first probe after PROBE steps
         self._period = self.PERIOD
+        self._in_step = False
+        self._restore = 0           # the thread count to restore at the end of a step, or 0
 
     def kernel(self, kernel):
         """A callable running the ``dual`` kernel ``kernel`` the way chosen now."""
@@ -238,8 +250,22 @@ class ThreadChoice:
 
     def start_step(self):
         self._elapsed = 0.0
+        self._in_step = True
+        if not self.running_parallel:
+            before = numba.get_num_threads()
+            if before != 1:
+                numba.set_num_threads(1)
+                self._restore = before
+
+    def abort_step(self):
+        """End a step that raised: restore the thread count, count nothing."""
+        self._in_step = False
+        if self._restore:
+            numba.set_num_threads(self._restore)
+            self._restore = 0
 
     def end_step(self):
+        self.abort_step()
         t, self._elapsed = self._elapsed, 0.0
         if self._phase == "probe":
             self._probe_cost += t
@@ -283,12 +309,13 @@ class ThreadChoice:
         now = (sum(self._before) + sum(self._after)) / (2 * self.PROBE)
         other = sum(self._probe) / self.PROBE
         ratio = max(now, other) / max(min(now, other), 1e-12)
-        self._period = min(2 * self._period, self.MAX_PERIOD) if ratio > self.SLOWER \
-            else self.PERIOD
         self._since = 0
         # all threads must win by MARGIN: at about equal speed one thread leaves a core free
         margin = 1.0 / self.MARGIN if self.parallel else self.MARGIN
-        if other * margin < now:
+        switch = other * margin < now
+        self._period = self.PERIOD if switch and ratio <= self.SLOWER \
+            else min(2 * self._period, self.MAX_PERIOD)
+        if switch:
             self.parallel = not self.parallel
             self._before, self._chosen = self._probe, other
             self._switch("run", self.parallel)
@@ -301,13 +328,17 @@ class _Chosen:
     """A ``dual`` kernel run the way its ``ThreadChoice`` runs now, timed for it."""
 
     def __init__(self, kernel, choice):
-        self._variants = (OneThread(kernel), kernel.parallel)
+        self._parallel = kernel.parallel
+        self._one_thread = OneThread(kernel)   # for calls outside a step
         self.choice = choice
 
     def __call__(self, *args):
+        c = self.choice
+        # inside a step the thread count is already the way's (ThreadChoice.start_step)
+        kernel = self._parallel if c.running_parallel or c._in_step else self._one_thread
         t = time.perf_counter()
-        out = self._variants[self.choice.running_parallel](*args)
-        self.choice._elapsed += time.perf_counter() - t
+        out = kernel(*args)
+        c._elapsed += time.perf_counter() - t
         return out
 
 

@@ -278,11 +278,21 @@ class Simulation:
 
     def advance(self):
         """One time step (see the module docstring for its order)."""
+        choice = self.thread_choice
+        if choice is None:
+            self._step()
+            return
+        choice.start_step()
+        try:
+            self._step()
+        except BaseException:
+            choice.abort_step()
+            raise
+        choice.end_step()
+
+    def _step(self):
         dt = self.dt
         st, b, a, nl = self.state, self.bodies, self.args, self.neighbours
-        choice = self.thread_choice
-        if choice is not None:
-            choice.start_step()
         n_fast = self.kernels["kick_drift"](
             dt, st.positions, st.angles, st.velocities, st.spins, st.forces, st.torques,
             b.inv_mass, b.inv_inertia, self.viscous_force, self.local_force, a.friction_force,
@@ -309,8 +319,6 @@ class Simulation:
             op.control(self)
         if st.step % self.TIME_STEP_CHECK_EVERY == 0:
             self._check_time_step()
-        if choice is not None:
-            choice.end_step()
 
     def wall_share(self, part):
         """dt * sum over wall contacts of F_part . v_wall, J/m (F on the particle).

@@ -135,6 +135,55 @@ def test_thread_choice_keeps_one_thread_unless_all_are_faster_by_the_margin(monk
     assert last.count(2) <= 5 * (choice.PROBE + 1)
 
 
+@pytest.mark.skipif(numba.config.NUMBA_NUM_THREADS < 2, reason="needs 2 numba threads")
+def test_thread_choice_probes_a_way_that_keeps_losing_ever_less_often(monkeypatch):
+    clock = Clock()
+    monkeypatch.setattr(_numba.time, "perf_counter", clock)
+    numba.set_num_threads(2)
+    calls = []
+    choice = _numba.ThreadChoice()
+    f = choice.kernel(fake_kernel(clock, {1: 1.0, 2: 0.8}, calls))   # 1.25 x: < SLOWER
+    steps(choice, f, 8 * choice.MAX_PERIOD)
+    assert choice.parallel and choice._period == choice.MAX_PERIOD
+    last = [t for _, t in calls[-4 * choice.MAX_PERIOD:]]
+    assert last.count(1) <= 4 * (choice.PROBE + 1)
+
+
+@pytest.mark.skipif(numba.config.NUMBA_NUM_THREADS < 2, reason="needs 2 numba threads")
+def test_the_one_thread_way_sets_the_thread_count_for_the_step_and_restores_it():
+    """Once per step, not per kernel; and back to all threads when a step raises."""
+    from dembench.engine import ContactLaw, Scene, Simulation
+    from dembench.packing import lattice_box
+
+    numba.set_num_threads(2)
+    particles, walls = lattice_box(K.ADAPTIVE_MIN_PARTICLES, 0.01, spacing=1.05, seed=0)
+    sim = Simulation(Scene(particles, ContactLaw(1e7), walls, []), parallel=None)
+    choice = sim.thread_choice
+    choice.parallel = choice.running_parallel = False
+    seen = []
+
+    def count_threads(name):
+        kernel = sim.kernels[name]
+
+        def wrapper(*args):
+            seen.append(numba.get_num_threads())
+            return kernel(*args)
+        return wrapper
+
+    for name in K.STEP_KERNELS:
+        sim.kernels[name] = count_threads(name)
+    sim.advance()
+    assert seen and set(seen) == {1} and numba.get_num_threads() == 2
+
+    def fail(*args):
+        raise RuntimeError("a kernel failed")
+
+    sim.kernels["pair_forces"] = fail
+    with pytest.raises(RuntimeError, match="a kernel failed"):
+        sim.advance()
+    assert numba.get_num_threads() == 2 and not choice._in_step
+
+
 def test_one_thread_runs_the_parallel_variant_on_one_thread_and_restores_the_count():
     clock = Clock()
     calls = []
