@@ -886,6 +886,7 @@ def main(argv=None):
 
     import numba
     import dembench
+    import dembench._numba  # noqa: F401  (sets the OpenMP environment the meta record reports)
     sizes = sorted(args.sizes or ([1500, 4500] if args.quick else [1500, 4500, 18000]))
     biaxial_sizes = sorted(([1500] if args.quick else [1500, 6000, 18000])
                            if args.biaxial_sizes is None else args.biaxial_sizes)

@@ -266,3 +266,19 @@ def test_switching_ways_at_any_step_gives_the_one_thread_trajectory():
     assert chosen.neighbours.n_rebuilds == one.neighbours.n_rebuilds > 2
     for name in ("positions", "angles", "velocities", "spins"):
         assert np.array_equal(getattr(chosen.state, name), getattr(one.state, name)), name
+
+
+@pytest.mark.parametrize("user", [{}, {"OMP_WAIT_POLICY": "ACTIVE", "GOMP_SPINCOUNT": "5"}])
+def test_the_openmp_wait_settings_are_set_unless_the_user_set_them(user):
+    import json
+    import os
+    import subprocess
+    import sys
+
+    env = {k: v for k, v in os.environ.items() if k not in ("OMP_WAIT_POLICY", "GOMP_SPINCOUNT")}
+    env.update(user)
+    code = ("import json, os, dembench._numba; print(json.dumps({k: os.environ.get(k) for k in "
+            "('OMP_WAIT_POLICY', 'GOMP_SPINCOUNT')}))")
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
+                         check=True).stdout
+    assert json.loads(out) == (user or {"OMP_WAIT_POLICY": "PASSIVE", "GOMP_SPINCOUNT": "1000"})
