@@ -35,12 +35,14 @@ import types
 # sleeps. libgomp's default (300,000 spins, milliseconds) keeps idle workers spinning
 # against every other runnable thread, this process's own one-thread kernels
 # included: with one other busy process on a 2-core machine the parallel kernels ran
-# at 0.2-0.55 x the serial ones. Sleeping at once (PASSIVE) pays a wake-up at every
-# parallel region instead: two threads gave 1.2-1.6 x one at 1500-4500 pentagons
-# on idle cores. 1000 spins (tens of microseconds) bridge the Python between the
-# regions of a step: 1.9 x idle, and the default kernels under load as with PASSIVE
-# (BENCHMARKS.md). PASSIVE stays for other OpenMP runtimes; libgomp takes the spin
-# count over it.
+# at 0.4-0.7 x one thread. Sleeping at once (PASSIVE) pays a wake-up at every
+# parallel region instead (~40 us for an empty region, five regions a step): two
+# threads gave 1.2-1.6 x one at 1500-4500 pentagons on idle cores. 1000 spins (20-40 us
+# here) bridge the Python between the regions of a step (an empty region then costs
+# 2.5 us): 1.9 x idle, and the default kernels under load as with PASSIVE
+# (BENCHMARKS.md, benchmarks/spin_count.py). PASSIVE stays for other OpenMP runtimes;
+# libgomp takes the spin count over it. Both are read when numba first starts its
+# threads, so they must be set before the first parallel kernel runs.
 os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 os.environ.setdefault("GOMP_SPINCOUNT", "1000")
 
