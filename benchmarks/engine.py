@@ -538,11 +538,11 @@ def env_variants():
     """Other threading settings for the headline case, as environment variables.
 
     ``dembench._numba`` sets OMP_WAIT_POLICY=PASSIVE and GOMP_SPINCOUNT=1000 unless
-    they are set. GOMP_SPINCOUNT=0 gives PASSIVE alone (sleep at once: the default
+    either is set. GOMP_SPINCOUNT=0 gives PASSIVE alone (sleep at once: the default
     before 2026-12-24); empty values give libgomp's own default (300,000 spins, then
     sleep; it warns on stderr).
     """
-    out = {"PASSIVE without spinning": dict(GOMP_SPINCOUNT="0"),
+    out = {"PASSIVE without spinning": dict(OMP_WAIT_POLICY="PASSIVE", GOMP_SPINCOUNT="0"),
            "libgomp's default wait policy": dict(OMP_WAIT_POLICY="", GOMP_SPINCOUNT=""),
            "NUMBA_THREADING_LAYER=workqueue": dict(NUMBA_THREADING_LAYER="workqueue")}
     with contextlib.suppress(ImportError):

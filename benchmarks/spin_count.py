@@ -3,14 +3,16 @@
 
     python benchmarks/spin_count.py                       # 1500 4500 18000, two rounds
     python benchmarks/spin_count.py --sizes 1500 --rounds 1 --spins 0 1000 300000
+    python benchmarks/spin_count.py --wait-policy ''       # the spin counts without PASSIVE
 
-For each spin count (``GOMP_SPINCOUNT``, beside ``OMP_WAIT_POLICY=PASSIVE``; 0 is
-PASSIVE alone, the engine's choice before 2026-12-24) and each packing size a fresh
+For each spin count (``GOMP_SPINCOUNT``, beside ``OMP_WAIT_POLICY=PASSIVE`` or the
+``--wait-policy`` given; 0 is PASSIVE alone, the engine's choice before 2026-12-24;
+libgomp takes the spin count over the policy) and each packing size a fresh
 subprocess times the friction packing of ``benchmarks/engine.py`` (its cache) on one
 thread, on two threads with the parallel kernels, and on two threads with the default
 choice, with and without a second process spinning on one core. The table gives each
 two-thread rate over the one-thread rate of the same subprocess. ``dembench._numba``
-sets the count the table supports (1000) unless ``GOMP_SPINCOUNT`` is set.
+sets the count the table supports (1000) unless either variable is set.
 """
 
 from __future__ import annotations
@@ -28,6 +30,8 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--sizes", type=int, nargs="+", default=[1500, 4500, 18000])
     ap.add_argument("--spins", type=int, nargs="+", default=[0, 300, 1000, 3000, 10000, 300000])
+    ap.add_argument("--wait-policy", default="PASSIVE",
+                    help="OMP_WAIT_POLICY beside each spin count ('' for none: libgomp warns)")
     ap.add_argument("--rounds", type=int, default=2, help="repetitions of the whole table")
     ap.add_argument("--repeats", type=int, default=3, help="timed blocks per mode")
     ap.add_argument("--cache", default=str(Path.home() / ".cache" / "dembench"))
@@ -44,7 +48,7 @@ def main(argv=None):
             for n in args.sizes:
                 steps = max(20, int(2e6 / n))
                 for spins in args.spins:
-                    env = dict(OMP_WAIT_POLICY="PASSIVE", GOMP_SPINCOUNT=str(spins))
+                    env = dict(OMP_WAIT_POLICY=args.wait_policy, GOMP_SPINCOUNT=str(spins))
                     r = engine.measure_env_variant(env, n, "friction", steps, args.repeats,
                                                    cache, loaded)
                     one, par, dflt = (r[key]["median"] for key in

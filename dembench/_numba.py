@@ -23,7 +23,7 @@ and a serial variant (bitwise the same results); ``OneThread`` runs the parallel
 variant on one thread and ``ThreadChoice`` picks one thread or all for a whole
 step by measured wall time (``kernels.step_kernels`` says which a simulation
 gets). Importing this module sets ``OMP_WAIT_POLICY=PASSIVE`` and
-``GOMP_SPINCOUNT=1000`` unless they are set.
+``GOMP_SPINCOUNT=1000`` unless either is set.
 """
 
 import hashlib
@@ -36,15 +36,16 @@ import types
 # against every other runnable thread, this process's own one-thread kernels
 # included: with one other busy process on a 2-core machine the parallel kernels ran
 # at 0.4-0.7 x one thread. Sleeping at once (PASSIVE) pays a wake-up at every
-# parallel region instead (~40 us for an empty region, five regions a step): two
+# parallel region instead (~40 us for an empty region, four regions a step): two
 # threads gave 1.2-1.6 x one at 1500-4500 pentagons on idle cores. 1000 spins (20-40 us
 # here) bridge the Python between the regions of a step (an empty region then costs
 # 2.5 us): 1.9 x idle, and the default kernels under load as with PASSIVE
 # (BENCHMARKS.md, benchmarks/spin_count.py). PASSIVE stays for other OpenMP runtimes;
-# libgomp takes the spin count over it. Both are read when numba first starts its
-# threads, so they must be set before the first parallel kernel runs.
-os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
-os.environ.setdefault("GOMP_SPINCOUNT", "1000")
+# libgomp takes the spin count over it, so a user's own wait policy leaves both alone.
+# Both are read when numba first starts its threads: before the first parallel kernel.
+if "OMP_WAIT_POLICY" not in os.environ and "GOMP_SPINCOUNT" not in os.environ:
+    os.environ["OMP_WAIT_POLICY"] = "PASSIVE"
+    os.environ["GOMP_SPINCOUNT"] = "1000"
 
 import numba  # noqa: E402
 from numba.core import caching  # noqa: E402
@@ -206,17 +207,19 @@ class ThreadChoice:
     its steps, the switching one included, have cost ``SLOWER`` x the chosen way's
     last ``PROBE`` steps (a collapsed parallel step under load took 20-50 x a
     serial one). A probe that leaves the choice as it was, or finds one way
-    ``SLOWER`` x slower, doubles the period, up to ``MAX_PERIOD`` steps: probing a
-    way that keeps losing costs little (8 steps in 100 at 1.4 x the cost had cost
-    ~3 % of a run). A chosen way whose last ``PROBE`` steps took ``SLOWER`` x its
-    mean when chosen (a load has come) is probed against the other way again
-    after ``PERIOD`` steps, whatever the period has grown to.
+    ``SLOWER`` x slower, doubles the period, up to ``MAX_PERIOD`` steps: a way
+    1.1-1.33 x slower was otherwise probed every ``PERIOD`` steps, up to ~2 % of a
+    run. A chosen way whose last ``PROBE`` steps took ``SLOWER`` x its mean when
+    chosen (a load has come), or longer than the other way's steps when it last
+    lost, is probed against the other way again after ``PERIOD`` steps, whatever
+    the period has grown to.
 
     ``Simulation.advance`` brackets each step with ``start_step`` and
     ``end_step`` (``abort_step`` if the step raised); the kernels made by
     ``kernel`` add their wall time in between. The one-thread way sets numba's
-    thread count once per step, in ``start_step``, not around every kernel:
-    the two calls cost ~2 us per kernel, 2 % of a 1500-pentagon step.
+    thread count once per step, in ``start_step``, not around every kernel
+    (the two calls cost ~2 us per kernel, ~1.4 % of a 1500-pentagon step), so
+    whatever runs inside that step (the neighbour scan included) runs on one thread.
 
     Attributes
     ----------
@@ -241,6 +244,7 @@ class ThreadChoice:
         self._skip = True           # the first step loads (or compiles) the kernels
         self._probe_cost = 0.0
         self._chosen = float("inf")     # mean step time of the chosen way when chosen
+        self._loser = float("inf")      # mean step time of the other way when it last lost
         self._since = self.PERIOD - self.PROBE      # the first probe after PROBE steps
         self._period = self.PERIOD
         self._in_step = False
@@ -256,8 +260,8 @@ class ThreadChoice:
         if not self.running_parallel:
             before = numba.get_num_threads()
             if before != 1:
-                numba.set_num_threads(1)
                 self._restore = before
+                numba.set_num_threads(1)
 
     def abort_step(self):
         """End a step that raised: restore the thread count, count nothing."""
@@ -291,7 +295,8 @@ class ThreadChoice:
             self._since += 1
             if len(self._before) == self.PROBE and (
                     self._since >= self._period or self._since >= self.PERIOD
-                    and sum(self._before) > self.SLOWER * self.PROBE * self._chosen):
+                    and sum(self._before) > self.PROBE * min(self.SLOWER * self._chosen,
+                                                             self._loser)):
                 self._probe, self._after, self._probe_cost = [], [], 0.0
                 self._switch("probe", not self.parallel)
 
@@ -305,6 +310,7 @@ class ThreadChoice:
         self._period = min(2 * self._period, self.MAX_PERIOD)
         self._since = 0
         self._chosen = sum(self._before) / self.PROBE
+        self._loser = float("inf")      # known only to exceed SLOWER x the chosen way's
         self._switch("run", self.parallel)
 
     def _decide(self):
@@ -319,10 +325,10 @@ class ThreadChoice:
             else min(2 * self._period, self.MAX_PERIOD)
         if switch:
             self.parallel = not self.parallel
-            self._before, self._chosen = self._probe, other
+            self._before, self._chosen, self._loser = self._probe, other, now
             self._switch("run", self.parallel)
         else:
-            self._before, self._chosen = self._after, now
+            self._before, self._chosen, self._loser = self._after, now, other
             self._phase = "run"
 
 
@@ -347,7 +353,9 @@ class _Chosen:
 def runs_parallel(kernel) -> bool:
     """Whether ``kernel`` (a variant of a ``dual`` kernel, a ``OneThread``, a kernel of a
     ``ThreadChoice``, or a wrapper of one that names it as ``__wrapped__``) runs on more
-    than one thread; for a ``ThreadChoice`` the way chosen, not the way a probe runs."""
+    than one thread; for a ``ThreadChoice`` the way chosen, not the way a probe runs
+    (a neighbour scan told False during a probe of all threads runs serial; told True
+    during a probe of one thread, it runs its parallel variant on one thread)."""
     if isinstance(kernel, _Chosen):
         return kernel.choice.parallel
     if isinstance(kernel, OneThread):

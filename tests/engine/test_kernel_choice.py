@@ -130,7 +130,8 @@ def test_thread_choice_keeps_one_thread_unless_all_are_faster_by_the_margin(monk
     f = choice.kernel(fake_kernel(clock, {1: 1.0, 2: 0.95}, calls))   # 5 % faster
     steps(choice, f, 10 * choice.PERIOD)
     assert not choice.parallel
-    # two threads only while probed: PROBE steps and a switching step every PERIOD
+    # two threads only while probed (every PERIOD: two threads, faster but not by the
+    # margin, ran shorter steps than the chosen way): PROBE steps and a switching step
     last = [t for _, t in calls[-5 * choice.PERIOD:]]
     assert last.count(2) <= 5 * (choice.PROBE + 1)
 
@@ -147,6 +148,23 @@ def test_thread_choice_probes_a_way_that_keeps_losing_ever_less_often(monkeypatc
     assert choice.parallel and choice._period == choice.MAX_PERIOD
     last = [t for _, t in calls[-4 * choice.MAX_PERIOD:]]
     assert last.count(1) <= 4 * (choice.PROBE + 1)
+
+
+@pytest.mark.skipif(numba.config.NUMBA_NUM_THREADS < 2, reason="needs 2 numba threads")
+def test_thread_choice_reprobes_soon_when_the_chosen_way_falls_behind_the_loser(monkeypatch):
+    """Two threads 1.2 x as fast; a load slows them by 1.45 x, less than SLOWER, but
+    to 1.2 x slower than one thread was: found within PERIOD steps, not MAX_PERIOD."""
+    clock = Clock()
+    monkeypatch.setattr(_numba.time, "perf_counter", clock)
+    numba.set_num_threads(2)
+    cost = {1: 1.0, 2: 1.0 / 1.2}
+    choice = _numba.ThreadChoice()
+    f = choice.kernel(fake_kernel(clock, cost, []))
+    steps(choice, f, 8 * choice.MAX_PERIOD)
+    assert choice.parallel and choice._period == choice.MAX_PERIOD
+    cost[2] *= 1.45
+    steps(choice, f, choice.PERIOD + 4 * choice.PROBE)
+    assert not choice.parallel
 
 
 @pytest.mark.skipif(numba.config.NUMBA_NUM_THREADS < 2, reason="needs 2 numba threads")
@@ -253,22 +271,26 @@ def test_switching_ways_at_any_step_gives_the_one_thread_trajectory():
     one, chosen = make(False), make(None)
     choice = chosen.thread_choice
     assert choice is not None
-    ways = itertools.cycle([True, True, False, True, False, False, False])
-    used = set()
+    # (the way chosen, the way run): the two differ while a probe runs
+    ways = itertools.cycle([(True, True), (True, False), (False, False), (True, True),
+                            (False, True), (False, False), (False, False)])
+    used, run = set(), set()
 
     def set_way(sim):
-        choice.parallel = choice.running_parallel = next(ways)
+        choice.parallel, choice.running_parallel = next(ways)
         used.add((choice.parallel, sim.neighbours.parallel))
+        run.add((choice.parallel, choice.running_parallel))
 
     chosen.run(400, triggers=[set_way])
     one.run(400)
-    assert used == {(True, True), (True, False), (False, True), (False, False)}
+    assert used == run == {(True, True), (True, False), (False, True), (False, False)}
     assert chosen.neighbours.n_rebuilds == one.neighbours.n_rebuilds > 2
     for name in ("positions", "angles", "velocities", "spins"):
         assert np.array_equal(getattr(chosen.state, name), getattr(one.state, name)), name
 
 
-@pytest.mark.parametrize("user", [{}, {"OMP_WAIT_POLICY": "ACTIVE", "GOMP_SPINCOUNT": "5"}])
+@pytest.mark.parametrize("user", [{}, {"OMP_WAIT_POLICY": "ACTIVE", "GOMP_SPINCOUNT": "5"},
+                                  {"OMP_WAIT_POLICY": "ACTIVE"}, {"GOMP_SPINCOUNT": "0"}])
 def test_the_openmp_wait_settings_are_set_unless_the_user_set_them(user):
     import json
     import os
@@ -281,4 +303,6 @@ def test_the_openmp_wait_settings_are_set_unless_the_user_set_them(user):
             "('OMP_WAIT_POLICY', 'GOMP_SPINCOUNT')}))")
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
                          check=True).stdout
-    assert json.loads(out) == (user or {"OMP_WAIT_POLICY": "PASSIVE", "GOMP_SPINCOUNT": "1000"})
+    expected = {"OMP_WAIT_POLICY": None, "GOMP_SPINCOUNT": None, **user} if user else {
+        "OMP_WAIT_POLICY": "PASSIVE", "GOMP_SPINCOUNT": "1000"}
+    assert json.loads(out) == expected
