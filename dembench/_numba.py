@@ -210,7 +210,7 @@ class ThreadChoice:
     ``SLOWER`` x slower, doubles the period, up to ``MAX_PERIOD`` steps: a way
     1.1-1.33 x slower was otherwise probed every ``PERIOD`` steps, up to ~2 % of a
     run. A chosen way whose last ``PROBE`` steps took ``SLOWER`` x its mean when
-    chosen (a load has come), or longer than the other way's steps when it last
+    chosen (a load has come), or ``MARGIN`` x the other way's steps when it last
     lost, is probed against the other way again after ``PERIOD`` steps, whatever
     the period has grown to.
 
@@ -296,7 +296,7 @@ class ThreadChoice:
             if len(self._before) == self.PROBE and (
                     self._since >= self._period or self._since >= self.PERIOD
                     and sum(self._before) > self.PROBE * min(self.SLOWER * self._chosen,
-                                                             self._loser)):
+                                                             self.MARGIN * self._loser)):
                 self._probe, self._after, self._probe_cost = [], [], 0.0
                 self._switch("probe", not self.parallel)
 
