@@ -40,6 +40,23 @@ def restore_thread_count():
     numba.set_num_threads(before)
 
 
+@pytest.fixture
+def fake_choice(monkeypatch):
+    """make(cost) -> (choice, kernel, calls): a ThreadChoice over one ``fake_kernel`` on a
+    fake clock, with 2 numba threads."""
+    if numba.config.NUMBA_NUM_THREADS < 2:
+        pytest.skip("needs 2 numba threads")
+    clock = Clock()
+    monkeypatch.setattr(_numba.time, "perf_counter", clock)
+    numba.set_num_threads(2)
+
+    def make(cost):
+        calls = []
+        choice = _numba.ThreadChoice()
+        return choice, choice.kernel(fake_kernel(clock, cost, calls)), calls
+    return make
+
+
 def steps(choice, kernel, n):
     """n steps of a simulation whose only step kernel is ``kernel``; its results."""
     out = []
@@ -50,15 +67,9 @@ def steps(choice, kernel, n):
     return out
 
 
-@pytest.mark.skipif(numba.config.NUMBA_NUM_THREADS < 2, reason="needs 2 numba threads")
-def test_thread_choice_follows_the_faster_way_and_probes_the_other(monkeypatch):
-    clock = Clock()
-    monkeypatch.setattr(_numba.time, "perf_counter", clock)
-    numba.set_num_threads(2)
+def test_thread_choice_follows_the_faster_way_and_probes_the_other(fake_choice):
     cost = {1: 1.0, 2: 3.0}                   # two threads collapsed, as under load
-    calls = []
-    choice = _numba.ThreadChoice()
-    f = choice.kernel(fake_kernel(clock, cost, calls))
+    choice, f, calls = fake_choice(cost)
     P = choice.PROBE
     assert [r[2] for r in steps(choice, f, 4 * P)] == list(range(4 * P))  # each its own result
     assert not choice.parallel                # the probe found one thread faster
@@ -104,15 +115,9 @@ def test_thread_choice_compares_against_the_steps_on_both_sides_of_a_probe(monke
     assert choice.parallel
 
 
-@pytest.mark.skipif(numba.config.NUMBA_NUM_THREADS < 2, reason="needs 2 numba threads")
-def test_thread_choice_reprobes_soon_when_the_chosen_way_slows_down(monkeypatch):
-    clock = Clock()
-    monkeypatch.setattr(_numba.time, "perf_counter", clock)
-    numba.set_num_threads(2)
+def test_thread_choice_reprobes_soon_when_the_chosen_way_slows_down(fake_choice):
     cost = {1: 1.0, 2: 0.5}                   # two threads twice as fast: idle cores
-    calls = []
-    choice = _numba.ThreadChoice()
-    f = choice.kernel(fake_kernel(clock, cost, calls))
+    choice, f, _ = fake_choice(cost)
     steps(choice, f, 8 * choice.MAX_PERIOD)
     assert choice.parallel and choice._period == choice.MAX_PERIOD
     cost[2] = 4.0                             # another process takes a core
@@ -120,14 +125,8 @@ def test_thread_choice_reprobes_soon_when_the_chosen_way_slows_down(monkeypatch)
     assert not choice.parallel                # long before MAX_PERIOD steps
 
 
-@pytest.mark.skipif(numba.config.NUMBA_NUM_THREADS < 2, reason="needs 2 numba threads")
-def test_thread_choice_keeps_one_thread_unless_all_are_faster_by_the_margin(monkeypatch):
-    clock = Clock()
-    monkeypatch.setattr(_numba.time, "perf_counter", clock)
-    numba.set_num_threads(2)
-    calls = []
-    choice = _numba.ThreadChoice()
-    f = choice.kernel(fake_kernel(clock, {1: 1.0, 2: 0.95}, calls))   # 5 % faster
+def test_thread_choice_keeps_one_thread_unless_all_are_faster_by_the_margin(fake_choice):
+    choice, f, calls = fake_choice({1: 1.0, 2: 0.95})   # 5 % faster
     steps(choice, f, 10 * choice.PERIOD)
     assert not choice.parallel
     # two threads only while probed (every PERIOD: two threads, faster but not by the
@@ -136,30 +135,19 @@ def test_thread_choice_keeps_one_thread_unless_all_are_faster_by_the_margin(monk
     assert last.count(2) <= 5 * (choice.PROBE + 1)
 
 
-@pytest.mark.skipif(numba.config.NUMBA_NUM_THREADS < 2, reason="needs 2 numba threads")
-def test_thread_choice_probes_a_way_that_keeps_losing_ever_less_often(monkeypatch):
-    clock = Clock()
-    monkeypatch.setattr(_numba.time, "perf_counter", clock)
-    numba.set_num_threads(2)
-    calls = []
-    choice = _numba.ThreadChoice()
-    f = choice.kernel(fake_kernel(clock, {1: 1.0, 2: 0.8}, calls))   # 1.25 x: < SLOWER
+def test_thread_choice_probes_a_way_that_keeps_losing_ever_less_often(fake_choice):
+    choice, f, calls = fake_choice({1: 1.0, 2: 0.8})    # 1.25 x: < SLOWER
     steps(choice, f, 8 * choice.MAX_PERIOD)
     assert choice.parallel and choice._period == choice.MAX_PERIOD
     last = [t for _, t in calls[-4 * choice.MAX_PERIOD:]]
     assert last.count(1) <= 4 * (choice.PROBE + 1)
 
 
-@pytest.mark.skipif(numba.config.NUMBA_NUM_THREADS < 2, reason="needs 2 numba threads")
-def test_thread_choice_reprobes_soon_when_the_chosen_way_falls_behind_the_loser(monkeypatch):
+def test_thread_choice_reprobes_soon_when_the_chosen_way_falls_behind_the_loser(fake_choice):
     """Two threads 1.2 x as fast; a load slows them by 1.45 x, less than SLOWER, but
     to 1.2 x slower than one thread was: found within PERIOD steps, not MAX_PERIOD."""
-    clock = Clock()
-    monkeypatch.setattr(_numba.time, "perf_counter", clock)
-    numba.set_num_threads(2)
     cost = {1: 1.0, 2: 1.0 / 1.2}
-    choice = _numba.ThreadChoice()
-    f = choice.kernel(fake_kernel(clock, cost, []))
+    choice, f, _ = fake_choice(cost)
     steps(choice, f, 8 * choice.MAX_PERIOD)
     assert choice.parallel and choice._period == choice.MAX_PERIOD
     cost[2] *= 1.45
