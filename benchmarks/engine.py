@@ -1082,20 +1082,29 @@ def main(argv=None):
                 return r[key]
         return None
 
+    def paired(scene, n, load, label="friction"):
+        """Default (2 threads) over serial, the median over repeats of the ratio of their
+        blocks in the same repeat: seconds apart, so that a drift of the machine's speed
+        between repeats (2 x within a minute on some VMs) cancels."""
+        d = rate(scene, n, load, 2, "default", label, key="samples")
+        s1 = rate(scene, n, load, 1, "serial", label, key="samples")
+        if not d or not s1:
+            return None
+        return float(np.median(np.asarray(d) / np.asarray(s1)))
+
     serial18 = rate("packing", 18000, "quiet", 1, "serial")
     if serial18:
         checks.append(("18000 dense pentagons, friction, 1 core (serial kernels) >= 2.0 M "
                        "particle-steps/s", serial18 / 1e6, serial18 >= 2.0e6))
     for n in sizes:
-        s1, d2 = rate("packing", n, "quiet", 1, "serial"), rate("packing", n, "quiet", 2,
-                                                               "default")
-        if s1 and d2 and n >= 4500:
-            checks.append((f"N={n} friction, quiet: default (2 threads) >= 1.8 x serial",
-                           d2 / s1, d2 >= 1.8 * s1))
-        s1, d2 = rate("packing", n, "loaded", 1, "serial"), rate("packing", n, "loaded", 2,
-                                                                "default")
-        if s1 and d2:
-            checks.append((f"N={n} friction, loaded: default >= serial", d2 / s1, d2 >= s1))
+        r = paired("packing", n, "quiet")
+        if r and n >= 4500:
+            checks.append((f"N={n} friction, quiet: default (2 threads) >= 1.8 x serial "
+                           f"(paired blocks)", r, r >= 1.8))
+        r = paired("packing", n, "loaded")
+        if r:
+            checks.append((f"N={n} friction, loaded: default >= serial (paired blocks)", r,
+                           r >= 1.0))
     for n in biaxial_sizes:
         for load in loads:
             pk = rate("packing", n, load, 1, "serial", key="particle_steps_per_cpu_s")
@@ -1104,10 +1113,10 @@ def main(argv=None):
             if pk and bx:
                 checks.append((f"N={n} {load}: biaxial scene cost per particle-step <= 1.25 x "
                                f"the packing's (serial, per CPU-s)", pk / bx, pk / bx <= 1.25))
-            s1 = rate("biaxial", n, load, 1, "serial", "BiaxialTest (membrane, platens)")
-            d2 = rate("biaxial", n, load, 2, "default", "BiaxialTest (membrane, platens)")
-            if s1 and d2 and load == "loaded":
-                checks.append((f"biaxial N={n} loaded: default >= serial", d2 / s1, d2 >= s1))
+            r = paired("biaxial", n, load, "BiaxialTest (membrane, platens)")
+            if r and load == "loaded":
+                checks.append((f"biaxial N={n} loaded: default >= serial (paired blocks)", r,
+                               r >= 1.0))
     for r in packing_recs:
         if r["n_particles"] == 18000 and not r["cached"]:
             g = r.get("generation_with_tile_seconds", r["generation_seconds"])

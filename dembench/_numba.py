@@ -26,6 +26,7 @@ gets). Importing this module sets ``OMP_WAIT_POLICY=PASSIVE`` and
 ``GOMP_SPINCOUNT=1000`` unless either is set.
 """
 
+import contextlib
 import hashlib
 import os
 import time
@@ -186,6 +187,45 @@ class OneThread:
             numba.set_num_threads(before)
 
 
+LOADAVG = "/proc/loadavg"
+OWN_TASKS = "/proc/self/task"
+
+
+def free_cores():
+    """How many of the machine's cores no other process is running on now (int), or None.
+
+    The kernel's count of runnable threads (``/proc/loadavg``, the least of three
+    reads, so that a process started and ended between them is not counted) less
+    this process's own runnable threads, taken from ``os.cpu_count()``. None where
+    ``/proc`` cannot be read (not Linux). System-wide: in a container sharing a
+    larger host the count is the host's, as is ``os.cpu_count()``.
+    """
+    try:
+        runnable = min(_runnable_threads() for _ in range(3))
+        own = _own_runnable_threads()
+    except (OSError, ValueError, IndexError):
+        return None
+    return (os.cpu_count() or 1) - max(runnable - own, 0)
+
+
+def _runnable_threads():
+    with open(LOADAVG, "rb") as f:
+        return int(f.read().split()[3].split(b"/")[0])
+
+
+def _own_runnable_threads():
+    n = 0
+    for task in os.listdir(OWN_TASKS):
+        try:
+            with open(os.path.join(OWN_TASKS, task, "stat"), "rb") as f:
+                stat = f.read()
+        except OSError:         # the thread has ended
+            continue
+        # the state follows the command name, which is in parentheses and may hold spaces
+        n += stat[stat.rindex(b")") + 2:][:1] == b"R"
+    return n
+
+
 class ThreadChoice:
     """One choice for all step kernels of a simulation: one thread or all, by measured time.
 
@@ -214,12 +254,28 @@ class ThreadChoice:
     lost, is probed against the other way again after ``PERIOD`` steps, whatever
     the period has grown to.
 
+    While one thread is chosen, a probe of all threads that falls due is put off by
+    ``PERIOD`` steps, up to ``MAX_PERIOD`` since the last one, as long as other
+    processes leave fewer than two cores free (``free_cores``); a choice made
+    on such a machine starts with one thread. Under a steady load the probes,
+    each a few steps' worth of lost time, then come every ``MAX_PERIOD`` steps,
+    not after 100, 200, 400... steps; when the load goes, all threads are tried
+    within ``PERIOD`` steps. The probes stay: the count of runnable threads does
+    not know a ``nice``d process, which all threads would beat.
+
     ``Simulation.advance`` brackets each step with ``start_step`` and
     ``end_step`` (``abort_step`` if the step raised); the kernels made by
     ``kernel`` add their wall time in between. The one-thread way sets numba's
-    thread count once per step, in ``start_step``, not around every kernel
-    (the two calls cost ~2 us per kernel, ~1.4 % of a 1500-pentagon step), so
-    whatever runs inside that step (the neighbour scan included) runs on one thread.
+    thread count in ``start_step``, not around every kernel, so whatever runs
+    inside that step (the neighbour scan included) runs on one thread; ``end_step``
+    restores it, except inside ``holding()`` (``Simulation.run``), which restores
+    it when it ends: setting and restoring cost ~2.3 us, ~0.4 % of a
+    1500-pentagon step.
+
+    Parameters
+    ----------
+    free_cores : callable () -> int or None, optional
+        Cores no other process is running on now; default ``free_cores``.
 
     Attributes
     ----------
@@ -233,9 +289,9 @@ class ThreadChoice:
     SLOWER = 1.5
     MARGIN = 1.1
 
-    def __init__(self):
-        self.parallel = True
-        self.running_parallel = True
+    def __init__(self, free_cores=free_cores):
+        self._free_cores = free_cores
+        self.parallel = self.running_parallel = not self._cores_taken()
         self._elapsed = 0.0
         self._before = []           # the chosen way's last PROBE steps
         self._probe = []
@@ -247,17 +303,42 @@ class ThreadChoice:
         self._loser = float("inf")      # mean step time of the other way when it last lost
         self._since = self.PERIOD - self.PROBE      # the first probe after PROBE steps
         self._period = self.PERIOD
+        self._next_check = 0        # steps since the last probe before free_cores is asked again
         self._in_step = False
-        self._restore = 0           # the thread count to restore at the end of a step, or 0
+        self._held = False
+        self._restore = 0           # the thread count the one-thread way replaced, or 0
+
+    def _cores_taken(self):
+        """Whether other processes leave fewer than two cores free now (False if unknown)."""
+        free = self._free_cores()
+        return free is not None and free < 2
 
     def kernel(self, kernel):
         """A callable running the ``dual`` kernel ``kernel`` the way chosen now."""
         return _Chosen(kernel, self)
 
+    @contextlib.contextmanager
+    def holding(self):
+        """Keep the one-thread way's thread count from step to step until the block ends."""
+        held, self._held = self._held, True
+        try:
+            yield self
+        finally:
+            self._held = held
+            if not held:
+                self._release()
+
+    def _release(self):
+        if self._restore:
+            numba.set_num_threads(self._restore)
+            self._restore = 0
+
     def start_step(self):
         self._elapsed = 0.0
         self._in_step = True
-        if not self.running_parallel:
+        if self.running_parallel:
+            self._release()
+        elif not self._restore:
             before = numba.get_num_threads()
             if before != 1:
                 self._restore = before
@@ -266,12 +347,12 @@ class ThreadChoice:
     def abort_step(self):
         """End a step that raised: restore the thread count, count nothing."""
         self._in_step = False
-        if self._restore:
-            numba.set_num_threads(self._restore)
-            self._restore = 0
+        self._release()
 
     def end_step(self):
-        self.abort_step()
+        self._in_step = False
+        if not self._held:
+            self._release()
         t, self._elapsed = self._elapsed, 0.0
         if self._phase == "probe":
             self._probe_cost += t
@@ -297,6 +378,12 @@ class ThreadChoice:
                     self._since >= self._period or self._since >= self.PERIOD
                     and sum(self._before) > self.PROBE * min(self.SLOWER * self._chosen,
                                                              self.MARGIN * self._loser)):
+                if not self.parallel and self._since < self.MAX_PERIOD:
+                    if self._since < self._next_check:
+                        return
+                    if self._cores_taken():
+                        self._next_check = self._since + self.PERIOD
+                        return
                 self._probe, self._after, self._probe_cost = [], [], 0.0
                 self._switch("probe", not self.parallel)
 
@@ -308,7 +395,7 @@ class ThreadChoice:
     def _give_up(self):
         """End a probe that has cost more than SLOWER x the chosen way's PROBE steps."""
         self._period = min(2 * self._period, self.MAX_PERIOD)
-        self._since = 0
+        self._since = self._next_check = 0
         self._chosen = sum(self._before) / self.PROBE
         self._loser = float("inf")      # known only to exceed SLOWER x the chosen way's
         self._switch("run", self.parallel)
@@ -317,7 +404,7 @@ class ThreadChoice:
         now = (sum(self._before) + sum(self._after)) / (2 * self.PROBE)
         other = sum(self._probe) / self.PROBE
         ratio = max(now, other) / max(min(now, other), 1e-12)
-        self._since = 0
+        self._since = self._next_check = 0
         # all threads must win by MARGIN: at about equal speed one thread leaves a core free
         margin = 1.0 / self.MARGIN if self.parallel else self.MARGIN
         switch = other * margin < now

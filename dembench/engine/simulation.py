@@ -23,6 +23,7 @@ without damping the scheme is symplectic and time-reversible.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import sys
 
@@ -376,7 +377,9 @@ class Simulation:
         until : a trigger (``triggers.When(...)``, ``At``...); the run stops after
             the first step at which it fires (after that step's triggers)
 
-        Returns the simulation.
+        Returns the simulation. With a ``thread_choice`` the triggers run on numba's
+        thread count of the way chosen (one thread on a loaded machine); the count
+        is restored when the run ends.
         """
         n_steps = check_range("n_steps", n_steps, 0, integer=True)
         if checkpoint_every is not None:
@@ -387,18 +390,22 @@ class Simulation:
         if progress or (progress is None and n_steps >= 2000 and sys.stderr.isatty()):
             from tqdm import tqdm
             bar = tqdm(total=n_steps, unit="step", mininterval=0.5)
+        # the one-thread way keeps its thread count from step to step (and for the
+        # triggers between them) instead of setting and restoring it around each step
+        held = self.thread_choice.holding() if self.thread_choice else contextlib.nullcontext()
         try:
-            for _ in range(n_steps):
-                self.advance()
-                for t in triggers:
-                    t(self)
-                if checkpoint is not None and checkpoint_every and \
-                        self.state.step % checkpoint_every == 0:
-                    self.save_checkpoint(checkpoint)
-                if bar is not None:
-                    bar.update(1)
-                if until is not None and until(self):
-                    break
+            with held:
+                for _ in range(n_steps):
+                    self.advance()
+                    for t in triggers:
+                        t(self)
+                    if checkpoint is not None and checkpoint_every and \
+                            self.state.step % checkpoint_every == 0:
+                        self.save_checkpoint(checkpoint)
+                    if bar is not None:
+                        bar.update(1)
+                    if until is not None and until(self):
+                        break
         finally:
             if bar is not None:
                 bar.close()

@@ -42,17 +42,18 @@ def restore_thread_count():
 
 @pytest.fixture
 def fake_choice(monkeypatch):
-    """make(cost) -> (choice, kernel, calls): a ThreadChoice over one ``fake_kernel`` on a
-    fake clock, with 2 numba threads."""
+    """make(cost, free_cores) -> (choice, kernel, calls): a ThreadChoice over one
+    ``fake_kernel`` on a fake clock, with 2 numba threads; ``free_cores`` as the
+    choice's (default: not known, so the choice goes by its times alone)."""
     if numba.config.NUMBA_NUM_THREADS < 2:
         pytest.skip("needs 2 numba threads")
     clock = Clock()
     monkeypatch.setattr(_numba.time, "perf_counter", clock)
     numba.set_num_threads(2)
 
-    def make(cost):
+    def make(cost, free_cores=lambda: None):
         calls = []
-        choice = _numba.ThreadChoice()
+        choice = _numba.ThreadChoice(free_cores)
         return choice, choice.kernel(fake_kernel(clock, cost, calls)), calls
     return make
 
@@ -95,7 +96,7 @@ def test_thread_choice_compares_against_the_steps_on_both_sides_of_a_probe(monke
     clock = Clock()
     monkeypatch.setattr(_numba.time, "perf_counter", clock)
     numba.set_num_threads(2)
-    choice = _numba.ThreadChoice()
+    choice = _numba.ThreadChoice(lambda: None)
     calls = []
 
     def kernel(k):
@@ -153,6 +154,81 @@ def test_thread_choice_reprobes_soon_when_the_chosen_way_falls_behind_the_loser(
     cost[2] *= 1.45
     steps(choice, f, choice.PERIOD + 4 * choice.PROBE)
     assert not choice.parallel
+
+
+def test_a_busy_machine_puts_the_probes_of_all_threads_off_to_the_longest_period(fake_choice):
+    """Other processes on the cores: start on one thread and probe all threads only every
+    MAX_PERIOD steps (they still win where the load is a niced process); once cores are
+    free, within PERIOD steps."""
+    cost = {1: 1.0, 2: 0.5}
+    free = [1]
+    choice, f, calls = fake_choice(cost, lambda: free[0])
+    assert not choice.parallel and not choice.running_parallel
+    steps(choice, f, choice.MAX_PERIOD - choice.PERIOD)    # the first probe after PROBE steps
+    assert all(t == 1 for _, t in calls)
+    steps(choice, f, choice.PERIOD + 2 * choice.PROBE)
+    assert choice.parallel                    # the niced load: all threads won all the same
+    choice, f, calls = fake_choice(cost, lambda: free[0])
+    steps(choice, f, 3 * choice.PERIOD)
+    assert not choice.parallel
+    free[0] = 2                               # the load went away
+    steps(choice, f, choice.PERIOD + 3 * choice.PROBE)
+    assert choice.parallel
+
+
+def test_free_cores_counts_the_runnable_threads_of_other_processes(tmp_path, monkeypatch):
+    import os
+    import subprocess
+    import sys
+
+    loadavg = tmp_path / "loadavg"
+    loadavg.write_text("0.50 0.40 0.30 3/120 4242\n")
+    tasks = tmp_path / "task"
+    for tid, state in ((11, "R"), (12, "S"), (13, "R")):
+        (tasks / str(tid)).mkdir(parents=True)
+        (tasks / str(tid) / "stat").write_text(f"{tid} (a (odd) name) {state} 1 1 1 0 -1\n")
+    monkeypatch.setattr(_numba, "LOADAVG", str(loadavg))
+    monkeypatch.setattr(_numba, "OWN_TASKS", str(tasks))
+    assert _numba.free_cores() == (os.cpu_count() or 1) - 1    # 3 runnable, 2 of them ours
+    monkeypatch.setattr(_numba, "LOADAVG", str(tmp_path / "missing"))
+    assert _numba.free_cores() is None
+    monkeypatch.undo()
+    if _numba.free_cores() is None:
+        pytest.skip("no /proc here")
+    spinner = subprocess.Popen([sys.executable, "-c", "while True: pass"])
+    try:
+        import time
+        time.sleep(0.3)
+        assert _numba.free_cores() <= (os.cpu_count() or 1) - 1
+    finally:
+        spinner.kill()
+        spinner.wait()
+
+
+@pytest.mark.skipif(numba.config.NUMBA_NUM_THREADS < 2, reason="needs 2 numba threads")
+def test_a_run_sets_the_one_thread_count_once_and_restores_it_at_the_end(monkeypatch):
+    from dembench.engine import ContactLaw, Scene, Simulation
+    from dembench.packing import lattice_box
+
+    numba.set_num_threads(2)
+    particles, walls = lattice_box(K.ADAPTIVE_MIN_PARTICLES, 0.01, spacing=1.05, seed=0)
+    sim = Simulation(Scene(particles, ContactLaw(1e7), walls, []), parallel=None)
+    choice = sim.thread_choice
+    choice.parallel = choice.running_parallel = False
+    choice._free_cores = lambda: 1          # a busy machine: no probe of all threads
+    sets, seen = [], []
+    real = numba.set_num_threads
+    monkeypatch.setattr(numba, "set_num_threads", lambda n: (sets.append(n), real(n)))
+    sim.run(50, triggers=[lambda s: seen.append(numba.get_num_threads())])
+    assert sets == [1, 2] and set(seen) == {1} and numba.get_num_threads() == 2
+
+    def fail(s):
+        raise RuntimeError("a trigger failed")
+
+    sets.clear()
+    with pytest.raises(RuntimeError, match="a trigger failed"):
+        sim.run(5, triggers=[fail])
+    assert sets == [1, 2] and numba.get_num_threads() == 2
 
 
 @pytest.mark.skipif(numba.config.NUMBA_NUM_THREADS < 2, reason="needs 2 numba threads")
