@@ -1083,14 +1083,26 @@ def main(argv=None):
         return None
 
     def paired(scene, n, load, label="friction"):
-        """Default (2 threads) over serial, the median over repeats of the ratio of their
-        blocks in the same repeat: seconds apart, so that a drift of the machine's speed
-        between repeats (2 x within a minute on some VMs) cancels."""
+        """Default (2 threads) over serial: the ratios of their blocks in each repeat
+        (seconds apart, so that a drift of the machine's speed between repeats, 2 x
+        within a minute on some VMs, cancels), as (median, p) with p the one-sided
+        Wilcoxon signed-rank p-value of "the default is slower"; None if not measured."""
+        from scipy.stats import wilcoxon
         d = rate(scene, n, load, 2, "default", label, key="samples")
         s1 = rate(scene, n, load, 1, "serial", label, key="samples")
         if not d or not s1:
             return None
-        return float(np.median(np.asarray(d) / np.asarray(s1)))
+        q = np.asarray(d) / np.asarray(s1)
+        p = float(wilcoxon(q - 1.0, alternative="less").pvalue) if len(q) >= 5 else float("nan")
+        return float(np.median(q)), p
+
+    def not_slower(what, r):
+        """Under load the default runs serial's kernels: equal times are the best it can
+        do, so "default >= serial" is met when the paired median is >= 1, or >= 0.99 with
+        blocks that do not show it slower (one-sided p > 0.05; 5 repeats or more)."""
+        med, p = r
+        checks.append((f"{what}: default >= serial (paired blocks: median {med:.4f}, "
+                       f"p(slower) = {p:.2f})", med, med >= 1.0 or med >= 0.99 and p > 0.05))
 
     serial18 = rate("packing", 18000, "quiet", 1, "serial")
     if serial18:
@@ -1100,11 +1112,10 @@ def main(argv=None):
         r = paired("packing", n, "quiet")
         if r and n >= 4500:
             checks.append((f"N={n} friction, quiet: default (2 threads) >= 1.8 x serial "
-                           f"(paired blocks)", r, r >= 1.8))
+                           f"(paired blocks)", r[0], r[0] >= 1.8))
         r = paired("packing", n, "loaded")
         if r:
-            checks.append((f"N={n} friction, loaded: default >= serial (paired blocks)", r,
-                           r >= 1.0))
+            not_slower(f"N={n} friction, loaded", r)
     for n in biaxial_sizes:
         for load in loads:
             pk = rate("packing", n, load, 1, "serial", key="particle_steps_per_cpu_s")
@@ -1115,8 +1126,7 @@ def main(argv=None):
                                f"the packing's (serial, per CPU-s)", pk / bx, pk / bx <= 1.25))
             r = paired("biaxial", n, load, "BiaxialTest (membrane, platens)")
             if r and load == "loaded":
-                checks.append((f"biaxial N={n} loaded: default >= serial (paired blocks)", r,
-                               r >= 1.0))
+                not_slower(f"biaxial N={n} loaded", r)
     for r in packing_recs:
         if r["n_particles"] == 18000 and not r["cached"]:
             g = r.get("generation_with_tile_seconds", r["generation_seconds"])

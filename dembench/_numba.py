@@ -194,18 +194,25 @@ OWN_TASKS = "/proc/self/task"
 def free_cores():
     """How many of the machine's cores no other process is running on now (int), or None.
 
-    The kernel's count of runnable threads (``/proc/loadavg``, the least of three
-    reads, so that a process started and ended between them is not counted) less
-    this process's own runnable threads, taken from ``os.cpu_count()``. None where
-    ``/proc`` cannot be read (not Linux). System-wide: in a container sharing a
-    larger host the count is the host's, as is ``os.cpu_count()``.
+    ``os.cpu_count()`` less the kernel's count of runnable threads (``/proc/loadavg``)
+    that are not this process's. The count is read up to three times and the least
+    kept, so that a process started and ended between reads is not counted; a read
+    that leaves two cores free, counting the reader as this process's only thread,
+    ends it early. None where ``/proc`` cannot be read (not Linux). System-wide: in a
+    container sharing a larger host the count is the host's, as is ``os.cpu_count()``.
     """
+    cores = os.cpu_count() or 1
     try:
-        runnable = min(_runnable_threads() for _ in range(3))
+        runnable = None
+        for _ in range(3):
+            now = _runnable_threads()
+            runnable = now if runnable is None else min(runnable, now)
+            if cores - (runnable - 1) >= 2:          # the reader itself is runnable
+                return cores - max(runnable - 1, 0)
         own = _own_runnable_threads()
     except (OSError, ValueError, IndexError):
         return None
-    return (os.cpu_count() or 1) - max(runnable - own, 0)
+    return cores - max(runnable - own, 0)
 
 
 def _runnable_threads():
@@ -254,14 +261,17 @@ class ThreadChoice:
     lost, is probed against the other way again after ``PERIOD`` steps, whatever
     the period has grown to.
 
-    While one thread is chosen, a probe of all threads that falls due is put off by
-    ``PERIOD`` steps, up to ``MAX_PERIOD`` since the last one, as long as other
-    processes leave fewer than two cores free (``free_cores``); a choice made
-    on such a machine starts with one thread. Under a steady load the probes,
-    each a few steps' worth of lost time, then come every ``MAX_PERIOD`` steps,
-    not after 100, 200, 400... steps; when the load goes, all threads are tried
-    within ``PERIOD`` steps. The probes stay: the count of runnable threads does
-    not know a ``nice``d process, which all threads would beat.
+    While one thread is chosen and other processes leave fewer than two cores free
+    (``free_cores``), a probe of all threads that falls due is put off (the cores
+    asked again after ``PERIOD`` steps or ``CHECK_INTERVAL`` seconds, the longer),
+    up to ``MAX_PERIOD`` steps since the last probe, twice that after a probe on a
+    busy machine that lost, and so on up to ``BUSY_MAX_PERIOD``; a choice made on
+    such a machine starts with one thread. A probe under load can lose tens of
+    steps' worth of time in one step whose parallel region a preempted worker
+    stalls, so under a steady load the probes become rare; when cores are free
+    again, all threads are tried within a check. The probes stay because the
+    count of runnable threads does not know a ``nice``d process, which all
+    threads beat.
 
     ``Simulation.advance`` brackets each step with ``start_step`` and
     ``end_step`` (``abort_step`` if the step raised); the kernels made by
@@ -286,6 +296,8 @@ class ThreadChoice:
     PROBE = 8
     PERIOD = 100
     MAX_PERIOD = 1600
+    BUSY_MAX_PERIOD = 16 * MAX_PERIOD
+    CHECK_INTERVAL = 0.25
     SLOWER = 1.5
     MARGIN = 1.1
 
@@ -301,9 +313,11 @@ class ThreadChoice:
         self._probe_cost = 0.0
         self._chosen = float("inf")     # mean step time of the chosen way when chosen
         self._loser = float("inf")      # mean step time of the other way when it last lost
-        self._since = self.PERIOD - self.PROBE      # the first probe after PROBE steps
+        # the first probe after PROBE steps; on a busy machine, of all threads, after MAX_PERIOD
+        self._since = self.PERIOD - self.PROBE if self.parallel else 0
         self._period = self.PERIOD
         self._next_check = 0        # steps since the last probe before free_cores is asked again
+        self._busy_period = self.MAX_PERIOD     # steps between probes while cores are taken
         self._in_step = False
         self._held = False
         self._restore = 0           # the thread count the one-thread way replaced, or 0
@@ -378,12 +392,19 @@ class ThreadChoice:
                     self._since >= self._period or self._since >= self.PERIOD
                     and sum(self._before) > self.PROBE * min(self.SLOWER * self._chosen,
                                                              self.MARGIN * self._loser)):
-                if not self.parallel and self._since < self.MAX_PERIOD:
+                if not self.parallel:
                     if self._since < self._next_check:
                         return
-                    if self._cores_taken():
-                        self._next_check = self._since + self.PERIOD
+                    if not self._cores_taken():
+                        self._busy_period = self.MAX_PERIOD
+                    elif self._since < self._busy_period:
+                        # asked again after PERIOD steps or CHECK_INTERVAL s, the longer
+                        mean = sum(self._before) / self.PROBE
+                        self._next_check = self._since + max(
+                            self.PERIOD, int(self.CHECK_INTERVAL / max(mean, 1e-9)))
                         return
+                    else:       # the next probe on a busy machine later still, unless this wins
+                        self._busy_period = min(2 * self._busy_period, self.BUSY_MAX_PERIOD)
                 self._probe, self._after, self._probe_cost = [], [], 0.0
                 self._switch("probe", not self.parallel)
 
@@ -412,6 +433,7 @@ class ThreadChoice:
             else min(2 * self._period, self.MAX_PERIOD)
         if switch:
             self.parallel = not self.parallel
+            self._busy_period = self.MAX_PERIOD
             self._before, self._chosen, self._loser = self._probe, other, now
             self._switch("run", self.parallel)
         else:

@@ -156,18 +156,30 @@ def test_thread_choice_reprobes_soon_when_the_chosen_way_falls_behind_the_loser(
     assert not choice.parallel
 
 
-def test_a_busy_machine_puts_the_probes_of_all_threads_off_to_the_longest_period(fake_choice):
-    """Other processes on the cores: start on one thread and probe all threads only every
-    MAX_PERIOD steps (they still win where the load is a niced process); once cores are
-    free, within PERIOD steps."""
-    cost = {1: 1.0, 2: 0.5}
+def test_a_busy_machine_puts_the_probes_of_all_threads_off(fake_choice):
+    """Other processes on the cores: start on one thread and probe all threads only
+    after MAX_PERIOD steps, twice as long after each probe that lost; all threads still
+    win where the load is a niced process; once cores are free, within PERIOD steps."""
+    cost = {1: 1.0, 2: 3.0}
     free = [1]
     choice, f, calls = fake_choice(cost, lambda: free[0])
     assert not choice.parallel and not choice.running_parallel
-    steps(choice, f, choice.MAX_PERIOD - choice.PERIOD)    # the first probe after PROBE steps
-    assert all(t == 1 for _, t in calls)
-    steps(choice, f, choice.PERIOD + 2 * choice.PROBE)
-    assert choice.parallel                    # the niced load: all threads won all the same
+    starts = []
+    for k in range(8 * choice.MAX_PERIOD):
+        steps(choice, f, 1)
+        if choice.running_parallel and (not starts or starts[-1][1] < k - 1):
+            starts.append([k, k])
+        elif choice.running_parallel:
+            starts[-1][1] = k
+    # the first probe comes MAX_PERIOD steps after the first PROBE steps, then 2x, 4x later
+    first = [a for a, _ in starts]
+    assert len(first) == 3 and not choice.parallel
+    assert choice.MAX_PERIOD <= first[0] < choice.MAX_PERIOD + 2 * choice.PROBE
+    for gap, periods in zip(np.diff(first), (2, 4)):     # probe to probe, a give-up between
+        assert periods * choice.MAX_PERIOD < gap < periods * choice.MAX_PERIOD + 2 * choice.PROBE
+    cost[2] = 0.5                             # a niced load: all threads win all the same
+    steps(choice, f, 8 * choice.MAX_PERIOD + 3 * choice.PROBE)
+    assert choice.parallel
     choice, f, calls = fake_choice(cost, lambda: free[0])
     steps(choice, f, 3 * choice.PERIOD)
     assert not choice.parallel
@@ -189,7 +201,10 @@ def test_free_cores_counts_the_runnable_threads_of_other_processes(tmp_path, mon
         (tasks / str(tid) / "stat").write_text(f"{tid} (a (odd) name) {state} 1 1 1 0 -1\n")
     monkeypatch.setattr(_numba, "LOADAVG", str(loadavg))
     monkeypatch.setattr(_numba, "OWN_TASKS", str(tasks))
-    assert _numba.free_cores() == (os.cpu_count() or 1) - 1    # 3 runnable, 2 of them ours
+    monkeypatch.setattr(os, "cpu_count", lambda: 2)
+    assert _numba.free_cores() == 1           # 3 runnable, 2 of them ours
+    monkeypatch.setattr(os, "cpu_count", lambda: 8)
+    assert _numba.free_cores() == 6           # enough free whoever the other 2 are
     monkeypatch.setattr(_numba, "LOADAVG", str(tmp_path / "missing"))
     assert _numba.free_cores() is None
     monkeypatch.undo()
