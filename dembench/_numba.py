@@ -21,7 +21,8 @@ also bypasses this one.
 How kernels run: ``dual`` compiles a kernel with ``prange`` loops as a parallel
 and a serial variant (bitwise the same results); ``OneThread`` runs the parallel
 variant on one thread and ``ThreadChoice`` picks one thread or all for a whole
-step by measured wall time (``kernels.step_kernels`` says which a simulation
+step by measured wall time, probing all threads rarely while ``free_cores`` finds
+other processes on the cores (``kernels.step_kernels`` says which a simulation
 gets). Importing this module sets ``OMP_WAIT_POLICY=PASSIVE`` and
 ``GOMP_SPINCOUNT=1000`` unless either is set.
 """
