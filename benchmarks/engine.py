@@ -1083,39 +1083,39 @@ def main(argv=None):
         return None
 
     def paired(scene, n, load, label="friction"):
-        """Default (2 threads) over serial: the ratios of their blocks in each repeat
+        """Default (2 threads) over serial, the ratios of their blocks in each repeat
         (seconds apart, so that a drift of the machine's speed between repeats, 2 x
-        within a minute on some VMs, cancels), as (median, p) with p the one-sided
-        Wilcoxon signed-rank p-value of "the default is slower"; None if not measured."""
-        from scipy.stats import wilcoxon
+        within a minute on some VMs, cancels): an array, or None if not measured."""
         d = rate(scene, n, load, 2, "default", label, key="samples")
         s1 = rate(scene, n, load, 1, "serial", label, key="samples")
         if not d or not s1:
             return None
-        q = np.asarray(d) / np.asarray(s1)
-        p = float(wilcoxon(q - 1.0, alternative="less").pvalue) if len(q) >= 5 else float("nan")
-        return float(np.median(q)), p
+        return np.asarray(d) / np.asarray(s1)
 
-    def not_slower(what, r):
-        """Under load the default runs serial's kernels: equal times are the best it can
-        do, so "default >= serial" is met when the paired median is >= 1, or >= 0.99 with
-        blocks that do not show it slower (one-sided p > 0.05; 5 repeats or more)."""
-        med, p = r
-        checks.append((f"{what}: default >= serial (paired blocks: median {med:.4f}, "
-                       f"p(slower) = {p:.2f})", med, med >= 1.0 or med >= 0.99 and p > 0.05))
+    def not_slower(what, q):
+        """Under load the default runs serial's kernels, so "default >= serial" is asked as:
+        paired median >= 1, or the blocks show it above 0.99 x serial (one-sided Wilcoxon
+        signed-rank test of q > 0.99, p < 0.05: with 5 repeats only when all 5 are)."""
+        from scipy.stats import wilcoxon
+        med = float(np.median(q))
+        p = float(wilcoxon(q - 0.99, alternative="greater").pvalue) if len(q) >= 5 else 1.0
+        checks.append((f"{what}: default >= serial, or within 1 % shown by the paired blocks "
+                       f"(median {med:.4f}, p(not above 0.99) = {p:.2f})", med,
+                       med >= 1.0 or p < 0.05))
 
     serial18 = rate("packing", 18000, "quiet", 1, "serial")
     if serial18:
         checks.append(("18000 dense pentagons, friction, 1 core (serial kernels) >= 2.0 M "
                        "particle-steps/s", serial18 / 1e6, serial18 >= 2.0e6))
     for n in sizes:
-        r = paired("packing", n, "quiet")
-        if r and n >= 4500:
+        q = paired("packing", n, "quiet")
+        if q is not None and n >= 4500:
+            med = float(np.median(q))
             checks.append((f"N={n} friction, quiet: default (2 threads) >= 1.8 x serial "
-                           f"(paired blocks)", r[0], r[0] >= 1.8))
-        r = paired("packing", n, "loaded")
-        if r:
-            not_slower(f"N={n} friction, loaded", r)
+                           f"(paired blocks)", med, med >= 1.8))
+        q = paired("packing", n, "loaded")
+        if q is not None:
+            not_slower(f"N={n} friction, loaded", q)
     for n in biaxial_sizes:
         for load in loads:
             pk = rate("packing", n, load, 1, "serial", key="particle_steps_per_cpu_s")
@@ -1124,9 +1124,9 @@ def main(argv=None):
             if pk and bx:
                 checks.append((f"N={n} {load}: biaxial scene cost per particle-step <= 1.25 x "
                                f"the packing's (serial, per CPU-s)", pk / bx, pk / bx <= 1.25))
-            r = paired("biaxial", n, load, "BiaxialTest (membrane, platens)")
-            if r and load == "loaded":
-                not_slower(f"biaxial N={n} loaded", r)
+            q = paired("biaxial", n, load, "BiaxialTest (membrane, platens)")
+            if q is not None and load == "loaded":
+                not_slower(f"biaxial N={n} loaded", q)
     for r in packing_recs:
         if r["n_particles"] == 18000 and not r["cached"]:
             g = r.get("generation_with_tile_seconds", r["generation_seconds"])

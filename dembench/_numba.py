@@ -193,14 +193,20 @@ OWN_TASKS = "/proc/self/task"
 
 
 def free_cores():
-    """How many of the machine's cores no other process is running on now (int), or None.
+    """Cores that no other process's thread is runnable on now, as far as ``/proc`` tells.
 
     ``os.cpu_count()`` less the kernel's count of runnable threads (``/proc/loadavg``)
     that are not this process's. The count is read up to three times and the least
     kept, so that a process started and ended between reads is not counted; a read
-    that leaves two cores free, counting the reader as this process's only thread,
-    ends it early. None where ``/proc`` cannot be read (not Linux). System-wide: in a
-    container sharing a larger host the count is the host's, as is ``os.cpu_count()``.
+    that leaves two cores free, counting the reader as this process's only runnable
+    thread, ends it early (then the value is a lower bound). System-wide: in a
+    container sharing a larger host, or under a CPU affinity or quota, the count is
+    the host's, as is ``os.cpu_count()``; this process's own threads that are not
+    numba's count as its own, not as load.
+
+    Returns
+    -------
+    int, or None where ``/proc`` cannot be read (not Linux)
     """
     cores = os.cpu_count() or 1
     try:
@@ -266,13 +272,14 @@ class ThreadChoice:
     (``free_cores``), a probe of all threads that falls due is put off (the cores
     asked again after ``PERIOD`` steps or ``CHECK_INTERVAL`` seconds, the longer),
     up to ``MAX_PERIOD`` steps since the last probe, twice that after a probe on a
-    busy machine that lost, and so on up to ``BUSY_MAX_PERIOD``; a choice made on
-    such a machine starts with one thread. A probe under load can lose tens of
+    busy machine that lost, and so on up to ``BUSY_MAX_PERIOD`` (back to
+    ``MAX_PERIOD`` when the choice changes); a choice made on such a machine starts
+    with one thread. A probe under load can lose tens of
     steps' worth of time in one step whose parallel region a preempted worker
-    stalls, so under a steady load the probes become rare; when cores are free
-    again, all threads are tried within a check. The probes stay because the
-    count of runnable threads does not know a ``nice``d process, which all
-    threads beat.
+    stalls, so under a steady load the probes become rare; a probe that was put
+    off comes at the first check that finds the cores free. The probes stay
+    because the count of runnable threads does not know a ``nice``d process,
+    which all threads beat.
 
     ``Simulation.advance`` brackets each step with ``start_step`` and
     ``end_step`` (``abort_step`` if the step raised); the kernels made by
@@ -286,7 +293,8 @@ class ThreadChoice:
     Parameters
     ----------
     free_cores : callable () -> int or None, optional
-        Cores no other process is running on now; default ``free_cores``.
+        Cores no other process is running on now; default (None): ``free_cores``,
+        looked up when called.
 
     Attributes
     ----------
@@ -302,7 +310,7 @@ class ThreadChoice:
     SLOWER = 1.5
     MARGIN = 1.1
 
-    def __init__(self, free_cores=free_cores):
+    def __init__(self, free_cores=None):
         self._free_cores = free_cores
         self.parallel = self.running_parallel = not self._cores_taken()
         self._elapsed = 0.0
@@ -325,7 +333,7 @@ class ThreadChoice:
 
     def _cores_taken(self):
         """Whether other processes leave fewer than two cores free now (False if unknown)."""
-        free = self._free_cores()
+        free = (self._free_cores or free_cores)()
         return free is not None and free < 2
 
     def kernel(self, kernel):
@@ -334,7 +342,16 @@ class ThreadChoice:
 
     @contextlib.contextmanager
     def holding(self):
-        """Keep the one-thread way's thread count from step to step until the block ends."""
+        """Keep the one-thread way's thread count from step to step until the block ends.
+
+        Whatever runs between the steps of the block (``Simulation.run``'s triggers)
+        runs on the count of the way the last step ran. A thread count set in the
+        block is replaced by the one before it when the block ends.
+
+        Yields
+        ------
+        ThreadChoice, this one
+        """
         held, self._held = self._held, True
         try:
             yield self
@@ -396,15 +413,16 @@ class ThreadChoice:
                 if not self.parallel:
                     if self._since < self._next_check:
                         return
-                    if not self._cores_taken():
-                        self._busy_period = self.MAX_PERIOD
-                    elif self._since < self._busy_period:
-                        # asked again after PERIOD steps or CHECK_INTERVAL s, the longer
-                        mean = sum(self._before) / self.PROBE
-                        self._next_check = self._since + max(
-                            self.PERIOD, int(self.CHECK_INTERVAL / max(mean, 1e-9)))
-                        return
-                    else:       # the next probe on a busy machine later still, unless this wins
+                    if self._cores_taken():
+                        if self._since < self._busy_period:
+                            # asked again after PERIOD steps or CHECK_INTERVAL s, the longer,
+                            # but not after the busy period's probe
+                            mean = sum(self._before) / self.PROBE
+                            wait = int(self.CHECK_INTERVAL / mean) if mean > 0.0 else 0
+                            self._next_check = min(self._since + max(self.PERIOD, wait),
+                                                   self._busy_period)
+                            return
+                        # the next probe on a busy machine later still, unless this one wins
                         self._busy_period = min(2 * self._busy_period, self.BUSY_MAX_PERIOD)
                 self._probe, self._after, self._probe_cost = [], [], 0.0
                 self._switch("probe", not self.parallel)

@@ -378,8 +378,9 @@ class Simulation:
             the first step at which it fires (after that step's triggers)
 
         Returns the simulation. With a ``thread_choice`` the triggers run on numba's
-        thread count of the way chosen (one thread on a loaded machine); the count
-        is restored when the run ends.
+        thread count of the way the last step ran (one thread while one thread is
+        chosen), and the count from before the run is restored when it ends
+        (``ThreadChoice.holding``).
         """
         n_steps = check_range("n_steps", n_steps, 0, integer=True)
         if checkpoint_every is not None:

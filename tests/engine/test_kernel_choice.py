@@ -156,36 +156,65 @@ def test_thread_choice_reprobes_soon_when_the_chosen_way_falls_behind_the_loser(
     assert not choice.parallel
 
 
+def probe_starts(choice, f, n):
+    """Run n steps; the first step of each stretch on all threads, counted from 0."""
+    starts, before = [], False
+    for k in range(n):
+        steps(choice, f, 1)
+        if choice.running_parallel and not before:
+            starts.append(k)
+        before = choice.running_parallel
+    return starts
+
+
 def test_a_busy_machine_puts_the_probes_of_all_threads_off(fake_choice):
     """Other processes on the cores: start on one thread and probe all threads only
-    after MAX_PERIOD steps, twice as long after each probe that lost; all threads still
-    win where the load is a niced process; once cores are free, within PERIOD steps."""
+    after MAX_PERIOD steps, twice as long after each probe that lost; once cores are
+    free, at the next check; when the load comes back, after MAX_PERIOD steps again."""
     cost = {1: 1.0, 2: 3.0}
     free = [1]
     choice, f, calls = fake_choice(cost, lambda: free[0])
     assert not choice.parallel and not choice.running_parallel
-    starts = []
-    for k in range(8 * choice.MAX_PERIOD):
-        steps(choice, f, 1)
-        if choice.running_parallel and (not starts or starts[-1][1] < k - 1):
-            starts.append([k, k])
-        elif choice.running_parallel:
-            starts[-1][1] = k
-    # the first probe comes MAX_PERIOD steps after the first PROBE steps, then 2x, 4x later
-    first = [a for a, _ in starts]
+    first = probe_starts(choice, f, 8 * choice.MAX_PERIOD)
     assert len(first) == 3 and not choice.parallel
     assert choice.MAX_PERIOD <= first[0] < choice.MAX_PERIOD + 2 * choice.PROBE
     for gap, periods in zip(np.diff(first), (2, 4)):     # probe to probe, a give-up between
         assert periods * choice.MAX_PERIOD < gap < periods * choice.MAX_PERIOD + 2 * choice.PROBE
-    cost[2] = 0.5                             # a niced load: all threads win all the same
-    steps(choice, f, 8 * choice.MAX_PERIOD + 3 * choice.PROBE)
-    assert choice.parallel
-    choice, f, calls = fake_choice(cost, lambda: free[0])
-    steps(choice, f, 3 * choice.PERIOD)
-    assert not choice.parallel
-    free[0] = 2                               # the load went away
+    free[0], cost[2] = 2, 0.5                 # the load went away
     steps(choice, f, choice.PERIOD + 3 * choice.PROBE)
     assert choice.parallel
+    steps(choice, f, 2 * choice.MAX_PERIOD)
+    free[0], cost[2] = 1, 3.0                 # and came back
+    steps(choice, f, choice.PERIOD + 4 * choice.PROBE)
+    assert not choice.parallel
+    again = probe_starts(choice, f, 2 * choice.MAX_PERIOD)
+    # MAX_PERIOD steps after the switch to one thread, which came within the last stretch
+    window = choice.PERIOD + 4 * choice.PROBE
+    assert again and choice.MAX_PERIOD - window < again[0] <= choice.MAX_PERIOD
+
+
+def test_all_threads_beat_a_niced_load_at_the_first_probe_on_a_busy_machine(fake_choice):
+    """The runnable count does not see that the other process is niced."""
+    choice, f, _ = fake_choice({1: 1.0, 2: 0.5}, lambda: 1)
+    assert not choice.parallel
+    steps(choice, f, choice.MAX_PERIOD + 3 * choice.PROBE)
+    assert choice.parallel
+
+
+@pytest.mark.parametrize("step_s, most", [(1.0, None), (1e-4, 3)])
+def test_a_busy_machine_is_asked_again_after_period_steps_or_check_interval(fake_choice,
+                                                                           step_s, most):
+    asked = []
+
+    def free():
+        asked.append(1)
+        return 1
+    choice, f, _ = fake_choice({1: step_s, 2: 3 * step_s}, free)
+    steps(choice, f, choice.MAX_PERIOD - 1)
+    if most is None:                          # every PERIOD steps, and once at the start
+        assert len(asked) == choice.MAX_PERIOD // choice.PERIOD
+    else:                                     # 0.25 s is 2500 steps: the busy period's probe first
+        assert len(asked) == 2
 
 
 def test_free_cores_counts_the_runnable_threads_of_other_processes(tmp_path, monkeypatch):
@@ -210,10 +239,10 @@ def test_free_cores_counts_the_runnable_threads_of_other_processes(tmp_path, mon
     monkeypatch.undo()
     if _numba.free_cores() is None:
         pytest.skip("no /proc here")
-    spinner = subprocess.Popen([sys.executable, "-c", "while True: pass"])
+    spinner = subprocess.Popen([sys.executable, "-c", "print('spinning', flush=True)\n"
+                                "while True: pass"], stdout=subprocess.PIPE, text=True)
     try:
-        import time
-        time.sleep(0.3)
+        assert spinner.stdout.readline().strip() == "spinning"
         assert _numba.free_cores() <= (os.cpu_count() or 1) - 1
     finally:
         spinner.kill()
