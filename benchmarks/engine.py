@@ -377,6 +377,34 @@ def time_blocks(cases, steps, repeats, warmup=20):
             for k in cases}
 
 
+PAIRS = 40
+"""Short paired blocks of the default and the serial case under load (20 with --quick)."""
+PAIR_BUDGET = 3.75e5
+"""Particle-steps per paired block (250 steps at N = 1500, 21 at 18000)."""
+
+
+def paired_blocks(cases, pairs, steps):
+    """Default (2 threads) / serial rates of ``pairs`` pairs of short blocks, run one after
+    the other, the order swapped every pair: a drift of the machine's speed, which moves
+    the long blocks of ``time_blocks`` apart by several per cent, changes a pair little.
+    Returns the list of ratios (empty without both cases)."""
+    keys = [(1, "serial"), (2, "default")]
+    if not all(k in cases for k in keys):
+        return []
+    out = []
+    for i in range(pairs):
+        rate = {}
+        for key in keys if i % 2 == 0 else keys[::-1]:
+            case = cases[key]
+            set_threads(key[0])
+            t0 = time.perf_counter()
+            case.run(steps, progress=False)
+            rate[key] = _sim_of(case).n * steps / (time.perf_counter() - t0)
+        out.append(rate[keys[1]] / rate[keys[0]])
+    set_threads(max(k[0] for k in cases))
+    return out
+
+
 def case_keys(threads, parallel_on_1=False):
     """(threads, mode) of a case: the serial kernels on 1 thread (what NUMBA_NUM_THREADS=1
     gives), the parallel ones and the default choice on more; ``parallel_on_1`` adds the
@@ -891,6 +919,7 @@ def main(argv=None):
     biaxial_sizes = sorted(([1500] if args.quick else [1500, 6000, 18000])
                            if args.biaxial_sizes is None else args.biaxial_sizes)
     repeats = args.repeats or (3 if args.quick else 5)
+    n_pairs = PAIRS // 2 if args.quick else PAIRS
     budget = 1.0e6 if args.quick else 2.0e6        # particle-steps per timed block
     threads = (1, 2)
     big = max(sizes)
@@ -938,7 +967,7 @@ def main(argv=None):
     step_recs = []
     pymunk_rates = {}
 
-    def record(n, label, effects, scene, load, cases, steps, res):
+    def record(n, label, effects, scene, load, cases, steps, res, pairs=()):
         for (t, mode), case in cases.items():
             r = res[(t, mode)]
             sim = _sim_of(case)
@@ -951,6 +980,9 @@ def main(argv=None):
                        repeats=repeats, rebuilds_per_1000_steps=r["rebuilds_per_1000_steps"],
                        coordination_number=sim.coordination_number(),
                        bytes_per_particle=None, pymunk_ratio=None)
+            if pairs and mode == "default":
+                rec["paired_ratios"] = [float(x) for x in pairs]
+                rec["paired_steps_per_block"] = max(5, int(PAIR_BUDGET / n))
             step_recs.append(rec)
             log(f"{scene:7s} N={n:6d} {label:24s} {load:6s} {t} thread(s) {rec['variant']:19s}: "
                 f"{r['median'] / 1e6:.3f} M particle-steps/s ({r['min'] / 1e6:.3f}-"
@@ -978,7 +1010,10 @@ def main(argv=None):
                     sims = case_sims(base, sets[label], threads,
                                      parallel_on_1=label == "friction" and load == "quiet")
                     res = time_blocks(sims, steps, repeats)
-                    record(n, label, describe(sets[label]), "packing", load, sims, steps, res)
+                    pairs = paired_blocks(sims, n_pairs, max(5, int(PAIR_BUDGET / n))) \
+                        if load == "loaded" else []
+                    record(n, label, describe(sets[label]), "packing", load, sims, steps, res,
+                           pairs)
                     if load == "quiet" and label == "friction":
                         last = sims[(1, "serial")]
                         for rec in step_recs[-len(sims):]:
@@ -990,9 +1025,11 @@ def main(argv=None):
                 tests = biaxial_cases(n, threads)
                 steps = max(20, int(budget / n))
                 res = time_blocks(tests, steps, repeats)
+                pairs = paired_blocks(tests, n_pairs, max(5, int(PAIR_BUDGET / n))) \
+                    if load == "loaded" else []
                 record(n, "BiaxialTest (membrane, platens)", describe(
                     next(iter(tests.values())).sim.scene.effects), "biaxial", load, tests, steps,
-                    res)
+                    res, pairs)
                 del tests
     if not args.no_pymunk:
         for n in sizes:
@@ -1079,13 +1116,17 @@ def main(argv=None):
         for r in step_recs:
             if (r["scene"], r["n_particles"], r["load"], r["threads"], r["mode"],
                     r["effect_set"]) == (scene, n, load, threads, mode, label):
-                return r[key]
+                return r.get(key)
         return None
 
     def paired(scene, n, load, label="friction"):
-        """Default (2 threads) over serial, the ratios of their blocks in each repeat
-        (seconds apart, so that a drift of the machine's speed between repeats, 2 x
-        within a minute on some VMs, cancels): an array, or None if not measured."""
+        """Default (2 threads) over serial: the short paired blocks where measured (loaded),
+        else the ratios of their long blocks in each repeat (seconds apart, so that a
+        drift of the machine's speed between repeats, 2 x within a minute on some VMs,
+        cancels): an array, or None if not measured."""
+        q = rate(scene, n, load, 2, "default", label, key="paired_ratios")
+        if q:
+            return np.asarray(q)
         d = rate(scene, n, load, 2, "default", label, key="samples")
         s1 = rate(scene, n, load, 1, "serial", label, key="samples")
         if not d or not s1:
@@ -1095,12 +1136,12 @@ def main(argv=None):
     def not_slower(what, q):
         """Under load the default runs serial's kernels, so "default >= serial" is asked as:
         paired median >= 1, or the blocks show it above 0.99 x serial (one-sided Wilcoxon
-        signed-rank test of q > 0.99, p < 0.05: with 5 repeats only when all 5 are)."""
+        signed-rank test of q > 0.99, p < 0.05; of 5 long blocks only when all 5 are)."""
         from scipy.stats import wilcoxon
         med = float(np.median(q))
         p = float(wilcoxon(q - 0.99, alternative="greater").pvalue) if len(q) >= 5 else 1.0
-        checks.append((f"{what}: default >= serial, or within 1 % shown by the paired blocks "
-                       f"(median {med:.4f}, p(not above 0.99) = {p:.2f})", med,
+        checks.append((f"{what}: default >= serial, or within 1 % shown by {len(q)} paired "
+                       f"blocks (median {med:.4f}, p(not above 0.99) = {p:.2g})", med,
                        med >= 1.0 or p < 0.05))
 
     serial18 = rate("packing", 18000, "quiet", 1, "serial")
