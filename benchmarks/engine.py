@@ -383,14 +383,16 @@ PAIR_BUDGET = 3.75e5
 """Particle-steps per paired block (250 steps at N = 1500, 21 at 18000)."""
 
 
-def paired_blocks(cases, pairs, steps):
-    """Default (2 threads) / serial rates of ``pairs`` pairs of short blocks, run one after
-    the other, the order swapped every pair: a drift of the machine's speed, which moves
-    the long blocks of ``time_blocks`` apart by several per cent, changes a pair little.
-    Returns the list of ratios (empty without both cases)."""
+def paired_blocks(cases, pairs):
+    """Default (2 threads) / serial rates of ``pairs`` pairs of short blocks (``PAIR_BUDGET``
+    particle-steps, at least 5 steps), run one after the other, the order swapped every
+    pair: a drift of the machine's speed, which moves the long blocks of ``time_blocks``
+    apart by several per cent, changes a pair little. Returns the record's entries
+    ``paired_ratios`` and ``paired_steps_per_block`` (empty without both cases)."""
     keys = [(1, "serial"), (2, "default")]
     if not all(k in cases for k in keys):
-        return []
+        return {}
+    steps = max(5, int(PAIR_BUDGET / _sim_of(cases[keys[0]]).n))
     out = []
     for i in range(pairs):
         rate = {}
@@ -402,7 +404,7 @@ def paired_blocks(cases, pairs, steps):
             rate[key] = _sim_of(case).n * steps / (time.perf_counter() - t0)
         out.append(rate[keys[1]] / rate[keys[0]])
     set_threads(max(k[0] for k in cases))
-    return out
+    return dict(paired_ratios=out, paired_steps_per_block=steps)
 
 
 def case_keys(threads, parallel_on_1=False):
@@ -967,7 +969,9 @@ def main(argv=None):
     step_recs = []
     pymunk_rates = {}
 
-    def record(n, label, effects, scene, load, cases, steps, res, pairs=()):
+    def record(n, label, effects, scene, load, cases, steps, res):
+        # under load, short pairs of the default and the serial case judge "default >= serial"
+        pairs = paired_blocks(cases, n_pairs) if load == "loaded" else {}
         for (t, mode), case in cases.items():
             r = res[(t, mode)]
             sim = _sim_of(case)
@@ -980,9 +984,8 @@ def main(argv=None):
                        repeats=repeats, rebuilds_per_1000_steps=r["rebuilds_per_1000_steps"],
                        coordination_number=sim.coordination_number(),
                        bytes_per_particle=None, pymunk_ratio=None)
-            if pairs and mode == "default":
-                rec["paired_ratios"] = [float(x) for x in pairs]
-                rec["paired_steps_per_block"] = max(5, int(PAIR_BUDGET / n))
+            if mode == "default":
+                rec.update(pairs)
             step_recs.append(rec)
             log(f"{scene:7s} N={n:6d} {label:24s} {load:6s} {t} thread(s) {rec['variant']:19s}: "
                 f"{r['median'] / 1e6:.3f} M particle-steps/s ({r['min'] / 1e6:.3f}-"
@@ -1010,10 +1013,7 @@ def main(argv=None):
                     sims = case_sims(base, sets[label], threads,
                                      parallel_on_1=label == "friction" and load == "quiet")
                     res = time_blocks(sims, steps, repeats)
-                    pairs = paired_blocks(sims, n_pairs, max(5, int(PAIR_BUDGET / n))) \
-                        if load == "loaded" else []
-                    record(n, label, describe(sets[label]), "packing", load, sims, steps, res,
-                           pairs)
+                    record(n, label, describe(sets[label]), "packing", load, sims, steps, res)
                     if load == "quiet" and label == "friction":
                         last = sims[(1, "serial")]
                         for rec in step_recs[-len(sims):]:
@@ -1025,11 +1025,9 @@ def main(argv=None):
                 tests = biaxial_cases(n, threads)
                 steps = max(20, int(budget / n))
                 res = time_blocks(tests, steps, repeats)
-                pairs = paired_blocks(tests, n_pairs, max(5, int(PAIR_BUDGET / n))) \
-                    if load == "loaded" else []
                 record(n, "BiaxialTest (membrane, platens)", describe(
                     next(iter(tests.values())).sim.scene.effects), "biaxial", load, tests, steps,
-                    res, pairs)
+                    res)
                 del tests
     if not args.no_pymunk:
         for n in sizes:
