@@ -274,12 +274,11 @@ class ThreadChoice:
     up to ``MAX_PERIOD`` steps since the last probe, twice that after a probe on a
     busy machine that lost, and so on up to ``BUSY_MAX_PERIOD`` (back to
     ``MAX_PERIOD`` when the choice changes); a choice made on such a machine starts
-    with one thread. A probe under load can lose tens of
-    steps' worth of time in one step whose parallel region a preempted worker
-    stalls, so under a steady load the probes become rare; a probe that was put
-    off comes at the first check that finds the cores free. The probes stay
-    because the count of runnable threads does not know a ``nice``d process,
-    which all threads beat.
+    with one thread. A probe under load can lose tens of steps' worth of time in
+    one step whose parallel region a preempted worker stalls, so under a steady
+    load the probes become rare; a probe that was put off comes at the first check
+    that finds the cores free. The probes stay because the count of runnable
+    threads does not know a ``nice``d process, which all threads beat.
 
     ``Simulation.advance`` brackets each step with ``start_step`` and
     ``end_step`` (``abort_step`` if the step raised); the kernels made by
